@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.20)
+project(radiosity_engine LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+option(RADIOSITY_BUILD_TESTS "Build the test suite" ON)
+option(RADIOSITY_TSAN "Build with ThreadSanitizer" OFF)
+if(RADIOSITY_TSAN)
+  add_compile_options(-fsanitize=thread -g)
+  add_link_options(-fsanitize=thread)
+endif()
+
+# Order matters: CGAL's module path shadows OpenMesh and Eigen3 with Find
+# modules that fail or give no target, so both are found first in CONFIG mode.
+find_package(OpenMesh CONFIG REQUIRED)
+find_package(Eigen3 CONFIG REQUIRED)
+find_package(CGAL REQUIRED)
+find_package(TBB REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(tinyobjloader CONFIG REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 QUIET)
+find_package(PkgConfig REQUIRED)
+# OpenImageIO's CMake config names a missing /usr/include/opencv4.
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+add_subdirectory(parallel)
+add_subdirectory(mesh)
+add_subdirectory(radiosity)
+add_subdirectory(apps)
+
+if(RADIOSITY_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,286 @@
+// The `radiosity` command line: parses options into structs and calls the
+// libraries. The only place that prints.
+#include <sys/resource.h>
+
+#include <CLI/CLI.hpp>
+#include <fmt/core.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <optional>
+
+#include "apps/progress_bar.h"
+#include "mesh/atomic_file.h"
+#include "mesh/cornell.h"
+#include "mesh/input_error.h"
+#include "mesh/ply_io.h"
+#include "mesh/scene.h"
+#include "parallel/threading.h"
+#include "radiosity/render.h"
+#include "radiosity/scene_solver.h"
+#include "radiosity/shading.h"
+
+namespace {
+
+using namespace rad;
+
+struct CameraArgs {
+  std::vector<double> values;  // eye(3) target(3) up(3) fov
+  std::optional<mesh::CameraSpec> spec() const {
+    if (values.empty()) return std::nullopt;
+    if (values.size() != 10)
+      throw InputError("--camera", "expects 10 numbers: eye x y z, target x y z, up x y z, vertical fov");
+    return mesh::CameraSpec{{values[0], values[1], values[2]},
+                            {values[3], values[4], values[5]},
+                            {values[6], values[7], values[8]},
+                            values[9]};
+  }
+};
+
+struct OutputArgs {
+  std::string ply, off, image, report;
+  bool ascii = false;
+  bool quiet = false;
+  int width = 512, height = 512;
+  std::string shading = "smooth";
+  double exposure = 0;  // 0: automatic
+  CameraArgs camera;
+};
+
+struct SolveArgs {
+  std::string scene;
+  double max_edge = 0;
+  std::string solver = "gauss-seidel";
+  double tolerance = 1e-4;
+  int samples = 4;
+  int threads = 0;
+  std::uint64_t seed = 1;
+  OutputArgs out;
+};
+
+struct RenderArgs {
+  std::string ply;
+  OutputArgs out;
+};
+
+long long peak_memory_bytes() {
+  struct rusage usage {};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<long long>(usage.ru_maxrss) * 1024;  // Linux reports KiB
+}
+
+void check_extension(const std::string& path, std::initializer_list<const char*> allowed, const char* option) {
+  if (path.empty()) return;
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  for (const char* a : allowed)
+    if (ext == a) return;
+  std::string list;
+  for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
+  throw InputError(path, std::string(option) + " expects a file ending in " + list);
+}
+
+void check_outputs(const OutputArgs& o) {
+  check_extension(o.ply, {".ply"}, "-o");
+  check_extension(o.off, {".off"}, "--off");
+  check_extension(o.image, {".png", ".exr"}, "--image");
+  check_extension(o.report, {".json"}, "--report");
+  parse_shading(o.shading);
+  o.camera.spec();
+  if (o.width < 1 || o.height < 1 || o.width > 16384 || o.height > 16384)
+    throw InputError("--size", "image size must be between 1 and 16384 pixels");
+}
+
+void write_report(const std::string& path, const nlohmann::json& report) {
+  mesh::AtomicFile file(path);
+  file.stream(std::ios::out) << report.dump(2) << '\n';
+  file.commit();
+}
+
+// Writes whatever outputs were asked for; fills the timings.
+void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o, std::optional<mesh::CameraSpec> camera,
+                   double exposure, app::ProgressBar& bar, nlohmann::json& report) {
+  Stopwatch clock;
+  if (!o.image.empty()) {
+    const mesh::CameraSpec cam = o.camera.spec().value_or(camera.value_or(frame_camera(patches)));
+    std::uint64_t rays = 0;
+    const Image image = render_image(patches, cam,
+                                     {.width = o.width, .height = o.height, .shading = parse_shading(o.shading),
+                                      .exposure = exposure},
+                                     &rays, [&](std::string_view s, double f) { bar.update(s, f); });
+    bar.clear();
+    write_image(image, o.image, exposure);
+    report["stages"]["render"] = clock.seconds();
+    report["render_rays"] = rays;
+  }
+  clock.restart();
+  const mesh::ExportOptions export_options{.ascii = o.ascii, .exposure = exposure};
+  if (!o.ply.empty()) mesh::write_ply(patches, o.ply, export_options);
+  if (!o.off.empty()) mesh::write_off(patches, o.off, export_options);
+  if (!o.ply.empty() || !o.off.empty()) report["stages"]["write"] = clock.seconds();
+}
+
+int run_solve(const SolveArgs& args) {
+  check_outputs(args.out);
+  const SolverKind solver = parse_solver(args.solver);
+  if (!(args.tolerance > 0)) throw InputError("--tolerance", "must be positive");
+  if (args.samples < 1 || args.samples > 1024) throw InputError("--samples", "must be between 1 and 1024");
+  if (args.max_edge < 0) throw InputError("--max-edge", "must be positive");
+  parallel::ThreadLimit threads(args.threads);
+  app::ProgressBar bar(!args.out.quiet);
+  nlohmann::json report;
+  Stopwatch total, clock;
+
+  mesh::Scene scene = mesh::load_scene(args.scene);
+  report["stages"]["load"] = clock.seconds();
+  for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
+
+  const SceneSolution solution = [&] {
+    SceneSolution s = solve_scene(
+        scene,
+        {.mesh = {.max_edge = args.max_edge},
+         .form_factors = {.samples = args.samples, .seed = args.seed},
+         .solve = {.solver = solver, .tolerance = args.tolerance}},
+        [&](std::string_view stage, double f) { bar.update(stage, f); });
+    bar.clear();
+    return s;
+  }();
+  for (const auto& [stage, seconds] : solution.stage_seconds) report["stages"][stage] = seconds;
+  mesh::PatchMesh& patches = const_cast<mesh::PatchMesh&>(solution.mesh);
+  const double exposure = args.out.exposure > 0 ? args.out.exposure : auto_exposure(patches);
+  std::optional<mesh::CameraSpec> camera;
+  if (args.scene == "cornell") camera = mesh::cornell_camera();
+  write_outputs(patches, args.out, camera, exposure, bar, report);
+
+  report["scene"] = args.scene;
+  report["patches"] = solution.mesh.patch_count();
+  report["surfaces"] = solution.mesh_stats.surfaces;
+  report["vertices"] = solution.mesh.vertex_count();
+  report["max_edge"] = solution.mesh_stats.max_edge;
+  report["min_angle_degrees"] = solution.mesh_stats.min_angle_degrees;
+  report["links"] = solution.links;
+  report["form_factor_bytes"] = solution.form_factor_bytes;
+  report["rays"] = solution.rays;
+  report["solver"] = solver_name(solver);
+  report["iterations"] = solution.solve.iterations;
+  report["residual"] = solution.solve.residual;
+  report["converged"] = solution.solve.converged;
+  report["threads"] = parallel::active_threads();
+  report["seed"] = args.seed;
+  report["exposure"] = exposure;
+  report["total_seconds"] = total.seconds();
+  report["peak_memory_bytes"] = peak_memory_bytes();
+  if (!args.out.report.empty()) write_report(args.out.report, report);
+
+  if (!args.out.quiet) {
+    const auto& st = report["stages"];
+    auto stage = [&](const char* name) { return st.contains(name) ? st[name].get<double>() : 0.0; };
+    fmt::print("{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg)\n", args.scene,
+               solution.mesh.patch_count(), solution.mesh_stats.surfaces, solution.mesh_stats.max_edge,
+               solution.mesh_stats.min_angle_degrees);
+    fmt::print("form factors: {} entries ({:.1f} MB), {} rays\n", solution.links,
+               solution.form_factor_bytes / 1e6, solution.rays);
+    fmt::print("{}: {} iterations, residual {:.3g}{}\n", solver_name(solver), solution.solve.iterations,
+               solution.solve.residual, solution.solve.converged ? "" : " (NOT converged)");
+    fmt::print("time: load {:.2f}s, mesh {:.2f}s, form factors {:.2f}s, solve {:.2f}s, render {:.2f}s, "
+               "write {:.2f}s; total {:.2f}s on {} threads, peak memory {:.0f} MB\n",
+               stage("load"), stage("mesh"), stage("form_factors"), stage("solve"), stage("render"),
+               stage("write"), total.seconds(), parallel::active_threads(), peak_memory_bytes() / 1e6);
+    for (const std::string* path : {&args.out.ply, &args.out.off, &args.out.image, &args.out.report})
+      if (!path->empty()) fmt::print("wrote {}\n", *path);
+  }
+  return solution.solve.converged ? 0 : 1;
+}
+
+int run_render(const RenderArgs& args) {
+  check_outputs(args.out);
+  if (args.out.image.empty()) throw InputError("-o", "render needs an output image (-o image.png|image.exr)");
+  app::ProgressBar bar(!args.out.quiet);
+  nlohmann::json report;
+  Stopwatch clock;
+  mesh::PlyContents contents = mesh::read_ply(args.ply);
+  report["stages"]["load"] = clock.seconds();
+  if (!contents.has_radiosity)
+    fmt::print(stderr, "radiosity: warning: {}: no radiosity properties; the image will be black\n", args.ply);
+  const double exposure =
+      args.out.exposure > 0 ? args.out.exposure : (contents.exposure > 0 ? contents.exposure : auto_exposure(contents.mesh));
+  write_outputs(contents.mesh, args.out, std::nullopt, exposure, bar, report);
+  report["patches"] = contents.mesh.patch_count();
+  report["peak_memory_bytes"] = peak_memory_bytes();
+  if (!args.out.report.empty()) write_report(args.out.report, report);
+  if (!args.out.quiet) fmt::print("rendered {} patches to {}\n", contents.mesh.patch_count(), args.out.image);
+  return 0;
+}
+
+void add_output_options(CLI::App* cmd, OutputArgs& o, bool image_is_main) {
+  if (image_is_main) {
+    cmd->add_option("-o,--output", o.image, "Output image (.png: 8-bit sRGB after exposure; .exr: linear float)")
+        ->required();
+  } else {
+    cmd->add_option("-o,--output", o.ply, "Solved mesh as PLY (per-vertex colour and radiosity)");
+    cmd->add_option("--off", o.off, "Solved mesh as COFF (vertex colours)");
+    cmd->add_option("--image", o.image, "Render an image: .png (sRGB) or .exr (linear)");
+    cmd->add_flag("--ascii", o.ascii, "Write ASCII PLY instead of binary");
+    cmd->add_option("--report", o.report, "Write a JSON report (counts, stage seconds, memory)");
+  }
+  cmd->add_option("--camera", o.camera.values,
+                  "Camera: eye x y z, target x y z, up x y z, vertical fov in degrees (default: the "
+                  "published Cornell camera for 'cornell', else framed automatically)")
+      ->expected(10);
+  cmd->add_option("--shading", o.shading, "smooth (vertex averaging) or flat")->capture_default_str();
+  cmd->add_option("--width", o.width, "Image width in pixels")->capture_default_str();
+  cmd->add_option("--height", o.height, "Image height in pixels")->capture_default_str();
+  cmd->add_option("--exposure", o.exposure,
+                  "Display scale: colour = sRGB(clamp(exposure * radiosity)); default maps the 99th "
+                  "percentile of lit-patch luminance to white");
+  cmd->add_flag("-q,--quiet", o.quiet, "No progress bars, no summary");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"radiosity: diffuse global illumination by the radiosity method"};
+  app.require_subcommand(1);
+  SolveArgs solve;
+  RenderArgs render;
+  auto* solve_cmd = app.add_subcommand("solve", "Mesh a scene, compute form factors, solve, write results");
+  solve_cmd->add_option("scene", solve.scene, "'cornell' (built-in Cornell box) or an OBJ file")->required();
+  solve_cmd->add_option("--max-edge", solve.max_edge, "Longest patch edge (default: scene diagonal / 20)");
+  solve_cmd->add_option("--solver", solve.solver, "gauss-seidel, jacobi, southwell or direct (dense, small n)")
+      ->capture_default_str();
+  solve_cmd->add_option("--tolerance", solve.tolerance, "Relative residual (unbalanced / emitted power) to stop at")
+      ->capture_default_str();
+  solve_cmd->add_option("--samples", solve.samples, "Form-factor sample points per patch (each with a shadow ray)")
+      ->capture_default_str();
+  solve_cmd->add_option("--threads", solve.threads, "Worker threads (default: all cores); results do not depend on it");
+  solve_cmd->add_option("--seed", solve.seed, "Seed of the jittered sampling")->capture_default_str();
+  add_output_options(solve_cmd, solve.out, false);
+
+  auto* render_cmd = app.add_subcommand("render", "Render an already solved PLY again, without solving");
+  render_cmd->add_option("ply", render.ply, "A PLY written by 'radiosity solve'")->required();
+  add_output_options(render_cmd, render.out, true);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp&) {
+    return app.exit(CLI::CallForHelp());
+  } catch (const CLI::CallForAllHelp&) {
+    return app.exit(CLI::CallForAllHelp());
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);
+    fmt::print(stderr, "radiosity: error: {} (see 'radiosity --help')\n", e.what());
+    return 2;
+  }
+  try {
+    if (*solve_cmd) return run_solve(solve);
+    if (*render_cmd) return run_render(render);
+  } catch (const InputError& e) {
+    fmt::print(stderr, "radiosity: error: {}\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "radiosity: error: internal: {}\n", e.what());
+    return 3;
+  }
+  return 0;
+}

@@ -1,0 +1,328 @@
+#include "mesh/mesher.h"
+
+#include <CGAL/Constrained_Delaunay_triangulation_2.h>
+#include <CGAL/Delaunay_mesh_face_base_2.h>
+#include <CGAL/Delaunay_mesh_size_criteria_2.h>
+#include <CGAL/Delaunay_mesh_vertex_base_2.h>
+#include <CGAL/Delaunay_mesher_2.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <numeric>
+#include <unordered_map>
+
+namespace rad::mesh {
+
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using VertexBase = CGAL::Delaunay_mesh_vertex_base_2<Kernel>;
+using FaceBase = CGAL::Delaunay_mesh_face_base_2<Kernel>;
+using Tds = CGAL::Triangulation_data_structure_2<VertexBase, FaceBase>;
+// Exact_predicates_tag: overlapping input polygons give intersecting
+// constraints, which this tag supports.
+using Cdt = CGAL::Constrained_Delaunay_triangulation_2<Kernel, Tds, CGAL::Exact_predicates_tag>;
+using Point2 = Cdt::Point;
+
+struct Frame {
+  Vec3 origin, u, v, n;
+  Point2 project(Vec3 p) const {
+    const Vec3 d = p - origin;
+    return {dot(d, u), dot(d, v)};
+  }
+  double height(Vec3 p) const { return dot(p - origin, n); }
+  Vec3 lift(double x, double y, double h) const { return origin + u * x + v * y + n * h; }
+};
+
+Frame make_frame(Vec3 normal, Vec3 origin) {
+  Frame f;
+  f.n = normalize(normal);
+  const Vec3 helper = std::fabs(f.n.x) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
+  f.u = normalize(cross(helper, f.n));
+  f.v = cross(f.n, f.u);  // u x v = n: counter-clockwise in (u, v) is front-facing
+  f.origin = origin;
+  return f;
+}
+
+// Size criteria whose bound varies over the surface: the mesher's own
+// criteria with the bound evaluated at each triangle's centroid.
+class LocalSizeCriteria : public virtual CGAL::Delaunay_mesh_criteria_2<Cdt> {
+ public:
+  using Base = CGAL::Delaunay_mesh_criteria_2<Cdt>;
+  using SizeAt = std::function<double(double, double)>;
+  using Quality = CGAL::Delaunay_mesh_size_criteria_2<Cdt>::Quality;
+
+  LocalSizeCriteria(double shape_bound, SizeAt size_at)
+      : Base(shape_bound), size_at_(std::move(size_at)) {}
+
+  class Is_bad : public Base::Is_bad {
+   public:
+    Is_bad(double shape_bound, const SizeAt* size_at)
+        : Base::Is_bad(shape_bound, Kernel()), size_at_(size_at) {}
+    CGAL::Mesh_2::Face_badness operator()(const Quality q) const {
+      if (q.size() > 1) return CGAL::Mesh_2::IMPERATIVELY_BAD;
+      return q.sine() < this->B ? CGAL::Mesh_2::BAD : CGAL::Mesh_2::NOT_BAD;
+    }
+    CGAL::Mesh_2::Face_badness operator()(const Cdt::Face_handle& fh, Quality& q) const {
+      const Point2& a = fh->vertex(0)->point();
+      const Point2& b = fh->vertex(1)->point();
+      const Point2& c = fh->vertex(2)->point();
+      double e[3] = {CGAL::to_double(CGAL::squared_distance(b, c)),
+                     CGAL::to_double(CGAL::squared_distance(c, a)),
+                     CGAL::to_double(CGAL::squared_distance(a, b))};
+      std::sort(e, e + 3);
+      const double size = (*size_at_)((a.x() + b.x() + c.x()) / 3, (a.y() + b.y() + c.y()) / 3);
+      q.second = e[2] / (size * size);
+      if (q.size() > 1) {
+        q.first = 1;
+        return CGAL::Mesh_2::IMPERATIVELY_BAD;
+      }
+      const double area = 2 * CGAL::to_double(CGAL::area(a, b, c));
+      q.first = area * area / (e[2] * e[1]);
+      return q.sine() < this->B ? CGAL::Mesh_2::BAD : CGAL::Mesh_2::NOT_BAD;
+    }
+
+   private:
+    const SizeAt* size_at_;
+  };
+  Is_bad is_bad_object() const { return Is_bad(this->bound(), &size_at_); }
+
+ private:
+  SizeAt size_at_;
+};
+
+// Union-find over polygon indices.
+struct DisjointSets {
+  std::vector<std::uint32_t> parent;
+  explicit DisjointSets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+  std::uint32_t find(std::uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void unite(std::uint32_t a, std::uint32_t b) { parent[find(a)] = find(b); }
+};
+
+struct PlaneOf {
+  Vec3 n;
+  double d;
+};
+
+// Surfaces: polygons of one material that are coplanar and share an edge.
+// Returns a surface id per polygon, numbered in order of first polygon.
+std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
+  const std::size_t count = scene.polygons.size();
+  const double scale = std::max(scene.bounds().diagonal(), 1e-300);
+  const Vec3 center = scene.bounds().center();
+  std::vector<PlaneOf> planes(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    const auto& vs = scene.polygons[i].vertices;
+    const Vec3 n = normalize(newell_vector(vs));
+    Vec3 mean{};
+    for (Vec3 v : vs) mean += v - center;
+    planes[i] = {n, dot(n, mean / static_cast<double>(vs.size()))};
+  }
+  // Vertices matched on a grid of 1e-9 of the scene size.
+  auto key = [&](Vec3 p) {
+    const Vec3 q = (p - center) / (scale * 1e-9);
+    return std::array<long long, 3>{std::llround(q.x), std::llround(q.y), std::llround(q.z)};
+  };
+  std::map<std::array<long long, 6>, std::vector<std::uint32_t>> edges;
+  for (std::uint32_t i = 0; i < count; ++i) {
+    const auto& vs = scene.polygons[i].vertices;
+    for (std::size_t k = 0; k < vs.size(); ++k) {
+      auto a = key(vs[k]), b = key(vs[(k + 1) % vs.size()]);
+      if (b < a) std::swap(a, b);
+      edges[{a[0], a[1], a[2], b[0], b[1], b[2]}].push_back(i);
+    }
+  }
+  DisjointSets sets(count);
+  for (const auto& [edge, polys] : edges) {
+    for (std::size_t a = 0; a < polys.size(); ++a) {
+      for (std::size_t b = a + 1; b < polys.size(); ++b) {
+        const std::uint32_t p = polys[a], q = polys[b];
+        if (scene.polygons[p].material != scene.polygons[q].material) continue;
+        if (dot(planes[p].n, planes[q].n) < 1.0 - 1e-6) continue;
+        if (std::fabs(planes[p].d - planes[q].d) > 1e-6 * scale) continue;
+        sets.unite(p, q);
+      }
+    }
+  }
+  std::vector<std::uint32_t> surface(count);
+  std::unordered_map<std::uint32_t, std::uint32_t> ids;
+  for (std::uint32_t i = 0; i < count; ++i) {
+    auto [it, inserted] = ids.try_emplace(sets.find(i), static_cast<std::uint32_t>(ids.size()));
+    surface[i] = it->second;
+  }
+  return surface;
+}
+
+struct Polygon2 {
+  std::vector<Point2> points;
+  std::vector<double> heights;  // offsets of the 3D vertices from the frame's plane
+};
+
+bool point_in_polygon(const Polygon2& poly, double x, double y) {
+  bool inside = false;
+  const auto& p = poly.points;
+  for (std::size_t i = 0, j = p.size() - 1; i < p.size(); j = i++) {
+    const double xi = p[i].x(), yi = p[i].y(), xj = p[j].x(), yj = p[j].y();
+    if ((yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi) inside = !inside;
+  }
+  return inside;
+}
+
+// Mean value interpolation (Floater 2003; Hormann & Floater 2006, eq. 5) of
+// the vertex heights at (x, y): linear along edges, exact at vertices, smooth
+// inside, defined for concave polygons too.
+double mean_value_height(const Polygon2& poly, double x, double y) {
+  const std::size_t n = poly.points.size();
+  std::vector<double> dx(n), dy(n), r(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    dx[i] = poly.points[i].x() - x;
+    dy[i] = poly.points[i].y() - y;
+    r[i] = std::hypot(dx[i], dy[i]);
+    if (r[i] < 1e-300) return poly.heights[i];
+  }
+  std::vector<double> t(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t j = (i + 1) % n;
+    const double area = dx[i] * dy[j] - dx[j] * dy[i];
+    const double dotp = dx[i] * dx[j] + dy[i] * dy[j];
+    if (std::fabs(area) <= 1e-14 * r[i] * r[j] && dotp < 0) {
+      const double s = r[i] / (r[i] + r[j]);  // on the edge: linear
+      return poly.heights[i] * (1 - s) + poly.heights[j] * s;
+    }
+    t[i] = (r[i] * r[j] - dotp) / area;
+  }
+  double weight_sum = 0, value = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double w = (t[(i + n - 1) % n] + t[i]) / r[i];
+    weight_sum += w;
+    value += w * poly.heights[i];
+  }
+  return weight_sum != 0 ? value / weight_sum : 0.0;
+}
+
+double triangle_min_angle_degrees(Vec3 a, Vec3 b, Vec3 c) {
+  auto angle = [](Vec3 p, Vec3 q, Vec3 r) {
+    const Vec3 u = normalize(q - p), v = normalize(r - p);
+    return std::acos(std::clamp(dot(u, v), -1.0, 1.0));
+  };
+  return std::min({angle(a, b, c), angle(b, c, a), angle(c, a, b)}) * 180.0 / std::numbers::pi;
+}
+
+}  // namespace
+
+double default_max_edge(const Scene& scene) { return scene.bounds().diagonal() / 20.0; }
+
+std::vector<std::uint32_t> polygon_surfaces(const Scene& scene) { return group_surfaces(scene); }
+
+PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* stats) {
+  const double max_edge = options.max_edge > 0 ? options.max_edge : default_max_edge(scene);
+  const std::vector<std::uint32_t> surface_of = group_surfaces(scene);
+  const std::uint32_t surface_count =
+      surface_of.empty() ? 0 : *std::max_element(surface_of.begin(), surface_of.end()) + 1;
+  std::vector<std::vector<std::uint32_t>> members(surface_count);
+  for (std::uint32_t i = 0; i < surface_of.size(); ++i) members[surface_of[i]].push_back(i);
+
+  PatchMesh mesh;
+  mesh.surface_names.resize(surface_count);
+  double min_angle = 180.0;
+
+  for (std::uint32_t s = 0; s < surface_count; ++s) {
+    const auto& polys = members[s];
+    const Polygon& first = scene.polygons[polys.front()];
+    const Material& material = scene.materials[first.material];
+    mesh.surface_names[s] = first.group.empty() ? material.name : first.group;
+    Vec3 normal{};
+    for (std::uint32_t p : polys) normal += newell_vector(scene.polygons[p].vertices);
+    const Frame frame = make_frame(normal, first.vertices.front());
+
+    Cdt cdt;
+    std::vector<Polygon2> outlines;
+    bool any_height = false;
+    for (std::uint32_t p : polys) {
+      Polygon2 outline;
+      for (Vec3 v : scene.polygons[p].vertices) {
+        outline.points.push_back(frame.project(v));
+        outline.heights.push_back(frame.height(v));
+        any_height = any_height || std::fabs(outline.heights.back()) > 0;
+      }
+      std::vector<Cdt::Vertex_handle> handles;
+      for (const Point2& q : outline.points) handles.push_back(cdt.insert(q));
+      for (std::size_t k = 0; k < handles.size(); ++k) {
+        const auto a = handles[k], b = handles[(k + 1) % handles.size()];
+        if (a != b) cdt.insert_constraint(a, b);
+      }
+      outlines.push_back(std::move(outline));
+    }
+    auto inside_surface = [&](double x, double y) {
+      for (const Polygon2& o : outlines)
+        if (point_in_polygon(o, x, y)) return true;
+      return false;
+    };
+    // Seeds mark the regions CGAL must leave alone: every face of the
+    // outline's triangulation outside all polygons (holes, concavities).
+    std::vector<Point2> seeds;
+    for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
+      const Point2 c = CGAL::centroid(f->vertex(0)->point(), f->vertex(1)->point(), f->vertex(2)->point());
+      if (!inside_surface(c.x(), c.y())) seeds.push_back(c);
+    }
+    const std::uint32_t surface_id = s;
+    LocalSizeCriteria criteria(options.shape_bound, [&](double x, double y) {
+      double size = max_edge;
+      if (options.size_field) {
+        const double local = options.size_field(frame.lift(x, y, 0), surface_id);
+        if (local > 0) size = std::min(size, local);
+      }
+      return size;
+    });
+    CGAL::refine_Delaunay_mesh_2(cdt, seeds.begin(), seeds.end(), criteria, false);
+
+    // Height of a point: from the polygon that contains it (mean value
+    // interpolation), zero for exactly planar surfaces.
+    auto height_at = [&](const Point2& q) {
+      if (!any_height) return 0.0;
+      for (const Polygon2& o : outlines) {
+        for (std::size_t k = 0; k < o.points.size(); ++k)
+          if (o.points[k] == q) return o.heights[k];
+      }
+      for (const Polygon2& o : outlines)
+        if (point_in_polygon(o, q.x(), q.y())) return mean_value_height(o, q.x(), q.y());
+      // On the outline itself (point_in_polygon is half-open): nearest polygon.
+      return mean_value_height(outlines.front(), q.x(), q.y());
+    };
+    std::map<Cdt::Vertex_handle, VertexId> vertex_ids;
+    auto vertex_of = [&](Cdt::Vertex_handle vh) {
+      auto it = vertex_ids.find(vh);
+      if (it != vertex_ids.end()) return it->second;
+      const Point2& q = vh->point();
+      const VertexId id = mesh.add_vertex(frame.lift(q.x(), q.y(), height_at(q)));
+      vertex_ids.emplace(vh, id);
+      return id;
+    };
+    const PatchAttributes attributes{s, material.reflectance, material.emission};
+    for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
+      if (!f->is_in_domain()) continue;
+      const VertexId a = vertex_of(f->vertex(0)), b = vertex_of(f->vertex(1)),
+                     c = vertex_of(f->vertex(2));
+      const PatchId patch = mesh.add_patch(a, b, c, attributes);
+      if (mesh.area(patch) <= 0) continue;
+      const auto t = mesh.triangle(patch);
+      min_angle = std::min(min_angle, triangle_min_angle_degrees(t[0], t[1], t[2]));
+    }
+  }
+  if (stats) {
+    stats->surfaces = surface_count;
+    stats->patches = mesh.patch_count();
+    stats->vertices = mesh.vertex_count();
+    stats->max_edge = max_edge;
+    stats->min_angle_degrees = min_angle;
+  }
+  return mesh;
+}
+
+}  // namespace rad::mesh

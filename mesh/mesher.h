@@ -1,0 +1,50 @@
+// Triangulation of a scene's polygons into patches (CGAL behind this header).
+#pragma once
+
+#include <cstddef>
+#include <functional>
+#include <vector>
+
+#include "mesh/patch_mesh.h"
+#include "mesh/scene.h"
+
+namespace rad::mesh {
+
+// Local target edge length at a point of a surface, for adaptive meshing.
+// Returning <= 0 means "no limit beyond max_edge".
+using SizeField = std::function<double(Vec3 point, std::uint32_t surface)>;
+
+struct MeshOptions {
+  // Longest patch edge; <= 0 picks default_max_edge(scene).
+  double max_edge = 0;
+  // CGAL's shape bound B = 1 / (4 sin^2 theta_min); 0.125 gives a minimum
+  // angle of about 20.7 degrees (Shewchuk's bound for guaranteed termination).
+  double shape_bound = 0.125;
+  // Optional finer local size (adaptive refinement); max_edge still applies.
+  SizeField size_field;
+};
+
+struct MeshStats {
+  std::size_t surfaces = 0;
+  std::size_t patches = 0;
+  std::size_t vertices = 0;
+  double max_edge = 0;
+  double min_angle_degrees = 0;  // smallest patch angle (input corners sharper than the bound stay)
+};
+
+// A sensible default: the scene's bounding-box diagonal / 20 (about 48 mm and
+// some 1,500 patches for the Cornell box).
+double default_max_edge(const Scene& scene);
+
+// Groups the polygons into surfaces (coplanar, same material, connected by
+// shared edges), triangulates each surface in its plane with a constrained
+// Delaunay triangulation of its outline, then Delaunay refinement (Ruppert /
+// Shewchuk, CGAL Mesh_2) to the edge length and angle bound. Points added on
+// nearly planar polygons are lifted onto the polygon by mean value
+// interpolation of its vertices' heights, so every patch lies on its polygon.
+PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* stats = nullptr);
+
+// For each polygon of the scene, its surface id in mesh_scene's output.
+std::vector<std::uint32_t> polygon_surfaces(const Scene& scene);
+
+}  // namespace rad::mesh

@@ -1,0 +1,139 @@
+#include "mesh/patch_mesh.h"
+
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+
+#include <algorithm>
+
+namespace rad::mesh {
+
+namespace {
+struct DoubleTraits : OpenMesh::DefaultTraits {
+  using Point = OpenMesh::Vec3d;
+  using Normal = OpenMesh::Vec3d;
+};
+using TriMesh = OpenMesh::TriMesh_ArrayKernelT<DoubleTraits>;
+
+OpenMesh::Vec3d to_om(Vec3 v) { return {v.x, v.y, v.z}; }
+Vec3 from_om(const OpenMesh::Vec3d& v) { return {v[0], v[1], v[2]}; }
+Rgb rgb_from_om(const OpenMesh::Vec3d& v) { return {{v[0], v[1], v[2]}}; }
+OpenMesh::Vec3d rgb_to_om(Rgb c) { return {c[0], c[1], c[2]}; }
+}  // namespace
+
+struct PatchMesh::Impl {
+  TriMesh mesh;
+  OpenMesh::FPropHandleT<std::uint32_t> surface;
+  OpenMesh::FPropHandleT<OpenMesh::Vec3d> reflectance, emission, radiosity, normal;
+  OpenMesh::FPropHandleT<double> area;
+  OpenMesh::VPropHandleT<OpenMesh::Vec3d> vertex_radiosity;
+  std::uint32_t max_surface = 0;
+  bool any_patch = false;
+
+  Impl() {
+    mesh.add_property(surface, "f:surface");
+    mesh.add_property(reflectance, "f:reflectance");
+    mesh.add_property(emission, "f:emission");
+    mesh.add_property(radiosity, "f:radiosity");
+    mesh.add_property(normal, "f:normal");
+    mesh.add_property(area, "f:area");
+    mesh.add_property(vertex_radiosity, "v:radiosity");
+    for (auto p : {&surface}) mesh.property(*p).set_persistent(true);
+    mesh.property(radiosity).set_persistent(true);
+    mesh.property(vertex_radiosity).set_persistent(true);
+  }
+  static TriMesh::FaceHandle fh(PatchId p) { return TriMesh::FaceHandle(static_cast<int>(p.index)); }
+  static TriMesh::VertexHandle vh(VertexId v) {
+    return TriMesh::VertexHandle(static_cast<int>(v.index));
+  }
+};
+
+PatchMesh::PatchMesh() : impl_(std::make_unique<Impl>()) {}
+PatchMesh::~PatchMesh() = default;
+PatchMesh::PatchMesh(PatchMesh&&) noexcept = default;
+PatchMesh& PatchMesh::operator=(PatchMesh&&) noexcept = default;
+
+VertexId PatchMesh::add_vertex(Vec3 position) {
+  auto v = impl_->mesh.add_vertex(to_om(position));
+  impl_->mesh.property(impl_->vertex_radiosity, v) = {0, 0, 0};
+  return {static_cast<std::uint32_t>(v.idx())};
+}
+
+PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes) {
+  TriMesh& m = impl_->mesh;
+  auto face = m.add_face(Impl::vh(a), Impl::vh(b), Impl::vh(c));
+  if (!face.is_valid()) {
+    // Complex edge or vertex for the half-edge structure: keep the patch
+    // with its own copies of the corners.
+    const VertexId a2 = add_vertex(position(a)), b2 = add_vertex(position(b)),
+                   c2 = add_vertex(position(c));
+    face = m.add_face(Impl::vh(a2), Impl::vh(b2), Impl::vh(c2));
+  }
+  const Vec3 p0 = position(corners({static_cast<std::uint32_t>(face.idx())})[0]);
+  const Vec3 p1 = position(corners({static_cast<std::uint32_t>(face.idx())})[1]);
+  const Vec3 p2 = position(corners({static_cast<std::uint32_t>(face.idx())})[2]);
+  const Vec3 n = cross(p1 - p0, p2 - p0);
+  m.property(impl_->surface, face) = attributes.surface;
+  m.property(impl_->reflectance, face) = rgb_to_om(attributes.reflectance);
+  m.property(impl_->emission, face) = rgb_to_om(attributes.emission);
+  m.property(impl_->radiosity, face) = rgb_to_om(attributes.emission);
+  m.property(impl_->area, face) = 0.5 * length(n);
+  m.property(impl_->normal, face) = to_om(normalize(n));
+  impl_->max_surface = std::max(impl_->max_surface, attributes.surface);
+  impl_->any_patch = true;
+  return {static_cast<std::uint32_t>(face.idx())};
+}
+
+std::size_t PatchMesh::patch_count() const { return impl_->mesh.n_faces(); }
+std::size_t PatchMesh::vertex_count() const { return impl_->mesh.n_vertices(); }
+std::size_t PatchMesh::surface_count() const { return impl_->any_patch ? impl_->max_surface + 1 : 0; }
+
+std::array<VertexId, 3> PatchMesh::corners(PatchId patch) const {
+  std::array<VertexId, 3> out{};
+  int k = 0;
+  for (auto v : impl_->mesh.fv_range(Impl::fh(patch))) out[k++] = {static_cast<std::uint32_t>(v.idx())};
+  return out;
+}
+Vec3 PatchMesh::position(VertexId vertex) const { return from_om(impl_->mesh.point(Impl::vh(vertex))); }
+std::array<Vec3, 3> PatchMesh::triangle(PatchId patch) const {
+  const auto c = corners(patch);
+  return {position(c[0]), position(c[1]), position(c[2])};
+}
+Vec3 PatchMesh::normal(PatchId p) const { return from_om(impl_->mesh.property(impl_->normal, Impl::fh(p))); }
+double PatchMesh::area(PatchId p) const { return impl_->mesh.property(impl_->area, Impl::fh(p)); }
+Vec3 PatchMesh::centroid(PatchId p) const {
+  const auto t = triangle(p);
+  return (t[0] + t[1] + t[2]) / 3.0;
+}
+std::uint32_t PatchMesh::surface(PatchId p) const { return impl_->mesh.property(impl_->surface, Impl::fh(p)); }
+Rgb PatchMesh::reflectance(PatchId p) const {
+  return rgb_from_om(impl_->mesh.property(impl_->reflectance, Impl::fh(p)));
+}
+Rgb PatchMesh::emission(PatchId p) const {
+  return rgb_from_om(impl_->mesh.property(impl_->emission, Impl::fh(p)));
+}
+Rgb PatchMesh::radiosity(PatchId p) const {
+  return rgb_from_om(impl_->mesh.property(impl_->radiosity, Impl::fh(p)));
+}
+void PatchMesh::set_radiosity(PatchId p, Rgb value) {
+  impl_->mesh.property(impl_->radiosity, Impl::fh(p)) = rgb_to_om(value);
+}
+Rgb PatchMesh::vertex_radiosity(VertexId v) const {
+  return rgb_from_om(impl_->mesh.property(impl_->vertex_radiosity, Impl::vh(v)));
+}
+void PatchMesh::set_vertex_radiosity(VertexId v, Rgb value) {
+  impl_->mesh.property(impl_->vertex_radiosity, Impl::vh(v)) = rgb_to_om(value);
+}
+
+std::vector<PatchId> PatchMesh::patches_around(VertexId vertex) const {
+  std::vector<PatchId> out;
+  for (auto f : impl_->mesh.vf_range(Impl::vh(vertex))) out.push_back({static_cast<std::uint32_t>(f.idx())});
+  return out;
+}
+
+std::size_t PatchMesh::boundary_edge_count() const {
+  std::size_t count = 0;
+  for (auto e : impl_->mesh.edges())
+    if (impl_->mesh.is_boundary(e)) ++count;
+  return count;
+}
+
+}  // namespace rad::mesh

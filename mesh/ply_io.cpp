@@ -1,0 +1,290 @@
+#include "mesh/ply_io.h"
+
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <unordered_map>
+
+#include "mesh/atomic_file.h"
+#include "mesh/display.h"
+#include "mesh/input_error.h"
+
+namespace rad::mesh {
+
+namespace {
+
+template <class T>
+void put(std::ostream& out, T value) {
+  out.write(reinterpret_cast<const char*>(&value), sizeof(T));  // little-endian hosts (x86-64, arm64)
+}
+
+}  // namespace
+
+void write_ply(const PatchMesh& mesh, const std::string& path, const ExportOptions& options) {
+  AtomicFile file(path);
+  std::ofstream& out = file.stream();
+  out << "ply\nformat " << (options.ascii ? "ascii" : "binary_little_endian") << " 1.0\n"
+      << "comment radiosity engine: vertex radiosity_* = smooth (area-weighted vertex average), "
+         "face radiosity_* = patch value; linear, scene units\n"
+      << "comment exposure " << options.exposure
+      << " (red/green/blue = sRGB(clamp(exposure * radiosity)))\n"
+      << "element vertex " << mesh.vertex_count() << "\n"
+      << "property float x\nproperty float y\nproperty float z\n"
+      << "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+      << "property float radiosity_r\nproperty float radiosity_g\nproperty float radiosity_b\n"
+      << "element face " << mesh.patch_count() << "\n"
+      << "property list uchar int vertex_indices\n"
+      << "property float radiosity_r\nproperty float radiosity_g\nproperty float radiosity_b\n"
+      << "property int surface\nproperty float area\nend_header\n";
+  if (options.ascii) out.precision(9);
+  for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) {
+    const Vec3 p = mesh.position({v});
+    const Rgb b = mesh.vertex_radiosity({v});
+    const auto c = display_rgb8(b, options.exposure);
+    if (options.ascii) {
+      out << static_cast<float>(p.x) << ' ' << static_cast<float>(p.y) << ' ' << static_cast<float>(p.z)
+          << ' ' << int(c[0]) << ' ' << int(c[1]) << ' ' << int(c[2]) << ' ' << static_cast<float>(b[0])
+          << ' ' << static_cast<float>(b[1]) << ' ' << static_cast<float>(b[2]) << '\n';
+    } else {
+      for (int k = 0; k < 3; ++k) put(out, static_cast<float>(p[k]));
+      for (int k = 0; k < 3; ++k) put(out, c[k]);
+      for (int k = 0; k < 3; ++k) put(out, static_cast<float>(b[k]));
+    }
+  }
+  for (std::uint32_t f = 0; f < mesh.patch_count(); ++f) {
+    const auto corners = mesh.corners({f});
+    const Rgb b = mesh.radiosity({f});
+    const auto surface = static_cast<std::int32_t>(mesh.surface({f}));
+    const auto area = static_cast<float>(mesh.area({f}));
+    if (options.ascii) {
+      out << "3 " << corners[0].index << ' ' << corners[1].index << ' ' << corners[2].index << ' '
+          << static_cast<float>(b[0]) << ' ' << static_cast<float>(b[1]) << ' '
+          << static_cast<float>(b[2]) << ' ' << surface << ' ' << area << '\n';
+    } else {
+      put(out, std::uint8_t{3});
+      for (int k = 0; k < 3; ++k) put(out, static_cast<std::int32_t>(corners[k].index));
+      for (int k = 0; k < 3; ++k) put(out, static_cast<float>(b[k]));
+      put(out, surface);
+      put(out, area);
+    }
+  }
+  file.commit();
+}
+
+void write_off(const PatchMesh& mesh, const std::string& path, const ExportOptions& options) {
+  AtomicFile file(path);
+  std::ofstream& out = file.stream(std::ios::out);
+  out.precision(9);
+  out << "COFF\n" << mesh.vertex_count() << ' ' << mesh.patch_count() << " 0\n";
+  for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) {
+    const Vec3 p = mesh.position({v});
+    const auto c = display_rgb8(mesh.vertex_radiosity({v}), options.exposure);
+    out << p.x << ' ' << p.y << ' ' << p.z << ' ' << int(c[0]) << ' ' << int(c[1]) << ' ' << int(c[2])
+        << " 255\n";
+  }
+  for (std::uint32_t f = 0; f < mesh.patch_count(); ++f) {
+    const auto c = mesh.corners({f});
+    out << "3 " << c[0].index << ' ' << c[1].index << ' ' << c[2].index << '\n';
+  }
+  file.commit();
+}
+
+namespace {
+
+enum class PlyType { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64 };
+
+PlyType parse_type(const std::string& name, const std::string& path, int line) {
+  static const std::unordered_map<std::string, PlyType> types = {
+      {"char", PlyType::Int8},     {"int8", PlyType::Int8},      {"uchar", PlyType::UInt8},
+      {"uint8", PlyType::UInt8},   {"short", PlyType::Int16},    {"int16", PlyType::Int16},
+      {"ushort", PlyType::UInt16}, {"uint16", PlyType::UInt16},  {"int", PlyType::Int32},
+      {"int32", PlyType::Int32},   {"uint", PlyType::UInt32},    {"uint32", PlyType::UInt32},
+      {"float", PlyType::Float32}, {"float32", PlyType::Float32}, {"double", PlyType::Float64},
+      {"float64", PlyType::Float64}};
+  auto it = types.find(name);
+  if (it == types.end()) throw InputError(path, line, "unknown PLY property type '" + name + "'");
+  return it->second;
+}
+
+struct PlyProperty {
+  std::string name;
+  PlyType type = PlyType::Float32;
+  bool is_list = false;
+  PlyType count_type = PlyType::UInt8;
+};
+struct PlyElement {
+  std::string name;
+  std::size_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+class PlyValueReader {
+ public:
+  PlyValueReader(std::istream& in, bool ascii, std::string path) : in_(in), ascii_(ascii), path_(std::move(path)) {}
+  double read(PlyType type) {
+    if (ascii_) {
+      double v;
+      if (!(in_ >> v)) fail();
+      return v;
+    }
+    switch (type) {
+      case PlyType::Int8: return get<std::int8_t>();
+      case PlyType::UInt8: return get<std::uint8_t>();
+      case PlyType::Int16: return get<std::int16_t>();
+      case PlyType::UInt16: return get<std::uint16_t>();
+      case PlyType::Int32: return get<std::int32_t>();
+      case PlyType::UInt32: return get<std::uint32_t>();
+      case PlyType::Float32: return get<float>();
+      case PlyType::Float64: return get<double>();
+    }
+    return 0;
+  }
+
+ private:
+  template <class T>
+  T get() {
+    T v;
+    if (!in_.read(reinterpret_cast<char*>(&v), sizeof(T))) fail();
+    return v;
+  }
+  [[noreturn]] void fail() { throw InputError(path_, "PLY data ends early or is malformed"); }
+  std::istream& in_;
+  bool ascii_;
+  std::string path_;
+};
+
+}  // namespace
+
+PlyContents read_ply(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "cannot open file");
+  std::string line;
+  int line_number = 0;
+  auto next_line = [&]() {
+    if (!std::getline(in, line)) throw InputError(path, line_number, "PLY header ends early");
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+  };
+  next_line();
+  if (line != "ply") throw InputError(path, 1, "not a PLY file (no 'ply' magic)");
+  bool ascii = false;
+  PlyContents contents;
+  std::vector<PlyElement> elements;
+  while (true) {
+    next_line();
+    std::istringstream words(line);
+    std::string word;
+    words >> word;
+    if (word == "format") {
+      std::string format;
+      words >> format;
+      if (format == "ascii") ascii = true;
+      else if (format != "binary_little_endian")
+        throw InputError(path, line_number, "unsupported PLY format '" + format + "'");
+    } else if (word == "comment") {
+      std::string key;
+      words >> key;
+      if (key == "exposure") words >> contents.exposure;
+    } else if (word == "element") {
+      PlyElement e;
+      long long count = -1;
+      words >> e.name >> count;
+      if (count < 0) throw InputError(path, line_number, "bad element count");
+      e.count = static_cast<std::size_t>(count);
+      elements.push_back(e);
+    } else if (word == "property") {
+      if (elements.empty()) throw InputError(path, line_number, "property before any element");
+      PlyProperty p;
+      std::string type;
+      words >> type;
+      if (type == "list") {
+        std::string count_type, item_type;
+        words >> count_type >> item_type >> p.name;
+        p.is_list = true;
+        p.count_type = parse_type(count_type, path, line_number);
+        p.type = parse_type(item_type, path, line_number);
+      } else {
+        p.type = parse_type(type, path, line_number);
+        words >> p.name;
+      }
+      elements.back().properties.push_back(p);
+    } else if (word == "end_header") {
+      break;
+    } else if (!word.empty() && word != "obj_info") {
+      throw InputError(path, line_number, "unexpected PLY header line '" + word + "'");
+    }
+  }
+  PlyValueReader reader(in, ascii, path);
+  PatchMesh& mesh = contents.mesh;
+  std::vector<Rgb> vertex_radiosity;
+  std::size_t vertex_count = 0;
+  for (const PlyElement& e : elements) {
+    if (e.name == "vertex") {
+      vertex_count = e.count;
+      vertex_radiosity.resize(e.count);
+      for (std::size_t i = 0; i < e.count; ++i) {
+        Vec3 p{};
+        Rgb b;
+        for (const PlyProperty& prop : e.properties) {
+          if (prop.is_list) {
+            const auto n = static_cast<std::size_t>(reader.read(prop.count_type));
+            for (std::size_t k = 0; k < n; ++k) reader.read(prop.type);
+            continue;
+          }
+          const double v = reader.read(prop.type);
+          if (prop.name == "x") p.x = v;
+          else if (prop.name == "y") p.y = v;
+          else if (prop.name == "z") p.z = v;
+          else if (prop.name == "radiosity_r") b[0] = v, contents.has_radiosity = true;
+          else if (prop.name == "radiosity_g") b[1] = v;
+          else if (prop.name == "radiosity_b") b[2] = v;
+        }
+        if (!is_finite(p)) throw InputError(path, "vertex " + std::to_string(i) + " is not finite");
+        const VertexId id = mesh.add_vertex(p);
+        mesh.set_vertex_radiosity(id, b);
+        vertex_radiosity[i] = b;
+      }
+    } else if (e.name == "face") {
+      for (std::size_t i = 0; i < e.count; ++i) {
+        std::vector<std::uint32_t> indices;
+        Rgb b;
+        std::uint32_t surface = 0;
+        for (const PlyProperty& prop : e.properties) {
+          if (prop.is_list) {
+            const auto n = static_cast<std::size_t>(reader.read(prop.count_type));
+            for (std::size_t k = 0; k < n; ++k) {
+              const double v = reader.read(prop.type);
+              if (prop.name == "vertex_indices" || prop.name == "vertex_index") {
+                if (v < 0 || v >= static_cast<double>(vertex_count))
+                  throw InputError(path, "face " + std::to_string(i) + " refers to a missing vertex");
+                indices.push_back(static_cast<std::uint32_t>(v));
+              }
+            }
+            continue;
+          }
+          const double v = reader.read(prop.type);
+          if (prop.name == "radiosity_r") b[0] = v;
+          else if (prop.name == "radiosity_g") b[1] = v;
+          else if (prop.name == "radiosity_b") b[2] = v;
+          else if (prop.name == "surface") surface = static_cast<std::uint32_t>(std::max(0.0, v));
+        }
+        // Fans for polygons with more than three corners.
+        for (std::size_t k = 1; k + 1 < indices.size(); ++k) {
+          const PatchId patch =
+              mesh.add_patch({indices[0]}, {indices[k]}, {indices[k + 1]}, {surface, {}, {}});
+          mesh.set_radiosity(patch, b);
+        }
+      }
+    } else {
+      for (std::size_t i = 0; i < e.count; ++i)
+        for (const PlyProperty& prop : e.properties) {
+          const std::size_t n = prop.is_list ? static_cast<std::size_t>(reader.read(prop.count_type)) : 1;
+          for (std::size_t k = 0; k < n; ++k) reader.read(prop.type);
+        }
+    }
+  }
+  if (mesh.patch_count() == 0) throw InputError(path, "PLY file has no faces");
+  return contents;
+}
+
+}  // namespace rad::mesh

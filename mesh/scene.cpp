@@ -1,0 +1,117 @@
+#include "mesh/scene.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include "mesh/cornell.h"
+#include "mesh/input_error.h"
+#include "mesh/obj_loader.h"
+
+namespace rad::mesh {
+
+Box3 Scene::bounds() const {
+  Box3 box;
+  for (const Polygon& polygon : polygons)
+    for (Vec3 v : polygon.vertices) box.extend(v);
+  return box;
+}
+
+Vec3 newell_vector(const std::vector<Vec3>& vertices) {
+  // Newell's method, relative to the first vertex so that a polygon far from
+  // the origin loses no precision.
+  Vec3 n{};
+  if (vertices.empty()) return n;
+  const Vec3 o = vertices[0];
+  for (std::size_t i = 0; i < vertices.size(); ++i) {
+    const Vec3 a = vertices[i] - o;
+    const Vec3 b = vertices[(i + 1) % vertices.size()] - o;
+    n += cross(a, b);
+  }
+  return n;
+}
+
+double polygon_area(const std::vector<Vec3>& vertices) { return 0.5 * length(newell_vector(vertices)); }
+
+namespace {
+
+// Coordinates beyond this make squared distances overflow float precision
+// in Embree and double precision in form factors of distant patches.
+constexpr double kMaxCoordinate = 1e12;
+
+void check_material(const Material& m) {
+  for (int k = 0; k < 3; ++k) {
+    const double rho = m.reflectance[k];
+    if (!std::isfinite(rho) || rho < 0.0 || rho >= 1.0) {
+      throw InputError(m.source_file, m.source_line,
+                       "material '" + m.name + "': reflectance " + std::to_string(rho) +
+                           " outside [0, 1) (a reflectance of 1 or more never converges)");
+    }
+    const double e = m.emission[k];
+    if (!std::isfinite(e) || e < 0.0) {
+      throw InputError(m.source_file, m.source_line,
+                       "material '" + m.name + "': emission " + std::to_string(e) +
+                           " must be finite and non-negative");
+    }
+  }
+}
+
+}  // namespace
+
+void validate_scene(Scene& scene) {
+  for (const Material& m : scene.materials) check_material(m);
+  std::vector<Polygon> kept;
+  kept.reserve(scene.polygons.size());
+  Box3 box;
+  for (Polygon& polygon : scene.polygons) {
+    for (Vec3 v : polygon.vertices) {
+      if (!is_finite(v) || std::fabs(v.x) > kMaxCoordinate || std::fabs(v.y) > kMaxCoordinate ||
+          std::fabs(v.z) > kMaxCoordinate) {
+        throw InputError(scene.source, polygon.source_line,
+                         "vertex coordinate is not finite or exceeds 1e12 in magnitude");
+      }
+    }
+    if (polygon.material >= scene.materials.size()) {
+      throw InputError(scene.source, polygon.source_line, "polygon refers to an unknown material");
+    }
+    for (Vec3 v : polygon.vertices) box.extend(v);
+  }
+  const double scale = std::max(box.diagonal(), 1e-300);
+  for (Polygon& polygon : scene.polygons) {
+    const double area = polygon.vertices.size() >= 3 ? polygon_area(polygon.vertices) : 0.0;
+    // Degenerate relative to the scene: below (1e-7 of the diagonal)^2.
+    if (!(area > 1e-14 * scale * scale)) {
+      scene.warnings.push_back(scene.source + (polygon.source_line > 0
+                                                   ? ":" + std::to_string(polygon.source_line)
+                                                   : std::string()) +
+                               ": degenerate polygon (zero area) dropped");
+      continue;
+    }
+    kept.push_back(std::move(polygon));
+  }
+  scene.polygons = std::move(kept);
+  if (scene.polygons.empty()) throw InputError(scene.source, "scene has no polygon with an area");
+  bool emits = false;
+  for (const Polygon& polygon : scene.polygons)
+    emits = emits || scene.materials[polygon.material].emission.max() > 0.0;
+  if (!emits) scene.warnings.push_back(scene.source + ": no emitter in the scene; it solves to zero");
+}
+
+Scene load_scene(const std::string& spec) {
+  Scene scene;
+  if (spec == "cornell") {
+    scene = cornell_box();
+  } else {
+    const std::filesystem::path path(spec);
+    std::string ext = path.extension().string();
+    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (ext == ".obj") {
+      scene = load_obj(spec);
+    } else {
+      throw InputError(spec, "unknown scene format '" + ext + "' (expected .obj or 'cornell')");
+    }
+  }
+  validate_scene(scene);
+  return scene;
+}
+
+}  // namespace rad::mesh

@@ -1,0 +1,49 @@
+// Thread ownership for the whole engine: one place decides how many worker
+// threads exist, and every parallel loop goes through the deterministic
+// helpers below so that no result depends on the thread count.
+#pragma once
+
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <vector>
+
+namespace rad::parallel {
+
+// Number of hardware threads TBB would use without a limit.
+int hardware_threads();
+
+// Limits TBB to `threads` workers for the lifetime of the object
+// (tbb::global_control). threads <= 0 keeps the hardware default.
+class ThreadLimit {
+ public:
+  explicit ThreadLimit(int threads);
+  ~ThreadLimit();
+  ThreadLimit(const ThreadLimit&) = delete;
+  ThreadLimit& operator=(const ThreadLimit&) = delete;
+  int threads() const { return threads_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  int threads_;
+};
+
+// Threads currently allowed (respecting an active ThreadLimit).
+int active_threads();
+
+// Calls body(begin, end) over [0, n) split into fixed chunks of `grain`
+// indices. The chunk boundaries depend on n and grain only, never on the
+// thread count, so a body that writes per-index (or per-chunk) outputs gives
+// identical results with any number of threads.
+void for_chunks(std::size_t n, std::size_t grain,
+                const std::function<void(std::size_t begin, std::size_t end)>& body);
+
+// Calls body(i) for every i in [0, n); same partition guarantees as for_chunks.
+void for_each_index(std::size_t n, std::size_t grain, const std::function<void(std::size_t)>& body);
+
+// Sum of term(i) over [0, n), deterministic: partial sums over fixed chunks,
+// then added in chunk order. Bitwise identical for any thread count.
+double ordered_sum(std::size_t n, std::size_t grain, const std::function<double(std::size_t)>& term);
+
+}  // namespace rad::parallel

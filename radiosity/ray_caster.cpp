@@ -1,0 +1,112 @@
+#include "radiosity/ray_caster.h"
+
+#include <embree3/rtcore.h>
+
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+
+namespace rad {
+
+namespace {
+// Embree reports errors through this callback; it must not throw across
+// Embree's C frames, so it records the first message for the caller.
+void embree_error(void* user, RTCError code, const char* message) {
+  auto* first = static_cast<std::string*>(user);
+  if (first->empty()) *first = "Embree error " + std::to_string(static_cast<int>(code)) + ": " + (message ? message : "");
+}
+}  // namespace
+
+struct RayCaster::Impl {
+  std::string error;
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+  void check(const char* what) const {
+    if (!error.empty()) throw std::runtime_error(std::string(what) + ": " + error);
+  }
+};
+
+RayCaster::RayCaster(const PatchSet& patches) : impl_(std::make_unique<Impl>()) {
+  offset_ = 1e-5 * patches.scale;
+  impl_->device = rtcNewDevice(nullptr);
+  if (!impl_->device) throw std::runtime_error("cannot create the Embree device");
+  rtcSetDeviceErrorFunction(impl_->device, embree_error, &impl_->error);
+  impl_->scene = rtcNewScene(impl_->device);
+  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST);
+  RTCGeometry geometry = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  const std::size_t n = patches.size();
+  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
+      geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), 3 * n));
+  auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
+      geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), n));
+  impl_->check("allocating Embree buffers");
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 p = patches.triangles[i][k];
+      vertices[9 * i + 3 * k + 0] = static_cast<float>(p.x);
+      vertices[9 * i + 3 * k + 1] = static_cast<float>(p.y);
+      vertices[9 * i + 3 * k + 2] = static_cast<float>(p.z);
+      indices[3 * i + k] = static_cast<unsigned>(3 * i + k);
+    }
+  }
+  rtcCommitGeometry(geometry);
+  rtcAttachGeometry(impl_->scene, geometry);
+  rtcReleaseGeometry(geometry);
+  rtcCommitScene(impl_->scene);
+  impl_->check("building the Embree scene");
+}
+
+RayCaster::~RayCaster() = default;
+
+bool RayCaster::occluded(Vec3 from, Vec3 to) const {
+  const Vec3 d = to - from;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRay ray{};
+  ray.org_x = static_cast<float>(from.x);
+  ray.org_y = static_cast<float>(from.y);
+  ray.org_z = static_cast<float>(from.z);
+  ray.dir_x = static_cast<float>(d.x);
+  ray.dir_y = static_cast<float>(d.y);
+  ray.dir_z = static_cast<float>(d.z);
+  ray.tnear = 0.0f;
+  // Parametric: the segment ends at t = 1; stop just short of the target.
+  ray.tfar = 1.0f - 1e-5f;
+  ray.mask = 0xffffffffu;
+  ray.flags = 0;
+  rtcOccluded1(impl_->scene, &context, &ray);
+  return ray.tfar < 0.0f;  // Embree sets tfar = -inf on a hit
+}
+
+RayHit RayCaster::intersect(Vec3 origin, Vec3 direction, double max_distance) const {
+  const Vec3 d = normalize(direction);
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRayHit rh{};
+  rh.ray.org_x = static_cast<float>(origin.x);
+  rh.ray.org_y = static_cast<float>(origin.y);
+  rh.ray.org_z = static_cast<float>(origin.z);
+  rh.ray.dir_x = static_cast<float>(d.x);
+  rh.ray.dir_y = static_cast<float>(d.y);
+  rh.ray.dir_z = static_cast<float>(d.z);
+  rh.ray.tnear = 0.0f;
+  rh.ray.tfar = std::isfinite(max_distance) ? static_cast<float>(max_distance) : INFINITY;
+  rh.ray.mask = 0xffffffffu;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(impl_->scene, &context, &rh);
+  RayHit hit;
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;
+  hit.hit = true;
+  hit.patch = rh.hit.primID;
+  hit.distance = rh.ray.tfar;
+  hit.u = rh.hit.u;
+  hit.v = rh.hit.v;
+  return hit;
+}
+
+}  // namespace rad

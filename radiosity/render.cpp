@@ -1,0 +1,131 @@
+#include "radiosity/render.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+
+#include "mesh/atomic_file.h"
+#include "mesh/display.h"
+#include "mesh/input_error.h"
+#include "parallel/threading.h"
+#include "radiosity/patch_set.h"
+#include "radiosity/ray_caster.h"
+
+namespace rad {
+
+Shading parse_shading(const std::string& name) {
+  if (name == "smooth") return Shading::Smooth;
+  if (name == "flat") return Shading::Flat;
+  throw InputError("--shading", "unknown shading '" + name + "' (smooth, flat)");
+}
+
+mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
+  Box3 box;
+  for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) box.extend(mesh.position({v}));
+  const double fov = 45.0;
+  const double radius = 0.5 * box.diagonal();
+  const double distance = radius / std::sin(0.5 * fov * std::numbers::pi / 180.0);
+  const Vec3 direction = normalize(Vec3{0.0, 0.25, -1.0});
+  const Vec3 center = box.center();
+  return {center + direction * distance, center, {0, 1, 0}, fov};
+}
+
+Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,
+                   const RenderOptions& options, std::uint64_t* rays, const ProgressFn& progress) {
+  const PatchSet patches = PatchSet::from_mesh(mesh);
+  const RayCaster caster(patches);
+  std::vector<std::array<Rgb, 3>> corner_radiosity(mesh.patch_count());
+  std::vector<Rgb> flat(mesh.patch_count());
+  for (std::uint32_t p = 0; p < mesh.patch_count(); ++p) {
+    const auto c = mesh.corners({p});
+    for (int k = 0; k < 3; ++k) corner_radiosity[p][k] = mesh.vertex_radiosity(c[k]);
+    flat[p] = mesh.radiosity({p});
+  }
+  Image image;
+  image.width = options.width;
+  image.height = options.height;
+  image.pixels.assign(3 * static_cast<std::size_t>(options.width) * options.height, 0.0f);
+  const Vec3 eye = camera.eye - patches.origin;
+  const Vec3 forward = normalize(camera.target - camera.eye);
+  const Vec3 right = normalize(cross(forward, camera.up));
+  const Vec3 up = cross(right, forward);
+  const double tan_half = std::tan(0.5 * camera.vertical_fov_degrees * std::numbers::pi / 180.0);
+  const double aspect = static_cast<double>(options.width) / options.height;
+  int side = 1;
+  while (side * side < options.samples_per_pixel) ++side;
+  const int spp = side * side;
+  ProgressCounter counter(progress, "render", static_cast<std::size_t>(options.height));
+  parallel::for_each_index(static_cast<std::size_t>(options.height), 4, [&](std::size_t row) {
+    const int y = static_cast<int>(row);
+    for (int x = 0; x < options.width; ++x) {
+      Rgb sum;
+      for (int s = 0; s < spp; ++s) {
+        const double px = (x + (s % side + 0.5) / side) / options.width;
+        const double py = (y + (s / side + 0.5) / side) / options.height;
+        const Vec3 d = forward + right * ((2 * px - 1) * tan_half * aspect) + up * ((1 - 2 * py) * tan_half);
+        const RayHit hit = caster.intersect(eye, d);
+        if (!hit.hit) continue;
+        if (dot(patches.normals[hit.patch], d) >= 0) continue;  // back face: unlit side
+        if (options.shading == Shading::Flat) {
+          sum = sum + flat[hit.patch];
+        } else {
+          const auto& c = corner_radiosity[hit.patch];
+          sum = sum + c[0] * (1 - hit.u - hit.v) + c[1] * hit.u + c[2] * hit.v;
+        }
+      }
+      const std::size_t o = 3 * (row * options.width + x);
+      for (int k = 0; k < 3; ++k) image.pixels[o + k] = static_cast<float>(sum[k] / spp);
+    }
+    counter.add(1);
+  });
+  counter.finish();
+  if (rays) *rays = static_cast<std::uint64_t>(spp) * options.width * options.height;
+  return image;
+}
+
+void write_image(const Image& image, const std::string& path, double exposure) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext != ".png" && ext != ".exr")
+    throw InputError(path, "unknown image format '" + ext + "' (expected .png or .exr)");
+  mesh::AtomicFile file(path);
+  auto out = OIIO::ImageOutput::create(path);
+  if (!out) throw InputError(path, "OpenImageIO cannot write this format: " + OIIO::geterror());
+  if (ext == ".png") {
+    OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
+    std::vector<unsigned char> bytes(image.pixels.size());
+    for (std::size_t i = 0; i < bytes.size(); ++i)
+      bytes[i] = static_cast<unsigned char>(std::lround(255.0 * mesh::srgb_encode(image.pixels[i] * exposure)));
+    if (!out->open(file.temp_path(), spec) || !out->write_image(OIIO::TypeDesc::UINT8, bytes.data()) ||
+        !out->close())
+      throw InputError(path, "cannot write image: " + out->geterror());
+  } else {
+    OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::FLOAT);
+    spec.attribute("compression", "zip");
+    if (!out->open(file.temp_path(), spec) || !out->write_image(OIIO::TypeDesc::FLOAT, image.pixels.data()) ||
+        !out->close())
+      throw InputError(path, "cannot write image: " + out->geterror());
+  }
+  file.commit();
+}
+
+Image read_image(const std::string& path) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) throw InputError(path, "cannot read image: " + OIIO::geterror());
+  const OIIO::ImageSpec& spec = in->spec();
+  Image image;
+  image.width = spec.width;
+  image.height = spec.height;
+  std::vector<float> all(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
+  in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data());
+  in->close();
+  image.pixels.resize(3 * static_cast<std::size_t>(spec.width) * spec.height);
+  for (std::size_t i = 0; i < static_cast<std::size_t>(spec.width) * spec.height; ++i)
+    for (int k = 0; k < 3; ++k) image.pixels[3 * i + k] = all[i * spec.nchannels + std::min(k, spec.nchannels - 1)];
+  return image;
+}
+
+}  // namespace rad

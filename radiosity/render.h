@@ -1,0 +1,53 @@
+// Rendering a solved patch mesh with Embree primary rays; images written
+// with OpenImageIO (PNG: 8-bit sRGB after exposure; EXR: linear float
+// radiosity, no exposure).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "mesh/cornell.h"
+#include "mesh/patch_mesh.h"
+#include "radiosity/progress.h"
+
+namespace rad {
+
+enum class Shading { Smooth, Flat };
+Shading parse_shading(const std::string& name);
+
+struct RenderOptions {
+  int width = 512;
+  int height = 512;
+  int samples_per_pixel = 4;  // stratified, fixed offsets: deterministic
+  Shading shading = Shading::Smooth;
+  double exposure = 1;
+};
+
+struct Image {
+  int width = 0, height = 0;
+  std::vector<float> pixels;  // linear RGB, row-major from the top
+  Rgb at(int x, int y) const {
+    const std::size_t o = 3 * (static_cast<std::size_t>(y) * width + x);
+    return {{pixels[o], pixels[o + 1], pixels[o + 2]}};
+  }
+};
+
+// A camera that frames the whole mesh: looks at its centre from the front
+// (-z) and slightly above, 45 degree vertical field of view.
+mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh);
+
+// Primary rays through pixel strata; the hit patch's flat radiosity or the
+// barycentric interpolation of its vertex radiosities. Back faces and misses
+// are black. Rows in parallel.
+Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,
+                   const RenderOptions& options, std::uint64_t* rays = nullptr,
+                   const ProgressFn& progress = {});
+
+// .png (exposure, sRGB, 8-bit) or .exr (linear half/float). Written to a
+// temporary then renamed. Throws InputError on unknown extensions or failure.
+void write_image(const Image& image, const std::string& path, double exposure);
+// Reads an image back as linear float RGB (for tests and tools).
+Image read_image(const std::string& path);
+
+}  // namespace rad

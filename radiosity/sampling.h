@@ -1,0 +1,54 @@
+// Counter-based random numbers: every sample is a pure function of (seed,
+// patch, partner, sample index), never of which thread draws it, so results
+// are identical for any thread count.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+#include "mesh/geometry.h"
+
+namespace rad {
+
+// SplitMix64 finaliser (Steele, Lea & Flood 2014), a strong 64-bit mixer.
+constexpr std::uint64_t mix64(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+class SampleStream {
+ public:
+  constexpr SampleStream(std::uint64_t seed, std::uint64_t a, std::uint64_t b = 0)
+      : state_(mix64(mix64(mix64(seed) ^ a) ^ (b * 0xd1b54a32d192ed03ULL))) {}
+  // Uniform in [0, 1) with 53 random bits.
+  double next() {
+    state_ = mix64(state_);
+    return static_cast<double>(state_ >> 11) * 0x1.0p-53;
+  }
+
+ private:
+  std::uint64_t state_;
+};
+
+// Uniform point on a triangle from (u1, u2) in the unit square (the standard
+// square-root warp: Shirley & Chiu / Turk 1990), area-preserving, so
+// stratified squares give stratified triangle samples.
+inline Vec3 sample_triangle(const std::array<Vec3, 3>& t, double u1, double u2) {
+  const double s = std::sqrt(u1);
+  const double b0 = 1.0 - s, b1 = u2 * s;
+  return t[0] * b0 + t[1] * b1 + t[2] * (1.0 - b0 - b1);
+}
+
+// Sample k of n (n a square number or not) jittered in its stratum of a
+// ceil(sqrt(n)) x ceil(sqrt(n)) grid.
+inline std::array<double, 2> stratified_2d(int k, int n, SampleStream& rng) {
+  int side = 1;
+  while (side * side < n) ++side;
+  const int sx = k % side, sy = (k / side) % side;
+  return {(sx + rng.next()) / side, (sy + rng.next()) / side};
+}
+
+}  // namespace rad

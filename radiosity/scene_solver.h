@@ -1,0 +1,48 @@
+// The whole solve of one scene: mesh, form factors, solve, smooth shading.
+// Timing per stage and counts are returned for the summary and reports.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+
+#include "mesh/mesher.h"
+#include "mesh/patch_mesh.h"
+#include "mesh/scene.h"
+#include "radiosity/form_factor.h"
+#include "radiosity/progress.h"
+#include "radiosity/solver.h"
+
+namespace rad {
+
+struct SceneSolveOptions {
+  mesh::MeshOptions mesh;
+  FormFactorOptions form_factors;
+  SolveOptions solve;
+};
+
+struct SceneSolution {
+  mesh::PatchMesh mesh;  // with patch and vertex radiosity
+  mesh::MeshStats mesh_stats;
+  std::size_t links = 0;  // stored form-factor entries
+  std::uint64_t rays = 0;
+  std::size_t form_factor_bytes = 0;
+  SolveResult solve;
+  std::map<std::string, double> stage_seconds;  // "mesh", "form_factors", "solve"
+};
+
+SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& options,
+                          const ProgressFn& progress = {});
+
+// Stopwatch for stage timings (steady clock, seconds).
+class Stopwatch {
+ public:
+  Stopwatch();
+  double seconds() const;
+  void restart();
+
+ private:
+  std::int64_t start_ns_;
+};
+
+}  // namespace rad

@@ -1,0 +1,40 @@
+#include "radiosity/shading.h"
+
+#include <algorithm>
+#include <utility>
+#include <vector>
+
+namespace rad {
+
+void average_vertex_radiosity(mesh::PatchMesh& mesh) {
+  for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) {
+    Rgb sum;
+    double area = 0;
+    for (mesh::PatchId p : mesh.patches_around({v})) {
+      sum = sum + mesh.radiosity(p) * mesh.area(p);
+      area += mesh.area(p);
+    }
+    mesh.set_vertex_radiosity({v}, area > 0 ? sum * (1.0 / area) : Rgb{});
+  }
+}
+
+double auto_exposure(const mesh::PatchMesh& mesh) {
+  std::vector<std::pair<double, double>> lum_area;
+  double total = 0;
+  for (std::uint32_t p = 0; p < mesh.patch_count(); ++p) {
+    if (mesh.emission({p}).max() > 0) continue;
+    const double a = mesh.area({p});
+    lum_area.push_back({mesh.radiosity({p}).luminance(), a});
+    total += a;
+  }
+  if (lum_area.empty() || total <= 0) return 1.0;
+  std::sort(lum_area.begin(), lum_area.end());
+  double acc = 0;
+  for (const auto& [lum, a] : lum_area) {
+    acc += a;
+    if (acc >= 0.99 * total) return lum > 0 ? 1.0 / lum : 1.0;
+  }
+  return lum_area.back().first > 0 ? 1.0 / lum_area.back().first : 1.0;
+}
+
+}  // namespace rad

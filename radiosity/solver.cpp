@@ -1,0 +1,224 @@
+#include "radiosity/solver.h"
+
+#include <Eigen/Dense>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "mesh/input_error.h"
+#include "parallel/threading.h"
+
+namespace rad {
+
+SolverKind parse_solver(const std::string& name) {
+  if (name == "gauss-seidel") return SolverKind::GaussSeidel;
+  if (name == "jacobi") return SolverKind::Jacobi;
+  if (name == "southwell") return SolverKind::Southwell;
+  if (name == "direct") return SolverKind::Direct;
+  throw InputError("--solver", "unknown solver '" + name + "' (gauss-seidel, jacobi, southwell, direct)");
+}
+
+std::string solver_name(SolverKind kind) {
+  switch (kind) {
+    case SolverKind::GaussSeidel: return "gauss-seidel";
+    case SolverKind::Jacobi: return "jacobi";
+    case SolverKind::Southwell: return "southwell";
+    case SolverKind::Direct: return "direct";
+  }
+  return "?";
+}
+
+namespace {
+
+struct System {
+  const FormFactorMatrix& F;
+  const std::vector<double>& A;
+  const std::vector<Rgb>& rho;
+  const std::vector<Rgb>& E;
+  double emitted_power = 0;  // sum_i A_i E_i over channels
+
+  Rgb gather(std::size_t i, const std::vector<Rgb>& B) const {
+    Rgb g;
+    for (std::size_t e = F.row_start[i]; e < F.row_start[i + 1]; ++e) {
+      const Rgb& b = B[F.column[e]];
+      const double f = F.value[e];
+      g[0] += f * b[0];
+      g[1] += f * b[1];
+      g[2] += f * b[2];
+    }
+    return g;
+  }
+  Rgb update(std::size_t i, const std::vector<Rgb>& B) const {
+    const Rgb g = gather(i, B);
+    return {{E[i][0] + rho[i][0] * g[0], E[i][1] + rho[i][1] * g[1], E[i][2] + rho[i][2] * g[2]}};
+  }
+  double residual(const std::vector<Rgb>& B) const {
+    if (emitted_power <= 0) return 0.0;
+    const double unbalanced = parallel::ordered_sum(B.size(), 256, [&](std::size_t i) {
+      const Rgb u = update(i, B);
+      return A[i] * (std::fabs(u[0] - B[i][0]) + std::fabs(u[1] - B[i][1]) + std::fabs(u[2] - B[i][2]));
+    });
+    return unbalanced / emitted_power;
+  }
+};
+
+void check_finite(const std::vector<Rgb>& B, const char* solver) {
+  for (std::size_t i = 0; i < B.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      if (!std::isfinite(B[i][k]))
+        throw std::logic_error(std::string(solver) + ": radiosity of patch " + std::to_string(i) +
+                               " channel " + std::to_string(k) + " is " + std::to_string(B[i][k]));
+}
+
+SolveResult gauss_seidel(const System& s, const SolveOptions& o, ProgressCounter& progress) {
+  const std::size_t n = s.A.size();
+  SolveResult r;
+  r.radiosity = s.E;
+  std::vector<Rgb>& B = r.radiosity;
+  while (r.iterations < o.max_iterations) {
+    double change = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Rgb u = s.update(i, B);
+      change += s.A[i] * (std::fabs(u[0] - B[i][0]) + std::fabs(u[1] - B[i][1]) + std::fabs(u[2] - B[i][2]));
+      B[i] = u;
+    }
+    ++r.iterations;
+    // The sweep's change is a cheap proxy; confirm with the true residual.
+    if (s.emitted_power <= 0 || change / s.emitted_power < o.tolerance) {
+      r.residual = s.residual(B);
+      if (r.residual < o.tolerance) {
+        r.converged = true;
+        break;
+      }
+    }
+    progress.add(0);
+  }
+  if (!r.converged) r.residual = s.residual(B);
+  return r;
+}
+
+SolveResult jacobi(const System& s, const SolveOptions& o) {
+  const std::size_t n = s.A.size();
+  SolveResult r;
+  r.radiosity = s.E;
+  std::vector<Rgb> next(n);
+  while (r.iterations < o.max_iterations) {
+    parallel::for_each_index(n, 256, [&](std::size_t i) { next[i] = s.update(i, r.radiosity); });
+    // next - B is exactly the residual of B.
+    const double unbalanced = parallel::ordered_sum(n, 256, [&](std::size_t i) {
+      return s.A[i] * (std::fabs(next[i][0] - r.radiosity[i][0]) + std::fabs(next[i][1] - r.radiosity[i][1]) +
+                       std::fabs(next[i][2] - r.radiosity[i][2]));
+    });
+    r.radiosity.swap(next);
+    ++r.iterations;
+    if (s.emitted_power <= 0 || unbalanced / s.emitted_power < o.tolerance) break;
+  }
+  r.residual = s.residual(r.radiosity);
+  r.converged = r.residual < o.tolerance;
+  return r;
+}
+
+// Southwell / progressive refinement (Cohen et al. 1988): shoot the patch
+// with the most unshot power A_j |dB_j|; with the transposed matrix,
+// B_i += rho_i F_ij dB_j for every i that sees j. The unshot radiosity is
+// exactly the residual, so the stopping test is exact.
+SolveResult southwell(const System& s, const SolveOptions& o) {
+  const std::size_t n = s.A.size();
+  const FormFactorMatrix columns = s.F.transposed();
+  SolveResult r;
+  r.radiosity = s.E;
+  std::vector<Rgb> unshot = s.E;
+  double unshot_power = s.emitted_power;
+  const long long max_shots = static_cast<long long>(o.max_iterations) * static_cast<long long>(std::max<std::size_t>(n, 1));
+  auto power = [&](std::size_t i) {
+    return s.A[i] * (std::fabs(unshot[i][0]) + std::fabs(unshot[i][1]) + std::fabs(unshot[i][2]));
+  };
+  std::vector<double> patch_power(n);
+  for (std::size_t i = 0; i < n; ++i) patch_power[i] = power(i);
+  while (s.emitted_power > 0 && unshot_power / s.emitted_power >= o.tolerance && r.iterations < max_shots) {
+    const std::size_t j = static_cast<std::size_t>(
+        std::max_element(patch_power.begin(), patch_power.end()) - patch_power.begin());
+    const Rgb shot = unshot[j];
+    unshot[j] = {};
+    patch_power[j] = 0;
+    for (std::size_t e = columns.row_start[j]; e < columns.row_start[j + 1]; ++e) {
+      const std::size_t i = columns.column[e];
+      const double f = columns.value[e];
+      for (int k = 0; k < 3; ++k) {
+        const double d = s.rho[i][k] * f * shot[k];
+        r.radiosity[i][k] += d;
+        unshot[i][k] += d;
+      }
+      patch_power[i] = power(i);
+    }
+    ++r.iterations;
+    // Re-summed, not updated incrementally: no drift; the O(n) is the same
+    // as the search for the next shooter.
+    unshot_power = 0;
+    for (double p : patch_power) unshot_power += p;
+  }
+  r.residual = s.residual(r.radiosity);
+  r.converged = r.residual < o.tolerance;
+  return r;
+}
+
+// Dense LU of (I - R F) per channel, for small reference systems only.
+SolveResult direct(const System& s, const SolveOptions& o) {
+  const std::size_t n = s.A.size();
+  if (n > o.direct_limit)
+    throw InputError("--solver", "the direct solver is a dense reference for at most " +
+                                     std::to_string(o.direct_limit) + " patches; this mesh has " +
+                                     std::to_string(n));
+  SolveResult r;
+  r.radiosity.resize(n);
+  for (int k = 0; k < 3; ++k) {
+    Eigen::MatrixXd M = Eigen::MatrixXd::Identity(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
+    Eigen::VectorXd e(static_cast<Eigen::Index>(n));
+    for (std::size_t i = 0; i < n; ++i) {
+      e[static_cast<Eigen::Index>(i)] = s.E[i][k];
+      for (std::size_t q = s.F.row_start[i]; q < s.F.row_start[i + 1]; ++q)
+        M(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(s.F.column[q])) -= s.rho[i][k] * s.F.value[q];
+    }
+    const Eigen::VectorXd b = M.partialPivLu().solve(e);
+    for (std::size_t i = 0; i < n; ++i) r.radiosity[i][k] = b[static_cast<Eigen::Index>(i)];
+  }
+  r.iterations = 1;
+  r.residual = s.residual(r.radiosity);
+  r.converged = true;
+  return r;
+}
+
+}  // namespace
+
+double relative_residual(const FormFactorMatrix& F, const std::vector<double>& areas,
+                         const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,
+                         const std::vector<Rgb>& radiosity) {
+  System s{F, areas, reflectance, emission};
+  for (std::size_t i = 0; i < areas.size(); ++i) s.emitted_power += areas[i] * emission[i].sum();
+  return s.residual(radiosity);
+}
+
+SolveResult solve_radiosity(const FormFactorMatrix& F, const std::vector<double>& areas,
+                            const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,
+                            const SolveOptions& options, const ProgressFn& progress) {
+  for (std::size_t i = 0; i < reflectance.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      if (!(reflectance[i][k] >= 0.0 && reflectance[i][k] < 1.0))
+        throw std::logic_error("solve_radiosity: reflectance " + std::to_string(reflectance[i][k]) +
+                               " of patch " + std::to_string(i) + " outside [0, 1)");
+  System s{F, areas, reflectance, emission};
+  for (std::size_t i = 0; i < areas.size(); ++i) s.emitted_power += areas[i] * emission[i].sum();
+  ProgressCounter counter(progress, "solve", 1);
+  SolveResult r;
+  switch (options.solver) {
+    case SolverKind::GaussSeidel: r = gauss_seidel(s, options, counter); break;
+    case SolverKind::Jacobi: r = jacobi(s, options); break;
+    case SolverKind::Southwell: r = southwell(s, options); break;
+    case SolverKind::Direct: r = direct(s, options); break;
+  }
+  counter.finish();
+  check_finite(r.radiosity, solver_name(options.solver).c_str());
+  return r;
+}
+
+}  // namespace rad

@@ -1,0 +1,50 @@
+// Solvers for the radiosity system B = E + R F B (Buss ch. XI; Cohen &
+// Wallace ch. 5), all three channels at once.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "mesh/geometry.h"
+#include "radiosity/form_factor.h"
+#include "radiosity/progress.h"
+
+namespace rad {
+
+enum class SolverKind { GaussSeidel, Jacobi, Southwell, Direct };
+SolverKind parse_solver(const std::string& name);  // throws InputError on unknown names
+std::string solver_name(SolverKind kind);
+
+struct SolveOptions {
+  SolverKind solver = SolverKind::GaussSeidel;
+  // Stop when the relative residual falls below this (see SolveResult).
+  double tolerance = 1e-4;
+  // Iteration cap: sweeps for Jacobi and Gauss-Seidel, shots / n for Southwell.
+  int max_iterations = 100000;
+  // Largest system the dense reference solver accepts.
+  std::size_t direct_limit = 6000;
+};
+
+struct SolveResult {
+  std::vector<Rgb> radiosity;
+  // Sweeps (Jacobi, Gauss-Seidel), shots (Southwell), 1 (direct).
+  long long iterations = 0;
+  // Relative residual: sum_i A_i |E_i + rho_i sum_j F_ij B_j - B_i| over
+  // sum_i A_i E_i, summed over channels, i.e. the fraction of the emitted
+  // power not yet balanced. The error of B is bounded by residual / (1 - rho_max).
+  double residual = 0;
+  bool converged = false;
+};
+
+// reflectance and emission per patch, areas for the residual's weights.
+// Never returns NaN or Inf (throws std::logic_error with the values instead).
+SolveResult solve_radiosity(const FormFactorMatrix& form_factors, const std::vector<double>& areas,
+                            const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,
+                            const SolveOptions& options, const ProgressFn& progress = {});
+
+// The residual as defined in SolveResult, for any radiosity vector.
+double relative_residual(const FormFactorMatrix& form_factors, const std::vector<double>& areas,
+                         const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,
+                         const std::vector<Rgb>& radiosity);
+
+}  // namespace rad
