@@ -2,6 +2,9 @@
 
 #include <tiny_obj_loader.h>
 
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -20,7 +23,21 @@ struct ObjLines {
   std::vector<int> face_line;
 };
 
-ObjLines scan_obj_lines(const std::string& text) {
+// tinyobjloader reads "nan" or an overflowing 1e400 as some finite number
+// without complaint, so vertex coordinates are checked here, with strtod.
+void check_vertex_numbers(const char* text, const std::string& path, int line) {
+  for (int k = 0; k < 3; ++k) {
+    char* end = nullptr;
+    errno = 0;
+    const double value = std::strtod(text, &end);
+    if (end == text) throw InputError(path, line, "vertex needs three numeric coordinates");
+    if (!std::isfinite(value) || errno == ERANGE || std::fabs(value) > 1e12)
+      throw InputError(path, line, "vertex coordinate is not finite or exceeds 1e12 in magnitude");
+    text = end;
+  }
+}
+
+ObjLines scan_obj_lines(const std::string& text, const std::string& path) {
   ObjLines lines;
   std::istringstream in(text);
   std::string line;
@@ -29,7 +46,10 @@ ObjLines scan_obj_lines(const std::string& text) {
     if (i == std::string::npos || i + 1 >= line.size()) continue;
     const char c0 = line[i], c1 = line[i + 1];
     if (c1 != ' ' && c1 != '\t') continue;
-    if (c0 == 'v') lines.vertex_line.push_back(number);
+    if (c0 == 'v') {
+      lines.vertex_line.push_back(number);
+      check_vertex_numbers(line.c_str() + i + 2, path, number);
+    }
     if (c0 == 'f') lines.face_line.push_back(number);
   }
   return lines;
@@ -73,7 +93,7 @@ std::string read_file(const std::string& path) {
 Scene load_obj(const std::string& path) {
   const std::string text = read_file(path);
   if (text.find_first_not_of(" \t\r\n") == std::string::npos) throw InputError(path, "file is empty");
-  const ObjLines lines = scan_obj_lines(text);
+  const ObjLines lines = scan_obj_lines(text, path);
   const std::string base_dir = std::filesystem::path(path).parent_path().string();
 
   tinyobj::ObjReaderConfig config;

@@ -1,2 +1,28 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
+
+add_library(test_support STATIC support/test_scenes.cpp)
+target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(test_support PUBLIC rad::radiosity rad::mesh GTest::gtest)
+target_compile_definitions(test_support PUBLIC
+  RADIOSITY_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  RADIOSITY_BINARY="$<TARGET_FILE:radiosity_cli>")
+
+# One executable per module, mirroring the libraries.
+function(radiosity_test name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE test_support GTest::gtest_main ${ARGN})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS "unit")
+endfunction()
+
+radiosity_test(threading_test parallel/threading_test.cpp rad::parallel)
+radiosity_test(mesher_test mesh/mesher_test.cpp)
+radiosity_test(obj_loader_test mesh/obj_loader_test.cpp)
+radiosity_test(ply_io_test mesh/ply_io_test.cpp)
+radiosity_test(form_factor_test radiosity/form_factor_test.cpp)
+radiosity_test(solver_test radiosity/solver_test.cpp)
+radiosity_test(scene_solver_test radiosity/scene_solver_test.cpp)
+radiosity_test(render_test radiosity/render_test.cpp)
+radiosity_test(cli_test apps/cli_test.cpp)
+add_dependencies(cli_test radiosity_cli)
+add_dependencies(render_test radiosity_cli)

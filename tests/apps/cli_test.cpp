@@ -1,0 +1,89 @@
+// The command line as a user meets it: help, errors, outputs, report.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "support/test_scenes.h"
+
+namespace rad {
+namespace {
+
+using test::run_cli;
+
+TEST(Cli, HelpDescribesEveryOption) {
+  const auto r = run_cli("solve --help");
+  EXPECT_EQ(r.exit_code, 0);
+  for (const char* option : {"--max-edge", "--solver", "--tolerance", "--threads", "--seed", "--report", "--image",
+                             "--off", "--ascii", "--camera", "--shading", "--quiet"})
+    EXPECT_NE(r.output.find(option), std::string::npos) << option;
+  EXPECT_EQ(run_cli("--help").exit_code, 0);
+  EXPECT_EQ(run_cli("render --help").exit_code, 0);
+}
+
+TEST(Cli, SolveWritesEveryOutputAndAReport) {
+  test::TempDir dir;
+  const auto r = run_cli("solve cornell --max-edge 120 -o " + dir.file("c.ply") + " --off " + dir.file("c.off") +
+                         " --image " + dir.file("c.png") + " --width 32 --height 32 --report " +
+                         dir.file("r.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("patches"), std::string::npos);
+  EXPECT_NE(r.output.find("iterations"), std::string::npos);
+  EXPECT_EQ(dir.entries(), 4u);
+  std::ifstream in(dir.file("r.json"));
+  const nlohmann::json report = nlohmann::json::parse(in);
+  for (const char* key : {"patches", "links", "rays", "iterations", "residual", "threads", "peak_memory_bytes", "stages"})
+    EXPECT_TRUE(report.contains(key)) << key;
+  for (const char* stage : {"load", "mesh", "form_factors", "solve", "render", "write"})
+    EXPECT_TRUE(report["stages"].contains(stage)) << stage;
+  EXPECT_GT(report["patches"].get<int>(), 50);
+  EXPECT_LT(report["residual"].get<double>(), 1e-4);
+}
+
+struct BadCase {
+  std::string name, obj, mtl, extra_args, expected;
+};
+
+// Every bad input: one line "radiosity: error: ..." naming the file, exit
+// code 2, and no output file left behind.
+TEST(Cli, BadInputsGiveOneLineErrorsAndNoFiles) {
+  const std::vector<BadCase> cases = {
+      {"nan", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n", "", "", "scene.obj:3"},
+      {"index", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 9\n", "", "", "scene.obj:4"},
+      {"empty", "", "", "", "empty"},
+      {"reflectance", "mtllib scene.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nusemtl a\nf 1 2 3\n",
+       "newmtl a\nKd 1 0.5 0.5\nKe 1 1 1\n", "", "scene.mtl:2"},
+      {"solver", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--solver magic", "unknown solver"},
+      {"extension", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--image out.gif", "out.gif"},
+  };
+  for (const BadCase& c : cases) {
+    test::TempDir dir;
+    dir.write("scene.obj", c.obj);
+    if (!c.mtl.empty()) dir.write("scene.mtl", c.mtl);
+    const std::size_t before = dir.entries();
+    const auto r = run_cli("solve " + dir.file("scene.obj") + " -o " + dir.file("out.ply") + " " + c.extra_args);
+    EXPECT_EQ(r.exit_code, 2) << c.name << ": " << r.output;
+    EXPECT_EQ(r.output.rfind("radiosity: error: ", 0), 0u) << c.name << ": " << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << c.name << ": " << r.output;
+    EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.name << ": " << r.output;
+    EXPECT_EQ(dir.entries(), before) << c.name << ": an output file was left";
+  }
+  const auto missing = run_cli("solve /no/such/scene.obj");
+  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_NE(missing.output.find("/no/such/scene.obj"), std::string::npos);
+  const auto usage = run_cli("solve cornell --no-such-option");
+  EXPECT_EQ(usage.exit_code, 2);
+  EXPECT_EQ(usage.output.rfind("radiosity: error: ", 0), 0u);
+}
+
+TEST(Cli, SceneWithoutEmittersSolvesToZeroWithAWarning) {
+  test::TempDir dir;
+  dir.write("scene.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n");
+  const auto r = run_cli("solve " + dir.file("scene.obj") + " -o " + dir.file("out.ply"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("warning"), std::string::npos);
+  EXPECT_NE(r.output.find("no emitter"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace rad

@@ -1,0 +1,164 @@
+#include "mesh/mesher.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <set>
+
+#include "mesh/cornell.h"
+#include "support/test_scenes.h"
+
+namespace rad::mesh {
+namespace {
+
+double total_area(const PatchMesh& m, int surface = -1) {
+  double a = 0;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p)
+    if (surface < 0 || m.surface({p}) == static_cast<std::uint32_t>(surface)) a += m.area({p});
+  return a;
+}
+
+double min_angle(const std::array<Vec3, 3>& t) {
+  double best = 180;
+  for (int k = 0; k < 3; ++k) {
+    const Vec3 u = normalize(t[(k + 1) % 3] - t[k]), v = normalize(t[(k + 2) % 3] - t[k]);
+    best = std::min(best, std::acos(std::clamp(dot(u, v), -1.0, 1.0)) * 180 / std::numbers::pi);
+  }
+  return best;
+}
+
+TEST(Mesher, PatchAreasSumToPolygonAreas) {
+  const Scene scene = cornell_box();
+  const PatchMesh m = mesh_scene(scene, {.max_edge = 40});
+  const std::vector<std::uint32_t> surface = polygon_surfaces(scene);
+  std::map<std::uint32_t, double> expected;
+  for (std::size_t i = 0; i < scene.polygons.size(); ++i) expected[surface[i]] += polygon_area(scene.polygons[i].vertices);
+  // Exact for planar polygons; the published left wall is non-planar, and
+  // its curved (mean-value) surface is 3e-6 larger than its projection.
+  for (const auto& [s, area] : expected) {
+    const double tolerance = m.surface_names[s] == "left" ? 1e-5 : 1e-9;
+    EXPECT_NEAR(total_area(m, static_cast<int>(s)), area, tolerance * area) << m.surface_names[s];
+  }
+}
+
+TEST(Mesher, RespectsMaxEdgeAndAngleBound) {
+  MeshStats stats;
+  const PatchMesh m = mesh_scene(cornell_box(), {.max_edge = 50}, &stats);
+  EXPECT_GT(m.patch_count(), 500u);
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const auto t = m.triangle({p});
+    for (int k = 0; k < 3; ++k) EXPECT_LE(length(t[k] - t[(k + 1) % 3]), 50 * (1 + 1e-9));
+    // CGAL's bound B = 0.125 <=> 20.7 degrees; the Cornell box has no input
+    // corner sharper than that.
+    EXPECT_GE(min_angle(t), 20.6) << p;
+  }
+  EXPECT_GE(stats.min_angle_degrees, 20.6);
+  EXPECT_EQ(stats.surfaces, 16u);  // 5 walls, 5 + 5 block faces, the light
+}
+
+TEST(Mesher, NormalsFaceTheFrontSide) {
+  const PatchMesh m = mesh_scene(cornell_box(), {.max_edge = 100});
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    if (m.surface_names[m.surface({p})] == "floor") EXPECT_GT(m.normal({p}).y, 0.999);
+    if (m.surface_names[m.surface({p})] == "light") EXPECT_LT(m.normal({p}).y, -0.999);
+  }
+}
+
+// Two coplanar squares of one material sharing an edge form one surface:
+// their mesh shares vertices along the edge, so the only boundary edges are
+// those of the outer outline, and no vertex lies inside another edge.
+TEST(Mesher, ConformingAcrossSharedEdge) {
+  Scene s;
+  s.source = "two_squares";
+  const auto m0 = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+  test::add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, m0);
+  test::add_polygon(s, {{1, 0, 0}, {2, 0, 0}, {2, 1, 0}, {1, 1, 0}}, m0);
+  const PatchMesh m = mesh_scene(s, {.max_edge = 0.13});
+  EXPECT_EQ(m.surface_count(), 1u);
+  double boundary_length = 0;
+  std::size_t interior_edges_on_seam = 0;
+  std::map<std::pair<std::uint32_t, std::uint32_t>, int> edge_faces;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const auto c = m.corners({p});
+    for (int k = 0; k < 3; ++k) {
+      auto a = c[k].index, b = c[(k + 1) % 3].index;
+      edge_faces[{std::min(a, b), std::max(a, b)}]++;
+    }
+  }
+  for (const auto& [e, faces] : edge_faces) {
+    EXPECT_LE(faces, 2);
+    const Vec3 a = m.position({e.first}), b = m.position({e.second});
+    if (faces == 1) boundary_length += length(b - a);
+    if (faces == 2 && std::fabs(a.x - 1) < 1e-12 && std::fabs(b.x - 1) < 1e-12) ++interior_edges_on_seam;
+  }
+  EXPECT_NEAR(boundary_length, 6.0, 1e-9);  // the 2 x 1 outline, not the seam
+  EXPECT_GT(interior_edges_on_seam, 0u);
+}
+
+TEST(Mesher, DifferentMaterialsOrPlanesAreSeparateSurfaces) {
+  Scene s;
+  s.source = "creases";
+  const auto a = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+  const auto b = test::add_material(s, {{0.2, 0.2, 0.2}}, {});
+  test::add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, a);
+  test::add_polygon(s, {{1, 0, 0}, {2, 0, 0}, {2, 1, 0}, {1, 1, 0}}, b);
+  test::add_polygon(s, {{0, 0, 0}, {0, 0, 1}, {1, 0, 1}, {1, 0, 0}}, a);
+  const PatchMesh m = mesh_scene(s, {.max_edge = 0.3});
+  EXPECT_EQ(m.surface_count(), 3u);
+  // No vertex shared between surfaces.
+  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
+    std::set<std::uint32_t> surfaces;
+    for (PatchId p : m.patches_around({v})) surfaces.insert(m.surface(p));
+    EXPECT_LE(surfaces.size(), 1u);
+  }
+}
+
+TEST(Mesher, ConcavePolygonIsMeshedInsideOnly) {
+  Scene s;
+  s.source = "L";
+  const auto m0 = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+  // An L of area 3.
+  test::add_polygon(s, {{0, 0, 0}, {2, 0, 0}, {2, 1, 0}, {1, 1, 0}, {1, 2, 0}, {0, 2, 0}}, m0);
+  const PatchMesh m = mesh_scene(s, {.max_edge = 0.2});
+  EXPECT_NEAR(total_area(m), 3.0, 1e-9);
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const Vec3 c = m.centroid({p});
+    EXPECT_FALSE(c.x > 1 && c.y > 1) << "patch in the notch at " << c.x << "," << c.y;
+  }
+}
+
+TEST(Mesher, NonPlanarQuadStaysOnItsPolygon) {
+  const Scene scene = cornell_box();
+  const Polygon& left = scene.polygons[3];  // the published, non-planar red wall
+  ASSERT_EQ(left.group, "left");
+  const PatchMesh m = mesh_scene(scene, {.max_edge = 30});
+  const std::vector<std::uint32_t> surface = polygon_surfaces(scene);
+  // Bilinear patch through the four corners: every mesh vertex must lie on
+  // the polygon within the published non-planarity (3.2 mm), and the patch
+  // areas must sum to the polygon's (projected) area.
+  const double area = polygon_area(left.vertices);
+  EXPECT_NEAR(total_area(m, static_cast<int>(surface[3])), area, 1e-5 * area);
+  const Vec3 n = normalize(newell_vector(left.vertices));
+  double lo = 1e9, hi = -1e9;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    if (m.surface({p}) != surface[3]) continue;
+    for (Vec3 v : m.triangle({p})) {
+      const double h = dot(v - left.vertices[0], n);
+      lo = std::min(lo, h);
+      hi = std::max(hi, h);
+    }
+  }
+  double corner_lo = 1e9, corner_hi = -1e9;
+  for (Vec3 v : left.vertices) {
+    corner_lo = std::min(corner_lo, dot(v - left.vertices[0], n));
+    corner_hi = std::max(corner_hi, dot(v - left.vertices[0], n));
+  }
+  EXPECT_GT(corner_hi - corner_lo, 1.0);  // it really is non-planar
+  EXPECT_GE(lo, corner_lo - 1e-9);         // mean value interpolation stays within the corners
+  EXPECT_LE(hi, corner_hi + 1e-9);
+}
+
+}  // namespace
+}  // namespace rad::mesh

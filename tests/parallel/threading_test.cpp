@@ -1,0 +1,69 @@
+#include "parallel/threading.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstring>
+
+#include "parallel/block_partition.h"
+
+namespace rad::parallel {
+namespace {
+
+TEST(Threading, ForChunksVisitsEveryIndexOnce) {
+  for (std::size_t n : {0u, 1u, 7u, 1000u, 1023u}) {
+    std::vector<std::atomic<int>> hits(n);
+    for_chunks(n, 16, [&](std::size_t b, std::size_t e) {
+      EXPECT_LE(e - b, 16u);
+      for (std::size_t i = b; i < e; ++i) hits[i]++;
+    });
+    for (std::size_t i = 0; i < n; ++i) EXPECT_EQ(hits[i].load(), 1) << i;
+  }
+}
+
+// Terms of wildly different magnitude make the sum order-sensitive: any
+// change of order with the thread count would show in the last bits.
+double term(std::size_t i) { return std::sin(static_cast<double>(i)) * std::pow(10.0, static_cast<double>(i % 17)); }
+
+TEST(Threading, OrderedSumIsBitwiseIndependentOfThreadCount) {
+  const std::size_t n = 100000;
+  double reference;
+  {
+    ThreadLimit one(1);
+    EXPECT_EQ(active_threads(), 1);
+    reference = ordered_sum(n, 64, term);
+  }
+  for (int threads : {2, 3, 8}) {
+    for (int repeat = 0; repeat < 5; ++repeat) {
+      ThreadLimit limit(threads);
+      const double sum = ordered_sum(n, 64, term);
+      EXPECT_EQ(std::memcmp(&sum, &reference, sizeof(double)), 0) << threads << " threads: " << sum;
+    }
+  }
+  // And it is the sum: against a plain sequential loop, within rounding.
+  double plain = 0;
+  for (std::size_t i = 0; i < n; ++i) plain += term(i);
+  EXPECT_NEAR(reference, plain, 1e-12 * std::fabs(plain) + 1e6);
+}
+
+TEST(BlockPartition, CoversAllItemsInKeyOrder) {
+  std::vector<std::uint64_t> keys = {5, 3, 9, 3, 1, 7, 2};
+  BlockPartition p(keys, 3);
+  ASSERT_EQ(p.block_count(), 3u);
+  EXPECT_EQ(p.item_count(), keys.size());
+  std::vector<std::uint32_t> expected = {4, 6, 1, 3, 0, 5, 2};
+  EXPECT_EQ(p.order(), expected);
+  EXPECT_EQ(p.block_end(2) - p.block_begin(2), 1);
+}
+
+TEST(BlockPartition, MortonCodeKeepsNeighboursClose) {
+  EXPECT_EQ(morton_code(0, 0, 0), 0u);
+  EXPECT_EQ(morton_code(1, 0, 0), 1u);
+  EXPECT_EQ(morton_code(0, 1, 0), 2u);
+  EXPECT_EQ(morton_code(0, 0, 1), 4u);
+  EXPECT_LT(morton_code(1, 1, 1), morton_code(2, 0, 0));
+}
+
+}  // namespace
+}  // namespace rad::parallel

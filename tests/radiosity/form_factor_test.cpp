@@ -1,0 +1,148 @@
+#include "radiosity/form_factor.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "parallel/threading.h"
+#include "support/test_scenes.h"
+
+namespace rad {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+// dA at the origin (normal +z) to a parallel X x Y rectangle at height 1
+// with one corner straight above: Cohen & Wallace, table 4.1 / Howell C-11.
+double corner_rectangle(double X, double Y) {
+  const double a = std::sqrt(1 + X * X), b = std::sqrt(1 + Y * Y);
+  return (X / a * std::atan(Y / a) + Y / b * std::atan(X / b)) / (2 * kPi);
+}
+
+double point_square(Vec3 x, Vec3 n, Vec3 c0, Vec3 c1, Vec3 c2, Vec3 c3) {
+  return point_triangle_form_factor(x, n, {c0, c1, c2}) + point_triangle_form_factor(x, n, {c0, c2, c3});
+}
+
+TEST(PointTriangle, MatchesTheClosedFormForAParallelSquare) {
+  // Square of side 2 centred 1 above the point, facing down.
+  const double f = point_square({0, 0, 0}, {0, 0, 1}, {-1, -1, 1}, {-1, 1, 1}, {1, 1, 1}, {1, -1, 1});
+  EXPECT_NEAR(f, 4 * corner_rectangle(1, 1), 1e-12);
+  // Off-centre: the rectangle [0, 2] x [0, 3] with its corner above.
+  const double g = point_square({0, 0, 0}, {0, 0, 1}, {0, 0, 1}, {0, 3, 1}, {2, 3, 1}, {2, 0, 1});
+  EXPECT_NEAR(g, corner_rectangle(2, 3), 1e-12);
+}
+
+TEST(PointTriangle, MatchesTheDiskFormulaForAFinePolygon) {
+  // Regular 2000-gon of radius R at height h approximates a disk:
+  // F = R^2 / (R^2 + h^2). The polygon's area deficit is ~ (2 pi / N)^2 / 6.
+  const int N = 2000;
+  const double R = 1.0, h = 1.0;
+  double f = 0;
+  for (int k = 0; k < N; ++k) {
+    const double a0 = 2 * kPi * k / N, a1 = 2 * kPi * (k + 1) / N;
+    f += point_triangle_form_factor({0, 0, 0}, {0, 0, 1},
+                                    {Vec3{0, 0, h}, Vec3{R * std::cos(a1), R * std::sin(a1), h},
+                                     Vec3{R * std::cos(a0), R * std::sin(a0), h}});
+  }
+  EXPECT_NEAR(f, R * R / (R * R + h * h), 1e-5);
+}
+
+TEST(PointTriangle, ZeroWhenBehindOrFacingAway) {
+  const std::array<Vec3, 3> t = {Vec3{-1, -1, 1}, Vec3{-1, 1, 1}, Vec3{1, 1, 1}};  // faces -z
+  EXPECT_GT(point_triangle_form_factor({0, 0, 0}, {0, 0, 1}, t), 0);
+  EXPECT_EQ(point_triangle_form_factor({0, 0, 0}, {0, 0, -1}, t), 0);  // receiver faces away
+  EXPECT_EQ(point_triangle_form_factor({0, 0, 2}, {0, 0, -1}, t), 0);  // behind the triangle
+  // Coplanar: zero.
+  EXPECT_EQ(point_triangle_form_factor({5, 5, 1}, {0, 0, -1}, t), 0);
+}
+
+TEST(PointTriangle, ClipsToTheHemisphere) {
+  // A vertical square straddling the receiver's tangent plane: only the part
+  // above the plane counts, so it must equal its own top half.
+  const double full = point_square({0, 0, 0}, {0, 0, 1}, {-0.5, 1, -1}, {0.5, 1, -1}, {0.5, 1, 1}, {-0.5, 1, 1});
+  const double half = point_square({0, 0, 0}, {0, 0, 1}, {-0.5, 1, 0}, {0.5, 1, 0}, {0.5, 1, 1}, {-0.5, 1, 1});
+  EXPECT_GT(half, 0);
+  EXPECT_NEAR(full, half, 1e-12);
+}
+
+// The estimator's randomness is the placement of the outer sample points; the
+// tolerance is derived from the spread over independent seeds (4 standard
+// errors of the mean), on top of the fixed 1% bound.
+void expect_surface_factor(const mesh::Scene& scene, double max_edge, double analytic) {
+  const int seeds = 6;
+  std::vector<double> estimates;
+  for (int s = 1; s <= seeds; ++s) {
+    const test::Solved solved = test::form_factors_of(scene, max_edge, {.samples = 4, .seed = static_cast<std::uint64_t>(s)});
+    estimates.push_back(test::surface_form_factor(solved, 0, 1));
+  }
+  double mean = 0, var = 0;
+  for (double e : estimates) mean += e / seeds;
+  for (double e : estimates) var += (e - mean) * (e - mean) / (seeds - 1);
+  const double standard_error = std::sqrt(var / seeds);
+  EXPECT_NEAR(estimates[0], analytic, 0.01 * analytic);
+  EXPECT_NEAR(mean, analytic, 4 * standard_error + 2e-4 * analytic)
+      << "standard error " << standard_error;
+}
+
+TEST(FormFactors, ParallelUnitSquaresOneApart) {
+  expect_surface_factor(test::parallel_squares(1.0), 0.15, 0.19982);
+}
+
+TEST(FormFactors, PerpendicularUnitSquaresWithCommonEdge) {
+  expect_surface_factor(test::perpendicular_squares(), 0.15, 0.20004);
+}
+
+TEST(FormFactors, ReciprocityWithinSamplingError) {
+  const test::Solved s = test::form_factors_of(test::perpendicular_squares(), 0.2);
+  // Surface level: A_a F_ab = A_b F_ba (unit areas).
+  EXPECT_NEAR(test::surface_form_factor(s, 0, 1), test::surface_form_factor(s, 1, 0), 0.005);
+  // Entry level: A_i F_ij vs A_j F_ji, relative differences centred on zero.
+  double sum_diff = 0, sum = 0;
+  for (std::size_t i = 0; i < s.patches.size(); ++i)
+    for (std::size_t e = s.F.row_start[i]; e < s.F.row_start[i + 1]; ++e) {
+      const std::size_t j = s.F.column[e];
+      double fji = 0;
+      for (std::size_t q = s.F.row_start[j]; q < s.F.row_start[j + 1]; ++q)
+        if (s.F.column[q] == i) fji = s.F.value[q];
+      sum_diff += s.patches.areas[i] * s.F.value[e] - s.patches.areas[j] * fji;
+      sum += s.patches.areas[i] * s.F.value[e];
+    }
+  EXPECT_LT(std::fabs(sum_diff) / sum, 0.005);
+}
+
+TEST(FormFactors, ClosedCubeRowsSumToOne) {
+  const test::Solved s = test::form_factors_of(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {}), 0.25);
+  for (std::size_t i = 0; i < s.patches.size(); ++i) EXPECT_NEAR(s.F.row_sum(i), 1.0, 0.01) << i;
+  // No patch sees itself or its own (coplanar) face.
+  for (std::size_t i = 0; i < s.patches.size(); ++i)
+    for (std::size_t e = s.F.row_start[i]; e < s.F.row_start[i + 1]; ++e)
+      EXPECT_NE(s.patches.surface[s.F.column[e]], s.patches.surface[i]);
+}
+
+TEST(FormFactors, OccluderBlocksTransfer) {
+  // A blocker between the parallel squares, larger than both: F drops to 0.
+  mesh::Scene scene = test::parallel_squares(1.0);
+  test::add_polygon(scene, {{-1, -1, 0.5}, {2, -1, 0.5}, {2, 2, 0.5}, {-1, 2, 0.5}}, 0, "blocker");
+  const test::Solved s = test::form_factors_of(scene, 0.25);
+  EXPECT_EQ(test::surface_form_factor(s, 0, 1), 0.0);
+}
+
+TEST(FormFactors, RowsDoNotDependOnThreadCount) {
+  const mesh::Scene scene = test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {});
+  FormFactorMatrix reference;
+  {
+    parallel::ThreadLimit one(1);
+    reference = test::form_factors_of(scene, 0.3).F;
+  }
+  for (int threads : {2, 4}) {
+    parallel::ThreadLimit limit(threads);
+    const FormFactorMatrix F = test::form_factors_of(scene, 0.3).F;
+    EXPECT_EQ(F.row_start, reference.row_start);
+    EXPECT_EQ(F.column, reference.column);
+    EXPECT_EQ(F.value, reference.value);
+  }
+}
+
+}  // namespace
+}  // namespace rad

@@ -1,0 +1,76 @@
+#include "radiosity/render.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "mesh/cornell.h"
+#include "mesh/input_error.h"
+#include "radiosity/scene_solver.h"
+#include "support/test_scenes.h"
+
+namespace rad {
+namespace {
+
+TEST(Render, CornellCameraSeesRedLeftGreenRight) {
+  const SceneSolution s = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 100}});
+  const Image img = render_image(s.mesh, mesh::cornell_camera(), {.width = 64, .height = 64});
+  const Rgb left = img.at(3, 32), right = img.at(60, 32);
+  EXPECT_GT(left[0], 2 * left[1]);    // red wall on the left, as published
+  EXPECT_GT(right[1], 2 * right[0]);  // green wall on the right
+  const Rgb light = img.at(32, 9);
+  EXPECT_GT(light[0], 10.0);          // the emitter seen directly: E = 17
+}
+
+TEST(Render, SmoothAndFlatDifferButAgreeOnAverage) {
+  const SceneSolution s = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 100}});
+  const Image smooth = render_image(s.mesh, mesh::cornell_camera(), {.width = 48, .height = 48});
+  const Image flat = render_image(s.mesh, mesh::cornell_camera(), {.width = 48, .height = 48, .shading = Shading::Flat});
+  double diff = 0, mean_s = 0, mean_f = 0;
+  for (std::size_t i = 0; i < smooth.pixels.size(); ++i) {
+    diff += std::fabs(smooth.pixels[i] - flat.pixels[i]);
+    if (smooth.pixels[i] < 5) mean_s += smooth.pixels[i], mean_f += flat.pixels[i];
+  }
+  EXPECT_GT(diff, 0.0);
+  EXPECT_NEAR(mean_s, mean_f, 0.1 * mean_f);
+}
+
+TEST(Render, PngAndExrAreWrittenAtomically) {
+  test::TempDir dir;
+  const SceneSolution s = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 150}});
+  const Image img = render_image(s.mesh, mesh::cornell_camera(), {.width = 32, .height = 24});
+  write_image(img, dir.file("a.png"), 1.0);
+  write_image(img, dir.file("a.exr"), 1.0);
+  EXPECT_EQ(dir.entries(), 2u);
+  const Image exr = read_image(dir.file("a.exr"));
+  ASSERT_EQ(exr.width, 32);
+  ASSERT_EQ(exr.height, 24);
+  for (std::size_t i = 0; i < img.pixels.size(); ++i) EXPECT_NEAR(exr.pixels[i], img.pixels[i], 1e-6);
+  EXPECT_THROW(write_image(img, dir.file("a.bmpx"), 1.0), InputError);
+  EXPECT_THROW(write_image(img, dir.file("missing/a.png"), 1.0), InputError);
+  EXPECT_EQ(dir.entries(), 2u);
+}
+
+// `radiosity render` of a solved PLY gives the image `solve --image` gave.
+TEST(Render, RenderingASolvedPlyReproducesTheSolveImage) {
+  test::TempDir dir;
+  const auto solved = test::run_cli("solve cornell --max-edge 120 --quiet -o " + dir.file("c.ply") + " --image " +
+                                    dir.file("a.png") + " --width 64 --height 64");
+  ASSERT_EQ(solved.exit_code, 0) << solved.output;
+  const auto rendered = test::run_cli("render " + dir.file("c.ply") + " --quiet --camera 278 273 -800 278 273 0 0 1 0 " +
+                                      std::to_string(2 * std::atan(12.5 / 35) * 180 / 3.14159265358979) +
+                                      " --width 64 --height 64 -o " + dir.file("b.png"));
+  ASSERT_EQ(rendered.exit_code, 0) << rendered.output;
+  const Image a = read_image(dir.file("a.png")), b = read_image(dir.file("b.png"));
+  ASSERT_EQ(a.pixels.size(), b.pixels.size());
+  double worst = 0;
+  for (std::size_t i = 0; i < a.pixels.size(); ++i) worst = std::max(worst, double(std::fabs(a.pixels[i] - b.pixels[i])));
+  // Float vertex positions in the PLY may move an edge pixel by a sample.
+  EXPECT_LT(worst, 0.5);
+  double mean = 0;
+  for (std::size_t i = 0; i < a.pixels.size(); ++i) mean += std::fabs(a.pixels[i] - b.pixels[i]) / a.pixels.size();
+  EXPECT_LT(mean, 2.0 / 255);
+}
+
+}  // namespace
+}  // namespace rad

@@ -1,0 +1,69 @@
+#include "radiosity/scene_solver.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+
+#include "mesh/cornell.h"
+#include "support/test_scenes.h"
+
+namespace rad {
+namespace {
+
+// Area-weighted mean radiosity per surface name.
+std::map<std::string, Rgb> surface_means(const mesh::PatchMesh& m) {
+  std::map<std::string, Rgb> sum;
+  std::map<std::string, double> area;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const std::string& name = m.surface_names[m.surface({p})];
+    sum[name] = sum[name] + m.radiosity({p}) * m.area({p});
+    area[name] += m.area({p});
+  }
+  for (auto& [name, s] : sum) s = s * (1.0 / area[name]);
+  return sum;
+}
+
+TEST(CornellBox, ColourBleedsFromTheSideWalls) {
+  const SceneSolution s = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 60}});
+  EXPECT_TRUE(s.solve.converged);
+  // Floor strips next to the red (x ~ 550) and green (x = 0) walls.
+  Rgb near_red, near_green;
+  for (std::uint32_t p = 0; p < s.mesh.patch_count(); ++p) {
+    if (s.mesh.surface_names[s.mesh.surface({p})] != "floor") continue;
+    const Vec3 c = s.mesh.centroid({p});
+    if (c.z < 50) continue;  // away from the open front
+    if (c.x > 480) near_red = near_red + s.mesh.radiosity({p}) * s.mesh.area({p});
+    if (c.x < 70) near_green = near_green + s.mesh.radiosity({p}) * s.mesh.area({p});
+  }
+  EXPECT_GT(near_red[0] / near_red[1], 1.1 * near_green[0] / near_green[1]);
+  EXPECT_GT(near_green[1] / near_green[0], 1.1 * near_red[1] / near_red[0]);
+  // Everything lit is finite and the light itself is brightest.
+  const auto means = surface_means(s.mesh);
+  for (const auto& [name, b] : means)
+    if (name != "light") EXPECT_LT(b.max(), means.at("light").max()) << name;
+}
+
+TEST(CornellBox, SameAnswerTranslatedFarFromTheOrigin) {
+  const mesh::Scene base = mesh::cornell_box();
+  mesh::Scene far = base;
+  for (mesh::Polygon& p : far.polygons)
+    for (Vec3& v : p.vertices) v += Vec3{1e6, -1e6, 1e6};
+  const SceneSolveOptions options{.mesh = {.max_edge = 80}};
+  const auto a = surface_means(solve_scene(base, options).mesh);
+  const auto b = surface_means(solve_scene(far, options).mesh);
+  for (const auto& [name, rgb] : a)
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(b.at(name)[k], rgb[k], 0.005 * rgb[k] + 1e-9) << name << " " << k;
+}
+
+TEST(CornellBox, ReportsCountsAndStages) {
+  const SceneSolution s = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 100}});
+  EXPECT_EQ(s.mesh_stats.patches, s.mesh.patch_count());
+  EXPECT_GT(s.links, s.mesh.patch_count());
+  EXPECT_LT(s.links, s.mesh.patch_count() * s.mesh.patch_count());  // sparse: not every pair
+  EXPECT_GT(s.rays, 0u);
+  for (const char* stage : {"mesh", "form_factors", "solve"}) EXPECT_TRUE(s.stage_seconds.contains(stage));
+}
+
+}  // namespace
+}  // namespace rad

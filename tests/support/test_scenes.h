@@ -1,0 +1,61 @@
+// Small scenes with known answers, built in code, and helpers shared by tests.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "mesh/patch_mesh.h"
+#include "mesh/scene.h"
+#include "radiosity/form_factor.h"
+#include "radiosity/patch_set.h"
+
+namespace rad::test {
+
+// Adds a material and returns its index.
+std::uint32_t add_material(mesh::Scene& scene, Rgb reflectance, Rgb emission, const std::string& name = "m");
+// Adds a polygon with the given corners (counter-clockwise from the front).
+void add_polygon(mesh::Scene& scene, std::vector<Vec3> corners, std::uint32_t material,
+                 const std::string& group = "");
+
+// Unit squares facing each other, one unit apart (F = 0.19982).
+mesh::Scene parallel_squares(double gap = 1.0);
+// Unit squares at a right angle with a common edge (F = 0.20004).
+mesh::Scene perpendicular_squares();
+// Closed cube of side `size`, each face a separate polygon facing inward,
+// all with the given reflectance and emission.
+mesh::Scene closed_cube(double size, Rgb reflectance, Rgb emission);
+
+struct Solved {
+  mesh::PatchMesh mesh;
+  PatchSet patches;
+  FormFactorMatrix F;
+  FormFactorStats stats;
+};
+Solved form_factors_of(const mesh::Scene& scene, double max_edge, FormFactorOptions options = {});
+
+// Area-weighted form factor from surface a to surface b: sum_{i in a, j in b} A_i F_ij / A_a.
+double surface_form_factor(const Solved& s, std::uint32_t a, std::uint32_t b);
+
+// A fresh empty folder under the system temp dir, removed by the destructor.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  const std::string& path() const { return path_; }
+  std::string file(const std::string& name) const { return path_ + "/" + name; }
+  void write(const std::string& name, const std::string& text) const;
+  // Number of entries in the folder (to check that nothing was left behind).
+  std::size_t entries() const;
+
+ private:
+  std::string path_;
+};
+
+struct CommandResult {
+  int exit_code = 0;
+  std::string output;  // stdout and stderr together
+};
+// Runs the radiosity binary with the given arguments (shell words).
+CommandResult run_cli(const std::string& arguments);
+
+}  // namespace rad::test
