@@ -1,5 +1,10 @@
 #include "mesh/mesher.h"
 
+// Before any CGAL header: CGAL's containers allocate from a monotonic arena
+// (see monotonic_arena.h for why).
+#include "mesh/monotonic_arena.h"
+#define CGAL_ALLOCATOR(T) rad::mesh::detail::ArenaAllocator<T>
+
 #include <CGAL/Constrained_Delaunay_triangulation_2.h>
 #include <CGAL/Delaunay_mesh_face_base_2.h>
 #include <CGAL/Delaunay_mesh_size_criteria_2.h>
@@ -27,18 +32,25 @@ using Tds = CGAL::Triangulation_data_structure_2<VertexBase, FaceBase>;
 using Cdt = CGAL::Constrained_Delaunay_triangulation_2<Kernel, Tds, CGAL::Exact_predicates_tag>;
 using Point2 = Cdt::Point;
 
+// The plane of a surface, with 2D coordinates on an integer grid of
+// `unit` = about extent / 2^30. Snapping the outline to that grid makes CGAL see
+// exactly the same input for a translated or scaled copy of the scene (its
+// predicates are exact), so the mesh does not depend on where the scene is.
 struct Frame {
   Vec3 origin, u, v, n;
+  double unit = 1;
   Point2 project(Vec3 p) const {
     const Vec3 d = p - origin;
-    return {dot(d, u), dot(d, v)};
+    return {std::round(dot(d, u) / unit), std::round(dot(d, v) / unit)};
   }
   double height(Vec3 p) const { return dot(p - origin, n); }
-  Vec3 lift(double x, double y, double h) const { return origin + u * x + v * y + n * h; }
+  Vec3 lift(double x, double y, double h) const { return origin + u * (x * unit) + v * (y * unit) + n * h; }
 };
 
-Frame make_frame(Vec3 normal, Vec3 origin) {
+Frame make_frame(Vec3 normal, Vec3 origin, double extent) {
   Frame f;
+  // A power of two, so that rounding noise in `extent` cannot change it.
+  f.unit = std::ldexp(1.0, std::ilogb(extent > 0 ? extent : 1.0) - 29);
   f.n = normalize(normal);
   const Vec3 helper = std::fabs(f.n.x) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
   f.u = normalize(cross(helper, f.n));
@@ -239,8 +251,13 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     mesh.surface_names[s] = first.group.empty() ? material.name : first.group;
     Vec3 normal{};
     for (std::uint32_t p : polys) normal += newell_vector(scene.polygons[p].vertices);
-    const Frame frame = make_frame(normal, first.vertices.front());
+    double extent = 0;
+    for (std::uint32_t p : polys)
+      for (Vec3 v : scene.polygons[p].vertices) extent = std::max(extent, length(v - first.vertices.front()));
+    const Frame frame = make_frame(normal, first.vertices.front(), extent);
 
+    detail::MonotonicArena arena;
+    const detail::ArenaScope arena_scope(arena);
     Cdt cdt;
     std::vector<Polygon2> outlines;
     bool any_height = false;
@@ -278,7 +295,7 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
         const double local = options.size_field(frame.lift(x, y, 0), surface_id);
         if (local > 0) size = std::min(size, local);
       }
-      return size;
+      return size / frame.unit;
     });
     CGAL::refine_Delaunay_mesh_2(cdt, seeds.begin(), seeds.end(), criteria, false);
 

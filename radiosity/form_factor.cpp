@@ -112,20 +112,48 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
     }
     std::vector<Entry>& row = rows[i];
     std::uint64_t cast = 0;
+    const Vec3 ci = patches.centroids[i], ni = patches.normals[i];
     for (std::size_t j = 0; j < n; ++j) {
       if (j == i) continue;
       if (!in_front(patches, i, j, plane_tolerance) || !in_front(patches, j, i, plane_tolerance)) continue;
       SampleStream pair_rng(options.seed, i, j + 1);
-      double sum = 0.0;
-      for (int k = 0; k < samples; ++k) {
-        const double f = point_triangle_form_factor(points[k], patches.normals[i], patches.triangles[j]);
-        if (f <= 0.0) continue;
-        const Vec3 target = sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) +
-                            patches.normals[j] * lift;
+      const Vec3 nj = patches.normals[j];
+      const Vec3 separation = patches.centroids[j] - ci;
+      const double near2 = options.near_distance * options.near_distance * (patches.areas[i] + patches.areas[j]);
+      double estimate = 0.0;
+      if (dot(separation, separation) < near2) {
+        double sum = 0.0;
+        for (int k = 0; k < samples; ++k) {
+          const double f = point_triangle_form_factor(points[k], ni, patches.triangles[j]);
+          if (f <= 0.0) continue;
+          const Vec3 target =
+              sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) + nj * lift;
+          ++cast;
+          if (!rays.occluded(lifted[k], target)) sum += f;
+        }
+        estimate = sum / samples;
+      } else {
+        // The kernel at the receiver's strata paired with strata of j (cheap,
+        // averages the kernel's variation over both patches); visibility from
+        // one of those pairs, chosen per pair so that the strata are used evenly.
+        const int shadow_k = static_cast<int>((j + i) % static_cast<std::size_t>(samples));
+        double kernel_sum = 0.0;
+        Vec3 shadow_target{};
+        for (int k = 0; k < samples; ++k) {
+          const auto u = stratified_2d(k, samples, pair_rng);
+          const Vec3 y = sample_triangle(patches.triangles[j], u[0], u[1]);
+          const Vec3 d = y - points[k];
+          const double r2 = dot(d, d);
+          const double cos_i = dot(ni, d), cos_j = -dot(nj, d);
+          if (cos_i > 0.0 && cos_j > 0.0) kernel_sum += cos_i * cos_j / (r2 * r2);
+          if (k == shadow_k) shadow_target = y + nj * lift;
+        }
+        if (kernel_sum <= 0.0) continue;
         ++cast;
-        if (!rays.occluded(lifted[k], target)) sum += f;
+        if (!rays.occluded(lifted[shadow_k], shadow_target))
+          estimate = kernel_sum * patches.areas[j] / (std::numbers::pi * samples);
       }
-      if (sum > 0.0) row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(sum / samples)});
+      if (estimate > 0.0) row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(estimate)});
     }
     row_rays[i] = cast;
     counter.add(1);

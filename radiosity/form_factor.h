@@ -35,9 +35,15 @@ struct FormFactorMatrix {
 };
 
 struct FormFactorOptions {
-  // Sample points per receiver patch (stratified, jittered); each one gets
-  // the exact point-to-triangle factor times a visibility ray.
+  // Sample points per receiver patch (stratified, jittered). Near pairs use
+  // all of them, each with the exact point-to-triangle factor and a
+  // visibility ray; far pairs use one of them (see near_distance).
   int samples = 4;
+  // Pairs whose centroids are closer than near_distance * sqrt(A_i + A_j)
+  // are "near". Far pairs use one jittered point on each patch and the
+  // point-to-point kernel cos cos A_j / (pi r^2): unbiased, with a relative
+  // spread of about the patch size over the distance (< 1/near_distance).
+  double near_distance = 3.0;
   std::uint64_t seed = 1;
 };
 
@@ -46,13 +52,15 @@ struct FormFactorStats {
   std::size_t entries = 0;
 };
 
-// F_ij = (1/A_i) int_{A_i} int_{A_j} cos phi_i cos phi_j V / (pi r^2) dA_j dA_i,
-// estimated as the mean over jittered points x_k on patch i of the analytic
+// F_ij = (1/A_i) int_{A_i} int_{A_j} cos phi_i cos phi_j V / (pi r^2) dA_j dA_i.
+// Near pairs: the mean over jittered points x_k on patch i of the analytic
 // point-to-triangle factor F(x_k -> j) times the visibility V(x_k, y_k) of a
-// jittered point y_k on j (one Embree occlusion ray). The analytic inner
+// jittered point y_k on j (one Embree occlusion ray); the analytic inner
 // integral removes the 1/r^2 singularity of the point-to-point formula for
-// close patches; the outer integral is smooth. Rows run in parallel, each a
-// function of (seed, i) only.
+// close and touching patches. Far pairs: one point x (a stratum of i picked
+// by j), one point y on j, the differential kernel times V(x, y), an
+// unbiased one-sample estimate whose spread is small at that distance. Rows
+// run in parallel, each a function of (seed, i) only.
 FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& rays,
                                       const FormFactorOptions& options, FormFactorStats* stats,
                                       const ProgressFn& progress = {});
