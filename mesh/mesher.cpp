@@ -312,12 +312,22 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
       // On the outline itself (point_in_polygon is half-open): nearest polygon.
       return mean_value_height(outlines.front(), q.x(), q.y());
     };
+    std::map<std::pair<double, double>, Vec3> corners;
+    for (std::uint32_t p : polys)
+      for (Vec3 v : scene.polygons[p].vertices) {
+        const Point2 q = frame.project(v);
+        corners.emplace(std::pair{q.x(), q.y()}, v);
+      }
     std::map<Cdt::Vertex_handle, VertexId> vertex_ids;
     auto vertex_of = [&](Cdt::Vertex_handle vh) {
       auto it = vertex_ids.find(vh);
       if (it != vertex_ids.end()) return it->second;
       const Point2& q = vh->point();
-      const VertexId id = mesh.add_vertex(frame.lift(q.x(), q.y(), height_at(q)));
+      // Input corners keep their exact 3D position; points CGAL added are
+      // lifted from the grid onto the polygon.
+      auto corner = corners.find({q.x(), q.y()});
+      const VertexId id = mesh.add_vertex(corner != corners.end() ? corner->second
+                                                                   : frame.lift(q.x(), q.y(), height_at(q)));
       vertex_ids.emplace(vh, id);
       return id;
     };

@@ -35,10 +35,11 @@ TEST(Mesher, PatchAreasSumToPolygonAreas) {
   const std::vector<std::uint32_t> surface = polygon_surfaces(scene);
   std::map<std::uint32_t, double> expected;
   for (std::size_t i = 0; i < scene.polygons.size(); ++i) expected[surface[i]] += polygon_area(scene.polygons[i].vertices);
-  // Exact for planar polygons; the published left wall is non-planar, and
-  // its curved (mean-value) surface is 3e-6 larger than its projection.
+  // Planar polygons: exact up to the mesher's 2^-29 grid; the published left
+  // wall is non-planar, and its curved (mean-value) surface is 3e-6 larger
+  // than its projection.
   for (const auto& [s, area] : expected) {
-    const double tolerance = m.surface_names[s] == "left" ? 1e-5 : 1e-9;
+    const double tolerance = m.surface_names[s] == "left" ? 1e-5 : 1e-8;
     EXPECT_NEAR(total_area(m, static_cast<int>(s)), area, tolerance * area) << m.surface_names[s];
   }
 }

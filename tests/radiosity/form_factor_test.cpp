@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include "parallel/threading.h"
@@ -80,6 +81,8 @@ void expect_surface_factor(const mesh::Scene& scene, double max_edge, double ana
   for (double e : estimates) mean += e / seeds;
   for (double e : estimates) var += (e - mean) * (e - mean) / (seeds - 1);
   const double standard_error = std::sqrt(var / seeds);
+  std::printf("[ measured ] seed 1: %.6f, mean of %d seeds: %.6f +- %.6f, analytic %.5f, error of seed 1: %.2e\n",
+              estimates[0], seeds, mean, standard_error, analytic, std::fabs(estimates[0] - analytic) / analytic);
   EXPECT_NEAR(estimates[0], analytic, 0.01 * analytic);
   EXPECT_NEAR(mean, analytic, 4 * standard_error + 2e-4 * analytic)
       << "standard error " << standard_error;
