@@ -247,7 +247,7 @@ int main(int argc, char** argv) {
   auto* solve_cmd = app.add_subcommand("solve", "Mesh a scene, compute form factors, solve, write results");
   solve_cmd->add_option("scene", solve.scene, "'cornell' (built-in Cornell box) or an OBJ file")->required();
   solve_cmd->add_option("--max-edge", solve.max_edge, "Longest patch edge (default: scene diagonal / 20)");
-  solve_cmd->add_option("--solver", solve.solver, "gauss-seidel, jacobi, southwell or direct (dense, small n)")
+  solve_cmd->add_option("--solver", solve.solver, "gauss-seidel, block-gauss-seidel (parallel), jacobi, southwell or direct (dense, small n)")
       ->capture_default_str();
   solve_cmd->add_option("--tolerance", solve.tolerance, "Relative residual (unbalanced / emitted power) to stop at")
       ->capture_default_str();

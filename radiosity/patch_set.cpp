@@ -1,5 +1,10 @@
 #include "radiosity/patch_set.h"
 
+#include <algorithm>
+#include <cmath>
+
+#include "parallel/block_partition.h"
+
 namespace rad {
 
 PatchSet PatchSet::from_mesh(const mesh::PatchMesh& mesh) {
@@ -29,6 +34,22 @@ PatchSet PatchSet::from_mesh(const mesh::PatchMesh& mesh) {
     set.surface[i] = mesh.surface(p);
   }
   return set;
+}
+
+std::vector<std::uint64_t> spatial_keys(const PatchSet& patches) {
+  Box3 box;
+  for (Vec3 c : patches.centroids) box.extend(c);
+  const Vec3 size = box.hi - box.lo;
+  const double extent = std::max({size.x, size.y, size.z, 1e-300});
+  std::vector<std::uint64_t> keys(patches.size());
+  auto cell = [&](double v, double lo) {
+    return static_cast<std::uint32_t>(std::clamp((v - lo) / extent, 0.0, 1.0) * ((1 << 21) - 1));
+  };
+  for (std::size_t i = 0; i < patches.size(); ++i) {
+    const Vec3 c = patches.centroids[i];
+    keys[i] = parallel::morton_code(cell(c.x, box.lo.x), cell(c.y, box.lo.y), cell(c.z, box.lo.z));
+  }
+  return keys;
 }
 
 }  // namespace rad

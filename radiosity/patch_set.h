@@ -25,4 +25,8 @@ struct PatchSet {
   static PatchSet from_mesh(const mesh::PatchMesh& mesh);
 };
 
+// Morton codes of the patch centroids on a 2^21 grid over the scene: sorting
+// by them groups nearby patches (for block partitions).
+std::vector<std::uint64_t> spatial_keys(const PatchSet& patches);
+
 }  // namespace rad

@@ -40,8 +40,11 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
   solution.stage_seconds["form_factors"] = clock.seconds();
 
   clock.restart();
+  SolveOptions solve_options = options.solve;
+  if (solve_options.solver == SolverKind::BlockGaussSeidel && solve_options.block_keys.empty())
+    solve_options.block_keys = spatial_keys(patches);
   solution.solve = solve_radiosity(F, patches.areas, patches.reflectance, patches.emission,
-                                   options.solve, progress);
+                                   solve_options, progress);
   for (std::uint32_t i = 0; i < patches.size(); ++i)
     solution.mesh.set_radiosity({i}, solution.solve.radiosity[i]);
   average_vertex_radiosity(solution.mesh);

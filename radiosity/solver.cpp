@@ -6,21 +6,25 @@
 #include <stdexcept>
 
 #include "mesh/input_error.h"
+#include "parallel/block_partition.h"
 #include "parallel/threading.h"
 
 namespace rad {
 
 SolverKind parse_solver(const std::string& name) {
   if (name == "gauss-seidel") return SolverKind::GaussSeidel;
+  if (name == "block-gauss-seidel") return SolverKind::BlockGaussSeidel;
   if (name == "jacobi") return SolverKind::Jacobi;
   if (name == "southwell") return SolverKind::Southwell;
   if (name == "direct") return SolverKind::Direct;
-  throw InputError("--solver", "unknown solver '" + name + "' (gauss-seidel, jacobi, southwell, direct)");
+  throw InputError("--solver", "unknown solver '" + name +
+                                   "' (gauss-seidel, block-gauss-seidel, jacobi, southwell, direct)");
 }
 
 std::string solver_name(SolverKind kind) {
   switch (kind) {
     case SolverKind::GaussSeidel: return "gauss-seidel";
+    case SolverKind::BlockGaussSeidel: return "block-gauss-seidel";
     case SolverKind::Jacobi: return "jacobi";
     case SolverKind::Southwell: return "southwell";
     case SolverKind::Direct: return "direct";
@@ -70,6 +74,15 @@ void check_finite(const std::vector<Rgb>& B, const char* solver) {
                                " channel " + std::to_string(k) + " is " + std::to_string(B[i][k]));
 }
 
+// After a sweep: the sweep's change is a cheap proxy for the residual;
+// confirm with the true residual. Returns true when converged.
+bool converged_after_sweep(const System& s, const SolveOptions& o, double change, SolveResult& r) {
+  if (s.emitted_power > 0 && change / s.emitted_power >= o.tolerance) return false;
+  r.residual = s.residual(r.radiosity);
+  r.converged = r.residual < o.tolerance;
+  return r.converged;
+}
+
 SolveResult gauss_seidel(const System& s, const SolveOptions& o, ProgressCounter& progress) {
   const std::size_t n = s.A.size();
   SolveResult r;
@@ -83,17 +96,56 @@ SolveResult gauss_seidel(const System& s, const SolveOptions& o, ProgressCounter
       B[i] = u;
     }
     ++r.iterations;
-    // The sweep's change is a cheap proxy; confirm with the true residual.
-    if (s.emitted_power <= 0 || change / s.emitted_power < o.tolerance) {
-      r.residual = s.residual(B);
-      if (r.residual < o.tolerance) {
-        r.converged = true;
-        break;
-      }
-    }
+    if (converged_after_sweep(s, o, change, r)) return r;
     progress.add(0);
   }
-  if (!r.converged) r.residual = s.residual(B);
+  r.residual = s.residual(B);
+  return r;
+}
+
+// Block Gauss-Seidel, transposed from the textbook layout: the blocks are
+// swept in order (Gauss-Seidel between blocks) and the rows of one block are
+// updated in parallel from the values at the block's start (Jacobi inside a
+// block). A block holds spatially adjacent patches (Morton order), mostly
+// coplanar ones that do not see each other (F = 0), so the lag inside a block
+// costs little: on the Cornell box, blocks of 32 need 1.15x the sweeps of
+// serial Gauss-Seidel, where Jacobi between blocks needed 1.3-1.6x
+// (docs/performance.md).
+// Each row is written by one task from values fixed before the block, so the
+// result does not depend on the thread count.
+SolveResult block_gauss_seidel(const System& s, const SolveOptions& o) {
+  const std::size_t n = s.A.size();
+  std::vector<std::uint64_t> keys = o.block_keys;
+  if (keys.size() != n) {
+    keys.resize(n);
+    for (std::size_t i = 0; i < n; ++i) keys[i] = i;
+  }
+  const parallel::BlockPartition blocks(keys, o.block_size);
+  SolveResult r;
+  r.radiosity = s.E;
+  std::vector<Rgb>& B = r.radiosity;
+  std::vector<Rgb> updated(o.block_size);
+  std::vector<double> row_change(o.block_size);
+  while (r.iterations < o.max_iterations) {
+    double change = 0.0;
+    for (std::size_t b = 0; b < blocks.block_count(); ++b) {
+      const std::uint32_t* rows = blocks.block_begin(b);
+      const std::size_t count = static_cast<std::size_t>(blocks.block_end(b) - rows);
+      parallel::for_each_index(count, 8, [&](std::size_t k) {
+        const std::size_t i = rows[k];
+        updated[k] = s.update(i, B);
+        row_change[k] = s.A[i] * (std::fabs(updated[k][0] - B[i][0]) + std::fabs(updated[k][1] - B[i][1]) +
+                                  std::fabs(updated[k][2] - B[i][2]));
+      });
+      for (std::size_t k = 0; k < count; ++k) {
+        B[rows[k]] = updated[k];
+        change += row_change[k];
+      }
+    }
+    ++r.iterations;
+    if (converged_after_sweep(s, o, change, r)) return r;
+  }
+  r.residual = s.residual(B);
   return r;
 }
 
@@ -212,6 +264,7 @@ SolveResult solve_radiosity(const FormFactorMatrix& F, const std::vector<double>
   SolveResult r;
   switch (options.solver) {
     case SolverKind::GaussSeidel: r = gauss_seidel(s, options, counter); break;
+    case SolverKind::BlockGaussSeidel: r = block_gauss_seidel(s, options); break;
     case SolverKind::Jacobi: r = jacobi(s, options); break;
     case SolverKind::Southwell: r = southwell(s, options); break;
     case SolverKind::Direct: r = direct(s, options); break;

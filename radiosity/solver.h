@@ -2,6 +2,7 @@
 // Wallace ch. 5), all three channels at once.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -11,7 +12,7 @@
 
 namespace rad {
 
-enum class SolverKind { GaussSeidel, Jacobi, Southwell, Direct };
+enum class SolverKind { GaussSeidel, BlockGaussSeidel, Jacobi, Southwell, Direct };
 SolverKind parse_solver(const std::string& name);  // throws InputError on unknown names
 std::string solver_name(SolverKind kind);
 
@@ -23,6 +24,11 @@ struct SolveOptions {
   int max_iterations = 100000;
   // Largest system the dense reference solver accepts.
   std::size_t direct_limit = 6000;
+  // Block Gauss-Seidel: patches in spatially coherent blocks (Morton order of
+  // their centroids, see block_keys), Gauss-Seidel inside a block, Jacobi
+  // between blocks, blocks in parallel. Without keys, patch order is used.
+  std::vector<std::uint64_t> block_keys;
+  std::size_t block_size = 32;
 };
 
 struct SolveResult {

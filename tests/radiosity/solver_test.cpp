@@ -5,6 +5,8 @@
 #include <cmath>
 
 #include "mesh/cornell.h"
+#include "parallel/threading.h"
+#include "radiosity/patch_set.h"
 #include "support/test_scenes.h"
 
 namespace rad {
@@ -85,6 +87,35 @@ TEST(Solvers, NoEmitterSolvesToZero) {
 }
 
 TEST(Solvers, UnknownNameIsAnInputError) { EXPECT_ANY_THROW(parse_solver("conjugate")); }
+
+}  // namespace
+}  // namespace rad
+
+namespace rad {
+namespace {
+
+TEST(BlockGaussSeidel, AgreesWithSerialGaussSeidelAndDirect) {
+  const test::Solved s = test::form_factors_of(mesh::cornell_box(), 110);
+  const auto keys = spatial_keys(s.patches);
+  const SolveResult direct = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission,
+                                             {.solver = SolverKind::Direct});
+  const SolveResult serial = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission,
+                                             {.solver = SolverKind::GaussSeidel, .tolerance = 1e-9});
+  for (int repeat = 0; repeat < 3; ++repeat) {
+    for (int threads : {1, 2, 8}) {
+      parallel::ThreadLimit limit(threads);
+      const SolveResult blocked =
+          solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission,
+                          {.solver = SolverKind::BlockGaussSeidel, .tolerance = 1e-9, .block_keys = keys});
+      EXPECT_TRUE(blocked.converged);
+      // Converges in no more than ~1.5x the serial sweeps.
+      EXPECT_LE(blocked.iterations, (serial.iterations * 3 + 1) / 2);
+      for (std::size_t i = 0; i < direct.radiosity.size(); ++i)
+        for (int k = 0; k < 3; ++k)
+          EXPECT_NEAR(blocked.radiosity[i][k], direct.radiosity[i][k], 1e-4 * std::max(direct.radiosity[i][k], 1e-3));
+    }
+  }
+}
 
 }  // namespace
 }  // namespace rad
