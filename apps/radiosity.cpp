@@ -17,6 +17,7 @@
 #include "mesh/ply_io.h"
 #include "mesh/scene.h"
 #include "parallel/threading.h"
+#include "radiosity/reference.h"
 #include "radiosity/render.h"
 #include "radiosity/scene_solver.h"
 #include "radiosity/shading.h"
@@ -57,6 +58,14 @@ struct SolveArgs {
   int threads = 0;
   std::uint64_t seed = 1;
   OutputArgs out;
+};
+
+struct ReferenceArgs {
+  std::string scene, points, output;
+  int samples = 4096;
+  std::uint64_t seed = 1;
+  int threads = 0;
+  bool quiet = false;
 };
 
 struct RenderArgs {
@@ -213,6 +222,32 @@ int run_render(const RenderArgs& args) {
   return 0;
 }
 
+int run_reference(const ReferenceArgs& args) {
+  check_extension(args.output, {".csv"}, "-o");
+  if (args.samples < 1) throw InputError("--samples", "must be positive");
+  parallel::ThreadLimit threads(args.threads);
+  app::ProgressBar bar(!args.quiet);
+  Stopwatch clock;
+  const mesh::Scene scene = mesh::load_scene(args.scene);
+  for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
+  const auto points = read_points(args.points);
+  const auto estimates = estimate_radiosity(scene, points,
+                                            {.samples = args.samples, .seed = args.seed, .points_file = args.points},
+                                            [&](std::string_view s, double f) { bar.update(s, f); });
+  bar.clear();
+  write_reference_csv(estimates, args.output);
+  if (!args.quiet) {
+    double worst = 0;
+    for (const auto& e : estimates)
+      for (int c = 0; c < 3; ++c)
+        if (e.radiosity[c] > 0) worst = std::max(worst, e.standard_error[c] / e.radiosity[c]);
+    fmt::print("reference: {} points, {} paths each, largest relative standard error {:.2g}, {:.2f}s on {} threads\n",
+               estimates.size(), args.samples, worst, clock.seconds(), parallel::active_threads());
+    fmt::print("wrote {}\n", args.output);
+  }
+  return 0;
+}
+
 void add_output_options(CLI::App* cmd, OutputArgs& o, bool image_is_main) {
   if (image_is_main) {
     cmd->add_option("-o,--output", o.image, "Output image (.png: 8-bit sRGB after exposure; .exr: linear float)")
@@ -261,6 +296,17 @@ int main(int argc, char** argv) {
   render_cmd->add_option("ply", render.ply, "A PLY written by 'radiosity solve'")->required();
   add_output_options(render_cmd, render.out, true);
 
+  ReferenceArgs reference;
+  auto* reference_cmd = app.add_subcommand(
+      "reference", "Unbiased path-traced radiosity at given surface points, with standard errors (a check)");
+  reference_cmd->add_option("scene", reference.scene, "'cornell' or an OBJ file")->required();
+  reference_cmd->add_option("--points", reference.points, "Points, one per line: x y z [nx ny nz]; # comments")->required();
+  reference_cmd->add_option("-o,--output", reference.output, "CSV of estimates and standard errors")->required();
+  reference_cmd->add_option("--samples", reference.samples, "Paths per point")->capture_default_str();
+  reference_cmd->add_option("--seed", reference.seed, "Seed")->capture_default_str();
+  reference_cmd->add_option("--threads", reference.threads, "Worker threads (results do not depend on it)");
+  reference_cmd->add_flag("-q,--quiet", reference.quiet, "No progress bar, no summary");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp&) {
@@ -275,6 +321,7 @@ int main(int argc, char** argv) {
   try {
     if (*solve_cmd) return run_solve(solve);
     if (*render_cmd) return run_render(render);
+    if (*reference_cmd) return run_reference(reference);
   } catch (const InputError& e) {
     fmt::print(stderr, "radiosity: error: {}\n", e.what());
     return 2;
