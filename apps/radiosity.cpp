@@ -55,6 +55,8 @@ struct SolveArgs {
   std::string solver = "gauss-seidel";
   double tolerance = 1e-4;
   int samples = 4;
+  std::string form_factors = "raytrace";
+  int hemicube_resolution = 64;
   int threads = 0;
   std::uint64_t seed = 1;
   OutputArgs out;
@@ -133,6 +135,9 @@ void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o, std::optional<
 int run_solve(const SolveArgs& args) {
   check_outputs(args.out);
   const SolverKind solver = parse_solver(args.solver);
+  parse_form_factor_method(args.form_factors);
+  if (args.hemicube_resolution < 2 || args.hemicube_resolution > 4096)
+    throw InputError("--hemicube-res", "must be between 2 and 4096");
   if (!(args.tolerance > 0)) throw InputError("--tolerance", "must be positive");
   if (args.samples < 1 || args.samples > 1024) throw InputError("--samples", "must be between 1 and 1024");
   if (args.max_edge < 0) throw InputError("--max-edge", "must be positive");
@@ -149,7 +154,10 @@ int run_solve(const SolveArgs& args) {
     SceneSolution s = solve_scene(
         scene,
         {.mesh = {.max_edge = args.max_edge},
-         .form_factors = {.samples = args.samples, .seed = args.seed},
+         .form_factors = {.method = parse_form_factor_method(args.form_factors),
+                          .hemicube_resolution = args.hemicube_resolution,
+                          .samples = args.samples,
+                          .seed = args.seed},
          .solve = {.solver = solver, .tolerance = args.tolerance}},
         [&](std::string_view stage, double f) { bar.update(stage, f); });
     bar.clear();
@@ -172,6 +180,7 @@ int run_solve(const SolveArgs& args) {
   report["form_factor_bytes"] = solution.form_factor_bytes;
   report["rays"] = solution.rays;
   report["solver"] = solver_name(solver);
+  report["form_factor_method"] = args.form_factors;
   report["iterations"] = solution.solve.iterations;
   report["residual"] = solution.solve.residual;
   report["converged"] = solution.solve.converged;
@@ -287,6 +296,11 @@ int main(int argc, char** argv) {
   solve_cmd->add_option("--tolerance", solve.tolerance, "Relative residual (unbalanced / emitted power) to stop at")
       ->capture_default_str();
   solve_cmd->add_option("--samples", solve.samples, "Form-factor sample points per patch (each with a shadow ray)")
+      ->capture_default_str();
+  solve_cmd->add_option("--form-factors", solve.form_factors,
+                        "raytrace (jittered, analytic near pairs), analytic (Lambert + quadrature) or hemicube")
+      ->capture_default_str();
+  solve_cmd->add_option("--hemicube-res", solve.hemicube_resolution, "Hemicube pixels along the top face")
       ->capture_default_str();
   solve_cmd->add_option("--threads", solve.threads, "Worker threads (default: all cores); results do not depend on it");
   solve_cmd->add_option("--seed", solve.seed, "Seed of the jittered sampling")->capture_default_str();

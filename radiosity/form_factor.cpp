@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "mesh/input_error.h"
 #include "parallel/threading.h"
 #include "radiosity/sampling.h"
 
@@ -87,76 +88,209 @@ bool in_front(const PatchSet& p, std::size_t a, std::size_t b, double tolerance)
 
 }  // namespace
 
+namespace {
+
+struct Entry {
+  std::uint32_t column;
+  float value;
+};
+
+struct RowContext {
+  const PatchSet& patches;
+  const RayCaster& rays;
+  const FormFactorOptions& options;
+  double lift;
+  double plane_tolerance;
+};
+
+bool may_exchange(const RowContext& ctx, std::size_t i, std::size_t j) {
+  return j != i && in_front(ctx.patches, i, j, ctx.plane_tolerance) && in_front(ctx.patches, j, i, ctx.plane_tolerance);
+}
+
+// Dunavant (1985) degree-4 rule on a triangle: barycentrics and weights.
+constexpr double kQuadratureA = 0.445948490915965, kQuadratureB = 0.091576213509771;
+constexpr std::array<std::array<double, 4>, 6> kQuadrature = {{
+    {1 - 2 * kQuadratureA, kQuadratureA, kQuadratureA, 0.223381589678011},
+    {kQuadratureA, 1 - 2 * kQuadratureA, kQuadratureA, 0.223381589678011},
+    {kQuadratureA, kQuadratureA, 1 - 2 * kQuadratureA, 0.223381589678011},
+    {1 - 2 * kQuadratureB, kQuadratureB, kQuadratureB, 0.109951743655322},
+    {kQuadratureB, 1 - 2 * kQuadratureB, kQuadratureB, 0.109951743655322},
+    {kQuadratureB, kQuadratureB, 1 - 2 * kQuadratureB, 0.109951743655322},
+}};
+
+std::array<Vec3, kQuadrature.size()> quadrature_points(const std::array<Vec3, 3>& t) {
+  std::array<Vec3, kQuadrature.size()> points;
+  for (std::size_t k = 0; k < kQuadrature.size(); ++k)
+    points[k] = t[0] * kQuadrature[k][0] + t[1] * kQuadrature[k][1] + t[2] * kQuadrature[k][2];
+  return points;
+}
+
+// FormFactorMethod::Raytrace, see compute_form_factors.
+std::uint64_t raytrace_row(const RowContext& ctx, std::size_t i, std::vector<Entry>& row) {
+  const PatchSet& patches = ctx.patches;
+  const int samples = std::max(1, ctx.options.samples);
+  SampleStream rng(ctx.options.seed, i);
+  std::vector<Vec3> points(samples), lifted(samples);
+  for (int k = 0; k < samples; ++k) {
+    const auto u = stratified_2d(k, samples, rng);
+    points[k] = sample_triangle(patches.triangles[i], u[0], u[1]);
+    lifted[k] = points[k] + patches.normals[i] * ctx.lift;
+  }
+  std::uint64_t cast = 0;
+  const Vec3 ci = patches.centroids[i], ni = patches.normals[i];
+  for (std::size_t j = 0; j < patches.size(); ++j) {
+    if (!may_exchange(ctx, i, j)) continue;
+    SampleStream pair_rng(ctx.options.seed, i, j + 1);
+    const Vec3 nj = patches.normals[j];
+    const Vec3 separation = patches.centroids[j] - ci;
+    const double near2 = ctx.options.near_distance * ctx.options.near_distance * (patches.areas[i] + patches.areas[j]);
+    double estimate = 0.0;
+    if (dot(separation, separation) < near2) {
+      // Near: the analytic inner integral at the same jittered points as the
+      // far pairs use, so that each point's factors over all j stay
+      // consistent (row sums of a closed scene within 1%; quadrature points
+      // here and jittered ones there measured up to 3%).
+      double sum = 0.0;
+      for (int k = 0; k < samples; ++k) {
+        const double f = point_triangle_form_factor(points[k], ni, patches.triangles[j]);
+        if (f <= 0.0) continue;
+        const Vec3 target = sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) + nj * ctx.lift;
+        ++cast;
+        if (!ctx.rays.occluded(lifted[k], target)) sum += f;
+      }
+      estimate = sum / samples;
+    } else {
+      // The kernel at the receiver's strata paired with strata of j (cheap,
+      // averages the kernel's variation over both patches); visibility from
+      // one of those pairs, chosen per pair so that the strata are used evenly.
+      const int shadow_k = static_cast<int>((j + i) % static_cast<std::size_t>(samples));
+      double kernel_sum = 0.0;
+      Vec3 shadow_target{};
+      for (int k = 0; k < samples; ++k) {
+        const auto u = stratified_2d(k, samples, pair_rng);
+        const Vec3 y = sample_triangle(patches.triangles[j], u[0], u[1]);
+        const Vec3 d = y - points[k];
+        const double r2 = dot(d, d);
+        const double cos_i = dot(ni, d), cos_j = -dot(nj, d);
+        if (cos_i > 0.0 && cos_j > 0.0) kernel_sum += cos_i * cos_j / (r2 * r2);
+        if (k == shadow_k) shadow_target = y + nj * ctx.lift;
+      }
+      if (kernel_sum <= 0.0) continue;
+      ++cast;
+      if (!ctx.rays.occluded(lifted[shadow_k], shadow_target))
+        estimate = kernel_sum * patches.areas[j] / (std::numbers::pi * samples);
+    }
+    if (estimate > 0.0) row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(estimate)});
+  }
+  return cast;
+}
+
+std::uint64_t analytic_row(const RowContext& ctx, std::size_t i, std::vector<Entry>& row) {
+  const PatchSet& patches = ctx.patches;
+  const auto points = quadrature_points(patches.triangles[i]);
+  std::array<Vec3, kQuadrature.size()> lifted;
+  for (std::size_t k = 0; k < kQuadrature.size(); ++k) lifted[k] = points[k] + patches.normals[i] * ctx.lift;
+  std::uint64_t cast = 0;
+  for (std::size_t j = 0; j < patches.size(); ++j) {
+    if (!may_exchange(ctx, i, j)) continue;
+    SampleStream pair_rng(ctx.options.seed, i, j + 1);
+    double sum = 0.0;
+    for (std::size_t k = 0; k < kQuadrature.size(); ++k) {
+      const double f = point_triangle_form_factor(points[k], patches.normals[i], patches.triangles[j]);
+      if (f <= 0.0) continue;
+      const Vec3 target =
+          sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) + patches.normals[j] * ctx.lift;
+      ++cast;
+      if (!ctx.rays.occluded(lifted[k], target)) sum += kQuadrature[k][3] * f;
+    }
+    if (sum > 0.0) row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(sum)});
+  }
+  return cast;
+}
+
+std::uint64_t hemicube_row(const RowContext& ctx, std::size_t i, std::vector<Entry>& row, std::vector<double>& dense,
+                           std::vector<std::uint32_t>& touched) {
+  const PatchSet& patches = ctx.patches;
+  const int res = std::max(2, ctx.options.hemicube_resolution / 2 * 2);
+  const Vec3 n = patches.normals[i];
+  const Vec3 helper = std::fabs(n.x) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
+  const Vec3 t = normalize(cross(helper, n)), b = cross(n, t);
+  const Vec3 origin = patches.centroids[i] + n * ctx.lift;
+  const double pixel = 2.0 / res, area = pixel * pixel;
+  std::uint64_t cast = 0;
+  auto add = [&](Vec3 direction, double delta) {
+    ++cast;
+    const RayHit hit = ctx.rays.intersect(origin, direction);
+    if (!hit.hit || hit.patch == i || dot(patches.normals[hit.patch], direction) >= 0) return;
+    if (dense[hit.patch] == 0.0) touched.push_back(hit.patch);
+    dense[hit.patch] += delta;
+  };
+  for (int py = 0; py < res; ++py) {
+    const double y = -1 + (py + 0.5) * pixel;
+    for (int px = 0; px < res; ++px) {
+      const double x = -1 + (px + 0.5) * pixel;
+      const double r = x * x + y * y + 1;
+      add(t * x + b * y + n, area / (std::numbers::pi * r * r));
+    }
+    // Side faces: the height z in (0, 1] over the base plane, y along the face.
+    for (int pz = 0; pz < res / 2; ++pz) {
+      const double z = (pz + 0.5) * pixel;
+      const double r = y * y + z * z + 1;
+      const double delta = z * area / (std::numbers::pi * r * r);
+      add(t + b * y + n * z, delta);
+      add(-t + b * y + n * z, delta);
+      add(b + t * y + n * z, delta);
+      add(-b + t * y + n * z, delta);
+    }
+  }
+  std::sort(touched.begin(), touched.end());
+  for (std::uint32_t j : touched) {
+    row.push_back({j, static_cast<float>(dense[j])});
+    dense[j] = 0.0;
+  }
+  touched.clear();
+  return cast;
+}
+
+}  // namespace
+
+FormFactorMethod parse_form_factor_method(const std::string& name) {
+  if (name == "raytrace") return FormFactorMethod::Raytrace;
+  if (name == "analytic") return FormFactorMethod::Analytic;
+  if (name == "hemicube") return FormFactorMethod::Hemicube;
+  throw InputError("--form-factors", "unknown method '" + name + "' (raytrace, analytic, hemicube)");
+}
+
+std::string form_factor_method_name(FormFactorMethod method) {
+  switch (method) {
+    case FormFactorMethod::Raytrace: return "raytrace";
+    case FormFactorMethod::Analytic: return "analytic";
+    case FormFactorMethod::Hemicube: return "hemicube";
+  }
+  return "?";
+}
+
 FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& rays,
                                       const FormFactorOptions& options, FormFactorStats* stats,
                                       const ProgressFn& progress) {
   const std::size_t n = patches.size();
-  const int samples = std::max(1, options.samples);
-  const double lift = rays.offset();
-  const double plane_tolerance = 1e-9 * patches.scale;
-  struct Entry {
-    std::uint32_t column;
-    float value;
-  };
+  const RowContext ctx{patches, rays, options, rays.offset(), 1e-9 * patches.scale};
   std::vector<std::vector<Entry>> rows(n);
   std::vector<std::uint64_t> row_rays(n, 0);
   ProgressCounter counter(progress, "form factors", n);
 
-  parallel::for_each_index(n, 8, [&](std::size_t i) {
-    SampleStream rng(options.seed, i);
-    std::vector<Vec3> points(samples), lifted(samples);
-    for (int k = 0; k < samples; ++k) {
-      const auto u = stratified_2d(k, samples, rng);
-      points[k] = sample_triangle(patches.triangles[i], u[0], u[1]);
-      lifted[k] = points[k] + patches.normals[i] * lift;
-    }
-    std::vector<Entry>& row = rows[i];
-    std::uint64_t cast = 0;
-    const Vec3 ci = patches.centroids[i], ni = patches.normals[i];
-    for (std::size_t j = 0; j < n; ++j) {
-      if (j == i) continue;
-      if (!in_front(patches, i, j, plane_tolerance) || !in_front(patches, j, i, plane_tolerance)) continue;
-      SampleStream pair_rng(options.seed, i, j + 1);
-      const Vec3 nj = patches.normals[j];
-      const Vec3 separation = patches.centroids[j] - ci;
-      const double near2 = options.near_distance * options.near_distance * (patches.areas[i] + patches.areas[j]);
-      double estimate = 0.0;
-      if (dot(separation, separation) < near2) {
-        double sum = 0.0;
-        for (int k = 0; k < samples; ++k) {
-          const double f = point_triangle_form_factor(points[k], ni, patches.triangles[j]);
-          if (f <= 0.0) continue;
-          const Vec3 target =
-              sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) + nj * lift;
-          ++cast;
-          if (!rays.occluded(lifted[k], target)) sum += f;
-        }
-        estimate = sum / samples;
-      } else {
-        // The kernel at the receiver's strata paired with strata of j (cheap,
-        // averages the kernel's variation over both patches); visibility from
-        // one of those pairs, chosen per pair so that the strata are used evenly.
-        const int shadow_k = static_cast<int>((j + i) % static_cast<std::size_t>(samples));
-        double kernel_sum = 0.0;
-        Vec3 shadow_target{};
-        for (int k = 0; k < samples; ++k) {
-          const auto u = stratified_2d(k, samples, pair_rng);
-          const Vec3 y = sample_triangle(patches.triangles[j], u[0], u[1]);
-          const Vec3 d = y - points[k];
-          const double r2 = dot(d, d);
-          const double cos_i = dot(ni, d), cos_j = -dot(nj, d);
-          if (cos_i > 0.0 && cos_j > 0.0) kernel_sum += cos_i * cos_j / (r2 * r2);
-          if (k == shadow_k) shadow_target = y + nj * lift;
-        }
-        if (kernel_sum <= 0.0) continue;
-        ++cast;
-        if (!rays.occluded(lifted[shadow_k], shadow_target))
-          estimate = kernel_sum * patches.areas[j] / (std::numbers::pi * samples);
+  parallel::for_chunks(n, 8, [&](std::size_t begin, std::size_t end) {
+    std::vector<double> dense;
+    std::vector<std::uint32_t> touched;
+    if (options.method == FormFactorMethod::Hemicube) dense.assign(n, 0.0);
+    for (std::size_t i = begin; i < end; ++i) {
+      switch (options.method) {
+        case FormFactorMethod::Raytrace: row_rays[i] = raytrace_row(ctx, i, rows[i]); break;
+        case FormFactorMethod::Analytic: row_rays[i] = analytic_row(ctx, i, rows[i]); break;
+        case FormFactorMethod::Hemicube: row_rays[i] = hemicube_row(ctx, i, rows[i], dense, touched); break;
       }
-      if (estimate > 0.0) row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(estimate)});
+      counter.add(1);
     }
-    row_rays[i] = cast;
-    counter.add(1);
   });
 
   FormFactorMatrix matrix;

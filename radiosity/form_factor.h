@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "mesh/geometry.h"
@@ -34,15 +35,25 @@ struct FormFactorMatrix {
   FormFactorMatrix transposed() const;
 };
 
+enum class FormFactorMethod {
+  Raytrace,  // jittered samples, analytic inner integral for near pairs (default)
+  Analytic,  // analytic inner integral for every pair, quadrature over the receiver
+  Hemicube,  // the seed's hemicube at each patch centroid (item buffer by ray casting)
+};
+FormFactorMethod parse_form_factor_method(const std::string& name);  // throws InputError
+std::string form_factor_method_name(FormFactorMethod method);
+
 struct FormFactorOptions {
-  // Sample points per receiver patch (stratified, jittered). Near pairs use
-  // all of them, each with the exact point-to-triangle factor and a
-  // visibility ray; far pairs use one of them (see near_distance).
+  FormFactorMethod method = FormFactorMethod::Raytrace;
+  // Hemicube: pixels along the top face's side (the side faces are half as tall).
+  int hemicube_resolution = 64;
+  // Jittered, stratified sample points per receiver patch, shared by the
+  // near and far pairs of its row (see near_distance).
   int samples = 4;
   // Pairs whose centroids are closer than near_distance * sqrt(A_i + A_j)
-  // are "near". Far pairs use one jittered point on each patch and the
-  // point-to-point kernel cos cos A_j / (pi r^2): unbiased, with a relative
-  // spread of about the patch size over the distance (< 1/near_distance).
+  // are "near". Far pairs use the point-to-point kernel cos cos A_j / (pi r^2)
+  // at `samples` jittered pairs of points and one shadow ray: unbiased, with
+  // a relative spread of about the patch size over the distance.
   double near_distance = 3.0;
   std::uint64_t seed = 1;
 };
@@ -57,10 +68,22 @@ struct FormFactorStats {
 // point-to-triangle factor F(x_k -> j) times the visibility V(x_k, y_k) of a
 // jittered point y_k on j (one Embree occlusion ray); the analytic inner
 // integral removes the 1/r^2 singularity of the point-to-point formula for
-// close and touching patches. Far pairs: one point x (a stratum of i picked
-// by j), one point y on j, the differential kernel times V(x, y), an
-// unbiased one-sample estimate whose spread is small at that distance. Rows
+// close and touching patches. Far pairs: the differential kernel averaged
+// over jittered strata of both patches, times the visibility of one of
+// those pairs: unbiased, and its spread is small at that distance. Rows
 // run in parallel, each a function of (seed, i) only.
+// Analytic: the receiver integral by a degree-4 symmetric quadrature (6
+// points, Dunavant 1985) instead of jittered points, the inner integral by
+// Lambert's formula for every pair, visibility by one ray per point. No
+// randomness where nothing occludes: the analytic cases come out to 1e-5.
+//
+// Hemicube (Cohen & Greenberg 1985; the seed's slides): five faces of a unit
+// hemicube around the patch centroid, one ray per pixel finds the nearest
+// patch (the z-buffer's item buffer), and each pixel adds its delta form
+// factor 1/(pi (x^2+y^2+1)^2) (top) or z/(pi (y^2+z^2+1)^2) (sides) to that
+// patch. It aliases small or distant patches and ignores the receiver's
+// extent (proximity errors), as the literature says; docs/accuracy.md
+// measures both.
 FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& rays,
                                       const FormFactorOptions& options, FormFactorStats* stats,
                                       const ProgressFn& progress = {});

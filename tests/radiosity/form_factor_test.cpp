@@ -96,6 +96,31 @@ TEST(FormFactors, PerpendicularUnitSquaresWithCommonEdge) {
   expect_surface_factor(test::perpendicular_squares(), 0.15, 0.20004);
 }
 
+// With the analytic method nothing is random where nothing occludes.
+TEST(FormFactors, AnalyticMethodReachesOneInTenThousandOrBetter) {
+  const FormFactorOptions analytic{.method = FormFactorMethod::Analytic};
+  const double parallel = test::surface_form_factor(test::form_factors_of(test::parallel_squares(1.0), 0.25, analytic), 0, 1);
+  const double perpendicular =
+      test::surface_form_factor(test::form_factors_of(test::perpendicular_squares(), 0.1, analytic), 0, 1);
+  std::printf("[ measured ] analytic: parallel %.7f (error %.2e), perpendicular %.7f (error %.2e)\n", parallel,
+              std::fabs(parallel - 0.199825) / 0.199825, perpendicular, std::fabs(perpendicular - 0.200044) / 0.200044);
+  // Reference values to 6 digits: Howell's catalogue, C-11 and C-14.
+  EXPECT_NEAR(parallel, 0.199825, 1e-5 * 0.199825);
+  EXPECT_NEAR(perpendicular, 0.200044, 1e-5 * 0.200044);
+}
+
+TEST(FormFactors, HemicubeIsCloseButAliases) {
+  const FormFactorOptions hemicube{.method = FormFactorMethod::Hemicube, .hemicube_resolution = 128};
+  const test::Solved cube = test::form_factors_of(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {}), 0.25, hemicube);
+  double worst = 0;
+  for (std::size_t i = 0; i < cube.patches.size(); ++i) worst = std::max(worst, std::fabs(cube.F.row_sum(i) - 1));
+  const double parallel = test::surface_form_factor(test::form_factors_of(test::parallel_squares(1.0), 0.2, hemicube), 0, 1);
+  std::printf("[ measured ] hemicube 128: worst row-sum error %.2e, parallel squares %.5f (error %.2e)\n", worst,
+              parallel, std::fabs(parallel - 0.19982) / 0.19982);
+  EXPECT_LT(worst, 0.01);  // the delta form factors sum to 1 up to pixelisation
+  EXPECT_NEAR(parallel, 0.19982, 0.02 * 0.19982);
+}
+
 TEST(FormFactors, ReciprocityWithinSamplingError) {
   const test::Solved s = test::form_factors_of(test::perpendicular_squares(), 0.2);
   // Surface level: A_a F_ab = A_b F_ba (unit areas).
