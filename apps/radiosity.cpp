@@ -17,6 +17,7 @@
 #include "mesh/ply_io.h"
 #include "mesh/scene.h"
 #include "parallel/threading.h"
+#include "radiosity/bench.h"
 #include "radiosity/reference.h"
 #include "radiosity/render.h"
 #include "radiosity/scene_solver.h"
@@ -68,6 +69,15 @@ struct ReferenceArgs {
   std::uint64_t seed = 1;
   int threads = 0;
   bool quiet = false;
+};
+
+struct BenchArgs {
+  std::string scene, out, points;
+  int point_count = 64;
+  int reference_samples = 16384;
+  bool quick = false;
+  bool scaling = false;
+  int threads = 0;
 };
 
 struct RenderArgs {
@@ -257,6 +267,87 @@ int run_reference(const ReferenceArgs& args) {
   return 0;
 }
 
+// The reference for a scene is computed once and cached in the output folder.
+std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const BenchArgs& args,
+                                                const std::vector<SurfacePoint>& points, double& noise) {
+  const std::string key_path = args.out + "/reference_key.txt", csv_path = args.out + "/reference.csv";
+  std::string key = fmt::format("scene={} points={} count={} samples={}\n", args.scene,
+                                args.points.empty() ? "auto" : args.points, points.size(), args.reference_samples);
+  std::vector<ReferenceEstimate> reference;
+  std::ifstream key_in(key_path);
+  std::string old_key((std::istreambuf_iterator<char>(key_in)), std::istreambuf_iterator<char>());
+  if (old_key == key && std::filesystem::exists(csv_path)) reference = read_reference_csv(csv_path);
+  if (reference.size() != points.size()) {
+    fmt::print("computing the reference: {} points x {} paths ...\n", points.size(), args.reference_samples);
+    reference = estimate_radiosity(scene, points, {.samples = args.reference_samples, .points_file = args.points});
+    write_reference_csv(reference, csv_path);
+    mesh::AtomicFile key_file(key_path);
+    key_file.stream(std::ios::out) << key;
+    key_file.commit();
+  }
+  // The reference's own noise on the bench's scale: RMS standard error
+  // relative to the mean luminance, the floor under any measured error.
+  double sum_sq = 0, mean = 0;
+  const int counted = static_cast<int>(reference.size());
+  for (const auto& r : reference) {
+    mean += r.radiosity.luminance() / counted;
+    const double se = 0.2126 * r.standard_error[0] + 0.7152 * r.standard_error[1] + 0.0722 * r.standard_error[2];
+    sum_sq += se * se;
+  }
+  sum_sq /= mean > 0 ? mean * mean : 1;
+  noise = counted ? std::sqrt(sum_sq / counted) : 0;
+  return reference;
+}
+
+int run_bench(const BenchArgs& args) {
+  std::filesystem::create_directories(args.out);
+  parallel::ThreadLimit threads(args.threads);
+  const mesh::Scene scene = mesh::load_scene(args.scene);
+  for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
+  if (args.scaling) {
+    const int max_threads = args.threads > 0 ? args.threads : parallel::hardware_threads();
+    const SceneSolveOptions options{.solve = {.solver = SolverKind::BlockGaussSeidel}};
+    const auto rows = run_scaling(scene, options, max_threads);
+    write_scaling_csv(rows, args.out + "/scaling.csv");
+    fmt::print("{:>7} {:>22} {:>22} {:>22} {:>22} {:>9}\n", "threads", "mesh s (speedup,eff)", "form_factors",
+               "solve", "render", "identical");
+    for (const auto& row : rows) {
+      fmt::print("{:>7}", row.threads);
+      for (const char* stage : {"mesh", "form_factors", "solve", "render"}) {
+        const double s = row.stage_seconds.at(stage), base = rows.front().stage_seconds.at(stage);
+        fmt::print(" {:>8.3f} ({:>4.2f}x {:>4.0f}%)", s, base / s, 100 * base / s / row.threads);
+      }
+      fmt::print(" {:>9}\n", row.identical ? "yes" : "NO");
+    }
+    const SceneSolution s = solve_scene(scene, options);
+    const double ff_rate = s.rays / s.stage_seconds.at("form_factors");
+    const double raw = raw_occlusion_throughput(s.mesh, 20'000'000);
+    fmt::print("form-factor rays: {:.1f} M/s; raw Embree occlusion on facing-pair segments: {:.1f} M/s; ratio {:.2f} "
+               "({} threads)\n",
+               ff_rate / 1e6, raw / 1e6, ff_rate / raw, parallel::active_threads());
+    fmt::print("wrote {}/scaling.csv\n", args.out);
+    return 0;
+  }
+  const std::vector<SurfacePoint> points =
+      args.points.empty() ? bench_points(scene, args.point_count, 1) : read_points(args.points);
+  double noise = 0;
+  const auto reference = cached_reference(scene, args, points, noise);
+  std::vector<BenchResult> results;
+  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9}\n", "method", "label", "patches", "links", "rays",
+             "time s", "rms err", "max err");
+  for (const BenchCase& c : default_sweep(scene, args.quick)) {
+    results.push_back(run_case(scene, c, points, reference));
+    const BenchResult& r = results.back();
+    fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f}\n", r.method, r.label, r.patches, r.links,
+               r.rays, r.seconds, r.rms_error, r.max_error);
+  }
+  write_results_csv(results, args.out + "/results.csv");
+  write_error_plot_svg(results, "error against time: " + args.scene, noise, args.out + "/error_time.svg");
+  fmt::print("reference noise (RMS relative standard error): {:.4f}\nwrote {}/results.csv and {}/error_time.svg\n",
+             noise, args.out, args.out);
+  return 0;
+}
+
 void add_output_options(CLI::App* cmd, OutputArgs& o, bool image_is_main) {
   if (image_is_main) {
     cmd->add_option("-o,--output", o.image, "Output image (.png: 8-bit sRGB after exposure; .exr: linear float)")
@@ -321,6 +412,18 @@ int main(int argc, char** argv) {
   reference_cmd->add_option("--threads", reference.threads, "Worker threads (results do not depend on it)");
   reference_cmd->add_flag("-q,--quiet", reference.quiet, "No progress bar, no summary");
 
+  BenchArgs bench;
+  auto* bench_cmd = app.add_subcommand("bench", "Error against an independent reference versus time; thread scaling");
+  bench_cmd->add_option("scene", bench.scene, "'cornell' or an OBJ file")->required();
+  bench_cmd->add_option("--out", bench.out, "Folder for results.csv, error_time.svg, the cached reference")->required();
+  bench_cmd->add_option("--reference", bench.points, "Reference points file (default: area-weighted points)");
+  bench_cmd->add_option("--points", bench.point_count, "Number of automatic reference points")->capture_default_str();
+  bench_cmd->add_option("--reference-samples", bench.reference_samples, "Paths per reference point")
+      ->capture_default_str();
+  bench_cmd->add_flag("--quick", bench.quick, "A short sweep");
+  bench_cmd->add_flag("--scaling", bench.scaling, "Time each stage with 1, 2, 4, ... threads instead");
+  bench_cmd->add_option("--threads", bench.threads, "Most threads to use (default: all cores)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp&) {
@@ -336,6 +439,7 @@ int main(int argc, char** argv) {
     if (*solve_cmd) return run_solve(solve);
     if (*render_cmd) return run_render(render);
     if (*reference_cmd) return run_reference(reference);
+    if (*bench_cmd) return run_bench(bench);
   } catch (const InputError& e) {
     fmt::print(stderr, "radiosity: error: {}\n", e.what());
     return 2;

@@ -50,6 +50,8 @@ std::vector<SurfacePoint> read_points(const std::string& path) {
 
 namespace {
 
+}  // namespace
+
 // Closest point on a triangle (Ericson, Real-Time Collision Detection, 5.1.5).
 Vec3 closest_on_triangle(Vec3 p, const std::array<Vec3, 3>& t) {
   const Vec3 a = t[0], b = t[1], c = t[2];
@@ -71,6 +73,8 @@ Vec3 closest_on_triangle(Vec3 p, const std::array<Vec3, 3>& t) {
   const double denom = 1 / (va + vb + vc);
   return a + ab * (vb * denom) + ac * (vc * denom);
 }
+
+namespace {
 
 // Orthonormal basis around n (Duff et al. 2017).
 void basis(Vec3 n, Vec3& t, Vec3& b) {

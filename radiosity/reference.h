@@ -7,6 +7,7 @@
 // only split into their outline's triangles (no refinement) for the rays.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -22,6 +23,8 @@ struct SurfacePoint {
   Vec3 normal;  // zero when the file gave none
   int line = 0;
 };
+
+Vec3 closest_on_triangle(Vec3 p, const std::array<Vec3, 3>& triangle);
 
 // Reads `x y z` or `x y z nx ny nz` per line; blank lines and # comments
 // allowed. Throws InputError naming the file and line.

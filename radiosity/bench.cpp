@@ -1,0 +1,264 @@
+#include "radiosity/bench.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <set>
+
+#include "mesh/atomic_file.h"
+#include "mesh/cornell.h"
+#include "mesh/mesher.h"
+#include "parallel/threading.h"
+#include "radiosity/patch_set.h"
+#include "radiosity/ray_caster.h"
+#include "radiosity/render.h"
+#include "radiosity/sampling.h"
+
+namespace rad {
+
+std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
+  const double diagonal = scene.bounds().diagonal();
+  std::vector<BenchCase> cases;
+  const std::vector<double> divisions = quick ? std::vector<double>{6, 10} : std::vector<double>{6, 9, 13, 20, 28};
+  auto add = [&](const std::string& method, double division, FormFactorOptions ff, SolverKind solver) {
+    SceneSolveOptions o;
+    o.mesh.max_edge = diagonal / division;
+    o.form_factors = ff;
+    o.solve.solver = solver;
+    o.solve.tolerance = 1e-6;
+    cases.push_back({method, "diag/" + std::to_string(static_cast<int>(division)), o});
+  };
+  for (double d : divisions) add("raytrace", d, {}, SolverKind::GaussSeidel);
+  for (double d : divisions) {
+    if (d > 20) continue;  // analytic rows at 28 take minutes on 2 cores
+    add("analytic", d, {.method = FormFactorMethod::Analytic}, SolverKind::GaussSeidel);
+  }
+  for (double d : divisions) {
+    if (d > 20) continue;
+    add("hemicube-64", d, {.method = FormFactorMethod::Hemicube, .hemicube_resolution = 64}, SolverKind::GaussSeidel);
+  }
+  if (!quick) {
+    for (SolverKind s : {SolverKind::BlockGaussSeidel, SolverKind::Jacobi, SolverKind::Southwell})
+      add("raytrace+" + solver_name(s), 20, {}, s);
+  }
+  return cases;
+}
+
+std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std::uint64_t seed) {
+  // The outline triangles of the polygons, sampled by area.
+  const mesh::PatchMesh outline = mesh::mesh_scene(scene, {.max_edge = 1e300, .shape_bound = 0.0});
+  std::vector<double> cdf;
+  double total = 0;
+  for (std::uint32_t p = 0; p < outline.patch_count(); ++p) {
+    total += outline.area({p});
+    cdf.push_back(total);
+  }
+  std::vector<SurfacePoint> points;
+  SampleStream rng(seed, 0x6265);
+  for (int k = 0; k < count; ++k) {
+    const double u = (k + rng.next()) / count * total;  // stratified over the area
+    const std::uint32_t p = static_cast<std::uint32_t>(
+        std::min<std::size_t>(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin(), cdf.size() - 1));
+    const Vec3 x = sample_triangle(outline.triangle({p}), rng.next(), rng.next());
+    points.push_back({x, outline.normal({p}), k + 1});
+  }
+  return points;
+}
+
+void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,
+                   const std::vector<ReferenceEstimate>& reference, BenchResult& result) {
+  // Errors are relative to the mean reference radiosity over the points, so
+  // that dark points (blocked corners) do not dominate with huge ratios.
+  double mean = 0;
+  for (const auto& r : reference) mean += r.radiosity.luminance() / reference.size();
+  double sum_sq = 0, worst = 0;
+  std::map<std::string, std::pair<double, int>> surfaces;
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    // The patch of the point's side that is closest to it.
+    std::int64_t found = -1;
+    double nearest = INFINITY;
+    for (std::uint32_t p = 0; p < solved.patch_count(); ++p) {
+      if (length(points[k].normal) > 0 && dot(solved.normal({p}), points[k].normal) < 0.5) continue;
+      const double d = length(closest_on_triangle(points[k].position, solved.triangle({p})) - points[k].position);
+      if (d < nearest) nearest = d, found = p;
+    }
+    if (found < 0) continue;
+    const mesh::PatchId patch{static_cast<std::uint32_t>(found)};
+    const double error = std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance()) / mean;
+    sum_sq += error * error;
+    worst = std::max(worst, error);
+    auto& s = surfaces[solved.surface_names[solved.surface(patch)]];
+    s.first += error * error;
+    ++s.second;
+  }
+  result.rms_error = points.empty() ? 0 : std::sqrt(sum_sq / points.size());
+  result.max_error = worst;
+  for (const auto& [name, s] : surfaces) result.surface_rms_error[name] = std::sqrt(s.first / s.second);
+}
+
+BenchResult run_case(const mesh::Scene& scene, const BenchCase& c, const std::vector<SurfacePoint>& points,
+                     const std::vector<ReferenceEstimate>& reference) {
+  const SceneSolution s = solve_scene(scene, c.options);
+  BenchResult r;
+  r.method = c.method;
+  r.label = c.label;
+  r.patches = s.mesh.patch_count();
+  r.links = s.links;
+  r.form_factor_bytes = s.form_factor_bytes;
+  r.rays = s.rays;
+  r.iterations = s.solve.iterations;
+  r.residual = s.solve.residual;
+  r.stage_seconds = s.stage_seconds;
+  for (const auto& [stage, seconds] : s.stage_seconds) r.seconds += seconds;
+  measure_error(s.mesh, points, reference, r);
+  return r;
+}
+
+void write_results_csv(const std::vector<BenchResult>& results, const std::string& path) {
+  mesh::AtomicFile file(path);
+  std::ofstream& out = file.stream(std::ios::out);
+  out << "method,label,patches,links,form_factor_bytes,rays,iterations,residual,mesh_s,form_factors_s,solve_s,"
+         "total_s,rms_rel_error,max_rel_error,surface_rms_rel_error\n";
+  for (const BenchResult& r : results) {
+    auto stage = [&](const char* s) { return r.stage_seconds.contains(s) ? r.stage_seconds.at(s) : 0.0; };
+    out << r.method << ',' << r.label << ',' << r.patches << ',' << r.links << ',' << r.form_factor_bytes << ','
+        << r.rays << ',' << r.iterations << ',' << r.residual << ',' << stage("mesh") << ',' << stage("form_factors")
+        << ',' << stage("solve") << ',' << r.seconds << ',' << r.rms_error << ',' << r.max_error << ",\"";
+    bool first = true;
+    for (const auto& [name, e] : r.surface_rms_error) {
+      out << (first ? "" : ";") << name << '=' << e;
+      first = false;
+    }
+    out << "\"\n";
+  }
+  file.commit();
+}
+
+void write_error_plot_svg(const std::vector<BenchResult>& results, const std::string& title, double noise_floor,
+                          const std::string& path) {
+  double t_lo = INFINITY, t_hi = 0, e_lo = INFINITY, e_hi = 0;
+  for (const BenchResult& r : results) {
+    if (r.seconds <= 0 || r.rms_error <= 0) continue;
+    t_lo = std::min(t_lo, r.seconds), t_hi = std::max(t_hi, r.seconds);
+    e_lo = std::min(e_lo, r.rms_error), e_hi = std::max(e_hi, r.rms_error);
+  }
+  if (noise_floor > 0) e_lo = std::min(e_lo, noise_floor);
+  if (!(t_hi > 0)) t_lo = 0.01, t_hi = 1, e_lo = 0.001, e_hi = 1;
+  const double lt0 = std::floor(std::log10(t_lo)), lt1 = std::ceil(std::log10(t_hi * 1.01));
+  const double le0 = std::floor(std::log10(e_lo)), le1 = std::ceil(std::log10(e_hi * 1.01));
+  const double W = 720, H = 480, L = 80, R = 200, T = 40, B = 60;
+  auto X = [&](double t) { return L + (std::log10(t) - lt0) / std::max(lt1 - lt0, 1.0) * (W - L - R); };
+  auto Y = [&](double e) { return H - B - (std::log10(e) - le0) / std::max(le1 - le0, 1.0) * (H - T - B); };
+  const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"};
+  mesh::AtomicFile file(path);
+  std::ofstream& out = file.stream(std::ios::out);
+  out << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
+      << "' font-family='sans-serif' font-size='12'>\n<rect width='100%' height='100%' fill='white'/>\n";
+  out << "<text x='" << L << "' y='24' font-size='15'>" << title << "</text>\n";
+  for (double d = lt0; d <= lt1; ++d) {
+    out << "<line x1='" << X(std::pow(10, d)) << "' y1='" << T << "' x2='" << X(std::pow(10, d)) << "' y2='" << H - B
+        << "' stroke='#ddd'/><text x='" << X(std::pow(10, d)) - 10 << "' y='" << H - B + 18 << "'>1e" << d << "</text>\n";
+  }
+  for (double d = le0; d <= le1; ++d) {
+    out << "<line x1='" << L << "' y1='" << Y(std::pow(10, d)) << "' x2='" << W - R << "' y2='" << Y(std::pow(10, d))
+        << "' stroke='#ddd'/><text x='" << L - 40 << "' y='" << Y(std::pow(10, d)) + 4 << "'>1e" << d << "</text>\n";
+  }
+  out << "<text x='" << (L + W - R) / 2 - 60 << "' y='" << H - 15 << "'>time (s, mesh + form factors + solve)</text>\n";
+  out << "<text x='16' y='" << (T + H - B) / 2 + 60 << "' transform='rotate(-90 16 " << (T + H - B) / 2 + 60
+      << ")'>RMS relative error</text>\n";
+  if (noise_floor > 0)
+    out << "<line x1='" << L << "' y1='" << Y(noise_floor) << "' x2='" << W - R << "' y2='" << Y(noise_floor)
+        << "' stroke='#999' stroke-dasharray='4 3'/><text x='" << W - R + 8 << "' y='" << Y(noise_floor) + 4
+        << "'>reference noise</text>\n";
+  std::vector<std::string> methods;
+  for (const BenchResult& r : results)
+    if (std::find(methods.begin(), methods.end(), r.method) == methods.end()) methods.push_back(r.method);
+  for (std::size_t m = 0; m < methods.size(); ++m) {
+    const char* colour = colours[m % 7];
+    std::vector<const BenchResult*> curve;
+    for (const BenchResult& r : results)
+      if (r.method == methods[m] && r.seconds > 0 && r.rms_error > 0) curve.push_back(&r);
+    std::sort(curve.begin(), curve.end(), [](auto* a, auto* b) { return a->seconds < b->seconds; });
+    out << "<polyline fill='none' stroke='" << colour << "' stroke-width='2' points='";
+    for (const BenchResult* r : curve) out << X(r->seconds) << ',' << Y(r->rms_error) << ' ';
+    out << "'/>\n";
+    for (const BenchResult* r : curve)
+      out << "<circle cx='" << X(r->seconds) << "' cy='" << Y(r->rms_error) << "' r='3.5' fill='" << colour << "'/>\n";
+    out << "<text x='" << W - R + 8 << "' y='" << T + 20 + 18 * m << "' fill='" << colour << "'>" << methods[m]
+        << "</text>\n";
+  }
+  out << "</svg>\n";
+  file.commit();
+}
+
+std::vector<ScalingRow> run_scaling(const mesh::Scene& scene, const SceneSolveOptions& options, int max_threads) {
+  std::vector<int> counts;
+  for (int t = 1; t < max_threads; t *= 2) counts.push_back(t);
+  counts.push_back(max_threads);
+  std::vector<ScalingRow> rows;
+  std::vector<Rgb> reference;
+  for (int threads : counts) {
+    const parallel::ThreadLimit limit(threads);
+    SceneSolution s = solve_scene(scene, options);
+    ScalingRow row;
+    row.threads = threads;
+    row.stage_seconds = s.stage_seconds;
+    Stopwatch clock;
+    const mesh::CameraSpec camera = scene.source == "cornell" ? mesh::cornell_camera() : frame_camera(s.mesh);
+    render_image(s.mesh, camera, {.width = 512, .height = 512});
+    row.stage_seconds["render"] = clock.seconds();
+    if (reference.empty()) reference = s.solve.radiosity;
+    row.identical = reference.size() == s.solve.radiosity.size() &&
+                    std::memcmp(reference.data(), s.solve.radiosity.data(), reference.size() * sizeof(Rgb)) == 0;
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+void write_scaling_csv(const std::vector<ScalingRow>& rows, const std::string& path) {
+  mesh::AtomicFile file(path);
+  std::ofstream& out = file.stream(std::ios::out);
+  out << "threads,stage,seconds,speedup,efficiency,identical\n";
+  for (const ScalingRow& row : rows) {
+    for (const auto& [stage, seconds] : row.stage_seconds) {
+      const double base = rows.front().stage_seconds.at(stage);
+      const double speedup = seconds > 0 ? base / seconds : 0;
+      out << row.threads << ',' << stage << ',' << seconds << ',' << speedup << ','
+          << speedup / (row.threads / static_cast<double>(rows.front().threads)) << ',' << (row.identical ? 1 : 0)
+          << '\n';
+    }
+  }
+  file.commit();
+}
+
+double raw_occlusion_throughput(const mesh::PatchMesh& mesh, std::uint64_t rays) {
+  const PatchSet patches = PatchSet::from_mesh(mesh);
+  const RayCaster caster(patches);
+  const std::size_t n = patches.size();
+  const std::size_t chunk = 4096;
+  std::vector<std::uint64_t> cast((rays + chunk - 1) / chunk, 0);
+  Stopwatch clock;
+  // Segments between random points of random pairs of patches that face
+  // each other, the pairs the form-factor rows shoot between.
+  parallel::for_chunks(rays, chunk, [&](std::size_t begin, std::size_t end) {
+    SampleStream rng(7, begin);
+    std::uint64_t count = 0;
+    for (std::size_t r = begin; r < end; ++r) {
+      const std::size_t a = static_cast<std::size_t>(rng.next() * n), b = static_cast<std::size_t>(rng.next() * n);
+      const Vec3 d = patches.centroids[b] - patches.centroids[a];
+      if (dot(patches.normals[a], d) <= 0 || dot(patches.normals[b], d) >= 0) continue;
+      const Vec3 from = sample_triangle(patches.triangles[a], rng.next(), rng.next()) + patches.normals[a] * caster.offset();
+      const Vec3 to = sample_triangle(patches.triangles[b], rng.next(), rng.next()) + patches.normals[b] * caster.offset();
+      (void)caster.occluded(from, to);  // an Embree call: never optimised away
+      ++count;
+    }
+    cast[begin / chunk] = count;
+  });
+  const double seconds = clock.seconds();
+  std::uint64_t total = 0;
+  for (std::uint64_t c : cast) total += c;
+  return static_cast<double>(total) / seconds;
+}
+
+}  // namespace rad

@@ -1,0 +1,71 @@
+// `radiosity bench`: error against an independent reference versus time,
+// for a sweep of methods and resolutions, and thread scaling per stage.
+// Computes and writes files; printing is the CLI's job.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "mesh/scene.h"
+#include "radiosity/reference.h"
+#include "radiosity/scene_solver.h"
+
+namespace rad {
+
+struct BenchCase {
+  std::string method;  // curve name in the plot
+  std::string label;   // this point of the curve
+  SceneSolveOptions options;
+};
+
+struct BenchResult {
+  std::string method, label;
+  std::size_t patches = 0, links = 0, form_factor_bytes = 0;
+  std::uint64_t rays = 0;
+  long long iterations = 0;
+  double residual = 0;
+  std::map<std::string, double> stage_seconds;
+  double seconds = 0;  // mesh + form factors + solve
+  // Error of the patch value (luminance) at the reference points, relative
+  // to the mean reference luminance: RMS over the points and the largest.
+  double rms_error = 0, max_error = 0;
+  std::map<std::string, double> surface_rms_error;
+};
+
+// The default sweep for a scene: mesh sizes for each form-factor method and
+// the solvers at the default size.
+std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick);
+
+// Area-weighted deterministic points (with normals) on the scene's polygons.
+std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std::uint64_t seed);
+
+// Error of a solved mesh at reference points (each matched to the patch of
+// its surface that contains it).
+void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,
+                   const std::vector<ReferenceEstimate>& reference, BenchResult& result);
+
+BenchResult run_case(const mesh::Scene& scene, const BenchCase& c, const std::vector<SurfacePoint>& points,
+                     const std::vector<ReferenceEstimate>& reference);
+
+void write_results_csv(const std::vector<BenchResult>& results, const std::string& path);
+// Log-log error (RMS relative) against time, one curve per method.
+void write_error_plot_svg(const std::vector<BenchResult>& results, const std::string& title, double noise_floor,
+                          const std::string& path);
+
+struct ScalingRow {
+  int threads = 0;
+  std::map<std::string, double> stage_seconds;  // mesh, form_factors, solve, render
+  bool identical = true;                        // same radiosity as with 1 thread, bitwise
+};
+// Times each stage of a default solve and a render with 1, 2, 4, ... up to
+// max_threads threads (and max_threads itself).
+std::vector<ScalingRow> run_scaling(const mesh::Scene& scene, const SceneSolveOptions& options, int max_threads);
+void write_scaling_csv(const std::vector<ScalingRow>& rows, const std::string& path);
+
+// Raw Embree occlusion-ray throughput (rays per second) on random segments
+// between points of the scene's patches, with the current thread count.
+double raw_occlusion_throughput(const mesh::PatchMesh& mesh, std::uint64_t rays);
+
+}  // namespace rad
