@@ -42,6 +42,7 @@ add_subdirectory(parallel)
 add_subdirectory(mesh)
 add_subdirectory(radiosity)
 add_subdirectory(apps)
+add_subdirectory(bench)
 
 if(RADIOSITY_BUILD_TESTS)
   enable_testing()

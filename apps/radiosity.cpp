@@ -19,6 +19,7 @@
 #include "parallel/threading.h"
 #include "radiosity/bench.h"
 #include "radiosity/reference.h"
+#include "radiosity/image_io.h"
 #include "radiosity/render.h"
 #include "radiosity/scene_solver.h"
 #include "radiosity/shading.h"

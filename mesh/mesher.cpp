@@ -33,9 +33,10 @@ using Cdt = CGAL::Constrained_Delaunay_triangulation_2<Kernel, Tds, CGAL::Exact_
 using Point2 = Cdt::Point;
 
 // The plane of a surface, with 2D coordinates on an integer grid of
-// `unit` = about extent / 2^30. Snapping the outline to that grid makes CGAL see
+// `unit` = extent / 2^30. Snapping the outline to that grid makes CGAL see
 // exactly the same input for a translated or scaled copy of the scene (its
-// predicates are exact), so the mesh does not depend on where the scene is.
+// predicates are exact), so the mesh does not depend on where the scene is
+// or on its units.
 struct Frame {
   Vec3 origin, u, v, n;
   double unit = 1;
@@ -49,8 +50,7 @@ struct Frame {
 
 Frame make_frame(Vec3 normal, Vec3 origin, double extent) {
   Frame f;
-  // A power of two, so that rounding noise in `extent` cannot change it.
-  f.unit = std::ldexp(1.0, std::ilogb(extent > 0 ? extent : 1.0) - 29);
+  f.unit = (extent > 0 ? extent : 1.0) * 0x1.0p-30;
   f.n = normalize(normal);
   const Vec3 helper = std::fabs(f.n.x) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
   f.u = normalize(cross(helper, f.n));
@@ -295,7 +295,9 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
         const double local = options.size_field(frame.lift(x, y, 0), surface_id);
         if (local > 0) size = std::min(size, local);
       }
-      return size / frame.unit;
+      // Rounded to float: a scaled copy of the scene computes this ratio with
+      // a different last bit, and CGAL's size test must not see that.
+      return static_cast<double>(static_cast<float>(size / frame.unit));
     });
     CGAL::refine_Delaunay_mesh_2(cdt, seeds.begin(), seeds.end(), criteria, false);
 

@@ -277,6 +277,7 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
   const RowContext ctx{patches, rays, options, rays.offset(), 1e-9 * patches.scale};
   std::vector<std::vector<Entry>> rows(n);
   std::vector<std::uint64_t> row_rays(n, 0);
+  std::vector<std::uint8_t> clamped(n, 0);
   ProgressCounter counter(progress, "form factors", n);
 
   parallel::for_chunks(n, 8, [&](std::size_t begin, std::size_t end) {
@@ -288,6 +289,15 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
         case FormFactorMethod::Raytrace: row_rays[i] = raytrace_row(ctx, i, rows[i]); break;
         case FormFactorMethod::Analytic: row_rays[i] = analytic_row(ctx, i, rows[i]); break;
         case FormFactorMethod::Hemicube: row_rays[i] = hemicube_row(ctx, i, rows[i], dense, touched); break;
+      }
+      // A patch cannot send more than all of its light: sampling noise can
+      // push a row's sum above 1, and with rho near 1 that would make the
+      // iteration diverge. Such rows are scaled back to 1.
+      double sum = 0.0;
+      for (const Entry& e : rows[i]) sum += e.value;
+      if (sum > 1.0) {
+        for (Entry& e : rows[i]) e.value = static_cast<float>(e.value / sum);
+        clamped[i] = 1;
       }
       counter.add(1);
     }
@@ -311,6 +321,7 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
   if (stats) {
     stats->rays = total_rays;
     stats->entries = matrix.entries();
+    stats->clamped_rows = static_cast<std::size_t>(std::count(clamped.begin(), clamped.end(), 1));
   }
   return matrix;
 }

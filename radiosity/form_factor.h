@@ -61,6 +61,7 @@ struct FormFactorOptions {
 struct FormFactorStats {
   std::uint64_t rays = 0;
   std::size_t entries = 0;
+  std::size_t clamped_rows = 0;  // rows whose sampled sum exceeded 1, scaled back to 1
 };
 
 // F_ij = (1/A_i) int_{A_i} int_{A_j} cos phi_i cos phi_j V / (pi r^2) dA_j dA_i.

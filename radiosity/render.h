@@ -1,6 +1,5 @@
-// Rendering a solved patch mesh with Embree primary rays; images written
-// with OpenImageIO (PNG: 8-bit sRGB after exposure; EXR: linear float
-// radiosity, no exposure).
+// Rendering a solved patch mesh with Embree primary rays (image files:
+// image_io.h).
 #pragma once
 
 #include <cstdint>
@@ -43,11 +42,5 @@ mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh);
 Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,
                    const RenderOptions& options, std::uint64_t* rays = nullptr,
                    const ProgressFn& progress = {});
-
-// .png (exposure, sRGB, 8-bit) or .exr (linear half/float). Written to a
-// temporary then renamed. Throws InputError on unknown extensions or failure.
-void write_image(const Image& image, const std::string& path, double exposure);
-// Reads an image back as linear float RGB (for tests and tools).
-Image read_image(const std::string& path);
 
 }  // namespace rad

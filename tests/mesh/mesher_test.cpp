@@ -92,7 +92,8 @@ TEST(Mesher, ConformingAcrossSharedEdge) {
     EXPECT_LE(faces, 2);
     const Vec3 a = m.position({e.first}), b = m.position({e.second});
     if (faces == 1) boundary_length += length(b - a);
-    if (faces == 2 && std::fabs(a.x - 1) < 1e-12 && std::fabs(b.x - 1) < 1e-12) ++interior_edges_on_seam;
+    // Points added on the seam lie on it to the mesher's grid (2^-30 of the extent).
+    if (faces == 2 && std::fabs(a.x - 1) < 1e-8 && std::fabs(b.x - 1) < 1e-8) ++interior_edges_on_seam;
   }
   EXPECT_NEAR(boundary_length, 6.0, 1e-9);  // the 2 x 1 outline, not the seam
   EXPECT_GT(interior_edges_on_seam, 0u);

@@ -1,3 +1,4 @@
+#include "radiosity/image_io.h"
 #include "radiosity/render.h"
 
 #include <gtest/gtest.h>

@@ -1,0 +1,193 @@
+// Where radiosity codes usually fail: albedo near 1, near-singular geometry,
+// precision, open scenes, conservation. Each test asserts a bound.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+
+#include "mesh/cornell.h"
+#include "radiosity/scene_solver.h"
+#include "radiosity/solver.h"
+#include "support/test_scenes.h"
+
+namespace rad {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+// Parallel coaxial a x b rectangles a distance c apart (Howell C-11).
+double parallel_rectangles(double a, double b, double c) {
+  const double X = a / c, Y = b / c;
+  const double x1 = 1 + X * X, y1 = 1 + Y * Y;
+  return 2 / (kPi * X * Y) *
+         (std::log(std::sqrt(x1 * y1 / (x1 + Y * Y))) + X * std::sqrt(y1) * std::atan(X / std::sqrt(y1)) +
+          Y * std::sqrt(x1) * std::atan(Y / std::sqrt(x1)) - X * std::atan(X) - Y * std::atan(Y));
+}
+
+class HighAlbedoFurnace : public ::testing::TestWithParam<double> {};
+
+// B = E / (1 - rho): 100 at 0.99, 1000 at 0.999. The error bound of the
+// iteration is residual / (1 - rho), so the tolerance is set from it; the
+// analytic method's rows sum to 1 to float precision, as a closed scene needs.
+TEST_P(HighAlbedoFurnace, ConvergesToEOverOneMinusRho) {
+  const double rho = GetParam();
+  const test::Solved s = test::form_factors_of(test::closed_cube(1.0, {{rho, rho, rho}}, {{1, 1, 1}}), 0.34,
+                                               {.method = FormFactorMethod::Analytic});
+  for (SolverKind kind : {SolverKind::GaussSeidel, SolverKind::BlockGaussSeidel, SolverKind::Southwell}) {
+    const SolveResult r = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission,
+                                          {.solver = kind, .tolerance = 1e-5 * (1 - rho)});
+    std::printf("[ measured ] rho %.3f %s: %lld iterations, residual %.2e\n", rho, solver_name(kind).c_str(),
+                r.iterations, r.residual);
+    EXPECT_TRUE(r.converged);
+    const double expected = 1 / (1 - rho);
+    for (const Rgb& b : r.radiosity)
+      for (int k = 0; k < 3; ++k) {
+        ASSERT_TRUE(std::isfinite(b[k]));
+        EXPECT_NEAR(b[k], expected, 1e-4 * expected) << solver_name(kind);
+      }
+  }
+}
+INSTANTIATE_TEST_SUITE_P(Albedo, HighAlbedoFurnace, ::testing::Values(0.99, 0.999));
+
+TEST(HardCases, SampledRowsNeverSendMoreThanEverything) {
+  // The default sampled method on the same closed cube: rows are noisy but
+  // never above 1, so even rho = 0.999 converges, to a finite answer.
+  const test::Solved s = test::form_factors_of(test::closed_cube(1.0, {{0.999, 0.999, 0.999}}, {{1, 1, 1}}), 0.34);
+  for (std::size_t i = 0; i < s.patches.size(); ++i) EXPECT_LE(s.F.row_sum(i), 1.0 + 1e-6);
+  const SolveResult r = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission, {});
+  EXPECT_TRUE(r.converged);
+  for (const Rgb& b : r.radiosity) EXPECT_TRUE(std::isfinite(b[0]) && b[0] > 0 && b[0] <= 1000 * (1 + 1e-6));
+}
+
+TEST(HardCases, PerpendicularPatchesWithACommonEdge) {
+  // The kernel is singular along the shared edge; the analytic inner
+  // integral keeps the estimate bounded and right.
+  const test::Solved s = test::form_factors_of(test::perpendicular_squares(), 0.05);
+  EXPECT_NEAR(test::surface_form_factor(s, 0, 1), 0.20004, 0.003 * 0.20004);
+}
+
+TEST(HardCases, ParallelPlatesAThousandthApart) {
+  const double exact = parallel_rectangles(1, 1, 1e-3);  // 0.998...
+  ASSERT_GT(exact, 0.997);
+  for (FormFactorMethod method : {FormFactorMethod::Raytrace, FormFactorMethod::Analytic}) {
+    const test::Solved s = test::form_factors_of(test::parallel_squares(1e-3), 0.1, {.method = method});
+    const double f = test::surface_form_factor(s, 0, 1);
+    std::printf("[ measured ] plates 1e-3 apart, %s: %.6f vs %.6f\n", form_factor_method_name(method).c_str(), f, exact);
+    EXPECT_NEAR(f, exact, 2e-3) << form_factor_method_name(method);
+  }
+}
+
+TEST(HardCases, TinyPatchNextToAHugeOne) {
+  // A 1e-3 x 1e-3 square (area ratio 1e6) facing a unit square 0.5 away, both
+  // centred: F(tiny -> huge) is the point value; reciprocity gives the other.
+  mesh::Scene s;
+  s.source = "tiny_huge";
+  const auto m = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+  test::add_polygon(s, {{-0.0005, -0.0005, 0}, {0.0005, -0.0005, 0}, {0.0005, 0.0005, 0}, {-0.0005, 0.0005, 0}}, m);
+  test::add_polygon(s, {{-0.5, -0.5, 0.5}, {-0.5, 0.5, 0.5}, {0.5, 0.5, 0.5}, {0.5, -0.5, 0.5}}, m);
+  const test::Solved solved = test::form_factors_of(s, 0.1);
+  // Four corner rectangles with X = Y = 1 (Howell C-11's point form).
+  const double exact = 4 * (2 / std::sqrt(2.0) * std::atan(1 / std::sqrt(2.0))) / (2 * kPi);
+  EXPECT_NEAR(test::surface_form_factor(solved, 0, 1), exact, 0.01 * exact);
+  EXPECT_NEAR(test::surface_form_factor(solved, 1, 0), exact * 1e-6, 0.01 * exact * 1e-6);
+}
+
+TEST(HardCases, LongSliver) {
+  // A 1 x 0.01 strip under a parallel 1 x 0.01 strip 0.1 away.
+  mesh::Scene s;
+  s.source = "slivers";
+  const auto m = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+  test::add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {1, 0.01, 0}, {0, 0.01, 0}}, m);
+  test::add_polygon(s, {{0, 0, 0.1}, {0, 0.01, 0.1}, {1, 0.01, 0.1}, {1, 0, 0.1}}, m);
+  const test::Solved solved = test::form_factors_of(s, 0.05);
+  const double exact = parallel_rectangles(1, 0.01, 0.1);
+  EXPECT_NEAR(test::surface_form_factor(solved, 0, 1), exact, 0.01 * exact);
+}
+
+TEST(HardCases, CoplanarAndBackFacingPairsExchangeNothing) {
+  mesh::Scene s;
+  s.source = "coplanar";
+  const auto m = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+  test::add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, m);          // faces +z
+  test::add_polygon(s, {{2, 0, 0}, {3, 0, 0}, {3, 1, 0}, {2, 1, 0}}, m);          // coplanar
+  test::add_polygon(s, {{0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}}, m);          // above, facing away (+z)
+  const test::Solved solved = test::form_factors_of(s, 0.3);
+  EXPECT_EQ(solved.F.entries(), 0u);
+}
+
+// Radiosity is invariant under translation and uniform scaling: the mesher
+// snaps each surface to a grid relative to its own extent, so a moved or
+// scaled copy gets the same mesh and the same (scaled) samples, and the
+// radiosities agree far inside the 0.5% (measured: 1e-8 or better).
+TEST(HardCases, TranslatedAndScaledCornellBoxGiveTheSameRadiosity) {
+  const mesh::Scene base = mesh::cornell_box();
+  auto surface_means = [](const mesh::PatchMesh& m) {
+    std::map<std::string, std::pair<Rgb, double>> acc;
+    for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+      auto& [sum, area] = acc[m.surface_names[m.surface({p})]];
+      sum = sum + m.radiosity({p}) * m.area({p});
+      area += m.area({p});
+    }
+    std::map<std::string, Rgb> out;
+    for (auto& [name, v] : acc) out[name] = v.first * (1 / v.second);
+    return out;
+  };
+  const auto reference = surface_means(solve_scene(base, {.mesh = {.max_edge = 70}}).mesh);
+  for (const auto& [offset, scale] : std::vector<std::pair<double, double>>{{1e6, 1.0}, {0.0, 1e-3}, {0.0, 1e3}}) {
+    mesh::Scene moved = base;
+    for (mesh::Polygon& p : moved.polygons)
+      for (Vec3& v : p.vertices) v = v * scale + Vec3{offset, offset, -offset};
+    const auto means =
+        surface_means(solve_scene(moved, {.mesh = {.max_edge = 70 * scale}}).mesh);
+    double worst = 0;
+    for (const auto& [name, rgb] : reference) worst = std::max(worst, std::fabs(means.at(name)[1] - rgb[1]) / rgb[1]);
+    std::printf("[ measured ] offset %g, scale %g: largest surface difference %.2e\n", offset, scale, worst);
+    for (const auto& [name, rgb] : reference)
+      for (int k = 0; k < 3; ++k)
+        EXPECT_NEAR(means.at(name)[k], rgb[k], 1e-4 * rgb[k]) << name << " offset " << offset << " scale " << scale;
+  }
+}
+
+// Emitted power = absorbed + escaped through the open front, where
+// absorbed = sum A_i (1 - rho_i) H_i, H_i = sum_j F_ij B_j, and
+// escaped = sum A_i B_i (1 - sum_j F_ij). It holds only as far as the
+// sampled factors are reciprocal, so it checks them too.
+TEST(HardCases, CornellBoxConservesPower) {
+  const test::Solved s = test::form_factors_of(mesh::cornell_box(), 60);
+  const SolveResult r = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission,
+                                        {.tolerance = 1e-8});
+  for (int k = 0; k < 3; ++k) {
+    double emitted = 0, absorbed = 0, escaped = 0;
+    for (std::size_t i = 0; i < s.patches.size(); ++i) {
+      double h = 0;
+      for (std::size_t e = s.F.row_start[i]; e < s.F.row_start[i + 1]; ++e) h += s.F.value[e] * r.radiosity[s.F.column[e]][k];
+      emitted += s.patches.areas[i] * s.patches.emission[i][k];
+      absorbed += s.patches.areas[i] * (1 - s.patches.reflectance[i][k]) * h;
+      escaped += s.patches.areas[i] * r.radiosity[i][k] * (1 - s.F.row_sum(i));
+    }
+    std::printf("[ measured ] channel %d: (absorbed + escaped) / emitted = %.5f (escaped %.3f)\n", k,
+                (absorbed + escaped) / emitted, escaped / emitted);
+    EXPECT_NEAR(absorbed + escaped, emitted, 0.005 * emitted) << "channel " << k;
+  }
+}
+
+TEST(HardCases, OpenSceneManyEmittersAndAReflectingEmitter) {
+  // Two facing squares that both emit and reflect, nothing else: open, so
+  // energy escapes; B_a = E_a + rho F B_b with F = 0.19982 for each.
+  mesh::Scene s = test::parallel_squares(1.0);
+  s.materials[0].emission = {{2, 1, 0.5}};
+  const SceneSolution solution = solve_scene(s, {.mesh = {.max_edge = 0.2}, .solve = {.tolerance = 1e-10}});
+  const double F = 0.19982, rho = 0.5;
+  // Symmetric: B = E / (1 - rho F) for the surface mean (patch values vary).
+  double mean = 0, area = 0;
+  for (std::uint32_t p = 0; p < solution.mesh.patch_count(); ++p) {
+    mean += solution.mesh.radiosity({p})[0] * solution.mesh.area({p});
+    area += solution.mesh.area({p});
+  }
+  mean /= area;
+  EXPECT_NEAR(mean, 2 / (1 - rho * F), 0.005 * 2 / (1 - rho * F));
+}
+
+}  // namespace
+}  // namespace rad
