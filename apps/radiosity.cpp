@@ -58,6 +58,8 @@ struct SolveArgs {
   double tolerance = 1e-4;
   int samples = 4;
   std::string form_factors = "raytrace";
+  double epsilon = HierarchicalOptions{}.epsilon;
+  double min_area = HierarchicalOptions{}.min_area;
   int hemicube_resolution = 64;
   int threads = 0;
   std::uint64_t seed = 1;
@@ -152,6 +154,8 @@ int run_solve(const SolveArgs& args) {
   if (!(args.tolerance > 0)) throw InputError("--tolerance", "must be positive");
   if (args.samples < 1 || args.samples > 1024) throw InputError("--samples", "must be between 1 and 1024");
   if (args.max_edge < 0) throw InputError("--max-edge", "must be positive");
+  if (!(args.epsilon > 0) || !(args.min_area > 0) || args.min_area >= 1)
+    throw InputError("--epsilon", "--epsilon and --min-area must be positive (and --min-area below 1)");
   parallel::ThreadLimit threads(args.threads);
   app::ProgressBar bar(!args.out.quiet);
   nlohmann::json report;
@@ -169,7 +173,8 @@ int run_solve(const SolveArgs& args) {
                           .hemicube_resolution = args.hemicube_resolution,
                           .samples = args.samples,
                           .seed = args.seed},
-         .solve = {.solver = solver, .tolerance = args.tolerance}},
+         .solve = {.solver = solver, .tolerance = args.tolerance},
+         .hierarchical = {.epsilon = args.epsilon, .min_area = args.min_area}},
         [&](std::string_view stage, double f) { bar.update(stage, f); });
     bar.clear();
     return s;
@@ -383,7 +388,7 @@ int main(int argc, char** argv) {
   auto* solve_cmd = app.add_subcommand("solve", "Mesh a scene, compute form factors, solve, write results");
   solve_cmd->add_option("scene", solve.scene, "'cornell' (built-in Cornell box) or an OBJ file")->required();
   solve_cmd->add_option("--max-edge", solve.max_edge, "Longest patch edge (default: scene diagonal / 20)");
-  solve_cmd->add_option("--solver", solve.solver, "gauss-seidel, block-gauss-seidel (parallel), jacobi, southwell or direct (dense, small n)")
+  solve_cmd->add_option("--solver", solve.solver, "gauss-seidel, block-gauss-seidel (parallel), jacobi, southwell, direct (dense, small n) or hierarchical")
       ->capture_default_str();
   solve_cmd->add_option("--tolerance", solve.tolerance, "Relative residual (unbalanced / emitted power) to stop at")
       ->capture_default_str();
@@ -391,6 +396,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   solve_cmd->add_option("--form-factors", solve.form_factors,
                         "raytrace (jittered, analytic near pairs), analytic (Lambert + quadrature) or hemicube")
+      ->capture_default_str();
+  solve_cmd->add_option("--epsilon", solve.epsilon,
+                        "Hierarchical: refine links transporting more than this fraction of the emitted power")
+      ->capture_default_str();
+  solve_cmd->add_option("--min-area", solve.min_area,
+                        "Hierarchical: smallest element, as a fraction of the scene's surface area")
       ->capture_default_str();
   solve_cmd->add_option("--hemicube-res", solve.hemicube_resolution, "Hemicube pixels along the top face")
       ->capture_default_str();

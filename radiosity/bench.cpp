@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <set>
@@ -37,6 +38,15 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
   for (double d : divisions) {
     if (d > 20) continue;
     add("hemicube-64", d, {.method = FormFactorMethod::Hemicube, .hemicube_resolution = 64}, SolverKind::GaussSeidel);
+  }
+  for (double eps : quick ? std::vector<double>{1e-4, 2e-5} : std::vector<double>{1e-4, 3e-5, 1e-5, 3e-6, 1e-6}) {
+    SceneSolveOptions o;
+    o.solve.solver = SolverKind::Hierarchical;
+    o.hierarchical.epsilon = eps;
+    o.hierarchical.min_area = std::min(2e-5, eps);
+    char label[32];
+    std::snprintf(label, sizeof label, "eps=%.0e", eps);
+    cases.push_back({"hierarchical", label, o});
   }
   if (!quick) {
     for (SolverKind s : {SolverKind::BlockGaussSeidel, SolverKind::Jacobi, SolverKind::Southwell})

@@ -125,6 +125,19 @@ std::array<Vec3, kQuadrature.size()> quadrature_points(const std::array<Vec3, 3>
   return points;
 }
 
+}  // namespace
+
+double receiver_mean_form_factor(const std::array<Vec3, 3>& receiver, Vec3 receiver_normal,
+                                 const std::array<Vec3, 3>& source) {
+  const auto points = quadrature_points(receiver);
+  double f = 0.0;
+  for (std::size_t k = 0; k < kQuadrature.size(); ++k)
+    f += kQuadrature[k][3] * point_triangle_form_factor(points[k], receiver_normal, source);
+  return f;
+}
+
+namespace {
+
 // FormFactorMethod::Raytrace, see compute_form_factors.
 std::uint64_t raytrace_row(const RowContext& ctx, std::size_t i, std::vector<Entry>& row) {
   const PatchSet& patches = ctx.patches;

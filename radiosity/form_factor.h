@@ -21,6 +21,12 @@ namespace rad {
 // approaches the triangle, so it stays accurate for touching patches.
 double point_triangle_form_factor(Vec3 x, Vec3 n, const std::array<Vec3, 3>& triangle);
 
+// Mean over the receiver triangle of point_triangle_form_factor, by the
+// 6-point degree-4 rule of Dunavant (1985): the analytic method's F_ij
+// without visibility.
+double receiver_mean_form_factor(const std::array<Vec3, 3>& receiver, Vec3 receiver_normal,
+                                 const std::array<Vec3, 3>& source);
+
 // Sparse rows: row i holds F_ij for every patch j that receiver i sees.
 struct FormFactorMatrix {
   std::vector<std::size_t> row_start;  // size n + 1

@@ -24,6 +24,25 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
                           const ProgressFn& progress) {
   SceneSolution solution;
   Stopwatch clock;
+  if (options.solve.solver == SolverKind::Hierarchical) {
+    HierarchicalOptions h = options.hierarchical;
+    h.seed = options.form_factors.seed;
+    solution.mesh = solve_hierarchical(scene, h, &solution.hierarchical, progress);
+    const HierarchicalStats& st = solution.hierarchical;
+    solution.mesh_stats.patches = solution.mesh.patch_count();
+    solution.mesh_stats.vertices = solution.mesh.vertex_count();
+    solution.mesh_stats.surfaces = solution.mesh.surface_count();
+    solution.links = st.links;
+    solution.rays = st.rays;
+    solution.form_factor_bytes = st.links * st.link_bytes + st.elements * st.element_bytes;
+    solution.solve.iterations = st.iterations;
+    solution.solve.residual = st.residual;
+    solution.solve.converged = st.residual < h.tolerance;
+    solution.stage_seconds["form_factors"] = st.refine_seconds;  // links and their visibility
+    solution.stage_seconds["solve"] = st.sweep_seconds;
+    solution.stage_seconds["mesh"] = std::max(0.0, clock.seconds() - st.refine_seconds - st.sweep_seconds);
+    return solution;
+  }
   if (progress) progress("mesh", 0.0);
   solution.mesh = mesh::mesh_scene(scene, options.mesh, &solution.mesh_stats);
   if (progress) progress("mesh", 1.0);

@@ -10,6 +10,7 @@
 #include "mesh/patch_mesh.h"
 #include "mesh/scene.h"
 #include "radiosity/form_factor.h"
+#include "radiosity/hierarchical.h"
 #include "radiosity/progress.h"
 #include "radiosity/solver.h"
 
@@ -19,6 +20,7 @@ struct SceneSolveOptions {
   mesh::MeshOptions mesh;
   FormFactorOptions form_factors;
   SolveOptions solve;
+  HierarchicalOptions hierarchical;  // used when solve.solver is Hierarchical
 };
 
 struct SceneSolution {
@@ -26,7 +28,8 @@ struct SceneSolution {
   mesh::MeshStats mesh_stats;
   std::size_t links = 0;  // stored form-factor entries
   std::uint64_t rays = 0;
-  std::size_t form_factor_bytes = 0;
+  std::size_t form_factor_bytes = 0;  // or the links' and elements' bytes (hierarchical)
+  HierarchicalStats hierarchical;
   SolveResult solve;
   std::map<std::string, double> stage_seconds;  // "mesh", "form_factors", "solve"
 };

@@ -17,8 +17,9 @@ SolverKind parse_solver(const std::string& name) {
   if (name == "jacobi") return SolverKind::Jacobi;
   if (name == "southwell") return SolverKind::Southwell;
   if (name == "direct") return SolverKind::Direct;
+  if (name == "hierarchical") return SolverKind::Hierarchical;
   throw InputError("--solver", "unknown solver '" + name +
-                                   "' (gauss-seidel, block-gauss-seidel, jacobi, southwell, direct)");
+                                   "' (gauss-seidel, block-gauss-seidel, jacobi, southwell, direct, hierarchical)");
 }
 
 std::string solver_name(SolverKind kind) {
@@ -28,6 +29,7 @@ std::string solver_name(SolverKind kind) {
     case SolverKind::Jacobi: return "jacobi";
     case SolverKind::Southwell: return "southwell";
     case SolverKind::Direct: return "direct";
+    case SolverKind::Hierarchical: return "hierarchical";
   }
   return "?";
 }
@@ -268,6 +270,8 @@ SolveResult solve_radiosity(const FormFactorMatrix& F, const std::vector<double>
     case SolverKind::Jacobi: r = jacobi(s, options); break;
     case SolverKind::Southwell: r = southwell(s, options); break;
     case SolverKind::Direct: r = direct(s, options); break;
+    case SolverKind::Hierarchical:
+      throw std::logic_error("solve_radiosity: the hierarchical solver works on the scene (solve_scene)");
   }
   counter.finish();
   check_finite(r.radiosity, solver_name(options.solver).c_str());

@@ -12,7 +12,9 @@
 
 namespace rad {
 
-enum class SolverKind { GaussSeidel, BlockGaussSeidel, Jacobi, Southwell, Direct };
+// Hierarchical is handled by solve_scene (hierarchical.h), not by
+// solve_radiosity, which needs the full matrix.
+enum class SolverKind { GaussSeidel, BlockGaussSeidel, Jacobi, Southwell, Direct, Hierarchical };
 SolverKind parse_solver(const std::string& name);  // throws InputError on unknown names
 std::string solver_name(SolverKind kind);
 

@@ -25,6 +25,7 @@ radiosity_test(scene_solver_test radiosity/scene_solver_test.cpp)
 radiosity_test(render_test radiosity/render_test.cpp)
 radiosity_test(reference_test radiosity/reference_test.cpp)
 radiosity_test(hard_cases_test radiosity/hard_cases_test.cpp)
+radiosity_test(hierarchical_test radiosity/hierarchical_test.cpp)
 radiosity_test(cli_test apps/cli_test.cpp)
 add_dependencies(cli_test radiosity_cli)
 

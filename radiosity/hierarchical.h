@@ -1,0 +1,50 @@
+// Hierarchical radiosity (Hanrahan, Salzman & Aupperle 1991): an element
+// hierarchy over the scene's surfaces, links between elements at the level
+// a refinement oracle picks, gathering over links, push-pull between levels,
+// and refine-solve passes until the oracle is satisfied. Cost follows what
+// the lighting needs: links grow about linearly with the leaf elements.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+
+#include "mesh/patch_mesh.h"
+#include "mesh/scene.h"
+#include "radiosity/progress.h"
+
+namespace rad {
+
+struct HierarchicalOptions {
+  // BF refinement: a link is refined while the power it transports,
+  // A_receiver F B_source (largest channel), exceeds epsilon times the
+  // scene's emitted power. Links with partial visibility are refined down
+  // to a tenth of that.
+  double epsilon = 5e-6;
+  // Elements are not split below this fraction of the scene's surface area.
+  double min_area = 2e-5;
+  // Top-level elements: the surfaces meshed to this edge (<= 0: diagonal / 6).
+  double top_edge = 0;
+  int visibility_rays = 4;   // per link, between jittered points
+  int refine_passes = 6;     // refine-solve passes at most
+  double tolerance = 1e-5;   // of the gather iterations (relative change of power)
+  std::uint64_t seed = 1;
+};
+
+struct HierarchicalStats {
+  std::size_t top_elements = 0, elements = 0, leaves = 0, links = 0;
+  std::uint64_t rays = 0;
+  int passes = 0;
+  long long iterations = 0;  // gather + push-pull sweeps, all passes
+  double residual = 0;       // relative change of the last sweep
+  std::size_t link_bytes = 0, element_bytes = 0;
+  double refine_seconds = 0, sweep_seconds = 0;
+};
+
+// Solves the scene; returns the leaves as patches with their radiosity and
+// smooth vertex radiosity. Leaves of different levels meet with T-junctions
+// (not yet a conforming mesh).
+mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
+                                   HierarchicalStats* stats = nullptr, const ProgressFn& progress = {});
+
+}  // namespace rad
