@@ -20,7 +20,7 @@ struct HierarchicalOptions {
   // A_receiver F B_source (largest channel), exceeds epsilon times the
   // scene's emitted power. Links with partial visibility are refined down
   // to a tenth of that.
-  double epsilon = 5e-6;
+  double epsilon = 2e-5;
   // Elements are not split below this fraction of the scene's surface area.
   double min_area = 2e-5;
   // Top-level elements: the surfaces meshed to this edge (<= 0: diagonal / 6).
