@@ -142,8 +142,13 @@ class Hierarchy {
   Link make_link(std::uint32_t r, std::uint32_t s) {
     const Element& R = elements_[r];
     const Element& S = elements_[s];
-    // Lambert's formula (exact inner integral) averaged over the receiver.
-    const double f = receiver_mean_form_factor(R.triangle, R.normal, S.triangle);
+    // Lambert's formula (exact inner integral) averaged by quadrature over
+    // the smaller of the two, and reciprocity A_R F_RS = A_S F_SR: a fixed
+    // rule over a large receiver misses how its factor peaks next to a small
+    // nearby source (measured: leaf errors of 25-50% in the furnace).
+    const double f = S.area < R.area
+                         ? S.area / R.area * receiver_mean_form_factor(S.triangle, S.normal, R.triangle)
+                         : receiver_mean_form_factor(R.triangle, R.normal, S.triangle);
     SampleStream rng(options_.seed, r, s + 1);
     int open = 0;
     const int n = std::max(1, options_.visibility_rays);
@@ -166,7 +171,10 @@ class Hierarchy {
     const bool partial = l.visibility > 0 && l.visibility < 1;
     const double threshold = options_.epsilon * emitted_ * (partial ? 0.1 : 1.0);
     // BFA: the power the link carries bounds the error of the total. It
-    // lets single small elements err more (docs/performance.md measures it).
+    // does not bound what a coarse link hands each leaf under its receiver
+    // (the receiver's mean factor): near creases single leaves err by 25% in
+    // the furnace, and a per-link test on the factor's variation made that
+    // worse, as many links just under any per-link threshold add up.
     if (!(transported > threshold)) return 0;
     const double min_area = options_.min_area * total_area_;
     const bool can_r = R.area > min_area, can_s = S.area > min_area;
