@@ -180,6 +180,7 @@ int run_solve(const SolveArgs& args) {
     return s;
   }();
   for (const auto& [stage, seconds] : solution.stage_seconds) report["stages"][stage] = seconds;
+  for (const std::string& w : solution.mesh_stats.warnings) fmt::print(stderr, "radiosity: warning: {}: {}\n", args.scene, w);
   mesh::PatchMesh& patches = const_cast<mesh::PatchMesh&>(solution.mesh);
   const double exposure = args.out.exposure > 0 ? args.out.exposure : auto_exposure(patches);
   std::optional<mesh::CameraSpec> camera;

@@ -299,7 +299,23 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
       // a different last bit, and CGAL's size test must not see that.
       return static_cast<double>(static_cast<float>(size / frame.unit));
     });
-    CGAL::refine_Delaunay_mesh_2(cdt, seeds.begin(), seeds.end(), criteria, false);
+    // Step by step with a budget: Ruppert refinement need not terminate for
+    // input angles under 60 degrees or near-coincident constraints, and a
+    // runaway surface must not eat the machine's memory.
+    double outline_area = 0;
+    for (std::uint32_t p : polys) outline_area += polygon_area(scene.polygons[p].vertices);
+    const double finest = options.size_field ? std::min(max_edge, options.min_size > 0 ? options.min_size : max_edge / 64)
+                                             : max_edge;
+    const std::size_t budget = 20000 + static_cast<std::size_t>(std::min(5e7, 8 * outline_area / (finest * finest)));
+    CGAL::Delaunay_mesher_2<Cdt, LocalSizeCriteria> mesher(cdt, criteria);
+    mesher.set_seeds(seeds.begin(), seeds.end(), false);
+    mesher.init();
+    while (!mesher.is_refinement_done() && cdt.number_of_vertices() < budget)
+      if (!mesher.step_by_step_refine_mesh()) break;
+    if (!mesher.is_refinement_done() && stats)
+      stats->warnings.push_back("surface '" + mesh.surface_names[s] + "': refinement stopped at " +
+                                std::to_string(cdt.number_of_vertices()) +
+                                " points (sharp or nearly touching input edges); its angles may be below the bound");
 
     // Height of a point: from the polygon that contains it (mean value
     // interpolation), zero for exactly planar surfaces.

@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "mesh/patch_mesh.h"
@@ -22,6 +23,8 @@ struct MeshOptions {
   double shape_bound = 0.125;
   // Optional finer local size (adaptive refinement); max_edge still applies.
   SizeField size_field;
+  // Smallest size the size field asks for (bounds the refinement budget).
+  double min_size = 0;
 };
 
 struct MeshStats {
@@ -30,6 +33,7 @@ struct MeshStats {
   std::size_t vertices = 0;
   double max_edge = 0;
   double min_angle_degrees = 0;  // smallest patch angle (input corners sharper than the bound stay)
+  std::vector<std::string> warnings;  // surfaces whose refinement hit its budget
 };
 
 // A sensible default: the scene's bounding-box diagonal / 20 (about 48 mm and

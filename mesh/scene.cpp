@@ -5,6 +5,7 @@
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
+#include "mesh/mgf_loader.h"
 #include "mesh/obj_loader.h"
 
 namespace rad::mesh {
@@ -106,8 +107,10 @@ Scene load_scene(const std::string& spec) {
     for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     if (ext == ".obj") {
       scene = load_obj(spec);
+    } else if (ext == ".mgf") {
+      scene = load_mgf(spec);
     } else {
-      throw InputError(spec, "unknown scene format '" + ext + "' (expected .obj or 'cornell')");
+      throw InputError(spec, "unknown scene format '" + ext + "' (expected .obj, .mgf or 'cornell')");
     }
   }
   validate_scene(scene);

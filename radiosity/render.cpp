@@ -20,12 +20,16 @@ Shading parse_shading(const std::string& name) {
 mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
   Box3 box;
   for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) box.extend(mesh.position({v}));
-  const double fov = 45.0;
-  const double radius = 0.5 * box.diagonal();
-  const double distance = radius / std::sin(0.5 * fov * std::numbers::pi / 180.0);
-  const Vec3 direction = normalize(Vec3{0.0, 0.25, -1.0});
-  const Vec3 center = box.center();
-  return {center + direction * distance, center, {0, 1, 0}, fov};
+  const Vec3 size = box.hi - box.lo, center = box.center();
+  // Up: y unless the scene is flatter along z (the MGF rooms are z-up).
+  const int up_axis = size.z < size.y ? 2 : 1;
+  const int long_axis = up_axis == 2 ? (size.x >= size.y ? 0 : 1) : (size.x >= size.z ? 0 : 2);
+  Vec3 up{}, back{};
+  up[up_axis] = 1;
+  // Inside the scene's box, 5% from its wall along the longest horizontal
+  // axis, looking at the centre: interiors show their lit side.
+  back[long_axis] = -0.45 * size[long_axis];
+  return {center + back + up * (0.1 * size[up_axis]), center, up, 60.0};
 }
 
 Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,

@@ -32,8 +32,9 @@ struct Image {
   }
 };
 
-// A camera that frames the whole mesh: looks at its centre from the front
-// (-z) and slightly above, 45 degree vertical field of view.
+// A camera for scenes without one: inside the bounding box, near one end of
+// its longest horizontal axis, looking at the centre (60 degree field of
+// view; y up, or z up for scenes flatter along z).
 mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh);
 
 // Primary rays through pixel strata; the hit patch's flat radiosity or the

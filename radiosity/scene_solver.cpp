@@ -2,6 +2,8 @@
 
 #include <chrono>
 
+#include "mesh/input_error.h"
+
 #include "radiosity/patch_set.h"
 #include "radiosity/ray_caster.h"
 #include "radiosity/shading.h"
@@ -48,6 +50,13 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
   if (progress) progress("mesh", 1.0);
   solution.stage_seconds["mesh"] = clock.seconds();
 
+  // Full rows store up to n^2 / 2 entries: refuse what cannot fit rather
+  // than run out of memory hours later.
+  const std::size_t n = solution.mesh.patch_count();
+  if (n > options.max_full_patches)
+    throw InputError("--max-edge", "the mesh has " + std::to_string(n) + " patches; full form-factor rows allow at most " +
+                                       std::to_string(options.max_full_patches) +
+                                       " (a larger --max-edge, or --solver hierarchical)");
   clock.restart();
   const PatchSet patches = PatchSet::from_mesh(solution.mesh);
   const RayCaster rays(patches);

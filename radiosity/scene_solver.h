@@ -21,6 +21,8 @@ struct SceneSolveOptions {
   FormFactorOptions form_factors;
   SolveOptions solve;
   HierarchicalOptions hierarchical;  // used when solve.solver is Hierarchical
+  // Full-matrix solvers refuse meshes larger than this (about 5 GB of rows).
+  std::size_t max_full_patches = 40000;
 };
 
 struct SceneSolution {
