@@ -109,6 +109,31 @@ TEST(FormFactors, AnalyticMethodReachesOneInTenThousandOrBetter) {
   EXPECT_NEAR(perpendicular, 0.200044, 1e-5 * 0.200044);
 }
 
+// Coaxial unit disks one apart: F = (X - sqrt(X^2 - 4)) / 2 with X = 3,
+// 0.381966. The disks are 256-gons, whose area falls short of the disk's by
+// 1e-4, which bounds how close any method can come here.
+TEST(FormFactors, CoaxialDisks) {
+  mesh::Scene s;
+  s.source = "disks";
+  const auto m = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+  std::vector<Vec3> bottom, top;
+  for (int k = 0; k < 256; ++k) {
+    const double a = 2 * kPi * k / 256;
+    bottom.push_back({std::cos(a), std::sin(a), 0});
+    top.push_back({std::cos(-a), std::sin(-a), 1});
+  }
+  test::add_polygon(s, bottom, m, "bottom");
+  test::add_polygon(s, top, m, "top");
+  const double exact = (3 - std::sqrt(5.0)) / 2;
+  const double analytic =
+      test::surface_form_factor(test::form_factors_of(s, 0.25, {.method = FormFactorMethod::Analytic}), 0, 1);
+  const double sampled = test::surface_form_factor(test::form_factors_of(s, 0.25), 0, 1);
+  std::printf("[ measured ] disks: analytic %.6f (error %.1e), raytrace %.6f (error %.1e), exact %.6f\n", analytic,
+              std::fabs(analytic - exact) / exact, sampled, std::fabs(sampled - exact) / exact, exact);
+  EXPECT_NEAR(analytic, exact, 1e-4 * exact);
+  EXPECT_NEAR(sampled, exact, 1e-3 * exact);
+}
+
 TEST(FormFactors, HemicubeIsCloseButAliases) {
   const FormFactorOptions hemicube{.method = FormFactorMethod::Hemicube, .hemicube_resolution = 128};
   const test::Solved cube = test::form_factors_of(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {}), 0.25, hemicube);
