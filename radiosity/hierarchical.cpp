@@ -62,34 +62,42 @@ class Hierarchy {
 
   // Initial links: every pair of top elements that face each other.
   void link_top_level() {
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
     for (std::uint32_t i = 0; i < top_count_; ++i)
       for (std::uint32_t j = 0; j < top_count_; ++j)
-        if (i != j && facing(i, j)) links_.push_back(make_link(i, j));
+        if (i != j && facing(i, j)) pairs.push_back({i, j});
+    links_ = make_links(pairs);
   }
 
-  // One refinement pass over all links with the current radiosities.
-  // Returns the number of links refined.
+  // One refinement pass over all links with the current radiosities, in
+  // rounds: decide every link's split in parallel, subdivide serially (in
+  // link order, so element numbering is deterministic), create the child
+  // links in parallel. Returns the number of links refined.
   std::size_t refine() {
-    std::vector<Link> next;
+    std::vector<Link> next, current = links_;
     next.reserve(links_.size());
     std::size_t refined = 0;
-    std::vector<Link> work(links_.begin(), links_.end());
-    while (!work.empty()) {
-      const Link l = work.back();
-      work.pop_back();
-      const int split = choose_split(l);
-      if (split == 0) {
-        next.push_back(l);
-        continue;
+    while (!current.empty()) {
+      std::vector<std::int8_t> split(current.size());
+      parallel::for_each_index(current.size(), 256,
+                               [&](std::size_t k) { split[k] = static_cast<std::int8_t>(choose_split(current[k])); });
+      std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
+      for (std::size_t k = 0; k < current.size(); ++k) {
+        const Link& l = current[k];
+        if (split[k] == 0) {
+          next.push_back(l);
+          continue;
+        }
+        ++refined;
+        const std::uint32_t parent = split[k] == 1 ? l.receiver : l.source;
+        subdivide(parent);
+        for (int c = 0; c < 4; ++c) {
+          const std::uint32_t child = static_cast<std::uint32_t>(elements_[parent].first_child + c);
+          const std::uint32_t r = split[k] == 1 ? child : l.receiver, s = split[k] == 1 ? l.source : child;
+          if (facing(r, s)) pairs.push_back({r, s});
+        }
       }
-      ++refined;
-      const std::uint32_t parent = split == 1 ? l.receiver : l.source;
-      subdivide(parent);
-      for (int c = 0; c < 4; ++c) {
-        const std::uint32_t child = static_cast<std::uint32_t>(elements_[parent].first_child + c);
-        const std::uint32_t r = split == 1 ? child : l.receiver, s = split == 1 ? l.source : child;
-        if (facing(r, s)) work.push_back(make_link(r, s));
-      }
+      current = make_links(pairs);
     }
     // Grouped by receiver for the parallel gather; order fixed by (receiver, source).
     std::sort(next.begin(), next.end(), [](const Link& a, const Link& b) {
@@ -139,7 +147,15 @@ class Hierarchy {
     return front(elements_[a], elements_[b]) && front(elements_[b], elements_[a]);
   }
 
-  Link make_link(std::uint32_t r, std::uint32_t s) {
+  // Links for the pairs, in parallel; each a function of its pair only.
+  std::vector<Link> make_links(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& pairs) {
+    std::vector<Link> links(pairs.size());
+    parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) { links[k] = make_link(pairs[k].first, pairs[k].second); });
+    rays_cast_ += static_cast<std::uint64_t>(pairs.size()) * static_cast<std::uint64_t>(std::max(1, options_.visibility_rays));
+    return links;
+  }
+
+  Link make_link(std::uint32_t r, std::uint32_t s) const {
     const Element& R = elements_[r];
     const Element& S = elements_[s];
     // Lambert's formula (exact inner integral) averaged by quadrature over
@@ -157,7 +173,6 @@ class Hierarchy {
       const Vec3 b = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
       open += rays_.occluded(a, b) ? 0 : 1;
     }
-    rays_cast_ += static_cast<std::uint64_t>(n);
     const float v = static_cast<float>(open) / n;
     return {r, s, static_cast<float>(f) * v, v};
   }

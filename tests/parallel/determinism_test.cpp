@@ -42,7 +42,7 @@ TEST_P(ThreadCountIndependence, SolveAndRenderAreBitwiseIdentical) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Solvers, ThreadCountIndependence,
-                         ::testing::Values("gauss-seidel", "block-gauss-seidel", "jacobi"),
+                         ::testing::Values("gauss-seidel", "block-gauss-seidel", "jacobi", "hierarchical"),
                          [](const auto& info) {
                            std::string n = info.param;
                            n.erase(std::remove(n.begin(), n.end(), '-'), n.end());
