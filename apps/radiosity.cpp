@@ -2,8 +2,8 @@
 // libraries. The only place that prints.
 #include <sys/resource.h>
 
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <filesystem>
 #include <fstream>
@@ -18,8 +18,8 @@
 #include "mesh/scene.h"
 #include "parallel/threading.h"
 #include "radiosity/bench.h"
-#include "radiosity/reference.h"
 #include "radiosity/image_io.h"
+#include "radiosity/reference.h"
 #include "radiosity/render.h"
 #include "radiosity/scene_solver.h"
 #include "radiosity/shading.h"
@@ -33,7 +33,8 @@ struct CameraArgs {
   std::optional<mesh::CameraSpec> spec() const {
     if (values.empty()) return std::nullopt;
     if (values.size() != 10)
-      throw InputError("--camera", "expects 10 numbers: eye x y z, target x y z, up x y z, vertical fov");
+      throw InputError("--camera",
+                       "expects 10 numbers: eye x y z, target x y z, up x y z, vertical fov");
     return mesh::CameraSpec{{values[0], values[1], values[2]},
                             {values[3], values[4], values[5]},
                             {values[6], values[7], values[8]},
@@ -94,7 +95,8 @@ long long peak_memory_bytes() {
   return static_cast<long long>(usage.ru_maxrss) * 1024;  // Linux reports KiB
 }
 
-void check_extension(const std::string& path, std::initializer_list<const char*> allowed, const char* option) {
+void check_extension(const std::string& path, std::initializer_list<const char*> allowed,
+                     const char* option) {
   if (path.empty()) return;
   std::string ext = std::filesystem::path(path).extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -123,16 +125,20 @@ void write_report(const std::string& path, const nlohmann::json& report) {
 }
 
 // Writes whatever outputs were asked for; fills the timings.
-void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o, std::optional<mesh::CameraSpec> camera,
-                   double exposure, app::ProgressBar& bar, nlohmann::json& report) {
+void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o,
+                   std::optional<mesh::CameraSpec> camera, double exposure, app::ProgressBar& bar,
+                   nlohmann::json& report) {
   Stopwatch clock;
   if (!o.image.empty()) {
     const mesh::CameraSpec cam = o.camera.spec().value_or(camera.value_or(frame_camera(patches)));
     std::uint64_t rays = 0;
-    const Image image = render_image(patches, cam,
-                                     {.width = o.width, .height = o.height, .shading = parse_shading(o.shading),
-                                      .exposure = exposure},
-                                     &rays, [&](std::string_view s, double f) { bar.update(s, f); });
+    const Image image =
+        render_image(patches, cam,
+                     {.width = o.width,
+                      .height = o.height,
+                      .shading = parse_shading(o.shading),
+                      .exposure = exposure},
+                     &rays, [&](std::string_view s, double f) { bar.update(s, f); });
     bar.clear();
     write_image(image, o.image, exposure);
     report["stages"]["render"] = clock.seconds();
@@ -152,10 +158,12 @@ int run_solve(const SolveArgs& args) {
   if (args.hemicube_resolution < 2 || args.hemicube_resolution > 4096)
     throw InputError("--hemicube-res", "must be between 2 and 4096");
   if (!(args.tolerance > 0)) throw InputError("--tolerance", "must be positive");
-  if (args.samples < 1 || args.samples > 1024) throw InputError("--samples", "must be between 1 and 1024");
+  if (args.samples < 1 || args.samples > 1024)
+    throw InputError("--samples", "must be between 1 and 1024");
   if (args.max_edge < 0) throw InputError("--max-edge", "must be positive");
   if (!(args.epsilon > 0) || !(args.min_area > 0) || args.min_area >= 1)
-    throw InputError("--epsilon", "--epsilon and --min-area must be positive (and --min-area below 1)");
+    throw InputError("--epsilon",
+                     "--epsilon and --min-area must be positive (and --min-area below 1)");
   parallel::ThreadLimit threads(args.threads);
   app::ProgressBar bar(!args.out.quiet);
   nlohmann::json report;
@@ -166,21 +174,22 @@ int run_solve(const SolveArgs& args) {
   for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
 
   const SceneSolution solution = [&] {
-    SceneSolution s = solve_scene(
-        scene,
-        {.mesh = {.max_edge = args.max_edge},
-         .form_factors = {.method = parse_form_factor_method(args.form_factors),
-                          .hemicube_resolution = args.hemicube_resolution,
-                          .samples = args.samples,
-                          .seed = args.seed},
-         .solve = {.solver = solver, .tolerance = args.tolerance},
-         .hierarchical = {.epsilon = args.epsilon, .min_area = args.min_area}},
-        [&](std::string_view stage, double f) { bar.update(stage, f); });
+    SceneSolution s =
+        solve_scene(scene,
+                    {.mesh = {.max_edge = args.max_edge},
+                     .form_factors = {.method = parse_form_factor_method(args.form_factors),
+                                      .hemicube_resolution = args.hemicube_resolution,
+                                      .samples = args.samples,
+                                      .seed = args.seed},
+                     .solve = {.solver = solver, .tolerance = args.tolerance},
+                     .hierarchical = {.epsilon = args.epsilon, .min_area = args.min_area}},
+                    [&](std::string_view stage, double f) { bar.update(stage, f); });
     bar.clear();
     return s;
   }();
   for (const auto& [stage, seconds] : solution.stage_seconds) report["stages"][stage] = seconds;
-  for (const std::string& w : solution.mesh_stats.warnings) fmt::print(stderr, "radiosity: warning: {}: {}\n", args.scene, w);
+  for (const std::string& w : solution.mesh_stats.warnings)
+    fmt::print(stderr, "radiosity: warning: {}: {}\n", args.scene, w);
   mesh::PatchMesh& patches = const_cast<mesh::PatchMesh&>(solution.mesh);
   const double exposure = args.out.exposure > 0 ? args.out.exposure : auto_exposure(patches);
   std::optional<mesh::CameraSpec> camera;
@@ -211,18 +220,21 @@ int run_solve(const SolveArgs& args) {
   if (!args.out.quiet) {
     const auto& st = report["stages"];
     auto stage = [&](const char* name) { return st.contains(name) ? st[name].get<double>() : 0.0; };
-    fmt::print("{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg)\n", args.scene,
-               solution.mesh.patch_count(), solution.mesh_stats.surfaces, solution.mesh_stats.max_edge,
-               solution.mesh_stats.min_angle_degrees);
+    fmt::print("{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg)\n",
+               args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces,
+               solution.mesh_stats.max_edge, solution.mesh_stats.min_angle_degrees);
     fmt::print("form factors: {} entries ({:.1f} MB), {} rays\n", solution.links,
                solution.form_factor_bytes / 1e6, solution.rays);
-    fmt::print("{}: {} iterations, residual {:.3g}{}\n", solver_name(solver), solution.solve.iterations,
-               solution.solve.residual, solution.solve.converged ? "" : " (NOT converged)");
-    fmt::print("time: load {:.2f}s, mesh {:.2f}s, form factors {:.2f}s, solve {:.2f}s, render {:.2f}s, "
-               "write {:.2f}s; total {:.2f}s on {} threads, peak memory {:.0f} MB\n",
-               stage("load"), stage("mesh"), stage("form_factors"), stage("solve"), stage("render"),
-               stage("write"), total.seconds(), parallel::active_threads(), peak_memory_bytes() / 1e6);
-    for (const std::string* path : {&args.out.ply, &args.out.off, &args.out.image, &args.out.report})
+    fmt::print("{}: {} iterations, residual {:.3g}{}\n", solver_name(solver),
+               solution.solve.iterations, solution.solve.residual,
+               solution.solve.converged ? "" : " (NOT converged)");
+    fmt::print(
+        "time: load {:.2f}s, mesh {:.2f}s, form factors {:.2f}s, solve {:.2f}s, render {:.2f}s, "
+        "write {:.2f}s; total {:.2f}s on {} threads, peak memory {:.0f} MB\n",
+        stage("load"), stage("mesh"), stage("form_factors"), stage("solve"), stage("render"),
+        stage("write"), total.seconds(), parallel::active_threads(), peak_memory_bytes() / 1e6);
+    for (const std::string* path :
+         {&args.out.ply, &args.out.off, &args.out.image, &args.out.report})
       if (!path->empty()) fmt::print("wrote {}\n", *path);
   }
   return solution.solve.converged ? 0 : 1;
@@ -230,21 +242,26 @@ int run_solve(const SolveArgs& args) {
 
 int run_render(const RenderArgs& args) {
   check_outputs(args.out);
-  if (args.out.image.empty()) throw InputError("-o", "render needs an output image (-o image.png|image.exr)");
+  if (args.out.image.empty())
+    throw InputError("-o", "render needs an output image (-o image.png|image.exr)");
   app::ProgressBar bar(!args.out.quiet);
   nlohmann::json report;
   Stopwatch clock;
   mesh::PlyContents contents = mesh::read_ply(args.ply);
   report["stages"]["load"] = clock.seconds();
   if (!contents.has_radiosity)
-    fmt::print(stderr, "radiosity: warning: {}: no radiosity properties; the image will be black\n", args.ply);
+    fmt::print(stderr, "radiosity: warning: {}: no radiosity properties; the image will be black\n",
+               args.ply);
   const double exposure =
-      args.out.exposure > 0 ? args.out.exposure : (contents.exposure > 0 ? contents.exposure : auto_exposure(contents.mesh));
+      args.out.exposure > 0
+          ? args.out.exposure
+          : (contents.exposure > 0 ? contents.exposure : auto_exposure(contents.mesh));
   write_outputs(contents.mesh, args.out, std::nullopt, exposure, bar, report);
   report["patches"] = contents.mesh.patch_count();
   report["peak_memory_bytes"] = peak_memory_bytes();
   if (!args.out.report.empty()) write_report(args.out.report, report);
-  if (!args.out.quiet) fmt::print("rendered {} patches to {}\n", contents.mesh.patch_count(), args.out.image);
+  if (!args.out.quiet)
+    fmt::print("rendered {} patches to {}\n", contents.mesh.patch_count(), args.out.image);
   return 0;
 }
 
@@ -257,9 +274,9 @@ int run_reference(const ReferenceArgs& args) {
   const mesh::Scene scene = mesh::load_scene(args.scene);
   for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
   const auto points = read_points(args.points);
-  const auto estimates = estimate_radiosity(scene, points,
-                                            {.samples = args.samples, .seed = args.seed, .points_file = args.points},
-                                            [&](std::string_view s, double f) { bar.update(s, f); });
+  const auto estimates = estimate_radiosity(
+      scene, points, {.samples = args.samples, .seed = args.seed, .points_file = args.points},
+      [&](std::string_view s, double f) { bar.update(s, f); });
   bar.clear();
   write_reference_csv(estimates, args.output);
   if (!args.quiet) {
@@ -267,8 +284,10 @@ int run_reference(const ReferenceArgs& args) {
     for (const auto& e : estimates)
       for (int c = 0; c < 3; ++c)
         if (e.radiosity[c] > 0) worst = std::max(worst, e.standard_error[c] / e.radiosity[c]);
-    fmt::print("reference: {} points, {} paths each, largest relative standard error {:.2g}, {:.2f}s on {} threads\n",
-               estimates.size(), args.samples, worst, clock.seconds(), parallel::active_threads());
+    fmt::print(
+        "reference: {} points, {} paths each, largest relative standard error {:.2g}, {:.2f}s on "
+        "{} threads\n",
+        estimates.size(), args.samples, worst, clock.seconds(), parallel::active_threads());
     fmt::print("wrote {}\n", args.output);
   }
   return 0;
@@ -276,17 +295,22 @@ int run_reference(const ReferenceArgs& args) {
 
 // The reference for a scene is computed once and cached in the output folder.
 std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const BenchArgs& args,
-                                                const std::vector<SurfacePoint>& points, double& noise) {
-  const std::string key_path = args.out + "/reference_key.txt", csv_path = args.out + "/reference.csv";
+                                                const std::vector<SurfacePoint>& points,
+                                                double& noise) {
+  const std::string key_path = args.out + "/reference_key.txt",
+                    csv_path = args.out + "/reference.csv";
   std::string key = fmt::format("scene={} points={} count={} samples={}\n", args.scene,
-                                args.points.empty() ? "auto" : args.points, points.size(), args.reference_samples);
+                                args.points.empty() ? "auto" : args.points, points.size(),
+                                args.reference_samples);
   std::vector<ReferenceEstimate> reference;
   std::ifstream key_in(key_path);
   std::string old_key((std::istreambuf_iterator<char>(key_in)), std::istreambuf_iterator<char>());
   if (old_key == key && std::filesystem::exists(csv_path)) reference = read_reference_csv(csv_path);
   if (reference.size() != points.size()) {
-    fmt::print("computing the reference: {} points x {} paths ...\n", points.size(), args.reference_samples);
-    reference = estimate_radiosity(scene, points, {.samples = args.reference_samples, .points_file = args.points});
+    fmt::print("computing the reference: {} points x {} paths ...\n", points.size(),
+               args.reference_samples);
+    reference = estimate_radiosity(scene, points,
+                                   {.samples = args.reference_samples, .points_file = args.points});
     write_reference_csv(reference, csv_path);
     mesh::AtomicFile key_file(key_path);
     key_file.stream(std::ios::out) << key;
@@ -298,7 +322,8 @@ std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const 
   const int counted = static_cast<int>(reference.size());
   for (const auto& r : reference) {
     mean += r.radiosity.luminance() / counted;
-    const double se = 0.2126 * r.standard_error[0] + 0.7152 * r.standard_error[1] + 0.0722 * r.standard_error[2];
+    const double se =
+        0.2126 * r.standard_error[0] + 0.7152 * r.standard_error[1] + 0.0722 * r.standard_error[2];
     sum_sq += se * se;
   }
   sum_sq /= mean > 0 ? mean * mean : 1;
@@ -316,8 +341,8 @@ int run_bench(const BenchArgs& args) {
     const SceneSolveOptions options{.solve = {.solver = SolverKind::BlockGaussSeidel}};
     const auto rows = run_scaling(scene, options, max_threads);
     write_scaling_csv(rows, args.out + "/scaling.csv");
-    fmt::print("{:>7} {:>22} {:>22} {:>22} {:>22} {:>9}\n", "threads", "mesh s (speedup,eff)", "form_factors",
-               "solve", "render", "identical");
+    fmt::print("{:>7} {:>22} {:>22} {:>22} {:>22} {:>9}\n", "threads", "mesh s (speedup,eff)",
+               "form_factors", "solve", "render", "identical");
     for (const auto& row : rows) {
       fmt::print("{:>7}", row.threads);
       for (const char* stage : {"mesh", "form_factors", "solve", "render"}) {
@@ -329,9 +354,11 @@ int run_bench(const BenchArgs& args) {
     const SceneSolution s = solve_scene(scene, options);
     const double ff_rate = s.rays / s.stage_seconds.at("form_factors");
     const double raw = raw_occlusion_throughput(s.mesh, 20'000'000);
-    fmt::print("form-factor rays: {:.1f} M/s; raw Embree occlusion on facing-pair segments: {:.1f} M/s; ratio {:.2f} "
-               "({} threads)\n",
-               ff_rate / 1e6, raw / 1e6, ff_rate / raw, parallel::active_threads());
+    fmt::print(
+        "form-factor rays: {:.1f} M/s; raw Embree occlusion on facing-pair segments: {:.1f} M/s; "
+        "ratio {:.2f} "
+        "({} threads)\n",
+        ff_rate / 1e6, raw / 1e6, ff_rate / raw, parallel::active_threads());
     fmt::print("wrote {}/scaling.csv\n", args.out);
     return 0;
   }
@@ -340,24 +367,28 @@ int run_bench(const BenchArgs& args) {
   double noise = 0;
   const auto reference = cached_reference(scene, args, points, noise);
   std::vector<BenchResult> results;
-  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9}\n", "method", "label", "patches", "links", "rays",
-             "time s", "rms err", "max err");
+  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9}\n", "method", "label", "patches",
+             "links", "rays", "time s", "rms err", "max err");
   for (const BenchCase& c : default_sweep(scene, args.quick)) {
     results.push_back(run_case(scene, c, points, reference));
     const BenchResult& r = results.back();
-    fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f}\n", r.method, r.label, r.patches, r.links,
-               r.rays, r.seconds, r.rms_error, r.max_error);
+    fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f}\n", r.method, r.label,
+               r.patches, r.links, r.rays, r.seconds, r.rms_error, r.max_error);
   }
   write_results_csv(results, args.out + "/results.csv");
-  write_error_plot_svg(results, "error against time: " + args.scene, noise, args.out + "/error_time.svg");
-  fmt::print("reference noise (RMS relative standard error): {:.4f}\nwrote {}/results.csv and {}/error_time.svg\n",
-             noise, args.out, args.out);
+  write_error_plot_svg(results, "error against time: " + args.scene, noise,
+                       args.out + "/error_time.svg");
+  fmt::print(
+      "reference noise (RMS relative standard error): {:.4f}\nwrote {}/results.csv and "
+      "{}/error_time.svg\n",
+      noise, args.out, args.out);
   return 0;
 }
 
 void add_output_options(CLI::App* cmd, OutputArgs& o, bool image_is_main) {
   if (image_is_main) {
-    cmd->add_option("-o,--output", o.image, "Output image (.png: 8-bit sRGB after exposure; .exr: linear float)")
+    cmd->add_option("-o,--output", o.image,
+                    "Output image (.png: 8-bit sRGB after exposure; .exr: linear float)")
         ->required();
   } else {
     cmd->add_option("-o,--output", o.ply, "Solved mesh as PLY (per-vertex colour and radiosity)");
@@ -366,16 +397,19 @@ void add_output_options(CLI::App* cmd, OutputArgs& o, bool image_is_main) {
     cmd->add_flag("--ascii", o.ascii, "Write ASCII PLY instead of binary");
     cmd->add_option("--report", o.report, "Write a JSON report (counts, stage seconds, memory)");
   }
-  cmd->add_option("--camera", o.camera.values,
-                  "Camera: eye x y z, target x y z, up x y z, vertical fov in degrees (default: the "
-                  "published Cornell camera for 'cornell', else framed automatically)")
+  cmd->add_option(
+         "--camera", o.camera.values,
+         "Camera: eye x y z, target x y z, up x y z, vertical fov in degrees (default: the "
+         "published Cornell camera for 'cornell', else framed automatically)")
       ->expected(10);
-  cmd->add_option("--shading", o.shading, "smooth (vertex averaging) or flat")->capture_default_str();
+  cmd->add_option("--shading", o.shading, "smooth (vertex averaging) or flat")
+      ->capture_default_str();
   cmd->add_option("--width", o.width, "Image width in pixels")->capture_default_str();
   cmd->add_option("--height", o.height, "Image height in pixels")->capture_default_str();
-  cmd->add_option("--exposure", o.exposure,
-                  "Display scale: colour = sRGB(clamp(exposure * radiosity)); default maps the 99th "
-                  "percentile of lit-patch luminance to white");
+  cmd->add_option(
+      "--exposure", o.exposure,
+      "Display scale: colour = sRGB(clamp(exposure * radiosity)); default maps the 99th "
+      "percentile of lit-patch luminance to white");
   cmd->add_flag("-q,--quiet", o.quiet, "No progress bars, no summary");
 }
 
@@ -386,55 +420,89 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   SolveArgs solve;
   RenderArgs render;
-  auto* solve_cmd = app.add_subcommand("solve", "Mesh a scene, compute form factors, solve, write results");
-  solve_cmd->add_option("scene", solve.scene, "'cornell' (built-in Cornell box) or an OBJ file")->required();
-  solve_cmd->add_option("--max-edge", solve.max_edge, "Longest patch edge (default: scene diagonal / 20)");
-  solve_cmd->add_option("--solver", solve.solver, "gauss-seidel, block-gauss-seidel (parallel), jacobi, southwell, direct (dense, small n) or hierarchical")
+  auto* solve_cmd =
+      app.add_subcommand("solve", "Mesh a scene, compute form factors, solve, write results");
+  solve_cmd->add_option("scene", solve.scene, "'cornell' (built-in Cornell box) or an OBJ file")
+      ->required();
+  solve_cmd->add_option("--max-edge", solve.max_edge,
+                        "Longest patch edge (default: scene diagonal / 20)");
+  solve_cmd
+      ->add_option("--solver", solve.solver,
+                   "gauss-seidel, block-gauss-seidel (parallel), jacobi, southwell, direct (dense, "
+                   "small n) or hierarchical")
       ->capture_default_str();
-  solve_cmd->add_option("--tolerance", solve.tolerance, "Relative residual (unbalanced / emitted power) to stop at")
+  solve_cmd
+      ->add_option("--tolerance", solve.tolerance,
+                   "Relative residual (unbalanced / emitted power) to stop at")
       ->capture_default_str();
-  solve_cmd->add_option("--samples", solve.samples, "Form-factor sample points per patch (each with a shadow ray)")
+  solve_cmd
+      ->add_option("--samples", solve.samples,
+                   "Form-factor sample points per patch (each with a shadow ray)")
       ->capture_default_str();
-  solve_cmd->add_option("--form-factors", solve.form_factors,
-                        "raytrace (jittered, analytic near pairs), analytic (Lambert + quadrature) or hemicube")
+  solve_cmd
+      ->add_option(
+          "--form-factors", solve.form_factors,
+          "raytrace (jittered, analytic near pairs), analytic (Lambert + quadrature) or hemicube")
       ->capture_default_str();
-  solve_cmd->add_option("--epsilon", solve.epsilon,
-                        "Hierarchical: refine links transporting more than this fraction of the emitted power")
+  solve_cmd
+      ->add_option(
+          "--epsilon", solve.epsilon,
+          "Hierarchical: refine links transporting more than this fraction of the emitted power")
       ->capture_default_str();
-  solve_cmd->add_option("--min-area", solve.min_area,
-                        "Hierarchical: smallest element, as a fraction of the scene's surface area")
+  solve_cmd
+      ->add_option("--min-area", solve.min_area,
+                   "Hierarchical: smallest element, as a fraction of the scene's surface area")
       ->capture_default_str();
-  solve_cmd->add_option("--hemicube-res", solve.hemicube_resolution, "Hemicube pixels along the top face")
+  solve_cmd
+      ->add_option("--hemicube-res", solve.hemicube_resolution,
+                   "Hemicube pixels along the top face")
       ->capture_default_str();
-  solve_cmd->add_option("--threads", solve.threads, "Worker threads (default: all cores); results do not depend on it");
-  solve_cmd->add_option("--seed", solve.seed, "Seed of the jittered sampling")->capture_default_str();
+  solve_cmd->add_option("--threads", solve.threads,
+                        "Worker threads (default: all cores); results do not depend on it");
+  solve_cmd->add_option("--seed", solve.seed, "Seed of the jittered sampling")
+      ->capture_default_str();
   add_output_options(solve_cmd, solve.out, false);
 
-  auto* render_cmd = app.add_subcommand("render", "Render an already solved PLY again, without solving");
+  auto* render_cmd =
+      app.add_subcommand("render", "Render an already solved PLY again, without solving");
   render_cmd->add_option("ply", render.ply, "A PLY written by 'radiosity solve'")->required();
   add_output_options(render_cmd, render.out, true);
 
   ReferenceArgs reference;
   auto* reference_cmd = app.add_subcommand(
-      "reference", "Unbiased path-traced radiosity at given surface points, with standard errors (a check)");
+      "reference",
+      "Unbiased path-traced radiosity at given surface points, with standard errors (a check)");
   reference_cmd->add_option("scene", reference.scene, "'cornell' or an OBJ file")->required();
-  reference_cmd->add_option("--points", reference.points, "Points, one per line: x y z [nx ny nz]; # comments")->required();
-  reference_cmd->add_option("-o,--output", reference.output, "CSV of estimates and standard errors")->required();
-  reference_cmd->add_option("--samples", reference.samples, "Paths per point")->capture_default_str();
+  reference_cmd
+      ->add_option("--points", reference.points,
+                   "Points, one per line: x y z [nx ny nz]; # comments")
+      ->required();
+  reference_cmd->add_option("-o,--output", reference.output, "CSV of estimates and standard errors")
+      ->required();
+  reference_cmd->add_option("--samples", reference.samples, "Paths per point")
+      ->capture_default_str();
   reference_cmd->add_option("--seed", reference.seed, "Seed")->capture_default_str();
-  reference_cmd->add_option("--threads", reference.threads, "Worker threads (results do not depend on it)");
+  reference_cmd->add_option("--threads", reference.threads,
+                            "Worker threads (results do not depend on it)");
   reference_cmd->add_flag("-q,--quiet", reference.quiet, "No progress bar, no summary");
 
   BenchArgs bench;
-  auto* bench_cmd = app.add_subcommand("bench", "Error against an independent reference versus time; thread scaling");
+  auto* bench_cmd = app.add_subcommand(
+      "bench", "Error against an independent reference versus time; thread scaling");
   bench_cmd->add_option("scene", bench.scene, "'cornell' or an OBJ file")->required();
-  bench_cmd->add_option("--out", bench.out, "Folder for results.csv, error_time.svg, the cached reference")->required();
-  bench_cmd->add_option("--reference", bench.points, "Reference points file (default: area-weighted points)");
-  bench_cmd->add_option("--points", bench.point_count, "Number of automatic reference points")->capture_default_str();
+  bench_cmd
+      ->add_option("--out", bench.out,
+                   "Folder for results.csv, error_time.svg, the cached reference")
+      ->required();
+  bench_cmd->add_option("--reference", bench.points,
+                        "Reference points file (default: area-weighted points)");
+  bench_cmd->add_option("--points", bench.point_count, "Number of automatic reference points")
+      ->capture_default_str();
   bench_cmd->add_option("--reference-samples", bench.reference_samples, "Paths per reference point")
       ->capture_default_str();
   bench_cmd->add_flag("--quick", bench.quick, "A short sweep");
-  bench_cmd->add_flag("--scaling", bench.scaling, "Time each stage with 1, 2, 4, ... threads instead");
+  bench_cmd->add_flag("--scaling", bench.scaling,
+                      "Time each stage with 1, 2, 4, ... threads instead");
   bench_cmd->add_option("--threads", bench.threads, "Most threads to use (default: all cores)");
 
   try {

@@ -44,7 +44,8 @@ void BM_FormFactorRows(benchmark::State& state) {
     rays += stats.rays;
     benchmark::DoNotOptimize(F.entries());
   }
-  state.counters["rays/s"] = benchmark::Counter(static_cast<double>(rays), benchmark::Counter::kIsRate);
+  state.counters["rays/s"] =
+      benchmark::Counter(static_cast<double>(rays), benchmark::Counter::kIsRate);
   state.counters["rows"] = static_cast<double>(f.patches.size());
 }
 BENCHMARK(BM_FormFactorRows)->Unit(benchmark::kMillisecond)->Iterations(2);
@@ -53,8 +54,8 @@ void BM_GaussSeidelSolve(benchmark::State& state) {
   Fixture& f = fixture();
   static const FormFactorMatrix F = compute_form_factors(f.patches, f.rays, {}, nullptr);
   for (auto _ : state) {
-    const SolveResult r = solve_radiosity(F, f.patches.areas, f.patches.reflectance, f.patches.emission,
-                                          {.tolerance = 1e-6});
+    const SolveResult r = solve_radiosity(F, f.patches.areas, f.patches.reflectance,
+                                          f.patches.emission, {.tolerance = 1e-6});
     state.counters["sweeps"] = static_cast<double>(r.iterations);
   }
 }
@@ -66,13 +67,15 @@ void BM_RawOcclusionRays(benchmark::State& state) {
   SampleStream rng(3, 0);
   std::uint64_t rays = 0;
   for (auto _ : state) {
-    const std::size_t a = static_cast<std::size_t>(rng.next() * n), b = static_cast<std::size_t>(rng.next() * n);
+    const std::size_t a = static_cast<std::size_t>(rng.next() * n),
+                      b = static_cast<std::size_t>(rng.next() * n);
     const Vec3 from = f.patches.centroids[a] + f.patches.normals[a] * f.rays.offset();
     const Vec3 to = f.patches.centroids[b] + f.patches.normals[b] * f.rays.offset();
     benchmark::DoNotOptimize(f.rays.occluded(from, to));
     ++rays;
   }
-  state.counters["rays/s"] = benchmark::Counter(static_cast<double>(rays), benchmark::Counter::kIsRate);
+  state.counters["rays/s"] =
+      benchmark::Counter(static_cast<double>(rays), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_RawOcclusionRays);
 

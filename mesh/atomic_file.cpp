@@ -15,13 +15,14 @@ std::string make_temp_path(const std::string& path) {
   static std::atomic<int> counter{0};
   const std::filesystem::path p(path);
   const std::string stem = p.stem().string(), ext = p.extension().string();
-  const std::string name = "." + stem + ".tmp" + std::to_string(::getpid()) + "_" +
-                           std::to_string(counter++) + ext;
+  const std::string name =
+      "." + stem + ".tmp" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + ext;
   return (p.parent_path() / name).string();
 }
 }  // namespace
 
-AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), temp_path_(make_temp_path(path_)) {}
+AtomicFile::AtomicFile(std::string path)
+    : path_(std::move(path)), temp_path_(make_temp_path(path_)) {}
 
 AtomicFile::~AtomicFile() {
   if (!committed_) {

@@ -26,14 +26,22 @@ constexpr Vec3 kCornellVertices[] = {
 enum : std::uint32_t { kWhite, kRed, kGreen, kLight };
 
 constexpr Quad kCornellQuads[] = {
-    {"floor", kWhite, {1, 2, 3, 4}},         {"ceiling", kWhite, {5, 6, 7, 8}},
-    {"back", kWhite, {4, 3, 7, 6}},          {"left", kRed, {1, 4, 6, 5}},
-    {"right", kGreen, {3, 2, 8, 7}},         {"short_block", kWhite, {9, 10, 11, 12}},
-    {"short_block", kWhite, {13, 12, 11, 14}}, {"short_block", kWhite, {15, 9, 12, 13}},
-    {"short_block", kWhite, {16, 10, 9, 15}}, {"short_block", kWhite, {14, 11, 10, 16}},
-    {"tall_block", kWhite, {17, 18, 19, 20}}, {"tall_block", kWhite, {21, 17, 20, 22}},
-    {"tall_block", kWhite, {22, 20, 19, 23}}, {"tall_block", kWhite, {23, 19, 18, 24}},
-    {"tall_block", kWhite, {24, 18, 17, 21}}, {"light", kLight, {25, 26, 27, 28}},
+    {"floor", kWhite, {1, 2, 3, 4}},
+    {"ceiling", kWhite, {5, 6, 7, 8}},
+    {"back", kWhite, {4, 3, 7, 6}},
+    {"left", kRed, {1, 4, 6, 5}},
+    {"right", kGreen, {3, 2, 8, 7}},
+    {"short_block", kWhite, {9, 10, 11, 12}},
+    {"short_block", kWhite, {13, 12, 11, 14}},
+    {"short_block", kWhite, {15, 9, 12, 13}},
+    {"short_block", kWhite, {16, 10, 9, 15}},
+    {"short_block", kWhite, {14, 11, 10, 16}},
+    {"tall_block", kWhite, {17, 18, 19, 20}},
+    {"tall_block", kWhite, {21, 17, 20, 22}},
+    {"tall_block", kWhite, {22, 20, 19, 23}},
+    {"tall_block", kWhite, {23, 19, 18, 24}},
+    {"tall_block", kWhite, {24, 18, 17, 21}},
+    {"light", kLight, {25, 26, 27, 28}},
 };
 }  // namespace
 

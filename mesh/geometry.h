@@ -13,19 +13,39 @@ struct Vec3 {
   constexpr double& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
 };
 
-constexpr Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-constexpr Vec3 operator-(Vec3 a, Vec3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-constexpr Vec3 operator-(Vec3 a) { return {-a.x, -a.y, -a.z}; }
-constexpr Vec3 operator*(Vec3 a, double s) { return {a.x * s, a.y * s, a.z * s}; }
-constexpr Vec3 operator*(double s, Vec3 a) { return a * s; }
-constexpr Vec3 operator/(Vec3 a, double s) { return {a.x / s, a.y / s, a.z / s}; }
-constexpr Vec3& operator+=(Vec3& a, Vec3 b) { return a = a + b; }
-constexpr Vec3& operator-=(Vec3& a, Vec3 b) { return a = a - b; }
-constexpr double dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+constexpr Vec3 operator+(Vec3 a, Vec3 b) {
+  return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+constexpr Vec3 operator-(Vec3 a, Vec3 b) {
+  return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+constexpr Vec3 operator-(Vec3 a) {
+  return {-a.x, -a.y, -a.z};
+}
+constexpr Vec3 operator*(Vec3 a, double s) {
+  return {a.x * s, a.y * s, a.z * s};
+}
+constexpr Vec3 operator*(double s, Vec3 a) {
+  return a * s;
+}
+constexpr Vec3 operator/(Vec3 a, double s) {
+  return {a.x / s, a.y / s, a.z / s};
+}
+constexpr Vec3& operator+=(Vec3& a, Vec3 b) {
+  return a = a + b;
+}
+constexpr Vec3& operator-=(Vec3& a, Vec3 b) {
+  return a = a - b;
+}
+constexpr double dot(Vec3 a, Vec3 b) {
+  return a.x * b.x + a.y * b.y + a.z * b.z;
+}
 constexpr Vec3 cross(Vec3 a, Vec3 b) {
   return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-inline double length(Vec3 a) { return std::sqrt(dot(a, a)); }
+inline double length(Vec3 a) {
+  return std::sqrt(dot(a, a));
+}
 inline Vec3 normalize(Vec3 a) {
   const double l = length(a);
   return l > 0 ? a / l : Vec3{};
@@ -46,8 +66,12 @@ struct Rgb {
   // Rec. 709 luminance weights.
   constexpr double luminance() const { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
 };
-constexpr Rgb operator+(Rgb a, Rgb b) { return {{a[0] + b[0], a[1] + b[1], a[2] + b[2]}}; }
-constexpr Rgb operator*(Rgb a, double s) { return {{a[0] * s, a[1] * s, a[2] * s}}; }
+constexpr Rgb operator+(Rgb a, Rgb b) {
+  return {{a[0] + b[0], a[1] + b[1], a[2] + b[2]}};
+}
+constexpr Rgb operator*(Rgb a, double s) {
+  return {{a[0] * s, a[1] * s, a[2] * s}};
+}
 
 struct Box3 {
   Vec3 lo{INFINITY, INFINITY, INFINITY};

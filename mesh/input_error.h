@@ -10,7 +10,8 @@ namespace rad {
 class InputError : public std::runtime_error {
  public:
   InputError(std::string file, int line, const std::string& message);
-  InputError(std::string file, const std::string& message) : InputError(std::move(file), 0, message) {}
+  InputError(std::string file, const std::string& message)
+      : InputError(std::move(file), 0, message) {}
   const std::string& file() const { return file_; }
   int line() const { return line_; }
   const std::string& message() const { return message_; }

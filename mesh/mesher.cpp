@@ -45,7 +45,9 @@ struct Frame {
     return {std::round(dot(d, u) / unit), std::round(dot(d, v) / unit)};
   }
   double height(Vec3 p) const { return dot(p - origin, n); }
-  Vec3 lift(double x, double y, double h) const { return origin + u * (x * unit) + v * (y * unit) + n * h; }
+  Vec3 lift(double x, double y, double h) const {
+    return origin + u * (x * unit) + v * (y * unit) + n * h;
+  }
 };
 
 Frame make_frame(Vec3 normal, Vec3 origin, double extent) {
@@ -228,9 +230,13 @@ double triangle_min_angle_degrees(Vec3 a, Vec3 b, Vec3 c) {
 
 }  // namespace
 
-double default_max_edge(const Scene& scene) { return scene.bounds().diagonal() / 20.0; }
+double default_max_edge(const Scene& scene) {
+  return scene.bounds().diagonal() / 20.0;
+}
 
-std::vector<std::uint32_t> polygon_surfaces(const Scene& scene) { return group_surfaces(scene); }
+std::vector<std::uint32_t> polygon_surfaces(const Scene& scene) {
+  return group_surfaces(scene);
+}
 
 PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* stats) {
   const double max_edge = options.max_edge > 0 ? options.max_edge : default_max_edge(scene);
@@ -253,7 +259,8 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     for (std::uint32_t p : polys) normal += newell_vector(scene.polygons[p].vertices);
     double extent = 0;
     for (std::uint32_t p : polys)
-      for (Vec3 v : scene.polygons[p].vertices) extent = std::max(extent, length(v - first.vertices.front()));
+      for (Vec3 v : scene.polygons[p].vertices)
+        extent = std::max(extent, length(v - first.vertices.front()));
     const Frame frame = make_frame(normal, first.vertices.front(), extent);
 
     detail::MonotonicArena arena;
@@ -285,7 +292,8 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     // outline's triangulation outside all polygons (holes, concavities).
     std::vector<Point2> seeds;
     for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
-      const Point2 c = CGAL::centroid(f->vertex(0)->point(), f->vertex(1)->point(), f->vertex(2)->point());
+      const Point2 c =
+          CGAL::centroid(f->vertex(0)->point(), f->vertex(1)->point(), f->vertex(2)->point());
       if (!inside_surface(c.x(), c.y())) seeds.push_back(c);
     }
     const std::uint32_t surface_id = s;
@@ -304,18 +312,22 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     // runaway surface must not eat the machine's memory.
     double outline_area = 0;
     for (std::uint32_t p : polys) outline_area += polygon_area(scene.polygons[p].vertices);
-    const double finest = options.size_field ? std::min(max_edge, options.min_size > 0 ? options.min_size : max_edge / 64)
-                                             : max_edge;
-    const std::size_t budget = 20000 + static_cast<std::size_t>(std::min(5e7, 8 * outline_area / (finest * finest)));
+    const double finest =
+        options.size_field
+            ? std::min(max_edge, options.min_size > 0 ? options.min_size : max_edge / 64)
+            : max_edge;
+    const std::size_t budget =
+        20000 + static_cast<std::size_t>(std::min(5e7, 8 * outline_area / (finest * finest)));
     CGAL::Delaunay_mesher_2<Cdt, LocalSizeCriteria> mesher(cdt, criteria);
     mesher.set_seeds(seeds.begin(), seeds.end(), false);
     mesher.init();
     while (!mesher.is_refinement_done() && cdt.number_of_vertices() < budget)
       if (!mesher.step_by_step_refine_mesh()) break;
     if (!mesher.is_refinement_done() && stats)
-      stats->warnings.push_back("surface '" + mesh.surface_names[s] + "': refinement stopped at " +
-                                std::to_string(cdt.number_of_vertices()) +
-                                " points (sharp or nearly touching input edges); its angles may be below the bound");
+      stats->warnings.push_back(
+          "surface '" + mesh.surface_names[s] + "': refinement stopped at " +
+          std::to_string(cdt.number_of_vertices()) +
+          " points (sharp or nearly touching input edges); its angles may be below the bound");
 
     // Height of a point: from the polygon that contains it (mean value
     // interpolation), zero for exactly planar surfaces.
@@ -344,8 +356,8 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
       // Input corners keep their exact 3D position; points CGAL added are
       // lifted from the grid onto the polygon.
       auto corner = corners.find({q.x(), q.y()});
-      const VertexId id = mesh.add_vertex(corner != corners.end() ? corner->second
-                                                                   : frame.lift(q.x(), q.y(), height_at(q)));
+      const VertexId id = mesh.add_vertex(
+          corner != corners.end() ? corner->second : frame.lift(q.x(), q.y(), height_at(q)));
       vertex_ids.emplace(vh, id);
       return id;
     };

@@ -22,7 +22,8 @@ constexpr double kPi = std::numbers::pi;
 struct Transform {
   std::array<double, 12> m{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
   Vec3 apply(Vec3 p) const {
-    return {m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3], m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
+    return {m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3],
+            m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
             m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]};
   }
   Vec3 apply_vector(Vec3 v) const {
@@ -67,7 +68,8 @@ Rgb xy_to_rgb(double x, double y) {
                 0.0557 * X - 0.2040 * Y + 1.0570 * Z}};
   };
   const Rgb c = raw(x, y), white = raw(1.0 / 3, 1.0 / 3);
-  Rgb out{{std::max(0.0, c[0] / white[0]), std::max(0.0, c[1] / white[1]), std::max(0.0, c[2] / white[2])}};
+  Rgb out{{std::max(0.0, c[0] / white[0]), std::max(0.0, c[1] / white[1]),
+           std::max(0.0, c[2] / white[2])}};
   const double lum = out.luminance();
   return lum > 0 ? out * (1 / lum) : Rgb{{1, 1, 1}};
 }
@@ -75,11 +77,13 @@ Rgb xy_to_rgb(double x, double y) {
 // Planckian locus chromaticity (Kim et al. 2002 cubic fits), 1667-25000 K.
 Rgb cct_to_rgb(double t) {
   t = std::clamp(t, 1667.0, 25000.0);
-  const double x = t <= 4000 ? -0.2661239e9 / (t * t * t) - 0.2343589e6 / (t * t) + 0.8776956e3 / t + 0.179910
-                             : -3.0258469e9 / (t * t * t) + 2.1070379e6 / (t * t) + 0.2226347e3 / t + 0.240390;
-  const double y = t <= 2222   ? -1.1063814 * x * x * x - 1.34811020 * x * x + 2.18555832 * x - 0.20219683
-                   : t <= 4000 ? -0.9549476 * x * x * x - 1.37418593 * x * x + 2.09137015 * x - 0.16748867
-                               : 3.0817580 * x * x * x - 5.87338670 * x * x + 3.75112997 * x - 0.37001483;
+  const double x =
+      t <= 4000 ? -0.2661239e9 / (t * t * t) - 0.2343589e6 / (t * t) + 0.8776956e3 / t + 0.179910
+                : -3.0258469e9 / (t * t * t) + 2.1070379e6 / (t * t) + 0.2226347e3 / t + 0.240390;
+  const double y =
+      t <= 2222   ? -1.1063814 * x * x * x - 1.34811020 * x * x + 2.18555832 * x - 0.20219683
+      : t <= 4000 ? -0.9549476 * x * x * x - 1.37418593 * x * x + 2.09137015 * x - 0.16748867
+                  : 3.0817580 * x * x * x - 5.87338670 * x * x + 3.75112997 * x - 0.37001483;
   return xy_to_rgb(x, y);
 }
 
@@ -146,10 +150,15 @@ class MgfReader {
       for (const std::string& s : ignored_) list += (list.empty() ? "" : ", ") + s;
       scene_.warnings.push_back(scene_.source + ": MGF entities ignored (" + list + ")");
     }
-    if (specular_warned_) scene_.warnings.push_back(scene_.source + ": specular and transmitted parts ignored (diffuse solver)");
+    if (specular_warned_)
+      scene_.warnings.push_back(scene_.source +
+                                ": specular and transmitted parts ignored (diffuse solver)");
     if (!degenerate_cxy_.empty())
-      scene_.warnings.push_back(degenerate_cxy_ + ": cxy with y = 0 (no luminance) read as y = 0.01");
-    if (cspec_warned_) scene_.warnings.push_back(scene_.source + ": cspec colours approximated by three band averages");
+      scene_.warnings.push_back(degenerate_cxy_ +
+                                ": cxy with y = 0 (no luminance) read as y = 0.01");
+    if (cspec_warned_)
+      scene_.warnings.push_back(scene_.source +
+                                ": cspec colours approximated by three band averages");
   }
 
  private:
@@ -162,13 +171,15 @@ class MgfReader {
   double number(const std::string& file, int line, const std::string& s) const {
     char* end = nullptr;
     const double v = std::strtod(s.c_str(), &end);
-    if (end == s.c_str() || *end != '\0' || !std::isfinite(v)) fail(file, line, "'" + s + "' is not a number");
+    if (end == s.c_str() || *end != '\0' || !std::isfinite(v))
+      fail(file, line, "'" + s + "' is not a number");
     return v;
   }
 
   // xf arguments from position `start`: the transforms, with -a N arrays
   // expanded into all their copies.
-  std::vector<Transform> parse_xf(const std::string& file, int line, const std::vector<std::string>& w, std::size_t start) {
+  std::vector<Transform> parse_xf(const std::string& file, int line,
+                                  const std::vector<std::string>& w, std::size_t start) {
     std::vector<Transform> result = {Transform{}};
     Transform current;
     int array = 0;
@@ -211,7 +222,8 @@ class MgfReader {
       } else if (op == "-a") {
         flush();
         array = static_cast<int>(arg(1));
-        if (array < 1 || array > 10000) fail(file, line, "xf array count must be between 1 and 10000");
+        if (array < 1 || array > 10000)
+          fail(file, line, "xf array count must be between 1 and 10000");
         k += 1;
         continue;
       } else if (op == "-i") {
@@ -227,7 +239,8 @@ class MgfReader {
   }
 
   // Processes lines [begin, end) under transform `xf`.
-  void process(const std::string& file, const Lines& lines, std::size_t begin, std::size_t end, const Transform& xf) {
+  void process(const std::string& file, const Lines& lines, std::size_t begin, std::size_t end,
+               const Transform& xf) {
     for (std::size_t k = begin; k < end; ++k) {
       const int line = lines[k].first;
       const std::vector<std::string>& w = lines[k].second;
@@ -242,27 +255,34 @@ class MgfReader {
           if (ww[0] == "xf") depth += ww.size() == 1 ? -1 : 1;
           if (depth == 0) break;
         }
-        for (const Transform& t : parse_xf(file, line, w, 1)) process(file, lines, k + 1, j, t.then(xf));
+        for (const Transform& t : parse_xf(file, line, w, 1))
+          process(file, lines, k + 1, j, t.then(xf));
         k = j;
       } else if (e == "i") {
         if (w.size() < 2) fail(file, line, "include needs a file name");
         const std::filesystem::path included = std::filesystem::path(file).parent_path() / w[1];
-        for (const Transform& t : parse_xf(file, line, w, 2)) read_file(included.string(), t.then(xf), depth_ + 1);
+        for (const Transform& t : parse_xf(file, line, w, 2))
+          read_file(included.string(), t.then(xf), depth_ + 1);
       } else if (e == "o") {
-        if (w.size() > 1) objects_.push_back(w[1]);
-        else if (!objects_.empty()) objects_.pop_back();
+        if (w.size() > 1)
+          objects_.push_back(w[1]);
+        else if (!objects_.empty())
+          objects_.pop_back();
       } else if (e == "v") {
         if (w.size() < 2) fail(file, line, "vertex needs a name");
         current_vertex_ = w[1];
-        if (w.size() >= 4 && w[2] == "=") vertices_[w[1]] = vertices_.count(w[3]) ? vertices_[w[3]] : Vertex{};
-        else vertices_[w[1]];
+        if (w.size() >= 4 && w[2] == "=")
+          vertices_[w[1]] = vertices_.count(w[3]) ? vertices_[w[3]] : Vertex{};
+        else
+          vertices_[w[1]];
       } else if (e == "p" || e == "n") {
         if (w.size() != 4) fail(file, line, e + " needs three numbers");
         const Vec3 v{number(file, line, w[1]), number(file, line, w[2]), number(file, line, w[3])};
         (e == "p" ? vertices_[current_vertex_].p : vertices_[current_vertex_].n) = v;
       } else if (e == "m") {
         if (w.size() >= 3 && w[2] == "=") {
-          materials_[w[1]] = w.size() >= 4 && materials_.count(w[3]) ? materials_[w[3]] : MgfMaterial{};
+          materials_[w[1]] =
+              w.size() >= 4 && materials_.count(w[3]) ? materials_[w[3]] : MgfMaterial{};
           material_ = w[1];
         } else if (w.size() >= 2) {
           if (!materials_.count(w[1])) fail(file, line, "material '" + w[1] + "' is not defined");
@@ -286,7 +306,8 @@ class MgfReader {
         if (w.size() != 3) fail(file, line, "cxy needs x and y");
         const double x = number(file, line, w[1]);
         double y = number(file, line, w[2]);
-        if (!(x >= 0 && y >= 0 && x + y <= 1)) fail(file, line, "cxy outside the chromaticity triangle");
+        if (!(x >= 0 && y >= 0 && x + y <= 1))
+          fail(file, line, "cxy outside the chromaticity triangle");
         // y = 0 has no luminance to scale (some RenderPark scenes use it for
         // saturated colours): moved just inside the triangle, with a warning.
         if (y < 0.01) {
@@ -319,7 +340,8 @@ class MgfReader {
         double total = 0;
         for (std::size_t s = 1; s + 1 < w.size(); s += 2) {
           const double weight = number(file, line, w[s]);
-          if (!colours_.count(w[s + 1])) fail(file, line, "colour '" + w[s + 1] + "' is not defined");
+          if (!colours_.count(w[s + 1]))
+            fail(file, line, "colour '" + w[s + 1] + "' is not defined");
           mix = mix + colours_[w[s + 1]].rgb * weight;
           total += weight;
         }
@@ -343,10 +365,12 @@ class MgfReader {
         // Index of refraction: no meaning for a diffuse solver.
       } else if (e == "f") {
         std::vector<Vec3> poly;
-        for (std::size_t s = 1; s < w.size(); ++s) poly.push_back(xf.apply(vertex(file, line, w[s]).p));
+        for (std::size_t s = 1; s < w.size(); ++s)
+          poly.push_back(xf.apply(vertex(file, line, w[s]).p));
         if (poly.size() < 3) fail(file, line, "face needs at least three vertices");
         add_polygon(std::move(poly), file, line, xf);
-      } else if (e == "sph" || e == "cyl" || e == "cone" || e == "ring" || e == "torus" || e == "prism") {
+      } else if (e == "sph" || e == "cyl" || e == "cone" || e == "ring" || e == "torus" ||
+                 e == "prism") {
         tessellate(file, line, w, xf);
       } else {
         ignored_.insert(e);
@@ -370,8 +394,10 @@ class MgfReader {
     out.emission = m.ed_colour * m.ed;
     // Colour conversion can push a channel of a bright material past 1:
     // scale it back, keeping the hue.
-    if (out.reflectance.max() >= 0.99 && m.rd < 0.99) out.reflectance = out.reflectance * (0.99 / out.reflectance.max());
-    const auto where = material_lines_.count(material_) ? material_lines_[material_] : std::pair{file, line};
+    if (out.reflectance.max() >= 0.99 && m.rd < 0.99)
+      out.reflectance = out.reflectance * (0.99 / out.reflectance.max());
+    const auto where =
+        material_lines_.count(material_) ? material_lines_[material_] : std::pair{file, line};
     out.source_file = where.first;
     out.source_line = where.second;
     scene_.materials.push_back(out);
@@ -397,7 +423,8 @@ class MgfReader {
     }
   }
 
-  void tessellate(const std::string& file, int line, const std::vector<std::string>& w, const Transform& xf) {
+  void tessellate(const std::string& file, int line, const std::vector<std::string>& w,
+                  const Transform& xf) {
     const std::string& e = w[0];
     constexpr int kSegments = 16;
     auto need = [&](std::size_t n) {
@@ -415,10 +442,12 @@ class MgfReader {
       frame(axis, u, v);
       for (int s = 0; s < kSegments; ++s) {
         const double a0 = 2 * kPi * s / kSegments, a1 = 2 * kPi * (s + 1) / kSegments;
-        const Vec3 d0 = u * std::cos(a0) + v * std::sin(a0), d1 = u * std::cos(a1) + v * std::sin(a1);
+        const Vec3 d0 = u * std::cos(a0) + v * std::sin(a0),
+                   d1 = u * std::cos(a1) + v * std::sin(a1);
         std::vector<Vec3> q = {c0 + d0 * r0, c0 + d1 * r0, c1 + d1 * r1, c1 + d0 * r1};
         if (!outward) std::reverse(q.begin(), q.end());
-        q.erase(std::unique(q.begin(), q.end(), [](Vec3 a, Vec3 b) { return length(a - b) == 0; }), q.end());
+        q.erase(std::unique(q.begin(), q.end(), [](Vec3 a, Vec3 b) { return length(a - b) == 0; }),
+                q.end());
         for (Vec3& p : q) p = xf.apply(p);
         if (q.size() >= 3) add_polygon(q, file, line, xf);
       }
@@ -431,7 +460,8 @@ class MgfReader {
       for (int k = 0; k < rings; ++k) {
         const double t0 = kPi * k / rings - kPi / 2, t1 = kPi * (k + 1) / rings - kPi / 2;
         band(c + Vec3{0, 0, std::fabs(r) * std::sin(t0)}, std::fabs(r) * std::cos(t0),
-             c + Vec3{0, 0, std::fabs(r) * std::sin(t1)}, std::fabs(r) * std::cos(t1), {0, 0, 1}, r > 0);
+             c + Vec3{0, 0, std::fabs(r) * std::sin(t1)}, std::fabs(r) * std::cos(t1), {0, 0, 1},
+             r > 0);
       }
     } else if (e == "cyl" || e == "cone") {
       need(e == "cyl" ? 4 : 5);
@@ -458,8 +488,8 @@ class MgfReader {
       const Vec3 n = normalize(c.n);
       for (int k = 0; k < kSegments; ++k) {
         const double t0 = 2 * kPi * k / kSegments, t1 = 2 * kPi * (k + 1) / kSegments;
-        band(c.p + n * (std::fabs(r) * std::sin(t0)), R + std::fabs(r) * std::cos(t0), c.p + n * (std::fabs(r) * std::sin(t1)),
-             R + std::fabs(r) * std::cos(t1), n, r > 0);
+        band(c.p + n * (std::fabs(r) * std::sin(t0)), R + std::fabs(r) * std::cos(t0),
+             c.p + n * (std::fabs(r) * std::sin(t1)), R + std::fabs(r) * std::cos(t1), n, r > 0);
       }
     } else if (e == "prism") {
       if (w.size() < 5) fail(file, line, "prism needs at least three vertices and a length");

@@ -21,7 +21,8 @@ class MonotonicArena {
  public:
   // Reserves address space only; pages are committed as they are touched.
   explicit MonotonicArena(std::size_t reserve_bytes = std::size_t{1} << 36) : size_(reserve_bytes) {
-    void* p = ::mmap(nullptr, size_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+    void* p = ::mmap(nullptr, size_, PROT_READ | PROT_WRITE,
+                     MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
     if (p == MAP_FAILED) throw std::bad_alloc();
     base_ = static_cast<std::byte*>(p);
   }

@@ -79,7 +79,8 @@ int mtl_line(const std::string& mtl_path, const std::string& name, const std::st
 
 std::string read_file(const std::string& path) {
   std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) throw InputError(path, "is a directory, not a scene file");
+  if (std::filesystem::is_directory(path, ec))
+    throw InputError(path, "is a directory, not a scene file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "cannot open file");
   std::ostringstream buffer;
@@ -92,7 +93,8 @@ std::string read_file(const std::string& path) {
 
 Scene load_obj(const std::string& path) {
   const std::string text = read_file(path);
-  if (text.find_first_not_of(" \t\r\n") == std::string::npos) throw InputError(path, "file is empty");
+  if (text.find_first_not_of(" \t\r\n") == std::string::npos)
+    throw InputError(path, "file is empty");
   const ObjLines lines = scan_obj_lines(text, path);
   const std::string base_dir = std::filesystem::path(path).parent_path().string();
 
@@ -113,7 +115,8 @@ Scene load_obj(const std::string& path) {
     std::string* used;
     std::vector<std::string>* warnings;
     bool operator()(const std::string& name, std::vector<tinyobj::material_t>* materials,
-                    std::map<std::string, int>* matMap, std::string* warn, std::string* err) override {
+                    std::map<std::string, int>* matMap, std::string* warn,
+                    std::string* err) override {
       const std::string full = (dir.empty() ? name : dir + "/" + name);
       std::ifstream in(full);
       if (!in) {
@@ -139,7 +142,8 @@ Scene load_obj(const std::string& path) {
                                    &material_reader, /*triangulate=*/false);
   if (!ok) {
     std::string first = err.substr(0, err.find('\n'));
-    throw InputError(path, "malformed OBJ: " + (first.empty() ? std::string("parse failure") : first));
+    throw InputError(path,
+                     "malformed OBJ: " + (first.empty() ? std::string("parse failure") : first));
   }
   if (!err.empty() && err.find("not found") == std::string::npos) {
     // tinyobjloader reports some malformed statements in err while returning true.
@@ -160,7 +164,8 @@ Scene load_obj(const std::string& path) {
       bad_kd = bad_kd || !std::isfinite(rho) || rho < 0 || rho >= 1;
       bad_ke = bad_ke || !std::isfinite(e) || e < 0;
     }
-    material.source_line = mtl_line(mtl_file_used, m.name, bad_kd ? "Kd" : (bad_ke ? "Ke" : "newmtl"));
+    material.source_line =
+        mtl_line(mtl_file_used, m.name, bad_kd ? "Kd" : (bad_ke ? "Ke" : "newmtl"));
     scene.materials.push_back(material);
   }
   const std::uint32_t default_material = static_cast<std::uint32_t>(scene.materials.size());
@@ -187,11 +192,12 @@ Scene load_obj(const std::string& path) {
       for (std::size_t k = 0; k < count; ++k) {
         const int index = shape.mesh.indices[offset + k].vertex_index;
         if (index < 0 || static_cast<std::size_t>(index) >= vertex_count) {
-          throw InputError(path, line, "face refers to vertex " + std::to_string(index + 1) +
-                                           ", but the file has " + std::to_string(vertex_count));
+          throw InputError(path, line,
+                           "face refers to vertex " + std::to_string(index + 1) +
+                               ", but the file has " + std::to_string(vertex_count));
         }
-        polygon.vertices.push_back(
-            {attrib.vertices[3 * index], attrib.vertices[3 * index + 1], attrib.vertices[3 * index + 2]});
+        polygon.vertices.push_back({attrib.vertices[3 * index], attrib.vertices[3 * index + 1],
+                                    attrib.vertices[3 * index + 2]});
       }
       offset += count;
       const int material_id = f < shape.mesh.material_ids.size() ? shape.mesh.material_ids[f] : -1;

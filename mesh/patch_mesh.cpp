@@ -13,10 +13,18 @@ struct DoubleTraits : OpenMesh::DefaultTraits {
 };
 using TriMesh = OpenMesh::TriMesh_ArrayKernelT<DoubleTraits>;
 
-OpenMesh::Vec3d to_om(Vec3 v) { return {v.x, v.y, v.z}; }
-Vec3 from_om(const OpenMesh::Vec3d& v) { return {v[0], v[1], v[2]}; }
-Rgb rgb_from_om(const OpenMesh::Vec3d& v) { return {{v[0], v[1], v[2]}}; }
-OpenMesh::Vec3d rgb_to_om(Rgb c) { return {c[0], c[1], c[2]}; }
+OpenMesh::Vec3d to_om(Vec3 v) {
+  return {v.x, v.y, v.z};
+}
+Vec3 from_om(const OpenMesh::Vec3d& v) {
+  return {v[0], v[1], v[2]};
+}
+Rgb rgb_from_om(const OpenMesh::Vec3d& v) {
+  return {{v[0], v[1], v[2]}};
+}
+OpenMesh::Vec3d rgb_to_om(Rgb c) {
+  return {c[0], c[1], c[2]};
+}
 }  // namespace
 
 struct PatchMesh::Impl {
@@ -40,7 +48,9 @@ struct PatchMesh::Impl {
     mesh.property(radiosity).set_persistent(true);
     mesh.property(vertex_radiosity).set_persistent(true);
   }
-  static TriMesh::FaceHandle fh(PatchId p) { return TriMesh::FaceHandle(static_cast<int>(p.index)); }
+  static TriMesh::FaceHandle fh(PatchId p) {
+    return TriMesh::FaceHandle(static_cast<int>(p.index));
+  }
   static TriMesh::VertexHandle vh(VertexId v) {
     return TriMesh::VertexHandle(static_cast<int>(v.index));
   }
@@ -57,7 +67,8 @@ VertexId PatchMesh::add_vertex(Vec3 position) {
   return {static_cast<std::uint32_t>(v.idx())};
 }
 
-PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes) {
+PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c,
+                             const PatchAttributes& attributes) {
   TriMesh& m = impl_->mesh;
   auto face = m.add_face(Impl::vh(a), Impl::vh(b), Impl::vh(c));
   if (!face.is_valid()) {
@@ -82,28 +93,43 @@ PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttr
   return {static_cast<std::uint32_t>(face.idx())};
 }
 
-std::size_t PatchMesh::patch_count() const { return impl_->mesh.n_faces(); }
-std::size_t PatchMesh::vertex_count() const { return impl_->mesh.n_vertices(); }
-std::size_t PatchMesh::surface_count() const { return impl_->any_patch ? impl_->max_surface + 1 : 0; }
+std::size_t PatchMesh::patch_count() const {
+  return impl_->mesh.n_faces();
+}
+std::size_t PatchMesh::vertex_count() const {
+  return impl_->mesh.n_vertices();
+}
+std::size_t PatchMesh::surface_count() const {
+  return impl_->any_patch ? impl_->max_surface + 1 : 0;
+}
 
 std::array<VertexId, 3> PatchMesh::corners(PatchId patch) const {
   std::array<VertexId, 3> out{};
   int k = 0;
-  for (auto v : impl_->mesh.fv_range(Impl::fh(patch))) out[k++] = {static_cast<std::uint32_t>(v.idx())};
+  for (auto v : impl_->mesh.fv_range(Impl::fh(patch)))
+    out[k++] = {static_cast<std::uint32_t>(v.idx())};
   return out;
 }
-Vec3 PatchMesh::position(VertexId vertex) const { return from_om(impl_->mesh.point(Impl::vh(vertex))); }
+Vec3 PatchMesh::position(VertexId vertex) const {
+  return from_om(impl_->mesh.point(Impl::vh(vertex)));
+}
 std::array<Vec3, 3> PatchMesh::triangle(PatchId patch) const {
   const auto c = corners(patch);
   return {position(c[0]), position(c[1]), position(c[2])};
 }
-Vec3 PatchMesh::normal(PatchId p) const { return from_om(impl_->mesh.property(impl_->normal, Impl::fh(p))); }
-double PatchMesh::area(PatchId p) const { return impl_->mesh.property(impl_->area, Impl::fh(p)); }
+Vec3 PatchMesh::normal(PatchId p) const {
+  return from_om(impl_->mesh.property(impl_->normal, Impl::fh(p)));
+}
+double PatchMesh::area(PatchId p) const {
+  return impl_->mesh.property(impl_->area, Impl::fh(p));
+}
 Vec3 PatchMesh::centroid(PatchId p) const {
   const auto t = triangle(p);
   return (t[0] + t[1] + t[2]) / 3.0;
 }
-std::uint32_t PatchMesh::surface(PatchId p) const { return impl_->mesh.property(impl_->surface, Impl::fh(p)); }
+std::uint32_t PatchMesh::surface(PatchId p) const {
+  return impl_->mesh.property(impl_->surface, Impl::fh(p));
+}
 Rgb PatchMesh::reflectance(PatchId p) const {
   return rgb_from_om(impl_->mesh.property(impl_->reflectance, Impl::fh(p)));
 }
@@ -125,7 +151,8 @@ void PatchMesh::set_vertex_radiosity(VertexId v, Rgb value) {
 
 std::vector<PatchId> PatchMesh::patches_around(VertexId vertex) const {
   std::vector<PatchId> out;
-  for (auto f : impl_->mesh.vf_range(Impl::vh(vertex))) out.push_back({static_cast<std::uint32_t>(f.idx())});
+  for (auto f : impl_->mesh.vf_range(Impl::vh(vertex)))
+    out.push_back({static_cast<std::uint32_t>(f.idx())});
   return out;
 }
 

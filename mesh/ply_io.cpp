@@ -15,7 +15,8 @@ namespace {
 
 template <class T>
 void put(std::ostream& out, T value) {
-  out.write(reinterpret_cast<const char*>(&value), sizeof(T));  // little-endian hosts (x86-64, arm64)
+  out.write(reinterpret_cast<const char*>(&value),
+            sizeof(T));  // little-endian hosts (x86-64, arm64)
 }
 
 }  // namespace
@@ -42,9 +43,10 @@ void write_ply(const PatchMesh& mesh, const std::string& path, const ExportOptio
     const Rgb b = mesh.vertex_radiosity({v});
     const auto c = display_rgb8(b, options.exposure);
     if (options.ascii) {
-      out << static_cast<float>(p.x) << ' ' << static_cast<float>(p.y) << ' ' << static_cast<float>(p.z)
-          << ' ' << int(c[0]) << ' ' << int(c[1]) << ' ' << int(c[2]) << ' ' << static_cast<float>(b[0])
-          << ' ' << static_cast<float>(b[1]) << ' ' << static_cast<float>(b[2]) << '\n';
+      out << static_cast<float>(p.x) << ' ' << static_cast<float>(p.y) << ' '
+          << static_cast<float>(p.z) << ' ' << int(c[0]) << ' ' << int(c[1]) << ' ' << int(c[2])
+          << ' ' << static_cast<float>(b[0]) << ' ' << static_cast<float>(b[1]) << ' '
+          << static_cast<float>(b[2]) << '\n';
     } else {
       for (int k = 0; k < 3; ++k) put(out, static_cast<float>(p[k]));
       for (int k = 0; k < 3; ++k) put(out, c[k]);
@@ -79,8 +81,8 @@ void write_off(const PatchMesh& mesh, const std::string& path, const ExportOptio
   for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) {
     const Vec3 p = mesh.position({v});
     const auto c = display_rgb8(mesh.vertex_radiosity({v}), options.exposure);
-    out << p.x << ' ' << p.y << ' ' << p.z << ' ' << int(c[0]) << ' ' << int(c[1]) << ' ' << int(c[2])
-        << " 255\n";
+    out << p.x << ' ' << p.y << ' ' << p.z << ' ' << int(c[0]) << ' ' << int(c[1]) << ' '
+        << int(c[2]) << " 255\n";
   }
   for (std::uint32_t f = 0; f < mesh.patch_count(); ++f) {
     const auto c = mesh.corners({f});
@@ -95,11 +97,11 @@ enum class PlyType { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64
 
 PlyType parse_type(const std::string& name, const std::string& path, int line) {
   static const std::unordered_map<std::string, PlyType> types = {
-      {"char", PlyType::Int8},     {"int8", PlyType::Int8},      {"uchar", PlyType::UInt8},
-      {"uint8", PlyType::UInt8},   {"short", PlyType::Int16},    {"int16", PlyType::Int16},
-      {"ushort", PlyType::UInt16}, {"uint16", PlyType::UInt16},  {"int", PlyType::Int32},
-      {"int32", PlyType::Int32},   {"uint", PlyType::UInt32},    {"uint32", PlyType::UInt32},
-      {"float", PlyType::Float32}, {"float32", PlyType::Float32}, {"double", PlyType::Float64},
+      {"char", PlyType::Int8},      {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
+      {"uint8", PlyType::UInt8},    {"short", PlyType::Int16},     {"int16", PlyType::Int16},
+      {"ushort", PlyType::UInt16},  {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
+      {"int32", PlyType::Int32},    {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
+      {"float", PlyType::Float32},  {"float32", PlyType::Float32}, {"double", PlyType::Float64},
       {"float64", PlyType::Float64}};
   auto it = types.find(name);
   if (it == types.end()) throw InputError(path, line, "unknown PLY property type '" + name + "'");
@@ -120,7 +122,8 @@ struct PlyElement {
 
 class PlyValueReader {
  public:
-  PlyValueReader(std::istream& in, bool ascii, std::string path) : in_(in), ascii_(ascii), path_(std::move(path)) {}
+  PlyValueReader(std::istream& in, bool ascii, std::string path)
+      : in_(in), ascii_(ascii), path_(std::move(path)) {}
   double read(PlyType type) {
     if (ascii_) {
       double v;
@@ -128,14 +131,22 @@ class PlyValueReader {
       return v;
     }
     switch (type) {
-      case PlyType::Int8: return get<std::int8_t>();
-      case PlyType::UInt8: return get<std::uint8_t>();
-      case PlyType::Int16: return get<std::int16_t>();
-      case PlyType::UInt16: return get<std::uint16_t>();
-      case PlyType::Int32: return get<std::int32_t>();
-      case PlyType::UInt32: return get<std::uint32_t>();
-      case PlyType::Float32: return get<float>();
-      case PlyType::Float64: return get<double>();
+      case PlyType::Int8:
+        return get<std::int8_t>();
+      case PlyType::UInt8:
+        return get<std::uint8_t>();
+      case PlyType::Int16:
+        return get<std::int16_t>();
+      case PlyType::UInt16:
+        return get<std::uint16_t>();
+      case PlyType::Int32:
+        return get<std::int32_t>();
+      case PlyType::UInt32:
+        return get<std::uint32_t>();
+      case PlyType::Float32:
+        return get<float>();
+      case PlyType::Float64:
+        return get<double>();
     }
     return 0;
   }
@@ -178,7 +189,8 @@ PlyContents read_ply(const std::string& path) {
     if (word == "format") {
       std::string format;
       words >> format;
-      if (format == "ascii") ascii = true;
+      if (format == "ascii")
+        ascii = true;
       else if (format != "binary_little_endian")
         throw InputError(path, line_number, "unsupported PLY format '" + format + "'");
     } else if (word == "comment") {
@@ -232,12 +244,18 @@ PlyContents read_ply(const std::string& path) {
             continue;
           }
           const double v = reader.read(prop.type);
-          if (prop.name == "x") p.x = v;
-          else if (prop.name == "y") p.y = v;
-          else if (prop.name == "z") p.z = v;
-          else if (prop.name == "radiosity_r") b[0] = v, contents.has_radiosity = true;
-          else if (prop.name == "radiosity_g") b[1] = v;
-          else if (prop.name == "radiosity_b") b[2] = v;
+          if (prop.name == "x")
+            p.x = v;
+          else if (prop.name == "y")
+            p.y = v;
+          else if (prop.name == "z")
+            p.z = v;
+          else if (prop.name == "radiosity_r")
+            b[0] = v, contents.has_radiosity = true;
+          else if (prop.name == "radiosity_g")
+            b[1] = v;
+          else if (prop.name == "radiosity_b")
+            b[2] = v;
         }
         if (!is_finite(p)) throw InputError(path, "vertex " + std::to_string(i) + " is not finite");
         const VertexId id = mesh.add_vertex(p);
@@ -256,17 +274,22 @@ PlyContents read_ply(const std::string& path) {
               const double v = reader.read(prop.type);
               if (prop.name == "vertex_indices" || prop.name == "vertex_index") {
                 if (v < 0 || v >= static_cast<double>(vertex_count))
-                  throw InputError(path, "face " + std::to_string(i) + " refers to a missing vertex");
+                  throw InputError(path,
+                                   "face " + std::to_string(i) + " refers to a missing vertex");
                 indices.push_back(static_cast<std::uint32_t>(v));
               }
             }
             continue;
           }
           const double v = reader.read(prop.type);
-          if (prop.name == "radiosity_r") b[0] = v;
-          else if (prop.name == "radiosity_g") b[1] = v;
-          else if (prop.name == "radiosity_b") b[2] = v;
-          else if (prop.name == "surface") surface = static_cast<std::uint32_t>(std::max(0.0, v));
+          if (prop.name == "radiosity_r")
+            b[0] = v;
+          else if (prop.name == "radiosity_g")
+            b[1] = v;
+          else if (prop.name == "radiosity_b")
+            b[2] = v;
+          else if (prop.name == "surface")
+            surface = static_cast<std::uint32_t>(std::max(0.0, v));
         }
         // Fans for polygons with more than three corners.
         for (std::size_t k = 1; k + 1 < indices.size(); ++k) {
@@ -278,7 +301,8 @@ PlyContents read_ply(const std::string& path) {
     } else {
       for (std::size_t i = 0; i < e.count; ++i)
         for (const PlyProperty& prop : e.properties) {
-          const std::size_t n = prop.is_list ? static_cast<std::size_t>(reader.read(prop.count_type)) : 1;
+          const std::size_t n =
+              prop.is_list ? static_cast<std::size_t>(reader.read(prop.count_type)) : 1;
           for (std::size_t k = 0; k < n; ++k) reader.read(prop.type);
         }
     }

@@ -31,7 +31,9 @@ Vec3 newell_vector(const std::vector<Vec3>& vertices) {
   return n;
 }
 
-double polygon_area(const std::vector<Vec3>& vertices) { return 0.5 * length(newell_vector(vertices)); }
+double polygon_area(const std::vector<Vec3>& vertices) {
+  return 0.5 * length(newell_vector(vertices));
+}
 
 namespace {
 
@@ -81,10 +83,10 @@ void validate_scene(Scene& scene) {
     const double area = polygon.vertices.size() >= 3 ? polygon_area(polygon.vertices) : 0.0;
     // Degenerate relative to the scene: below (1e-7 of the diagonal)^2.
     if (!(area > 1e-14 * scale * scale)) {
-      scene.warnings.push_back(scene.source + (polygon.source_line > 0
-                                                   ? ":" + std::to_string(polygon.source_line)
-                                                   : std::string()) +
-                               ": degenerate polygon (zero area) dropped");
+      scene.warnings.push_back(
+          scene.source +
+          (polygon.source_line > 0 ? ":" + std::to_string(polygon.source_line) : std::string()) +
+          ": degenerate polygon (zero area) dropped");
       continue;
     }
     kept.push_back(std::move(polygon));
@@ -94,7 +96,8 @@ void validate_scene(Scene& scene) {
   bool emits = false;
   for (const Polygon& polygon : scene.polygons)
     emits = emits || scene.materials[polygon.material].emission.max() > 0.0;
-  if (!emits) scene.warnings.push_back(scene.source + ": no emitter in the scene; it solves to zero");
+  if (!emits)
+    scene.warnings.push_back(scene.source + ": no emitter in the scene; it solves to zero");
 }
 
 Scene load_scene(const std::string& spec) {
@@ -110,7 +113,8 @@ Scene load_scene(const std::string& spec) {
     } else if (ext == ".mgf") {
       scene = load_mgf(spec);
     } else {
-      throw InputError(spec, "unknown scene format '" + ext + "' (expected .obj, .mgf or 'cornell')");
+      throw InputError(spec,
+                       "unknown scene format '" + ext + "' (expected .obj, .mgf or 'cornell')");
     }
   }
   validate_scene(scene);

@@ -10,7 +10,9 @@
 
 namespace rad::parallel {
 
-int hardware_threads() { return tbb::info::default_concurrency(); }
+int hardware_threads() {
+  return tbb::info::default_concurrency();
+}
 
 struct ThreadLimit::Impl {
   std::unique_ptr<tbb::global_control> control;
@@ -49,13 +51,15 @@ void for_chunks(std::size_t n, std::size_t grain,
       tbb::simple_partitioner());
 }
 
-void for_each_index(std::size_t n, std::size_t grain, const std::function<void(std::size_t)>& body) {
+void for_each_index(std::size_t n, std::size_t grain,
+                    const std::function<void(std::size_t)>& body) {
   for_chunks(n, grain, [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) body(i);
   });
 }
 
-double ordered_sum(std::size_t n, std::size_t grain, const std::function<double(std::size_t)>& term) {
+double ordered_sum(std::size_t n, std::size_t grain,
+                   const std::function<double(std::size_t)>& term) {
   if (n == 0) return 0.0;
   grain = std::max<std::size_t>(grain, 1);
   std::vector<double> partial((n + grain - 1) / grain, 0.0);

@@ -44,6 +44,7 @@ void for_each_index(std::size_t n, std::size_t grain, const std::function<void(s
 
 // Sum of term(i) over [0, n), deterministic: partial sums over fixed chunks,
 // then added in chunk order. Bitwise identical for any thread count.
-double ordered_sum(std::size_t n, std::size_t grain, const std::function<double(std::size_t)>& term);
+double ordered_sum(std::size_t n, std::size_t grain,
+                   const std::function<double(std::size_t)>& term);
 
 }  // namespace rad::parallel

@@ -21,8 +21,10 @@ namespace rad {
 std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
   const double diagonal = scene.bounds().diagonal();
   std::vector<BenchCase> cases;
-  const std::vector<double> divisions = quick ? std::vector<double>{6, 10} : std::vector<double>{6, 9, 13, 20, 28};
-  auto add = [&](const std::string& method, double division, FormFactorOptions ff, SolverKind solver) {
+  const std::vector<double> divisions =
+      quick ? std::vector<double>{6, 10} : std::vector<double>{6, 9, 13, 20, 28};
+  auto add = [&](const std::string& method, double division, FormFactorOptions ff,
+                 SolverKind solver) {
     SceneSolveOptions o;
     o.mesh.max_edge = diagonal / division;
     o.form_factors = ff;
@@ -37,9 +39,11 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
   }
   for (double d : divisions) {
     if (d > 20) continue;
-    add("hemicube-64", d, {.method = FormFactorMethod::Hemicube, .hemicube_resolution = 64}, SolverKind::GaussSeidel);
+    add("hemicube-64", d, {.method = FormFactorMethod::Hemicube, .hemicube_resolution = 64},
+        SolverKind::GaussSeidel);
   }
-  for (double eps : quick ? std::vector<double>{1e-4, 2e-5} : std::vector<double>{1e-4, 3e-5, 1e-5, 3e-6, 1e-6}) {
+  for (double eps : quick ? std::vector<double>{1e-4, 2e-5}
+                          : std::vector<double>{1e-4, 3e-5, 1e-5, 3e-6, 1e-6}) {
     SceneSolveOptions o;
     o.solve.solver = SolverKind::Hierarchical;
     o.hierarchical.epsilon = eps;
@@ -68,8 +72,8 @@ std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std:
   SampleStream rng(seed, 0x6265);
   for (int k = 0; k < count; ++k) {
     const double u = (k + rng.next()) / count * total;  // stratified over the area
-    const std::uint32_t p = static_cast<std::uint32_t>(
-        std::min<std::size_t>(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin(), cdf.size() - 1));
+    const std::uint32_t p = static_cast<std::uint32_t>(std::min<std::size_t>(
+        std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin(), cdf.size() - 1));
     const Vec3 x = sample_triangle(outline.triangle({p}), rng.next(), rng.next());
     points.push_back({x, outline.normal({p}), k + 1});
   }
@@ -90,12 +94,14 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
     double nearest = INFINITY;
     for (std::uint32_t p = 0; p < solved.patch_count(); ++p) {
       if (length(points[k].normal) > 0 && dot(solved.normal({p}), points[k].normal) < 0.5) continue;
-      const double d = length(closest_on_triangle(points[k].position, solved.triangle({p})) - points[k].position);
+      const double d = length(closest_on_triangle(points[k].position, solved.triangle({p})) -
+                              points[k].position);
       if (d < nearest) nearest = d, found = p;
     }
     if (found < 0) continue;
     const mesh::PatchId patch{static_cast<std::uint32_t>(found)};
-    const double error = std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance()) / mean;
+    const double error =
+        std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance()) / mean;
     sum_sq += error * error;
     worst = std::max(worst, error);
     auto& s = surfaces[solved.surface_names[solved.surface(patch)]];
@@ -104,10 +110,12 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
   }
   result.rms_error = points.empty() ? 0 : std::sqrt(sum_sq / points.size());
   result.max_error = worst;
-  for (const auto& [name, s] : surfaces) result.surface_rms_error[name] = std::sqrt(s.first / s.second);
+  for (const auto& [name, s] : surfaces)
+    result.surface_rms_error[name] = std::sqrt(s.first / s.second);
 }
 
-BenchResult run_case(const mesh::Scene& scene, const BenchCase& c, const std::vector<SurfacePoint>& points,
+BenchResult run_case(const mesh::Scene& scene, const BenchCase& c,
+                     const std::vector<SurfacePoint>& points,
                      const std::vector<ReferenceEstimate>& reference) {
   const SceneSolution s = solve_scene(scene, c.options);
   BenchResult r;
@@ -128,13 +136,17 @@ BenchResult run_case(const mesh::Scene& scene, const BenchCase& c, const std::ve
 void write_results_csv(const std::vector<BenchResult>& results, const std::string& path) {
   mesh::AtomicFile file(path);
   std::ofstream& out = file.stream(std::ios::out);
-  out << "method,label,patches,links,form_factor_bytes,rays,iterations,residual,mesh_s,form_factors_s,solve_s,"
+  out << "method,label,patches,links,form_factor_bytes,rays,iterations,residual,mesh_s,form_"
+         "factors_s,solve_s,"
          "total_s,rms_rel_error,max_rel_error,surface_rms_rel_error\n";
   for (const BenchResult& r : results) {
-    auto stage = [&](const char* s) { return r.stage_seconds.contains(s) ? r.stage_seconds.at(s) : 0.0; };
-    out << r.method << ',' << r.label << ',' << r.patches << ',' << r.links << ',' << r.form_factor_bytes << ','
-        << r.rays << ',' << r.iterations << ',' << r.residual << ',' << stage("mesh") << ',' << stage("form_factors")
-        << ',' << stage("solve") << ',' << r.seconds << ',' << r.rms_error << ',' << r.max_error << ",\"";
+    auto stage = [&](const char* s) {
+      return r.stage_seconds.contains(s) ? r.stage_seconds.at(s) : 0.0;
+    };
+    out << r.method << ',' << r.label << ',' << r.patches << ',' << r.links << ','
+        << r.form_factor_bytes << ',' << r.rays << ',' << r.iterations << ',' << r.residual << ','
+        << stage("mesh") << ',' << stage("form_factors") << ',' << stage("solve") << ','
+        << r.seconds << ',' << r.rms_error << ',' << r.max_error << ",\"";
     bool first = true;
     for (const auto& [name, e] : r.surface_rms_error) {
       out << (first ? "" : ";") << name << '=' << e;
@@ -145,8 +157,8 @@ void write_results_csv(const std::vector<BenchResult>& results, const std::strin
   file.commit();
 }
 
-void write_error_plot_svg(const std::vector<BenchResult>& results, const std::string& title, double noise_floor,
-                          const std::string& path) {
+void write_error_plot_svg(const std::vector<BenchResult>& results, const std::string& title,
+                          double noise_floor, const std::string& path) {
   double t_lo = INFINITY, t_hi = 0, e_lo = INFINITY, e_hi = 0;
   for (const BenchResult& r : results) {
     if (r.seconds <= 0 || r.rms_error <= 0) continue;
@@ -158,32 +170,42 @@ void write_error_plot_svg(const std::vector<BenchResult>& results, const std::st
   const double lt0 = std::floor(std::log10(t_lo)), lt1 = std::ceil(std::log10(t_hi * 1.01));
   const double le0 = std::floor(std::log10(e_lo)), le1 = std::ceil(std::log10(e_hi * 1.01));
   const double W = 720, H = 480, L = 80, R = 200, T = 40, B = 60;
-  auto X = [&](double t) { return L + (std::log10(t) - lt0) / std::max(lt1 - lt0, 1.0) * (W - L - R); };
-  auto Y = [&](double e) { return H - B - (std::log10(e) - le0) / std::max(le1 - le0, 1.0) * (H - T - B); };
-  const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"};
+  auto X = [&](double t) {
+    return L + (std::log10(t) - lt0) / std::max(lt1 - lt0, 1.0) * (W - L - R);
+  };
+  auto Y = [&](double e) {
+    return H - B - (std::log10(e) - le0) / std::max(le1 - le0, 1.0) * (H - T - B);
+  };
+  const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd",
+                           "#ff7f0e", "#8c564b", "#17becf"};
   mesh::AtomicFile file(path);
   std::ofstream& out = file.stream(std::ios::out);
   out << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
-      << "' font-family='sans-serif' font-size='12'>\n<rect width='100%' height='100%' fill='white'/>\n";
+      << "' font-family='sans-serif' font-size='12'>\n<rect width='100%' height='100%' "
+         "fill='white'/>\n";
   out << "<text x='" << L << "' y='24' font-size='15'>" << title << "</text>\n";
   for (double d = lt0; d <= lt1; ++d) {
-    out << "<line x1='" << X(std::pow(10, d)) << "' y1='" << T << "' x2='" << X(std::pow(10, d)) << "' y2='" << H - B
-        << "' stroke='#ddd'/><text x='" << X(std::pow(10, d)) - 10 << "' y='" << H - B + 18 << "'>1e" << d << "</text>\n";
+    out << "<line x1='" << X(std::pow(10, d)) << "' y1='" << T << "' x2='" << X(std::pow(10, d))
+        << "' y2='" << H - B << "' stroke='#ddd'/><text x='" << X(std::pow(10, d)) - 10 << "' y='"
+        << H - B + 18 << "'>1e" << d << "</text>\n";
   }
   for (double d = le0; d <= le1; ++d) {
-    out << "<line x1='" << L << "' y1='" << Y(std::pow(10, d)) << "' x2='" << W - R << "' y2='" << Y(std::pow(10, d))
-        << "' stroke='#ddd'/><text x='" << L - 40 << "' y='" << Y(std::pow(10, d)) + 4 << "'>1e" << d << "</text>\n";
+    out << "<line x1='" << L << "' y1='" << Y(std::pow(10, d)) << "' x2='" << W - R << "' y2='"
+        << Y(std::pow(10, d)) << "' stroke='#ddd'/><text x='" << L - 40 << "' y='"
+        << Y(std::pow(10, d)) + 4 << "'>1e" << d << "</text>\n";
   }
-  out << "<text x='" << (L + W - R) / 2 - 60 << "' y='" << H - 15 << "'>time (s, mesh + form factors + solve)</text>\n";
-  out << "<text x='16' y='" << (T + H - B) / 2 + 60 << "' transform='rotate(-90 16 " << (T + H - B) / 2 + 60
-      << ")'>RMS relative error</text>\n";
+  out << "<text x='" << (L + W - R) / 2 - 60 << "' y='" << H - 15
+      << "'>time (s, mesh + form factors + solve)</text>\n";
+  out << "<text x='16' y='" << (T + H - B) / 2 + 60 << "' transform='rotate(-90 16 "
+      << (T + H - B) / 2 + 60 << ")'>RMS relative error</text>\n";
   if (noise_floor > 0)
-    out << "<line x1='" << L << "' y1='" << Y(noise_floor) << "' x2='" << W - R << "' y2='" << Y(noise_floor)
-        << "' stroke='#999' stroke-dasharray='4 3'/><text x='" << W - R + 8 << "' y='" << Y(noise_floor) + 4
-        << "'>reference noise</text>\n";
+    out << "<line x1='" << L << "' y1='" << Y(noise_floor) << "' x2='" << W - R << "' y2='"
+        << Y(noise_floor) << "' stroke='#999' stroke-dasharray='4 3'/><text x='" << W - R + 8
+        << "' y='" << Y(noise_floor) + 4 << "'>reference noise</text>\n";
   std::vector<std::string> methods;
   for (const BenchResult& r : results)
-    if (std::find(methods.begin(), methods.end(), r.method) == methods.end()) methods.push_back(r.method);
+    if (std::find(methods.begin(), methods.end(), r.method) == methods.end())
+      methods.push_back(r.method);
   for (std::size_t m = 0; m < methods.size(); ++m) {
     const char* colour = colours[m % 7];
     std::vector<const BenchResult*> curve;
@@ -194,15 +216,17 @@ void write_error_plot_svg(const std::vector<BenchResult>& results, const std::st
     for (const BenchResult* r : curve) out << X(r->seconds) << ',' << Y(r->rms_error) << ' ';
     out << "'/>\n";
     for (const BenchResult* r : curve)
-      out << "<circle cx='" << X(r->seconds) << "' cy='" << Y(r->rms_error) << "' r='3.5' fill='" << colour << "'/>\n";
-    out << "<text x='" << W - R + 8 << "' y='" << T + 20 + 18 * m << "' fill='" << colour << "'>" << methods[m]
-        << "</text>\n";
+      out << "<circle cx='" << X(r->seconds) << "' cy='" << Y(r->rms_error) << "' r='3.5' fill='"
+          << colour << "'/>\n";
+    out << "<text x='" << W - R + 8 << "' y='" << T + 20 + 18 * m << "' fill='" << colour << "'>"
+        << methods[m] << "</text>\n";
   }
   out << "</svg>\n";
   file.commit();
 }
 
-std::vector<ScalingRow> run_scaling(const mesh::Scene& scene, const SceneSolveOptions& options, int max_threads) {
+std::vector<ScalingRow> run_scaling(const mesh::Scene& scene, const SceneSolveOptions& options,
+                                    int max_threads) {
   std::vector<int> counts;
   for (int t = 1; t < max_threads; t *= 2) counts.push_back(t);
   counts.push_back(max_threads);
@@ -215,12 +239,14 @@ std::vector<ScalingRow> run_scaling(const mesh::Scene& scene, const SceneSolveOp
     row.threads = threads;
     row.stage_seconds = s.stage_seconds;
     Stopwatch clock;
-    const mesh::CameraSpec camera = scene.source == "cornell" ? mesh::cornell_camera() : frame_camera(s.mesh);
+    const mesh::CameraSpec camera =
+        scene.source == "cornell" ? mesh::cornell_camera() : frame_camera(s.mesh);
     render_image(s.mesh, camera, {.width = 512, .height = 512});
     row.stage_seconds["render"] = clock.seconds();
     if (reference.empty()) reference = s.solve.radiosity;
     row.identical = reference.size() == s.solve.radiosity.size() &&
-                    std::memcmp(reference.data(), s.solve.radiosity.data(), reference.size() * sizeof(Rgb)) == 0;
+                    std::memcmp(reference.data(), s.solve.radiosity.data(),
+                                reference.size() * sizeof(Rgb)) == 0;
     rows.push_back(row);
   }
   return rows;
@@ -235,8 +261,8 @@ void write_scaling_csv(const std::vector<ScalingRow>& rows, const std::string& p
       const double base = rows.front().stage_seconds.at(stage);
       const double speedup = seconds > 0 ? base / seconds : 0;
       out << row.threads << ',' << stage << ',' << seconds << ',' << speedup << ','
-          << speedup / (row.threads / static_cast<double>(rows.front().threads)) << ',' << (row.identical ? 1 : 0)
-          << '\n';
+          << speedup / (row.threads / static_cast<double>(rows.front().threads)) << ','
+          << (row.identical ? 1 : 0) << '\n';
     }
   }
   file.commit();
@@ -255,11 +281,14 @@ double raw_occlusion_throughput(const mesh::PatchMesh& mesh, std::uint64_t rays)
     SampleStream rng(7, begin);
     std::uint64_t count = 0;
     for (std::size_t r = begin; r < end; ++r) {
-      const std::size_t a = static_cast<std::size_t>(rng.next() * n), b = static_cast<std::size_t>(rng.next() * n);
+      const std::size_t a = static_cast<std::size_t>(rng.next() * n),
+                        b = static_cast<std::size_t>(rng.next() * n);
       const Vec3 d = patches.centroids[b] - patches.centroids[a];
       if (dot(patches.normals[a], d) <= 0 || dot(patches.normals[b], d) >= 0) continue;
-      const Vec3 from = sample_triangle(patches.triangles[a], rng.next(), rng.next()) + patches.normals[a] * caster.offset();
-      const Vec3 to = sample_triangle(patches.triangles[b], rng.next(), rng.next()) + patches.normals[b] * caster.offset();
+      const Vec3 from = sample_triangle(patches.triangles[a], rng.next(), rng.next()) +
+                        patches.normals[a] * caster.offset();
+      const Vec3 to = sample_triangle(patches.triangles[b], rng.next(), rng.next()) +
+                      patches.normals[b] * caster.offset();
       (void)caster.occluded(from, to);  // an Embree call: never optimised away
       ++count;
     }

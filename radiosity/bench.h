@@ -46,13 +46,14 @@ std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std:
 void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,
                    const std::vector<ReferenceEstimate>& reference, BenchResult& result);
 
-BenchResult run_case(const mesh::Scene& scene, const BenchCase& c, const std::vector<SurfacePoint>& points,
+BenchResult run_case(const mesh::Scene& scene, const BenchCase& c,
+                     const std::vector<SurfacePoint>& points,
                      const std::vector<ReferenceEstimate>& reference);
 
 void write_results_csv(const std::vector<BenchResult>& results, const std::string& path);
 // Log-log error (RMS relative) against time, one curve per method.
-void write_error_plot_svg(const std::vector<BenchResult>& results, const std::string& title, double noise_floor,
-                          const std::string& path);
+void write_error_plot_svg(const std::vector<BenchResult>& results, const std::string& title,
+                          double noise_floor, const std::string& path);
 
 struct ScalingRow {
   int threads = 0;
@@ -61,7 +62,8 @@ struct ScalingRow {
 };
 // Times each stage of a default solve and a render with 1, 2, 4, ... up to
 // max_threads threads (and max_threads itself).
-std::vector<ScalingRow> run_scaling(const mesh::Scene& scene, const SceneSolveOptions& options, int max_threads);
+std::vector<ScalingRow> run_scaling(const mesh::Scene& scene, const SceneSolveOptions& options,
+                                    int max_threads);
 void write_scaling_csv(const std::vector<ScalingRow>& rows, const std::string& path);
 
 // Raw Embree occlusion-ray throughput (rays per second) on random segments

@@ -104,7 +104,8 @@ struct RowContext {
 };
 
 bool may_exchange(const RowContext& ctx, std::size_t i, std::size_t j) {
-  return j != i && in_front(ctx.patches, i, j, ctx.plane_tolerance) && in_front(ctx.patches, j, i, ctx.plane_tolerance);
+  return j != i && in_front(ctx.patches, i, j, ctx.plane_tolerance) &&
+         in_front(ctx.patches, j, i, ctx.plane_tolerance);
 }
 
 // Dunavant (1985) degree-4 rule on a triangle: barycentrics and weights.
@@ -156,7 +157,8 @@ std::uint64_t raytrace_row(const RowContext& ctx, std::size_t i, std::vector<Ent
     SampleStream pair_rng(ctx.options.seed, i, j + 1);
     const Vec3 nj = patches.normals[j];
     const Vec3 separation = patches.centroids[j] - ci;
-    const double near2 = ctx.options.near_distance * ctx.options.near_distance * (patches.areas[i] + patches.areas[j]);
+    const double near2 = ctx.options.near_distance * ctx.options.near_distance *
+                         (patches.areas[i] + patches.areas[j]);
     double estimate = 0.0;
     if (dot(separation, separation) < near2) {
       // Near: the analytic inner integral at the same jittered points as the
@@ -167,7 +169,8 @@ std::uint64_t raytrace_row(const RowContext& ctx, std::size_t i, std::vector<Ent
       for (int k = 0; k < samples; ++k) {
         const double f = point_triangle_form_factor(points[k], ni, patches.triangles[j]);
         if (f <= 0.0) continue;
-        const Vec3 target = sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) + nj * ctx.lift;
+        const Vec3 target =
+            sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) + nj * ctx.lift;
         ++cast;
         if (!ctx.rays.occluded(lifted[k], target)) sum += f;
       }
@@ -193,7 +196,8 @@ std::uint64_t raytrace_row(const RowContext& ctx, std::size_t i, std::vector<Ent
       if (!ctx.rays.occluded(lifted[shadow_k], shadow_target))
         estimate = kernel_sum * patches.areas[j] / (std::numbers::pi * samples);
     }
-    if (estimate > 0.0) row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(estimate)});
+    if (estimate > 0.0)
+      row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(estimate)});
   }
   return cast;
 }
@@ -202,17 +206,19 @@ std::uint64_t analytic_row(const RowContext& ctx, std::size_t i, std::vector<Ent
   const PatchSet& patches = ctx.patches;
   const auto points = quadrature_points(patches.triangles[i]);
   std::array<Vec3, kQuadrature.size()> lifted;
-  for (std::size_t k = 0; k < kQuadrature.size(); ++k) lifted[k] = points[k] + patches.normals[i] * ctx.lift;
+  for (std::size_t k = 0; k < kQuadrature.size(); ++k)
+    lifted[k] = points[k] + patches.normals[i] * ctx.lift;
   std::uint64_t cast = 0;
   for (std::size_t j = 0; j < patches.size(); ++j) {
     if (!may_exchange(ctx, i, j)) continue;
     SampleStream pair_rng(ctx.options.seed, i, j + 1);
     double sum = 0.0;
     for (std::size_t k = 0; k < kQuadrature.size(); ++k) {
-      const double f = point_triangle_form_factor(points[k], patches.normals[i], patches.triangles[j]);
+      const double f =
+          point_triangle_form_factor(points[k], patches.normals[i], patches.triangles[j]);
       if (f <= 0.0) continue;
-      const Vec3 target =
-          sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) + patches.normals[j] * ctx.lift;
+      const Vec3 target = sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) +
+                          patches.normals[j] * ctx.lift;
       ++cast;
       if (!ctx.rays.occluded(lifted[k], target)) sum += kQuadrature[k][3] * f;
     }
@@ -221,8 +227,8 @@ std::uint64_t analytic_row(const RowContext& ctx, std::size_t i, std::vector<Ent
   return cast;
 }
 
-std::uint64_t hemicube_row(const RowContext& ctx, std::size_t i, std::vector<Entry>& row, std::vector<double>& dense,
-                           std::vector<std::uint32_t>& touched) {
+std::uint64_t hemicube_row(const RowContext& ctx, std::size_t i, std::vector<Entry>& row,
+                           std::vector<double>& dense, std::vector<std::uint32_t>& touched) {
   const PatchSet& patches = ctx.patches;
   const int res = std::max(2, ctx.options.hemicube_resolution / 2 * 2);
   const Vec3 n = patches.normals[i];
@@ -271,14 +277,18 @@ FormFactorMethod parse_form_factor_method(const std::string& name) {
   if (name == "raytrace") return FormFactorMethod::Raytrace;
   if (name == "analytic") return FormFactorMethod::Analytic;
   if (name == "hemicube") return FormFactorMethod::Hemicube;
-  throw InputError("--form-factors", "unknown method '" + name + "' (raytrace, analytic, hemicube)");
+  throw InputError("--form-factors",
+                   "unknown method '" + name + "' (raytrace, analytic, hemicube)");
 }
 
 std::string form_factor_method_name(FormFactorMethod method) {
   switch (method) {
-    case FormFactorMethod::Raytrace: return "raytrace";
-    case FormFactorMethod::Analytic: return "analytic";
-    case FormFactorMethod::Hemicube: return "hemicube";
+    case FormFactorMethod::Raytrace:
+      return "raytrace";
+    case FormFactorMethod::Analytic:
+      return "analytic";
+    case FormFactorMethod::Hemicube:
+      return "hemicube";
   }
   return "?";
 }
@@ -299,9 +309,15 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
     if (options.method == FormFactorMethod::Hemicube) dense.assign(n, 0.0);
     for (std::size_t i = begin; i < end; ++i) {
       switch (options.method) {
-        case FormFactorMethod::Raytrace: row_rays[i] = raytrace_row(ctx, i, rows[i]); break;
-        case FormFactorMethod::Analytic: row_rays[i] = analytic_row(ctx, i, rows[i]); break;
-        case FormFactorMethod::Hemicube: row_rays[i] = hemicube_row(ctx, i, rows[i], dense, touched); break;
+        case FormFactorMethod::Raytrace:
+          row_rays[i] = raytrace_row(ctx, i, rows[i]);
+          break;
+        case FormFactorMethod::Analytic:
+          row_rays[i] = analytic_row(ctx, i, rows[i]);
+          break;
+        case FormFactorMethod::Hemicube:
+          row_rays[i] = hemicube_row(ctx, i, rows[i], dense, touched);
+          break;
       }
       // A patch cannot send more than all of its light: sampling noise can
       // push a row's sum above 1, and with rho near 1 that would make the
@@ -318,7 +334,8 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
 
   FormFactorMatrix matrix;
   matrix.row_start.resize(n + 1, 0);
-  for (std::size_t i = 0; i < n; ++i) matrix.row_start[i + 1] = matrix.row_start[i] + rows[i].size();
+  for (std::size_t i = 0; i < n; ++i)
+    matrix.row_start[i + 1] = matrix.row_start[i] + rows[i].size();
   matrix.column.reserve(matrix.row_start[n]);
   matrix.value.reserve(matrix.row_start[n]);
   std::uint64_t total_rays = 0;

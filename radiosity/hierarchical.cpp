@@ -79,8 +79,9 @@ class Hierarchy {
     std::size_t refined = 0;
     while (!current.empty()) {
       std::vector<std::int8_t> split(current.size());
-      parallel::for_each_index(current.size(), 256,
-                               [&](std::size_t k) { split[k] = static_cast<std::int8_t>(choose_split(current[k])); });
+      parallel::for_each_index(current.size(), 256, [&](std::size_t k) {
+        split[k] = static_cast<std::int8_t>(choose_split(current[k]));
+      });
       std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
       for (std::size_t k = 0; k < current.size(); ++k) {
         const Link& l = current[k];
@@ -93,7 +94,8 @@ class Hierarchy {
         subdivide(parent);
         for (int c = 0; c < 4; ++c) {
           const std::uint32_t child = static_cast<std::uint32_t>(elements_[parent].first_child + c);
-          const std::uint32_t r = split[k] == 1 ? child : l.receiver, s = split[k] == 1 ? l.source : child;
+          const std::uint32_t r = split[k] == 1 ? child : l.receiver,
+                              s = split[k] == 1 ? l.source : child;
           if (facing(r, s)) pairs.push_back({r, s});
         }
       }
@@ -150,8 +152,11 @@ class Hierarchy {
   // Links for the pairs, in parallel; each a function of its pair only.
   std::vector<Link> make_links(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& pairs) {
     std::vector<Link> links(pairs.size());
-    parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) { links[k] = make_link(pairs[k].first, pairs[k].second); });
-    rays_cast_ += static_cast<std::uint64_t>(pairs.size()) * static_cast<std::uint64_t>(std::max(1, options_.visibility_rays));
+    parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) {
+      links[k] = make_link(pairs[k].first, pairs[k].second);
+    });
+    rays_cast_ += static_cast<std::uint64_t>(pairs.size()) *
+                  static_cast<std::uint64_t>(std::max(1, options_.visibility_rays));
     return links;
   }
 
@@ -162,15 +167,18 @@ class Hierarchy {
     // the smaller of the two, and reciprocity A_R F_RS = A_S F_SR: a fixed
     // rule over a large receiver misses how its factor peaks next to a small
     // nearby source (measured: leaf errors of 25-50% in the furnace).
-    const double f = S.area < R.area
-                         ? S.area / R.area * receiver_mean_form_factor(S.triangle, S.normal, R.triangle)
-                         : receiver_mean_form_factor(R.triangle, R.normal, S.triangle);
+    const double f =
+        S.area < R.area
+            ? S.area / R.area * receiver_mean_form_factor(S.triangle, S.normal, R.triangle)
+            : receiver_mean_form_factor(R.triangle, R.normal, S.triangle);
     SampleStream rng(options_.seed, r, s + 1);
     int open = 0;
     const int n = std::max(1, options_.visibility_rays);
     for (int k = 0; k < n; ++k) {
-      const Vec3 a = sample_triangle(R.triangle, rng.next(), rng.next()) + R.normal * rays_.offset();
-      const Vec3 b = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
+      const Vec3 a =
+          sample_triangle(R.triangle, rng.next(), rng.next()) + R.normal * rays_.offset();
+      const Vec3 b =
+          sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
       open += rays_.occluded(a, b) ? 0 : 1;
     }
     const float v = static_cast<float>(open) / n;
@@ -228,7 +236,8 @@ class Hierarchy {
       up = el.emission + here;
     } else {
       for (int c = 0; c < 4; ++c) {
-        const Rgb child = push_pull(static_cast<std::uint32_t>(elements_[e].first_child + c), here, change, power);
+        const Rgb child = push_pull(static_cast<std::uint32_t>(elements_[e].first_child + c), here,
+                                    change, power);
         up = up + child * 0.25;  // children have equal areas
       }
     }
@@ -278,7 +287,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalO
     }
     sweep_seconds += clock.seconds();
     if (progress) progress("hierarchical", static_cast<double>(pass + 1) / options.refine_passes);
-      if (refined == 0 && pass > 0) break;
+    if (refined == 0 && pass > 0) break;
   }
 
   // The leaves as a patch mesh; vertices shared within a surface where they
@@ -288,8 +297,8 @@ mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalO
   std::map<std::pair<std::uint32_t, std::array<long long, 3>>, mesh::VertexId> vertex_ids;
   const double grid = 1e-9 * top.scale;
   auto vertex_of = [&](std::uint32_t surface, Vec3 local) {
-    const std::array<long long, 3> key = {std::llround(local.x / grid), std::llround(local.y / grid),
-                                          std::llround(local.z / grid)};
+    const std::array<long long, 3> key = {
+        std::llround(local.x / grid), std::llround(local.y / grid), std::llround(local.z / grid)};
     auto [it, inserted] = vertex_ids.try_emplace({surface, key}, mesh::VertexId{});
     if (inserted) it->second = out.add_vertex(local + top.origin);
     return it->second;

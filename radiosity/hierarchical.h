@@ -25,9 +25,9 @@ struct HierarchicalOptions {
   double min_area = 2e-5;
   // Top-level elements: the surfaces meshed to this edge (<= 0: diagonal / 6).
   double top_edge = 0;
-  int visibility_rays = 4;   // per link, between jittered points
-  int refine_passes = 6;     // refine-solve passes at most
-  double tolerance = 1e-5;   // of the gather iterations (relative change of power)
+  int visibility_rays = 4;  // per link, between jittered points
+  int refine_passes = 6;    // refine-solve passes at most
+  double tolerance = 1e-5;  // of the gather iterations (relative change of power)
   std::uint64_t seed = 1;
 };
 
@@ -45,6 +45,7 @@ struct HierarchicalStats {
 // smooth vertex radiosity. Leaves of different levels meet with T-junctions
 // (not yet a conforming mesh).
 mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
-                                   HierarchicalStats* stats = nullptr, const ProgressFn& progress = {});
+                                   HierarchicalStats* stats = nullptr,
+                                   const ProgressFn& progress = {});
 
 }  // namespace rad

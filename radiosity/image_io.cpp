@@ -24,15 +24,16 @@ void write_image(const Image& image, const std::string& path, double exposure) {
     OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
     std::vector<unsigned char> bytes(image.pixels.size());
     for (std::size_t i = 0; i < bytes.size(); ++i)
-      bytes[i] = static_cast<unsigned char>(std::lround(255.0 * mesh::srgb_encode(image.pixels[i] * exposure)));
-    if (!out->open(file.temp_path(), spec) || !out->write_image(OIIO::TypeDesc::UINT8, bytes.data()) ||
-        !out->close())
+      bytes[i] = static_cast<unsigned char>(
+          std::lround(255.0 * mesh::srgb_encode(image.pixels[i] * exposure)));
+    if (!out->open(file.temp_path(), spec) ||
+        !out->write_image(OIIO::TypeDesc::UINT8, bytes.data()) || !out->close())
       throw InputError(path, "cannot write image: " + out->geterror());
   } else {
     OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::FLOAT);
     spec.attribute("compression", "zip");
-    if (!out->open(file.temp_path(), spec) || !out->write_image(OIIO::TypeDesc::FLOAT, image.pixels.data()) ||
-        !out->close())
+    if (!out->open(file.temp_path(), spec) ||
+        !out->write_image(OIIO::TypeDesc::FLOAT, image.pixels.data()) || !out->close())
       throw InputError(path, "cannot write image: " + out->geterror());
   }
   file.commit();
@@ -50,7 +51,8 @@ Image read_image(const std::string& path) {
   in->close();
   image.pixels.resize(3 * static_cast<std::size_t>(spec.width) * spec.height);
   for (std::size_t i = 0; i < static_cast<std::size_t>(spec.width) * spec.height; ++i)
-    for (int k = 0; k < 3; ++k) image.pixels[3 * i + k] = all[i * spec.nchannels + std::min(k, spec.nchannels - 1)];
+    for (int k = 0; k < 3; ++k)
+      image.pixels[3 * i + k] = all[i * spec.nchannels + std::min(k, spec.nchannels - 1)];
   return image;
 }
 

@@ -13,8 +13,8 @@
 namespace rad {
 
 struct PatchSet {
-  Vec3 origin;         // world position of the local frame's origin
-  double scale = 1;    // scene bounding-box diagonal
+  Vec3 origin;                                 // world position of the local frame's origin
+  double scale = 1;                            // scene bounding-box diagonal
   std::vector<std::array<Vec3, 3>> triangles;  // local coordinates
   std::vector<Vec3> normals, centroids;
   std::vector<double> areas;

@@ -13,7 +13,9 @@ namespace {
 // Embree's C frames, so it records the first message for the caller.
 void embree_error(void* user, RTCError code, const char* message) {
   auto* first = static_cast<std::string*>(user);
-  if (first->empty()) *first = "Embree error " + std::to_string(static_cast<int>(code)) + ": " + (message ? message : "");
+  if (first->empty())
+    *first =
+        "Embree error " + std::to_string(static_cast<int>(code)) + ": " + (message ? message : "");
 }
 }  // namespace
 

@@ -36,7 +36,9 @@ std::vector<SurfacePoint> read_points(const std::string& path) {
     }
     if (values.empty()) continue;
     if (values.size() != 3 && values.size() != 6)
-      throw InputError(path, number, "expected 'x y z' or 'x y z nx ny nz', got " + std::to_string(values.size()) + " numbers");
+      throw InputError(path, number,
+                       "expected 'x y z' or 'x y z nx ny nz', got " +
+                           std::to_string(values.size()) + " numbers");
     SurfacePoint p{{values[0], values[1], values[2]}, {}, number};
     if (values.size() == 6) {
       p.normal = normalize(Vec3{values[3], values[4], values[5]});
@@ -48,9 +50,7 @@ std::vector<SurfacePoint> read_points(const std::string& path) {
   return points;
 }
 
-namespace {
-
-}  // namespace
+namespace {}  // namespace
 
 // Closest point on a triangle (Ericson, Real-Time Collision Detection, 5.1.5).
 Vec3 closest_on_triangle(Vec3 p, const std::array<Vec3, 3>& t) {
@@ -69,7 +69,8 @@ Vec3 closest_on_triangle(Vec3 p, const std::array<Vec3, 3>& t) {
   const double vb = d5 * d2 - d1 * d6;
   if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
   const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
   const double denom = 1 / (va + vb + vc);
   return a + ab * (vb * denom) + ac * (vc * denom);
 }
@@ -122,7 +123,8 @@ class PathTracer {
         const Vec3 d = y - x;
         const double r2 = dot(d, d);
         const double cos_x = dot(n, d), cos_y = -dot(patches_.normals[e], d);
-        if (e != patch && cos_x > 0 && cos_y > 0 && !rays_.occluded(lifted, y + patches_.normals[e] * rays_.offset())) {
+        if (e != patch && cos_x > 0 && cos_y > 0 &&
+            !rays_.occluded(lifted, y + patches_.normals[e] * rays_.offset())) {
           // Radiance E/pi; pdf of y per area = A_e E_e / total / A_e. Weighted
           // against the cosine sampling below by the power heuristic (Veach
           // 1997, ch. 9), which tames the 1/r^2 of emitters near x.
@@ -130,7 +132,8 @@ class PathTracer {
           const double pdf_area = patches_.emission[e].sum() / emitters_.total;
           const double pdf_light = pdf_area * r2 * distance / cos_y;  // per solid angle
           const double pdf_cosine = cos_x / distance / std::numbers::pi;
-          const double weight = pdf_light * pdf_light / (pdf_light * pdf_light + pdf_cosine * pdf_cosine);
+          const double weight =
+              pdf_light * pdf_light / (pdf_light * pdf_light + pdf_cosine * pdf_cosine);
           const double g = cos_x * cos_y / (r2 * r2) / std::numbers::pi / pdf_area * weight;
           for (int c = 0; c < 3; ++c) result[c] += throughput[c] * patches_.emission[e][c] * g;
         }
@@ -141,7 +144,8 @@ class PathTracer {
       const double radius = std::sqrt(r1), phi = 2 * std::numbers::pi * r2;
       Vec3 t, b;
       basis(n, t, b);
-      const Vec3 dir = t * (radius * std::cos(phi)) + b * (radius * std::sin(phi)) + n * std::sqrt(std::max(0.0, 1 - r1));
+      const Vec3 dir = t * (radius * std::cos(phi)) + b * (radius * std::sin(phi)) +
+                       n * std::sqrt(std::max(0.0, 1 - r1));
       const RayHit hit = rays_.intersect(lifted, dir);
       if (!hit.hit) break;
       if (dot(patches_.normals[hit.patch], dir) >= 0) break;  // back faces absorb
@@ -156,8 +160,10 @@ class PathTracer {
         const double cos_y = -dot(patches_.normals[patch], d) / distance;
         const double pdf_cosine = dot(n, d) / distance / std::numbers::pi;
         const double pdf_light = patches_.emission[patch].sum() / emitters_.total * r2d / cos_y;
-        const double weight = pdf_cosine * pdf_cosine / (pdf_cosine * pdf_cosine + pdf_light * pdf_light);
-        for (int c = 0; c < 3; ++c) result[c] += throughput[c] * patches_.emission[patch][c] * weight;
+        const double weight =
+            pdf_cosine * pdf_cosine / (pdf_cosine * pdf_cosine + pdf_light * pdf_light);
+        for (int c = 0; c < 3; ++c)
+          result[c] += throughput[c] * patches_.emission[patch][c] * weight;
       }
       x = y;
       for (int c = 0; c < 3; ++c) throughput[c] *= patches_.reflectance[patch][c];
@@ -179,8 +185,10 @@ class PathTracer {
 
 }  // namespace
 
-std::vector<ReferenceEstimate> estimate_radiosity(const mesh::Scene& scene, const std::vector<SurfacePoint>& points,
-                                                  const ReferenceOptions& options, const ProgressFn& progress) {
+std::vector<ReferenceEstimate> estimate_radiosity(const mesh::Scene& scene,
+                                                  const std::vector<SurfacePoint>& points,
+                                                  const ReferenceOptions& options,
+                                                  const ProgressFn& progress) {
   // The outline triangles only: no Delaunay refinement, no patch sizes.
   const mesh::PatchMesh geometry = mesh::mesh_scene(scene, {.max_edge = 1e300, .shape_bound = 0.0});
   const PatchSet patches = PatchSet::from_mesh(geometry);
@@ -206,9 +214,11 @@ std::vector<ReferenceEstimate> estimate_radiosity(const mesh::Scene& scene, cons
       }
     }
     if (!(best <= tolerance))
-      throw InputError(options.points_file, points[k].line,
-                       "point is " + (std::isfinite(best) ? std::to_string(best) : std::string("infinitely far")) +
-                           " from the nearest surface (tolerance " + std::to_string(tolerance) + ")");
+      throw InputError(
+          options.points_file, points[k].line,
+          "point is " +
+              (std::isfinite(best) ? std::to_string(best) : std::string("infinitely far")) +
+              " from the nearest surface (tolerance " + std::to_string(tolerance) + ")");
   }
 
   // Chunks of paths with their own random streams, combined in order:
@@ -249,7 +259,8 @@ std::vector<ReferenceEstimate> estimate_radiosity(const mesh::Scene& scene, cons
     out[k].position = snapped[k].x + patches.origin;
     for (int c = 0; c < 3; ++c) {
       const double mean = total.sum[c] / samples;
-      const double var = std::max(0.0, total.sum_sq[c] / samples - mean * mean) * samples / std::max(1, samples - 1);
+      const double var = std::max(0.0, total.sum_sq[c] / samples - mean * mean) * samples /
+                         std::max(1, samples - 1);
       out[k].radiosity[c] = patches.emission[snapped[k].patch][c] + mean;
       out[k].standard_error[c] = std::sqrt(var / samples);
     }
@@ -276,15 +287,17 @@ std::vector<ReferenceEstimate> read_reference_csv(const std::string& path) {
   if (!in) throw InputError(path, "cannot open file");
   std::string line;
   std::getline(in, line);
-  if (line.rfind("x,y,z,radiosity_r", 0) != 0) throw InputError(path, 1, "not a reference CSV (bad header)");
+  if (line.rfind("x,y,z,radiosity_r", 0) != 0)
+    throw InputError(path, 1, "not a reference CSV (bad header)");
   std::vector<ReferenceEstimate> out;
   for (int number = 2; std::getline(in, line); ++number) {
     if (line.empty()) continue;
     std::replace(line.begin(), line.end(), ',', ' ');
     std::istringstream words(line);
     ReferenceEstimate e;
-    if (!(words >> e.position.x >> e.position.y >> e.position.z >> e.radiosity[0] >> e.radiosity[1] >> e.radiosity[2] >>
-          e.standard_error[0] >> e.standard_error[1] >> e.standard_error[2]))
+    if (!(words >> e.position.x >> e.position.y >> e.position.z >> e.radiosity[0] >>
+          e.radiosity[1] >> e.radiosity[2] >> e.standard_error[0] >> e.standard_error[1] >>
+          e.standard_error[2]))
       throw InputError(path, number, "expected 9 numbers");
     out.push_back(e);
   }

@@ -46,8 +46,10 @@ struct ReferenceEstimate {
 };
 
 // Throws InputError for points off every surface (naming the line).
-std::vector<ReferenceEstimate> estimate_radiosity(const mesh::Scene& scene, const std::vector<SurfacePoint>& points,
-                                                  const ReferenceOptions& options, const ProgressFn& progress = {});
+std::vector<ReferenceEstimate> estimate_radiosity(const mesh::Scene& scene,
+                                                  const std::vector<SurfacePoint>& points,
+                                                  const ReferenceOptions& options,
+                                                  const ProgressFn& progress = {});
 
 // CSV: x,y,z,radiosity_r,radiosity_g,radiosity_b,stderr_r,stderr_g,stderr_b.
 void write_reference_csv(const std::vector<ReferenceEstimate>& estimates, const std::string& path);

@@ -64,7 +64,8 @@ Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,
       for (int s = 0; s < spp; ++s) {
         const double px = (x + (s % side + 0.5) / side) / options.width;
         const double py = (y + (s / side + 0.5) / side) / options.height;
-        const Vec3 d = forward + right * ((2 * px - 1) * tan_half * aspect) + up * ((1 - 2 * py) * tan_half);
+        const Vec3 d =
+            forward + right * ((2 * px - 1) * tan_half * aspect) + up * ((1 - 2 * py) * tan_half);
         const RayHit hit = caster.intersect(eye, d);
         if (!hit.hit) continue;
         if (dot(patches.normals[hit.patch], d) >= 0) continue;  // back face: unlit side

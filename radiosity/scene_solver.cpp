@@ -19,8 +19,12 @@ std::int64_t now_ns() {
 }  // namespace
 
 Stopwatch::Stopwatch() : start_ns_(now_ns()) {}
-double Stopwatch::seconds() const { return static_cast<double>(now_ns() - start_ns_) * 1e-9; }
-void Stopwatch::restart() { start_ns_ = now_ns(); }
+double Stopwatch::seconds() const {
+  return static_cast<double>(now_ns() - start_ns_) * 1e-9;
+}
+void Stopwatch::restart() {
+  start_ns_ = now_ns();
+}
 
 SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& options,
                           const ProgressFn& progress) {
@@ -42,7 +46,8 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
     solution.solve.converged = st.residual < h.tolerance;
     solution.stage_seconds["form_factors"] = st.refine_seconds;  // links and their visibility
     solution.stage_seconds["solve"] = st.sweep_seconds;
-    solution.stage_seconds["mesh"] = std::max(0.0, clock.seconds() - st.refine_seconds - st.sweep_seconds);
+    solution.stage_seconds["mesh"] =
+        std::max(0.0, clock.seconds() - st.refine_seconds - st.sweep_seconds);
     return solution;
   }
   if (progress) progress("mesh", 0.0);
@@ -54,14 +59,16 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
   // than run out of memory hours later.
   const std::size_t n = solution.mesh.patch_count();
   if (n > options.max_full_patches)
-    throw InputError("--max-edge", "the mesh has " + std::to_string(n) + " patches; full form-factor rows allow at most " +
+    throw InputError("--max-edge", "the mesh has " + std::to_string(n) +
+                                       " patches; full form-factor rows allow at most " +
                                        std::to_string(options.max_full_patches) +
                                        " (a larger --max-edge, or --solver hierarchical)");
   clock.restart();
   const PatchSet patches = PatchSet::from_mesh(solution.mesh);
   const RayCaster rays(patches);
   FormFactorStats ff_stats;
-  const FormFactorMatrix F = compute_form_factors(patches, rays, options.form_factors, &ff_stats, progress);
+  const FormFactorMatrix F =
+      compute_form_factors(patches, rays, options.form_factors, &ff_stats, progress);
   solution.links = ff_stats.entries;
   solution.rays = ff_stats.rays;
   solution.form_factor_bytes = F.memory_bytes();

@@ -18,18 +18,26 @@ SolverKind parse_solver(const std::string& name) {
   if (name == "southwell") return SolverKind::Southwell;
   if (name == "direct") return SolverKind::Direct;
   if (name == "hierarchical") return SolverKind::Hierarchical;
-  throw InputError("--solver", "unknown solver '" + name +
-                                   "' (gauss-seidel, block-gauss-seidel, jacobi, southwell, direct, hierarchical)");
+  throw InputError(
+      "--solver",
+      "unknown solver '" + name +
+          "' (gauss-seidel, block-gauss-seidel, jacobi, southwell, direct, hierarchical)");
 }
 
 std::string solver_name(SolverKind kind) {
   switch (kind) {
-    case SolverKind::GaussSeidel: return "gauss-seidel";
-    case SolverKind::BlockGaussSeidel: return "block-gauss-seidel";
-    case SolverKind::Jacobi: return "jacobi";
-    case SolverKind::Southwell: return "southwell";
-    case SolverKind::Direct: return "direct";
-    case SolverKind::Hierarchical: return "hierarchical";
+    case SolverKind::GaussSeidel:
+      return "gauss-seidel";
+    case SolverKind::BlockGaussSeidel:
+      return "block-gauss-seidel";
+    case SolverKind::Jacobi:
+      return "jacobi";
+    case SolverKind::Southwell:
+      return "southwell";
+    case SolverKind::Direct:
+      return "direct";
+    case SolverKind::Hierarchical:
+      return "hierarchical";
   }
   return "?";
 }
@@ -62,7 +70,8 @@ struct System {
     if (emitted_power <= 0) return 0.0;
     const double unbalanced = parallel::ordered_sum(B.size(), 256, [&](std::size_t i) {
       const Rgb u = update(i, B);
-      return A[i] * (std::fabs(u[0] - B[i][0]) + std::fabs(u[1] - B[i][1]) + std::fabs(u[2] - B[i][2]));
+      return A[i] *
+             (std::fabs(u[0] - B[i][0]) + std::fabs(u[1] - B[i][1]) + std::fabs(u[2] - B[i][2]));
     });
     return unbalanced / emitted_power;
   }
@@ -94,7 +103,8 @@ SolveResult gauss_seidel(const System& s, const SolveOptions& o, ProgressCounter
     double change = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
       const Rgb u = s.update(i, B);
-      change += s.A[i] * (std::fabs(u[0] - B[i][0]) + std::fabs(u[1] - B[i][1]) + std::fabs(u[2] - B[i][2]));
+      change += s.A[i] *
+                (std::fabs(u[0] - B[i][0]) + std::fabs(u[1] - B[i][1]) + std::fabs(u[2] - B[i][2]));
       B[i] = u;
     }
     ++r.iterations;
@@ -136,8 +146,9 @@ SolveResult block_gauss_seidel(const System& s, const SolveOptions& o) {
       parallel::for_each_index(count, 8, [&](std::size_t k) {
         const std::size_t i = rows[k];
         updated[k] = s.update(i, B);
-        row_change[k] = s.A[i] * (std::fabs(updated[k][0] - B[i][0]) + std::fabs(updated[k][1] - B[i][1]) +
-                                  std::fabs(updated[k][2] - B[i][2]));
+        row_change[k] =
+            s.A[i] * (std::fabs(updated[k][0] - B[i][0]) + std::fabs(updated[k][1] - B[i][1]) +
+                      std::fabs(updated[k][2] - B[i][2]));
       });
       for (std::size_t k = 0; k < count; ++k) {
         B[rows[k]] = updated[k];
@@ -160,7 +171,8 @@ SolveResult jacobi(const System& s, const SolveOptions& o) {
     parallel::for_each_index(n, 256, [&](std::size_t i) { next[i] = s.update(i, r.radiosity); });
     // next - B is exactly the residual of B.
     const double unbalanced = parallel::ordered_sum(n, 256, [&](std::size_t i) {
-      return s.A[i] * (std::fabs(next[i][0] - r.radiosity[i][0]) + std::fabs(next[i][1] - r.radiosity[i][1]) +
+      return s.A[i] * (std::fabs(next[i][0] - r.radiosity[i][0]) +
+                       std::fabs(next[i][1] - r.radiosity[i][1]) +
                        std::fabs(next[i][2] - r.radiosity[i][2]));
     });
     r.radiosity.swap(next);
@@ -183,13 +195,15 @@ SolveResult southwell(const System& s, const SolveOptions& o) {
   r.radiosity = s.E;
   std::vector<Rgb> unshot = s.E;
   double unshot_power = s.emitted_power;
-  const long long max_shots = static_cast<long long>(o.max_iterations) * static_cast<long long>(std::max<std::size_t>(n, 1));
+  const long long max_shots = static_cast<long long>(o.max_iterations) *
+                              static_cast<long long>(std::max<std::size_t>(n, 1));
   auto power = [&](std::size_t i) {
     return s.A[i] * (std::fabs(unshot[i][0]) + std::fabs(unshot[i][1]) + std::fabs(unshot[i][2]));
   };
   std::vector<double> patch_power(n);
   for (std::size_t i = 0; i < n; ++i) patch_power[i] = power(i);
-  while (s.emitted_power > 0 && unshot_power / s.emitted_power >= o.tolerance && r.iterations < max_shots) {
+  while (s.emitted_power > 0 && unshot_power / s.emitted_power >= o.tolerance &&
+         r.iterations < max_shots) {
     const std::size_t j = static_cast<std::size_t>(
         std::max_element(patch_power.begin(), patch_power.end()) - patch_power.begin());
     const Rgb shot = unshot[j];
@@ -226,12 +240,14 @@ SolveResult direct(const System& s, const SolveOptions& o) {
   SolveResult r;
   r.radiosity.resize(n);
   for (int k = 0; k < 3; ++k) {
-    Eigen::MatrixXd M = Eigen::MatrixXd::Identity(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
+    Eigen::MatrixXd M =
+        Eigen::MatrixXd::Identity(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
     Eigen::VectorXd e(static_cast<Eigen::Index>(n));
     for (std::size_t i = 0; i < n; ++i) {
       e[static_cast<Eigen::Index>(i)] = s.E[i][k];
       for (std::size_t q = s.F.row_start[i]; q < s.F.row_start[i + 1]; ++q)
-        M(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(s.F.column[q])) -= s.rho[i][k] * s.F.value[q];
+        M(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(s.F.column[q])) -=
+            s.rho[i][k] * s.F.value[q];
     }
     const Eigen::VectorXd b = M.partialPivLu().solve(e);
     for (std::size_t i = 0; i < n; ++i) r.radiosity[i][k] = b[static_cast<Eigen::Index>(i)];
@@ -265,13 +281,24 @@ SolveResult solve_radiosity(const FormFactorMatrix& F, const std::vector<double>
   ProgressCounter counter(progress, "solve", 1);
   SolveResult r;
   switch (options.solver) {
-    case SolverKind::GaussSeidel: r = gauss_seidel(s, options, counter); break;
-    case SolverKind::BlockGaussSeidel: r = block_gauss_seidel(s, options); break;
-    case SolverKind::Jacobi: r = jacobi(s, options); break;
-    case SolverKind::Southwell: r = southwell(s, options); break;
-    case SolverKind::Direct: r = direct(s, options); break;
+    case SolverKind::GaussSeidel:
+      r = gauss_seidel(s, options, counter);
+      break;
+    case SolverKind::BlockGaussSeidel:
+      r = block_gauss_seidel(s, options);
+      break;
+    case SolverKind::Jacobi:
+      r = jacobi(s, options);
+      break;
+    case SolverKind::Southwell:
+      r = southwell(s, options);
+      break;
+    case SolverKind::Direct:
+      r = direct(s, options);
+      break;
     case SolverKind::Hierarchical:
-      throw std::logic_error("solve_radiosity: the hierarchical solver works on the scene (solve_scene)");
+      throw std::logic_error(
+          "solve_radiosity: the hierarchical solver works on the scene (solve_scene)");
   }
   counter.finish();
   check_finite(r.radiosity, solver_name(options.solver).c_str());

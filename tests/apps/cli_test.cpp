@@ -14,8 +14,9 @@ using test::run_cli;
 TEST(Cli, HelpDescribesEveryOption) {
   const auto r = run_cli("solve --help");
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* option : {"--max-edge", "--solver", "--tolerance", "--threads", "--seed", "--report", "--image",
-                             "--off", "--ascii", "--camera", "--shading", "--quiet"})
+  for (const char* option :
+       {"--max-edge", "--solver", "--tolerance", "--threads", "--seed", "--report", "--image",
+        "--off", "--ascii", "--camera", "--shading", "--quiet"})
     EXPECT_NE(r.output.find(option), std::string::npos) << option;
   EXPECT_EQ(run_cli("--help").exit_code, 0);
   EXPECT_EQ(run_cli("render --help").exit_code, 0);
@@ -23,16 +24,17 @@ TEST(Cli, HelpDescribesEveryOption) {
 
 TEST(Cli, SolveWritesEveryOutputAndAReport) {
   test::TempDir dir;
-  const auto r = run_cli("solve cornell --max-edge 120 -o " + dir.file("c.ply") + " --off " + dir.file("c.off") +
-                         " --image " + dir.file("c.png") + " --width 32 --height 32 --report " +
-                         dir.file("r.json"));
+  const auto r = run_cli("solve cornell --max-edge 120 -o " + dir.file("c.ply") + " --off " +
+                         dir.file("c.off") + " --image " + dir.file("c.png") +
+                         " --width 32 --height 32 --report " + dir.file("r.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("patches"), std::string::npos);
   EXPECT_NE(r.output.find("iterations"), std::string::npos);
   EXPECT_EQ(dir.entries(), 4u);
   std::ifstream in(dir.file("r.json"));
   const nlohmann::json report = nlohmann::json::parse(in);
-  for (const char* key : {"patches", "links", "rays", "iterations", "residual", "threads", "peak_memory_bytes", "stages"})
+  for (const char* key : {"patches", "links", "rays", "iterations", "residual", "threads",
+                          "peak_memory_bytes", "stages"})
     EXPECT_TRUE(report.contains(key)) << key;
   for (const char* stage : {"load", "mesh", "form_factors", "solve", "render", "write"})
     EXPECT_TRUE(report["stages"].contains(stage)) << stage;
@@ -61,7 +63,8 @@ TEST(Cli, BadInputsGiveOneLineErrorsAndNoFiles) {
     dir.write("scene.obj", c.obj);
     if (!c.mtl.empty()) dir.write("scene.mtl", c.mtl);
     const std::size_t before = dir.entries();
-    const auto r = run_cli("solve " + dir.file("scene.obj") + " -o " + dir.file("out.ply") + " " + c.extra_args);
+    const auto r = run_cli("solve " + dir.file("scene.obj") + " -o " + dir.file("out.ply") + " " +
+                           c.extra_args);
     EXPECT_EQ(r.exit_code, 2) << c.name << ": " << r.output;
     EXPECT_EQ(r.output.rfind("radiosity: error: ", 0), 0u) << c.name << ": " << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << c.name << ": " << r.output;

@@ -34,7 +34,8 @@ TEST(Mesher, PatchAreasSumToPolygonAreas) {
   const PatchMesh m = mesh_scene(scene, {.max_edge = 40});
   const std::vector<std::uint32_t> surface = polygon_surfaces(scene);
   std::map<std::uint32_t, double> expected;
-  for (std::size_t i = 0; i < scene.polygons.size(); ++i) expected[surface[i]] += polygon_area(scene.polygons[i].vertices);
+  for (std::size_t i = 0; i < scene.polygons.size(); ++i)
+    expected[surface[i]] += polygon_area(scene.polygons[i].vertices);
   // Planar polygons: exact up to the mesher's 2^-29 grid; the published left
   // wall is non-planar, and its curved (mean-value) surface is 3e-6 larger
   // than its projection.
@@ -93,7 +94,8 @@ TEST(Mesher, ConformingAcrossSharedEdge) {
     const Vec3 a = m.position({e.first}), b = m.position({e.second});
     if (faces == 1) boundary_length += length(b - a);
     // Points added on the seam lie on it to the mesher's grid (2^-30 of the extent).
-    if (faces == 2 && std::fabs(a.x - 1) < 1e-8 && std::fabs(b.x - 1) < 1e-8) ++interior_edges_on_seam;
+    if (faces == 2 && std::fabs(a.x - 1) < 1e-8 && std::fabs(b.x - 1) < 1e-8)
+      ++interior_edges_on_seam;
   }
   EXPECT_NEAR(boundary_length, 6.0, 1e-9);  // the 2 x 1 outline, not the seam
   EXPECT_GT(interior_edges_on_seam, 0u);
@@ -158,7 +160,7 @@ TEST(Mesher, NonPlanarQuadStaysOnItsPolygon) {
     corner_hi = std::max(corner_hi, dot(v - left.vertices[0], n));
   }
   EXPECT_GT(corner_hi - corner_lo, 1.0);  // it really is non-planar
-  EXPECT_GE(lo, corner_lo - 1e-9);         // mean value interpolation stays within the corners
+  EXPECT_GE(lo, corner_lo - 1e-9);        // mean value interpolation stays within the corners
   EXPECT_LE(hi, corner_hi + 1e-9);
 }
 

@@ -24,9 +24,11 @@ const char* kSquare =
 
 TEST(Mgf, FacesMaterialsAndOneSidedness) {
   test::TempDir dir;
-  dir.write("s.mgf", std::string(kSquare) +
-                         "m lamp =\n  c\n    cxy 0.4 0.4\n  ed 10\n  rd 0.2\n"
-                         "v e =\n  p 0 0 1\nv f =\n  p 0 1 1\nv g =\n  p 1 1 1\nv h =\n  p 1 0 1\nf e f g h\n");
+  dir.write(
+      "s.mgf",
+      std::string(kSquare) +
+          "m lamp =\n  c\n    cxy 0.4 0.4\n  ed 10\n  rd 0.2\n"
+          "v e =\n  p 0 0 1\nv f =\n  p 0 1 1\nv g =\n  p 1 1 1\nv h =\n  p 1 0 1\nf e f g h\n");
   const Scene s = load_scene(dir.file("s.mgf"));
   // One-sided square, two-sided lamp (default sides 2: a reversed copy).
   ASSERT_EQ(s.polygons.size(), 3u);
@@ -37,7 +39,8 @@ TEST(Mgf, FacesMaterialsAndOneSidedness) {
   const Material& lamp = s.materials[s.polygons[1].material];
   EXPECT_NEAR(lamp.emission.luminance(), 10, 1e-6);
   EXPECT_GT(lamp.emission[0], lamp.emission[2]);  // x = y = 0.4 is warm
-  EXPECT_LT(dot(normalize(newell_vector(s.polygons[1].vertices)), normalize(newell_vector(s.polygons[2].vertices))),
+  EXPECT_LT(dot(normalize(newell_vector(s.polygons[1].vertices)),
+                normalize(newell_vector(s.polygons[2].vertices))),
             -0.999);
 }
 
@@ -45,11 +48,12 @@ TEST(Mgf, TransformsArraysAndIncludes) {
   test::TempDir dir;
   dir.write("square.mgf", kSquare);
   // Included twice: moved by 5 in x, and as an array of 3 copies 2 apart in y.
-  dir.write("s.mgf", "i square.mgf -t 5 0 0\ni square.mgf -a 3 -t 0 2 0\nxf -s 2\n" + std::string(kSquare) + "xf\n");
+  dir.write("s.mgf", "i square.mgf -t 5 0 0\ni square.mgf -a 3 -t 0 2 0\nxf -s 2\n" +
+                         std::string(kSquare) + "xf\n");
   const Scene s = load_scene(dir.file("s.mgf"));
   ASSERT_EQ(s.polygons.size(), 5u);
   EXPECT_NEAR(s.polygons[0].vertices[0].x, 5.0, 1e-12);
-  EXPECT_NEAR(s.polygons[3].vertices[2].y, 5.0, 1e-12);  // third copy: 1 + 2 * 2
+  EXPECT_NEAR(s.polygons[3].vertices[2].y, 5.0, 1e-12);           // third copy: 1 + 2 * 2
   EXPECT_NEAR(polygon_area(s.polygons[4].vertices), 4.0, 1e-12);  // scaled by 2
 }
 
@@ -63,7 +67,7 @@ TEST(Mgf, CurvedPrimitivesAreTessellated) {
   // The first 8 x 16 polygons are the sphere, then 16 for the cylinder.
   for (std::size_t k = 0; k < 128; ++k) sphere += polygon_area(s.polygons[k].vertices);
   for (std::size_t k = 128; k < 144; ++k) cylinder += polygon_area(s.polygons[k].vertices);
-  EXPECT_NEAR(sphere, 4 * M_PI, 0.05 * 4 * M_PI);     // polygonal: a few % under
+  EXPECT_NEAR(sphere, 4 * M_PI, 0.05 * 4 * M_PI);  // polygonal: a few % under
   EXPECT_NEAR(cylinder, 4 * M_PI, 0.03 * 4 * M_PI);
   // Outward normals on the sphere: away from the centre.
   const auto& p = s.polygons[40].vertices;
@@ -86,7 +90,8 @@ TEST(Mgf, ErrorsNameFileAndLine) {
   EXPECT_THROW(load_scene(dir.file("n.mgf")), InputError);
   dir.write("i.mgf", "i missing.mgf\n");
   EXPECT_THROW(load_scene(dir.file("i.mgf")), InputError);
-  dir.write("r.mgf", "m w =\n  rd 1.2\n" + std::string(kSquare).substr(std::string(kSquare).find("v a")));
+  dir.write("r.mgf",
+            "m w =\n  rd 1.2\n" + std::string(kSquare).substr(std::string(kSquare).find("v a")));
   EXPECT_THROW(load_scene(dir.file("r.mgf")), InputError);
   dir.write("x.mgf", "xf\n");
   EXPECT_THROW(load_scene(dir.file("x.mgf")), InputError);
@@ -104,7 +109,8 @@ TEST(Mgf, ReadsTheClassicScenes) {
   } catch (const InputError& e) {
     EXPECT_EQ(e.line(), 802) << e.what();
   }
-  for (const char* name : {"cube.mgf", "corridor.mgf", "office2/office2.mgf", "salon/classroom.mgf", "hospital/hosp.mgf"}) {
+  for (const char* name : {"cube.mgf", "corridor.mgf", "office2/office2.mgf", "salon/classroom.mgf",
+                           "hospital/hosp.mgf"}) {
     const Scene s = load_scene(root + name);
     EXPECT_GT(s.polygons.size(), 10u) << name;
     bool emits = false;

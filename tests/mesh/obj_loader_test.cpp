@@ -16,7 +16,8 @@ const char* kMtl =
 std::string quad_obj(const std::string& extra = "") {
   return "mtllib room.mtl\n"
          "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
-         "usemtl white\nf 1 2 3 4\n" + extra;
+         "usemtl white\nf 1 2 3 4\n" +
+         extra;
 }
 
 // Expects load_scene to throw an InputError whose message contains `text`
@@ -49,7 +50,8 @@ TEST(ObjLoader, KeepsPolygonsOfAnyVertexCount) {
   test::TempDir dir;
   dir.write("room.mtl", kMtl);
   dir.write("room.obj",
-            "mtllib room.mtl\nv 0 0 0\nv 2 0 0\nv 2 1 0\nv 1 1 0\nv 1 2 0\nv 0 2 0\nv 0 0 1\nv 1 0 1\nv 0 1 1\n"
+            "mtllib room.mtl\nv 0 0 0\nv 2 0 0\nv 2 1 0\nv 1 1 0\nv 1 2 0\nv 0 2 0\nv 0 0 1\nv 1 0 "
+            "1\nv 0 1 1\n"
             "usemtl lamp\nf 1 2 3 4 5 6\nf 7 8 9\n");
   const Scene s = load_scene(dir.file("room.obj"));
   ASSERT_EQ(s.polygons.size(), 2u);
@@ -76,7 +78,8 @@ TEST(ObjLoader, DegeneratePolygonsAreDroppedWithAWarning) {
   const Scene s = load_scene(dir.file("room.obj"));
   EXPECT_EQ(s.polygons.size(), 2u);  // the quad and the proper triangle
   bool warned = false;
-  for (const std::string& w : s.warnings) warned = warned || w.find("degenerate") != std::string::npos;
+  for (const std::string& w : s.warnings)
+    warned = warned || w.find("degenerate") != std::string::npos;
   EXPECT_TRUE(warned);
 }
 
@@ -126,7 +129,8 @@ TEST(ObjLoader, SceneWithoutEmittersWarns) {
   dir.write("room.obj", quad_obj());
   const Scene s = load_scene(dir.file("room.obj"));
   bool warned = false;
-  for (const std::string& w : s.warnings) warned = warned || w.find("no emitter") != std::string::npos;
+  for (const std::string& w : s.warnings)
+    warned = warned || w.find("no emitter") != std::string::npos;
   EXPECT_TRUE(warned);
 }
 

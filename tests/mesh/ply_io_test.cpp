@@ -16,7 +16,8 @@ namespace {
 PatchMesh solved_looking_mesh() {
   PatchMesh m = mesh_scene(cornell_box(), {.max_edge = 150});
   for (std::uint32_t p = 0; p < m.patch_count(); ++p) m.set_radiosity({p}, {{0.1 * p, 0.2, 0.3}});
-  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) m.set_vertex_radiosity({v}, {{0.5, 0.01 * v, 0.25}});
+  for (std::uint32_t v = 0; v < m.vertex_count(); ++v)
+    m.set_vertex_radiosity({v}, {{0.5, 0.01 * v, 0.25}});
   return m;
 }
 
@@ -49,8 +50,9 @@ TEST(Ply, HeaderNamesTheDocumentedProperties) {
   std::ifstream in(dir.file("m.ply"), std::ios::binary);
   std::string header, line;
   while (std::getline(in, line) && line != "end_header") header += line + "\n";
-  for (const char* p : {"format binary_little_endian 1.0", "property uchar red", "property float radiosity_r",
-                        "property list uchar int vertex_indices", "element face"})
+  for (const char* p :
+       {"format binary_little_endian 1.0", "property uchar red", "property float radiosity_r",
+        "property list uchar int vertex_indices", "element face"})
     EXPECT_NE(header.find(p), std::string::npos) << p;
 }
 
@@ -78,12 +80,15 @@ TEST(Ply, MalformedFilesAreErrors) {
   dir.write("bad.ply", "not a ply\n");
   EXPECT_THROW(read_ply(dir.file("bad.ply")), InputError);
   dir.write("short.ply",
-            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty "
+            "float z\n"
             "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n");
   EXPECT_THROW(read_ply(dir.file("short.ply")), InputError);
   dir.write("index.ply",
-            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-            "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 9\n");
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty "
+            "float z\n"
+            "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 "
+            "0\n3 0 1 9\n");
   EXPECT_THROW(read_ply(dir.file("index.ply")), InputError);
 }
 

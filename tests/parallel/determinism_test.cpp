@@ -25,9 +25,9 @@ TEST_P(ThreadCountIndependence, SolveAndRenderAreBitwiseIdentical) {
   for (int threads : {1, 2, 16, 2, 16}) {
     const std::string ply = dir.file("t" + std::to_string(threads) + ".ply");
     const std::string png = dir.file("t" + std::to_string(threads) + ".png");
-    const auto r = test::run_cli(std::string("solve cornell --max-edge 90 --quiet --solver ") + GetParam() +
-                                 " --threads " + std::to_string(threads) + " -o " + ply + " --image " + png +
-                                 " --width 96 --height 96");
+    const auto r = test::run_cli(std::string("solve cornell --max-edge 90 --quiet --solver ") +
+                                 GetParam() + " --threads " + std::to_string(threads) + " -o " +
+                                 ply + " --image " + png + " --width 96 --height 96");
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const std::string ply_bytes = read_bytes(ply), png_bytes = read_bytes(png);
     ASSERT_GT(ply_bytes.size(), 1000u);
@@ -36,13 +36,16 @@ TEST_P(ThreadCountIndependence, SolveAndRenderAreBitwiseIdentical) {
       reference_png = png_bytes;
       continue;
     }
-    EXPECT_TRUE(ply_bytes == reference_ply) << GetParam() << ", " << threads << " threads: PLY differs";
-    EXPECT_TRUE(png_bytes == reference_png) << GetParam() << ", " << threads << " threads: PNG differs";
+    EXPECT_TRUE(ply_bytes == reference_ply)
+        << GetParam() << ", " << threads << " threads: PLY differs";
+    EXPECT_TRUE(png_bytes == reference_png)
+        << GetParam() << ", " << threads << " threads: PNG differs";
   }
 }
 
 INSTANTIATE_TEST_SUITE_P(Solvers, ThreadCountIndependence,
-                         ::testing::Values("gauss-seidel", "block-gauss-seidel", "jacobi", "hierarchical"),
+                         ::testing::Values("gauss-seidel", "block-gauss-seidel", "jacobi",
+                                           "hierarchical"),
                          [](const auto& info) {
                            std::string n = info.param;
                            n.erase(std::remove(n.begin(), n.end(), '-'), n.end());

@@ -24,7 +24,9 @@ TEST(Threading, ForChunksVisitsEveryIndexOnce) {
 
 // Terms of wildly different magnitude make the sum order-sensitive: any
 // change of order with the thread count would show in the last bits.
-double term(std::size_t i) { return std::sin(static_cast<double>(i)) * std::pow(10.0, static_cast<double>(i % 17)); }
+double term(std::size_t i) {
+  return std::sin(static_cast<double>(i)) * std::pow(10.0, static_cast<double>(i % 17));
+}
 
 TEST(Threading, OrderedSumIsBitwiseIndependentOfThreadCount) {
   const std::size_t n = 100000;

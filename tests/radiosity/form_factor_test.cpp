@@ -22,12 +22,14 @@ double corner_rectangle(double X, double Y) {
 }
 
 double point_square(Vec3 x, Vec3 n, Vec3 c0, Vec3 c1, Vec3 c2, Vec3 c3) {
-  return point_triangle_form_factor(x, n, {c0, c1, c2}) + point_triangle_form_factor(x, n, {c0, c2, c3});
+  return point_triangle_form_factor(x, n, {c0, c1, c2}) +
+         point_triangle_form_factor(x, n, {c0, c2, c3});
 }
 
 TEST(PointTriangle, MatchesTheClosedFormForAParallelSquare) {
   // Square of side 2 centred 1 above the point, facing down.
-  const double f = point_square({0, 0, 0}, {0, 0, 1}, {-1, -1, 1}, {-1, 1, 1}, {1, 1, 1}, {1, -1, 1});
+  const double f =
+      point_square({0, 0, 0}, {0, 0, 1}, {-1, -1, 1}, {-1, 1, 1}, {1, 1, 1}, {1, -1, 1});
   EXPECT_NEAR(f, 4 * corner_rectangle(1, 1), 1e-12);
   // Off-centre: the rectangle [0, 2] x [0, 3] with its corner above.
   const double g = point_square({0, 0, 0}, {0, 0, 1}, {0, 0, 1}, {0, 3, 1}, {2, 3, 1}, {2, 0, 1});
@@ -61,8 +63,10 @@ TEST(PointTriangle, ZeroWhenBehindOrFacingAway) {
 TEST(PointTriangle, ClipsToTheHemisphere) {
   // A vertical square straddling the receiver's tangent plane: only the part
   // above the plane counts, so it must equal its own top half.
-  const double full = point_square({0, 0, 0}, {0, 0, 1}, {-0.5, 1, -1}, {0.5, 1, -1}, {0.5, 1, 1}, {-0.5, 1, 1});
-  const double half = point_square({0, 0, 0}, {0, 0, 1}, {-0.5, 1, 0}, {0.5, 1, 0}, {0.5, 1, 1}, {-0.5, 1, 1});
+  const double full =
+      point_square({0, 0, 0}, {0, 0, 1}, {-0.5, 1, -1}, {0.5, 1, -1}, {0.5, 1, 1}, {-0.5, 1, 1});
+  const double half =
+      point_square({0, 0, 0}, {0, 0, 1}, {-0.5, 1, 0}, {0.5, 1, 0}, {0.5, 1, 1}, {-0.5, 1, 1});
   EXPECT_GT(half, 0);
   EXPECT_NEAR(full, half, 1e-12);
 }
@@ -74,15 +78,19 @@ void expect_surface_factor(const mesh::Scene& scene, double max_edge, double ana
   const int seeds = 6;
   std::vector<double> estimates;
   for (int s = 1; s <= seeds; ++s) {
-    const test::Solved solved = test::form_factors_of(scene, max_edge, {.samples = 4, .seed = static_cast<std::uint64_t>(s)});
+    const test::Solved solved = test::form_factors_of(
+        scene, max_edge, {.samples = 4, .seed = static_cast<std::uint64_t>(s)});
     estimates.push_back(test::surface_form_factor(solved, 0, 1));
   }
   double mean = 0, var = 0;
   for (double e : estimates) mean += e / seeds;
   for (double e : estimates) var += (e - mean) * (e - mean) / (seeds - 1);
   const double standard_error = std::sqrt(var / seeds);
-  std::printf("[ measured ] seed 1: %.6f, mean of %d seeds: %.6f +- %.6f, analytic %.5f, error of seed 1: %.2e\n",
-              estimates[0], seeds, mean, standard_error, analytic, std::fabs(estimates[0] - analytic) / analytic);
+  std::printf(
+      "[ measured ] seed 1: %.6f, mean of %d seeds: %.6f +- %.6f, analytic %.5f, error of seed 1: "
+      "%.2e\n",
+      estimates[0], seeds, mean, standard_error, analytic,
+      std::fabs(estimates[0] - analytic) / analytic);
   EXPECT_NEAR(estimates[0], analytic, 0.01 * analytic);
   EXPECT_NEAR(mean, analytic, 4 * standard_error + 2e-4 * analytic)
       << "standard error " << standard_error;
@@ -99,11 +107,14 @@ TEST(FormFactors, PerpendicularUnitSquaresWithCommonEdge) {
 // With the analytic method nothing is random where nothing occludes.
 TEST(FormFactors, AnalyticMethodReachesOneInTenThousandOrBetter) {
   const FormFactorOptions analytic{.method = FormFactorMethod::Analytic};
-  const double parallel = test::surface_form_factor(test::form_factors_of(test::parallel_squares(1.0), 0.25, analytic), 0, 1);
-  const double perpendicular =
-      test::surface_form_factor(test::form_factors_of(test::perpendicular_squares(), 0.1, analytic), 0, 1);
-  std::printf("[ measured ] analytic: parallel %.7f (error %.2e), perpendicular %.7f (error %.2e)\n", parallel,
-              std::fabs(parallel - 0.199825) / 0.199825, perpendicular, std::fabs(perpendicular - 0.200044) / 0.200044);
+  const double parallel = test::surface_form_factor(
+      test::form_factors_of(test::parallel_squares(1.0), 0.25, analytic), 0, 1);
+  const double perpendicular = test::surface_form_factor(
+      test::form_factors_of(test::perpendicular_squares(), 0.1, analytic), 0, 1);
+  std::printf(
+      "[ measured ] analytic: parallel %.7f (error %.2e), perpendicular %.7f (error %.2e)\n",
+      parallel, std::fabs(parallel - 0.199825) / 0.199825, perpendicular,
+      std::fabs(perpendicular - 0.200044) / 0.200044);
   // Reference values to 6 digits: Howell's catalogue, C-11 and C-14.
   EXPECT_NEAR(parallel, 0.199825, 1e-5 * 0.199825);
   EXPECT_NEAR(perpendicular, 0.200044, 1e-5 * 0.200044);
@@ -125,23 +136,30 @@ TEST(FormFactors, CoaxialDisks) {
   test::add_polygon(s, bottom, m, "bottom");
   test::add_polygon(s, top, m, "top");
   const double exact = (3 - std::sqrt(5.0)) / 2;
-  const double analytic =
-      test::surface_form_factor(test::form_factors_of(s, 0.25, {.method = FormFactorMethod::Analytic}), 0, 1);
+  const double analytic = test::surface_form_factor(
+      test::form_factors_of(s, 0.25, {.method = FormFactorMethod::Analytic}), 0, 1);
   const double sampled = test::surface_form_factor(test::form_factors_of(s, 0.25), 0, 1);
-  std::printf("[ measured ] disks: analytic %.6f (error %.1e), raytrace %.6f (error %.1e), exact %.6f\n", analytic,
-              std::fabs(analytic - exact) / exact, sampled, std::fabs(sampled - exact) / exact, exact);
+  std::printf(
+      "[ measured ] disks: analytic %.6f (error %.1e), raytrace %.6f (error %.1e), exact %.6f\n",
+      analytic, std::fabs(analytic - exact) / exact, sampled, std::fabs(sampled - exact) / exact,
+      exact);
   EXPECT_NEAR(analytic, exact, 1e-4 * exact);
   EXPECT_NEAR(sampled, exact, 1e-3 * exact);
 }
 
 TEST(FormFactors, HemicubeIsCloseButAliases) {
-  const FormFactorOptions hemicube{.method = FormFactorMethod::Hemicube, .hemicube_resolution = 128};
-  const test::Solved cube = test::form_factors_of(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {}), 0.25, hemicube);
+  const FormFactorOptions hemicube{.method = FormFactorMethod::Hemicube,
+                                   .hemicube_resolution = 128};
+  const test::Solved cube =
+      test::form_factors_of(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {}), 0.25, hemicube);
   double worst = 0;
-  for (std::size_t i = 0; i < cube.patches.size(); ++i) worst = std::max(worst, std::fabs(cube.F.row_sum(i) - 1));
-  const double parallel = test::surface_form_factor(test::form_factors_of(test::parallel_squares(1.0), 0.2, hemicube), 0, 1);
-  std::printf("[ measured ] hemicube 128: worst row-sum error %.2e, parallel squares %.5f (error %.2e)\n", worst,
-              parallel, std::fabs(parallel - 0.19982) / 0.19982);
+  for (std::size_t i = 0; i < cube.patches.size(); ++i)
+    worst = std::max(worst, std::fabs(cube.F.row_sum(i) - 1));
+  const double parallel = test::surface_form_factor(
+      test::form_factors_of(test::parallel_squares(1.0), 0.2, hemicube), 0, 1);
+  std::printf(
+      "[ measured ] hemicube 128: worst row-sum error %.2e, parallel squares %.5f (error %.2e)\n",
+      worst, parallel, std::fabs(parallel - 0.19982) / 0.19982);
   EXPECT_LT(worst, 0.01);  // the delta form factors sum to 1 up to pixelisation
   EXPECT_NEAR(parallel, 0.19982, 0.02 * 0.19982);
 }

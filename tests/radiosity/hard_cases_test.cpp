@@ -21,7 +21,8 @@ double parallel_rectangles(double a, double b, double c) {
   const double X = a / c, Y = b / c;
   const double x1 = 1 + X * X, y1 = 1 + Y * Y;
   return 2 / (kPi * X * Y) *
-         (std::log(std::sqrt(x1 * y1 / (x1 + Y * Y))) + X * std::sqrt(y1) * std::atan(X / std::sqrt(y1)) +
+         (std::log(std::sqrt(x1 * y1 / (x1 + Y * Y))) +
+          X * std::sqrt(y1) * std::atan(X / std::sqrt(y1)) +
           Y * std::sqrt(x1) * std::atan(Y / std::sqrt(x1)) - X * std::atan(X) - Y * std::atan(Y));
 }
 
@@ -32,13 +33,16 @@ class HighAlbedoFurnace : public ::testing::TestWithParam<double> {};
 // analytic method's rows sum to 1 to float precision, as a closed scene needs.
 TEST_P(HighAlbedoFurnace, ConvergesToEOverOneMinusRho) {
   const double rho = GetParam();
-  const test::Solved s = test::form_factors_of(test::closed_cube(1.0, {{rho, rho, rho}}, {{1, 1, 1}}), 0.34,
-                                               {.method = FormFactorMethod::Analytic});
-  for (SolverKind kind : {SolverKind::GaussSeidel, SolverKind::BlockGaussSeidel, SolverKind::Southwell}) {
-    const SolveResult r = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission,
-                                          {.solver = kind, .tolerance = 1e-5 * (1 - rho)});
-    std::printf("[ measured ] rho %.3f %s: %lld iterations, residual %.2e\n", rho, solver_name(kind).c_str(),
-                r.iterations, r.residual);
+  const test::Solved s =
+      test::form_factors_of(test::closed_cube(1.0, {{rho, rho, rho}}, {{1, 1, 1}}), 0.34,
+                            {.method = FormFactorMethod::Analytic});
+  for (SolverKind kind :
+       {SolverKind::GaussSeidel, SolverKind::BlockGaussSeidel, SolverKind::Southwell}) {
+    const SolveResult r =
+        solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission,
+                        {.solver = kind, .tolerance = 1e-5 * (1 - rho)});
+    std::printf("[ measured ] rho %.3f %s: %lld iterations, residual %.2e\n", rho,
+                solver_name(kind).c_str(), r.iterations, r.residual);
     EXPECT_TRUE(r.converged);
     const double expected = 1 / (1 - rho);
     for (const Rgb& b : r.radiosity)
@@ -53,11 +57,14 @@ INSTANTIATE_TEST_SUITE_P(Albedo, HighAlbedoFurnace, ::testing::Values(0.99, 0.99
 TEST(HardCases, SampledRowsNeverSendMoreThanEverything) {
   // The default sampled method on the same closed cube: rows are noisy but
   // never above 1, so even rho = 0.999 converges, to a finite answer.
-  const test::Solved s = test::form_factors_of(test::closed_cube(1.0, {{0.999, 0.999, 0.999}}, {{1, 1, 1}}), 0.34);
+  const test::Solved s =
+      test::form_factors_of(test::closed_cube(1.0, {{0.999, 0.999, 0.999}}, {{1, 1, 1}}), 0.34);
   for (std::size_t i = 0; i < s.patches.size(); ++i) EXPECT_LE(s.F.row_sum(i), 1.0 + 1e-6);
-  const SolveResult r = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission, {});
+  const SolveResult r =
+      solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission, {});
   EXPECT_TRUE(r.converged);
-  for (const Rgb& b : r.radiosity) EXPECT_TRUE(std::isfinite(b[0]) && b[0] > 0 && b[0] <= 1000 * (1 + 1e-6));
+  for (const Rgb& b : r.radiosity)
+    EXPECT_TRUE(std::isfinite(b[0]) && b[0] > 0 && b[0] <= 1000 * (1 + 1e-6));
 }
 
 TEST(HardCases, PerpendicularPatchesWithACommonEdge) {
@@ -71,9 +78,11 @@ TEST(HardCases, ParallelPlatesAThousandthApart) {
   const double exact = parallel_rectangles(1, 1, 1e-3);  // 0.998...
   ASSERT_GT(exact, 0.997);
   for (FormFactorMethod method : {FormFactorMethod::Raytrace, FormFactorMethod::Analytic}) {
-    const test::Solved s = test::form_factors_of(test::parallel_squares(1e-3), 0.1, {.method = method});
+    const test::Solved s =
+        test::form_factors_of(test::parallel_squares(1e-3), 0.1, {.method = method});
     const double f = test::surface_form_factor(s, 0, 1);
-    std::printf("[ measured ] plates 1e-3 apart, %s: %.6f vs %.6f\n", form_factor_method_name(method).c_str(), f, exact);
+    std::printf("[ measured ] plates 1e-3 apart, %s: %.6f vs %.6f\n",
+                form_factor_method_name(method).c_str(), f, exact);
     EXPECT_NEAR(f, exact, 2e-3) << form_factor_method_name(method);
   }
 }
@@ -84,7 +93,9 @@ TEST(HardCases, TinyPatchNextToAHugeOne) {
   mesh::Scene s;
   s.source = "tiny_huge";
   const auto m = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
-  test::add_polygon(s, {{-0.0005, -0.0005, 0}, {0.0005, -0.0005, 0}, {0.0005, 0.0005, 0}, {-0.0005, 0.0005, 0}}, m);
+  test::add_polygon(
+      s, {{-0.0005, -0.0005, 0}, {0.0005, -0.0005, 0}, {0.0005, 0.0005, 0}, {-0.0005, 0.0005, 0}},
+      m);
   test::add_polygon(s, {{-0.5, -0.5, 0.5}, {-0.5, 0.5, 0.5}, {0.5, 0.5, 0.5}, {0.5, -0.5, 0.5}}, m);
   const test::Solved solved = test::form_factors_of(s, 0.1);
   // Four corner rectangles with X = Y = 1 (Howell C-11's point form).
@@ -109,9 +120,9 @@ TEST(HardCases, CoplanarAndBackFacingPairsExchangeNothing) {
   mesh::Scene s;
   s.source = "coplanar";
   const auto m = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
-  test::add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, m);          // faces +z
-  test::add_polygon(s, {{2, 0, 0}, {3, 0, 0}, {3, 1, 0}, {2, 1, 0}}, m);          // coplanar
-  test::add_polygon(s, {{0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}}, m);          // above, facing away (+z)
+  test::add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, m);  // faces +z
+  test::add_polygon(s, {{2, 0, 0}, {3, 0, 0}, {3, 1, 0}, {2, 1, 0}}, m);  // coplanar
+  test::add_polygon(s, {{0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}}, m);  // above, facing away (+z)
   const test::Solved solved = test::form_factors_of(s, 0.3);
   EXPECT_EQ(solved.F.entries(), 0u);
 }
@@ -134,18 +145,21 @@ TEST(HardCases, TranslatedAndScaledCornellBoxGiveTheSameRadiosity) {
     return out;
   };
   const auto reference = surface_means(solve_scene(base, {.mesh = {.max_edge = 70}}).mesh);
-  for (const auto& [offset, scale] : std::vector<std::pair<double, double>>{{1e6, 1.0}, {0.0, 1e-3}, {0.0, 1e3}}) {
+  for (const auto& [offset, scale] :
+       std::vector<std::pair<double, double>>{{1e6, 1.0}, {0.0, 1e-3}, {0.0, 1e3}}) {
     mesh::Scene moved = base;
     for (mesh::Polygon& p : moved.polygons)
       for (Vec3& v : p.vertices) v = v * scale + Vec3{offset, offset, -offset};
-    const auto means =
-        surface_means(solve_scene(moved, {.mesh = {.max_edge = 70 * scale}}).mesh);
+    const auto means = surface_means(solve_scene(moved, {.mesh = {.max_edge = 70 * scale}}).mesh);
     double worst = 0;
-    for (const auto& [name, rgb] : reference) worst = std::max(worst, std::fabs(means.at(name)[1] - rgb[1]) / rgb[1]);
-    std::printf("[ measured ] offset %g, scale %g: largest surface difference %.2e\n", offset, scale, worst);
+    for (const auto& [name, rgb] : reference)
+      worst = std::max(worst, std::fabs(means.at(name)[1] - rgb[1]) / rgb[1]);
+    std::printf("[ measured ] offset %g, scale %g: largest surface difference %.2e\n", offset,
+                scale, worst);
     for (const auto& [name, rgb] : reference)
       for (int k = 0; k < 3; ++k)
-        EXPECT_NEAR(means.at(name)[k], rgb[k], 1e-4 * rgb[k]) << name << " offset " << offset << " scale " << scale;
+        EXPECT_NEAR(means.at(name)[k], rgb[k], 1e-4 * rgb[k])
+            << name << " offset " << offset << " scale " << scale;
   }
 }
 
@@ -155,19 +169,20 @@ TEST(HardCases, TranslatedAndScaledCornellBoxGiveTheSameRadiosity) {
 // sampled factors are reciprocal, so it checks them too.
 TEST(HardCases, CornellBoxConservesPower) {
   const test::Solved s = test::form_factors_of(mesh::cornell_box(), 60);
-  const SolveResult r = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission,
-                                        {.tolerance = 1e-8});
+  const SolveResult r = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance,
+                                        s.patches.emission, {.tolerance = 1e-8});
   for (int k = 0; k < 3; ++k) {
     double emitted = 0, absorbed = 0, escaped = 0;
     for (std::size_t i = 0; i < s.patches.size(); ++i) {
       double h = 0;
-      for (std::size_t e = s.F.row_start[i]; e < s.F.row_start[i + 1]; ++e) h += s.F.value[e] * r.radiosity[s.F.column[e]][k];
+      for (std::size_t e = s.F.row_start[i]; e < s.F.row_start[i + 1]; ++e)
+        h += s.F.value[e] * r.radiosity[s.F.column[e]][k];
       emitted += s.patches.areas[i] * s.patches.emission[i][k];
       absorbed += s.patches.areas[i] * (1 - s.patches.reflectance[i][k]) * h;
       escaped += s.patches.areas[i] * r.radiosity[i][k] * (1 - s.F.row_sum(i));
     }
-    std::printf("[ measured ] channel %d: (absorbed + escaped) / emitted = %.5f (escaped %.3f)\n", k,
-                (absorbed + escaped) / emitted, escaped / emitted);
+    std::printf("[ measured ] channel %d: (absorbed + escaped) / emitted = %.5f (escaped %.3f)\n",
+                k, (absorbed + escaped) / emitted, escaped / emitted);
     EXPECT_NEAR(absorbed + escaped, emitted, 0.005 * emitted) << "channel " << k;
   }
 }
@@ -177,7 +192,8 @@ TEST(HardCases, OpenSceneManyEmittersAndAReflectingEmitter) {
   // energy escapes; B_a = E_a + rho F B_b with F = 0.19982 for each.
   mesh::Scene s = test::parallel_squares(1.0);
   s.materials[0].emission = {{2, 1, 0.5}};
-  const SceneSolution solution = solve_scene(s, {.mesh = {.max_edge = 0.2}, .solve = {.tolerance = 1e-10}});
+  const SceneSolution solution =
+      solve_scene(s, {.mesh = {.max_edge = 0.2}, .solve = {.tolerance = 1e-10}});
   const double F = 0.19982, rho = 0.5;
   // Symmetric: B = E / (1 - rho F) for the surface mean (patch values vary).
   double mean = 0, area = 0;

@@ -32,8 +32,9 @@ std::map<std::string, Rgb> surface_means(const mesh::PatchMesh& m) {
 TEST(Hierarchical, ClosedFurnace) {
   for (double eps : {1e-4, 1e-5}) {
     HierarchicalStats stats;
-    const mesh::PatchMesh m = solve_hierarchical(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
-                                                 {.epsilon = eps, .min_area = 1e-5, .tolerance = 1e-8}, &stats);
+    const mesh::PatchMesh m =
+        solve_hierarchical(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
+                           {.epsilon = eps, .min_area = 1e-5, .tolerance = 1e-8}, &stats);
     double worst = 0, mean = 0, area = 0;
     for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
       worst = std::max(worst, std::fabs(m.radiosity({p})[0] - 2.0) / 2.0);
@@ -41,8 +42,8 @@ TEST(Hierarchical, ClosedFurnace) {
       area += m.area({p});
     }
     mean /= area;
-    std::printf("[ measured ] furnace eps %.0e: %zu leaves, mean %.5f, worst leaf error %.2e\n", eps, stats.leaves, mean,
-                worst);
+    std::printf("[ measured ] furnace eps %.0e: %zu leaves, mean %.5f, worst leaf error %.2e\n",
+                eps, stats.leaves, mean, worst);
     EXPECT_NEAR(mean, 2.0, 0.005 * 2.0);
     EXPECT_LT(worst, 0.35);
   }
@@ -61,10 +62,11 @@ TEST(Hierarchical, AnalyticParallelSquares) {
 // Same scene, same answer as the full-matrix solve at a similar leaf size,
 // within the oracle's tolerance (measured per surface).
 TEST(Hierarchical, AgreesWithTheFullSolveOnTheCornellBox) {
-  const auto full = surface_means(solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 40}}).mesh);
+  const auto full =
+      surface_means(solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 40}}).mesh);
   HierarchicalStats stats;
-  const auto hier =
-      surface_means(solve_hierarchical(mesh::cornell_box(), {.epsilon = 1e-5, .min_area = 1e-5}, &stats));
+  const auto hier = surface_means(
+      solve_hierarchical(mesh::cornell_box(), {.epsilon = 1e-5, .min_area = 1e-5}, &stats));
   double worst = 0;
   for (const auto& [name, rgb] : full) {
     if (name == "light") continue;
@@ -74,17 +76,19 @@ TEST(Hierarchical, AgreesWithTheFullSolveOnTheCornellBox) {
       EXPECT_LT(diff, 0.06) << name << " channel " << k;  // measured 5.0e-2
     }
   }
-  std::printf("[ measured ] %zu leaves, %zu links: largest surface difference to the full solve %.2e\n", stats.leaves,
-              stats.links, worst);
+  std::printf(
+      "[ measured ] %zu leaves, %zu links: largest surface difference to the full solve %.2e\n",
+      stats.leaves, stats.links, worst);
 }
 
 TEST(Hierarchical, LinksGrowAboutLinearlyWithLeaves) {
   std::vector<std::pair<double, double>> counts;
   for (double eps : {1e-4, 1e-5, 1e-6}) {
     HierarchicalStats stats;
-    solve_hierarchical(mesh::cornell_box(), {.epsilon = eps, .min_area = std::min(2e-5, eps)}, &stats);
-    std::printf("[ measured ] eps %.0e: %zu leaves, %zu links, %.1f links per leaf\n", eps, stats.leaves, stats.links,
-                static_cast<double>(stats.links) / stats.leaves);
+    solve_hierarchical(mesh::cornell_box(), {.epsilon = eps, .min_area = std::min(2e-5, eps)},
+                       &stats);
+    std::printf("[ measured ] eps %.0e: %zu leaves, %zu links, %.1f links per leaf\n", eps,
+                stats.leaves, stats.links, static_cast<double>(stats.links) / stats.leaves);
     counts.push_back({static_cast<double>(stats.leaves), static_cast<double>(stats.links)});
   }
   // Log-log slope of links against leaves: 2 would be the full matrix.

@@ -46,8 +46,9 @@ TEST(Reference, PointUnderASquareEmitterMatchesLambert) {
   const auto estimates = estimate_radiosity(s, points, {.samples = 4096});
   for (std::size_t k = 0; k < points.size(); ++k) {
     const Vec3 x = points[k].position;
-    const double F = point_triangle_form_factor(x, {0, 0, 1}, {Vec3{0, 0, 1}, Vec3{0, 1, 1}, Vec3{1, 1, 1}}) +
-                     point_triangle_form_factor(x, {0, 0, 1}, {Vec3{0, 0, 1}, Vec3{1, 1, 1}, Vec3{1, 0, 1}});
+    const double F =
+        point_triangle_form_factor(x, {0, 0, 1}, {Vec3{0, 0, 1}, Vec3{0, 1, 1}, Vec3{1, 1, 1}}) +
+        point_triangle_form_factor(x, {0, 0, 1}, {Vec3{0, 0, 1}, Vec3{1, 1, 1}, Vec3{1, 0, 1}});
     expect_within_error(estimates[k], {{0.6 * 10 * F, 0.6 * 5 * F, 0.6 * 2 * F}});
   }
 }

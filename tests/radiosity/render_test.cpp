@@ -1,5 +1,5 @@
-#include "radiosity/image_io.h"
 #include "radiosity/render.h"
+#include "radiosity/image_io.h"
 
 #include <gtest/gtest.h>
 
@@ -20,13 +20,14 @@ TEST(Render, CornellCameraSeesRedLeftGreenRight) {
   EXPECT_GT(left[0], 2 * left[1]);    // red wall on the left, as published
   EXPECT_GT(right[1], 2 * right[0]);  // green wall on the right
   const Rgb light = img.at(32, 9);
-  EXPECT_GT(light[0], 10.0);          // the emitter seen directly: E = 17
+  EXPECT_GT(light[0], 10.0);  // the emitter seen directly: E = 17
 }
 
 TEST(Render, SmoothAndFlatDifferButAgreeOnAverage) {
   const SceneSolution s = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 100}});
   const Image smooth = render_image(s.mesh, mesh::cornell_camera(), {.width = 48, .height = 48});
-  const Image flat = render_image(s.mesh, mesh::cornell_camera(), {.width = 48, .height = 48, .shading = Shading::Flat});
+  const Image flat = render_image(s.mesh, mesh::cornell_camera(),
+                                  {.width = 48, .height = 48, .shading = Shading::Flat});
   double diff = 0, mean_s = 0, mean_f = 0;
   for (std::size_t i = 0; i < smooth.pixels.size(); ++i) {
     diff += std::fabs(smooth.pixels[i] - flat.pixels[i]);
@@ -46,7 +47,8 @@ TEST(Render, PngAndExrAreWrittenAtomically) {
   const Image exr = read_image(dir.file("a.exr"));
   ASSERT_EQ(exr.width, 32);
   ASSERT_EQ(exr.height, 24);
-  for (std::size_t i = 0; i < img.pixels.size(); ++i) EXPECT_NEAR(exr.pixels[i], img.pixels[i], 1e-6);
+  for (std::size_t i = 0; i < img.pixels.size(); ++i)
+    EXPECT_NEAR(exr.pixels[i], img.pixels[i], 1e-6);
   EXPECT_THROW(write_image(img, dir.file("a.bmpx"), 1.0), InputError);
   EXPECT_THROW(write_image(img, dir.file("missing/a.png"), 1.0), InputError);
   EXPECT_EQ(dir.entries(), 2u);
@@ -55,21 +57,24 @@ TEST(Render, PngAndExrAreWrittenAtomically) {
 // `radiosity render` of a solved PLY gives the image `solve --image` gave.
 TEST(Render, RenderingASolvedPlyReproducesTheSolveImage) {
   test::TempDir dir;
-  const auto solved = test::run_cli("solve cornell --max-edge 120 --quiet -o " + dir.file("c.ply") + " --image " +
-                                    dir.file("a.png") + " --width 64 --height 64");
+  const auto solved = test::run_cli("solve cornell --max-edge 120 --quiet -o " + dir.file("c.ply") +
+                                    " --image " + dir.file("a.png") + " --width 64 --height 64");
   ASSERT_EQ(solved.exit_code, 0) << solved.output;
-  const auto rendered = test::run_cli("render " + dir.file("c.ply") + " --quiet --camera 278 273 -800 278 273 0 0 1 0 " +
-                                      std::to_string(2 * std::atan(12.5 / 35) * 180 / 3.14159265358979) +
-                                      " --width 64 --height 64 -o " + dir.file("b.png"));
+  const auto rendered = test::run_cli(
+      "render " + dir.file("c.ply") + " --quiet --camera 278 273 -800 278 273 0 0 1 0 " +
+      std::to_string(2 * std::atan(12.5 / 35) * 180 / 3.14159265358979) +
+      " --width 64 --height 64 -o " + dir.file("b.png"));
   ASSERT_EQ(rendered.exit_code, 0) << rendered.output;
   const Image a = read_image(dir.file("a.png")), b = read_image(dir.file("b.png"));
   ASSERT_EQ(a.pixels.size(), b.pixels.size());
   double worst = 0;
-  for (std::size_t i = 0; i < a.pixels.size(); ++i) worst = std::max(worst, double(std::fabs(a.pixels[i] - b.pixels[i])));
+  for (std::size_t i = 0; i < a.pixels.size(); ++i)
+    worst = std::max(worst, double(std::fabs(a.pixels[i] - b.pixels[i])));
   // Float vertex positions in the PLY may move an edge pixel by a sample.
   EXPECT_LT(worst, 0.5);
   double mean = 0;
-  for (std::size_t i = 0; i < a.pixels.size(); ++i) mean += std::fabs(a.pixels[i] - b.pixels[i]) / a.pixels.size();
+  for (std::size_t i = 0; i < a.pixels.size(); ++i)
+    mean += std::fabs(a.pixels[i] - b.pixels[i]) / a.pixels.size();
   EXPECT_LT(mean, 2.0 / 255);
 }
 

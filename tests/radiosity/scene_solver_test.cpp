@@ -53,7 +53,8 @@ TEST(CornellBox, SameAnswerTranslatedFarFromTheOrigin) {
   const auto a = surface_means(solve_scene(base, options).mesh);
   const auto b = surface_means(solve_scene(far, options).mesh);
   for (const auto& [name, rgb] : a)
-    for (int k = 0; k < 3; ++k) EXPECT_NEAR(b.at(name)[k], rgb[k], 0.005 * rgb[k] + 1e-9) << name << " " << k;
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(b.at(name)[k], rgb[k], 0.005 * rgb[k] + 1e-9) << name << " " << k;
 }
 
 TEST(CornellBox, ReportsCountsAndStages) {
@@ -62,7 +63,8 @@ TEST(CornellBox, ReportsCountsAndStages) {
   EXPECT_GT(s.links, s.mesh.patch_count());
   EXPECT_LT(s.links, s.mesh.patch_count() * s.mesh.patch_count());  // sparse: not every pair
   EXPECT_GT(s.rays, 0u);
-  for (const char* stage : {"mesh", "form_factors", "solve"}) EXPECT_TRUE(s.stage_seconds.contains(stage));
+  for (const char* stage : {"mesh", "form_factors", "solve"})
+    EXPECT_TRUE(s.stage_seconds.contains(stage));
 }
 
 }  // namespace

@@ -13,12 +13,14 @@
 
 namespace rad::test {
 
-std::uint32_t add_material(mesh::Scene& scene, Rgb reflectance, Rgb emission, const std::string& name) {
+std::uint32_t add_material(mesh::Scene& scene, Rgb reflectance, Rgb emission,
+                           const std::string& name) {
   scene.materials.push_back({name, reflectance, emission, "test", 0});
   return static_cast<std::uint32_t>(scene.materials.size() - 1);
 }
 
-void add_polygon(mesh::Scene& scene, std::vector<Vec3> corners, std::uint32_t material, const std::string& group) {
+void add_polygon(mesh::Scene& scene, std::vector<Vec3> corners, std::uint32_t material,
+                 const std::string& group) {
   mesh::Polygon p;
   p.vertices = std::move(corners);
   p.material = material;
@@ -30,7 +32,7 @@ mesh::Scene parallel_squares(double gap) {
   mesh::Scene s;
   s.source = "parallel_squares";
   const auto m = add_material(s, {{0.5, 0.5, 0.5}}, {{1, 1, 1}});
-  add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, m, "bottom");        // faces +z
+  add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, m, "bottom");       // faces +z
   add_polygon(s, {{0, 0, gap}, {0, 1, gap}, {1, 1, gap}, {1, 0, gap}}, m, "top");  // faces -z
   return s;
 }
@@ -80,7 +82,8 @@ double surface_form_factor(const Solved& s, std::uint32_t a, std::uint32_t b) {
 
 TempDir::TempDir() {
   std::random_device rd;
-  path_ = (std::filesystem::temp_directory_path() / ("radiosity_test_" + std::to_string(rd()))).string();
+  path_ = (std::filesystem::temp_directory_path() / ("radiosity_test_" + std::to_string(rd())))
+              .string();
   std::filesystem::create_directories(path_);
 }
 TempDir::~TempDir() {
@@ -103,7 +106,8 @@ CommandResult run_cli(const std::string& arguments) {
   if (!pipe) return {-1, "popen failed"};
   std::array<char, 4096> buffer{};
   std::size_t n;
-  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) result.output.append(buffer.data(), n);
+  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0)
+    result.output.append(buffer.data(), n);
   const int status = ::pclose(pipe);
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return result;

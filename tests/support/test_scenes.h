@@ -12,7 +12,8 @@
 namespace rad::test {
 
 // Adds a material and returns its index.
-std::uint32_t add_material(mesh::Scene& scene, Rgb reflectance, Rgb emission, const std::string& name = "m");
+std::uint32_t add_material(mesh::Scene& scene, Rgb reflectance, Rgb emission,
+                           const std::string& name = "m");
 // Adds a polygon with the given corners (counter-clockwise from the front).
 void add_polygon(mesh::Scene& scene, std::vector<Vec3> corners, std::uint32_t material,
                  const std::string& group = "");
