@@ -73,6 +73,18 @@ constexpr Rgb operator*(Rgb a, double s) {
   return {{a[0] * s, a[1] * s, a[2] * s}};
 }
 
+// Unit tangents u, v with (u, v, n) right-handed (u x v = n), for a unit n.
+inline void tangent_frame(Vec3 n, Vec3& u, Vec3& v) {
+  const Vec3 helper = std::fabs(n.x) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
+  u = normalize(cross(helper, n));
+  v = cross(n, u);
+}
+
+// Coordinates beyond this make squared distances lose float precision in
+// Embree and overflow double precision in form factors of distant patches.
+constexpr double kMaxCoordinate = 1e12;
+inline bool representable_coordinate(double x) { return std::isfinite(x) && std::fabs(x) <= kMaxCoordinate; }
+
 struct Box3 {
   Vec3 lo{INFINITY, INFINITY, INFINITY};
   Vec3 hi{-INFINITY, -INFINITY, -INFINITY};

@@ -54,9 +54,7 @@ Frame make_frame(Vec3 normal, Vec3 origin, double extent) {
   Frame f;
   f.unit = (extent > 0 ? extent : 1.0) * 0x1.0p-30;
   f.n = normalize(normal);
-  const Vec3 helper = std::fabs(f.n.x) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
-  f.u = normalize(cross(helper, f.n));
-  f.v = cross(f.n, f.u);  // u x v = n: counter-clockwise in (u, v) is front-facing
+  tangent_frame(f.n, f.u, f.v);  // u x v = n: counter-clockwise in (u, v) is front-facing
   f.origin = origin;
   return f;
 }

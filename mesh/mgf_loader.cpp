@@ -430,12 +430,7 @@ class MgfReader {
     auto need = [&](std::size_t n) {
       if (w.size() != n) fail(file, line, e + ": wrong number of arguments");
     };
-    auto frame = [](Vec3 axis, Vec3& u, Vec3& v) {
-      axis = normalize(axis);
-      const Vec3 helper = std::fabs(axis.x) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
-      u = normalize(cross(helper, axis));
-      v = cross(axis, u);
-    };
+    auto frame = [](Vec3 axis, Vec3& u, Vec3& v) { tangent_frame(normalize(axis), u, v); };
     // A band of quads between two circles (centres c0, c1, radii r0, r1).
     auto band = [&](Vec3 c0, double r0, Vec3 c1, double r1, Vec3 axis, bool outward) {
       Vec3 u, v;

@@ -232,8 +232,8 @@ std::uint64_t hemicube_row(const RowContext& ctx, std::size_t i, std::vector<Ent
   const PatchSet& patches = ctx.patches;
   const int res = std::max(2, ctx.options.hemicube_resolution / 2 * 2);
   const Vec3 n = patches.normals[i];
-  const Vec3 helper = std::fabs(n.x) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
-  const Vec3 t = normalize(cross(helper, n)), b = cross(n, t);
+  Vec3 t, b;
+  tangent_frame(n, t, b);
   const Vec3 origin = patches.centroids[i] + n * ctx.lift;
   const double pixel = 2.0 / res, area = pixel * pixel;
   std::uint64_t cast = 0;
