@@ -16,13 +16,6 @@ namespace rad::mesh {
 
 namespace {
 
-// tinyobjloader reports no line numbers, so one cheap pass records where each
-// vertex and face statement is, to name the line of whatever is wrong.
-struct ObjLines {
-  std::vector<int> vertex_line;
-  std::vector<int> face_line;
-};
-
 // tinyobjloader reads "nan" or an overflowing 1e400 as some finite number
 // without complaint, so vertex coordinates are checked here, with strtod.
 void check_vertex_numbers(const char* text, const std::string& path, int line) {
@@ -31,14 +24,17 @@ void check_vertex_numbers(const char* text, const std::string& path, int line) {
     errno = 0;
     const double value = std::strtod(text, &end);
     if (end == text) throw InputError(path, line, "vertex needs three numeric coordinates");
-    if (!std::isfinite(value) || errno == ERANGE || std::fabs(value) > 1e12)
+    if (errno == ERANGE || !representable_coordinate(value))
       throw InputError(path, line, "vertex coordinate is not finite or exceeds 1e12 in magnitude");
     text = end;
   }
 }
 
-ObjLines scan_obj_lines(const std::string& text, const std::string& path) {
-  ObjLines lines;
+// tinyobjloader reports no line numbers, so one cheap pass checks every
+// vertex statement and records where each face statement is, to name the
+// line of whatever is wrong later.
+std::vector<int> scan_obj_lines(const std::string& text, const std::string& path) {
+  std::vector<int> face_lines;
   std::istringstream in(text);
   std::string line;
   for (int number = 1; std::getline(in, line); ++number) {
@@ -46,13 +42,10 @@ ObjLines scan_obj_lines(const std::string& text, const std::string& path) {
     if (i == std::string::npos || i + 1 >= line.size()) continue;
     const char c0 = line[i], c1 = line[i + 1];
     if (c1 != ' ' && c1 != '\t') continue;
-    if (c0 == 'v') {
-      lines.vertex_line.push_back(number);
-      check_vertex_numbers(line.c_str() + i + 2, path, number);
-    }
-    if (c0 == 'f') lines.face_line.push_back(number);
+    if (c0 == 'v') check_vertex_numbers(line.c_str() + i + 2, path, number);
+    if (c0 == 'f') face_lines.push_back(number);
   }
-  return lines;
+  return face_lines;
 }
 
 // Line of the statement `key` after `newmtl name` in an MTL file (or of the
@@ -95,7 +88,7 @@ Scene load_obj(const std::string& path) {
   const std::string text = read_file(path);
   if (text.find_first_not_of(" \t\r\n") == std::string::npos)
     throw InputError(path, "file is empty");
-  const ObjLines lines = scan_obj_lines(text, path);
+  const std::vector<int> face_lines = scan_obj_lines(text, path);
   const std::string base_dir = std::filesystem::path(path).parent_path().string();
 
   tinyobj::ObjReaderConfig config;
@@ -172,19 +165,12 @@ Scene load_obj(const std::string& path) {
   bool default_used = false;
 
   const std::size_t vertex_count = attrib.vertices.size() / 3;
-  for (std::size_t v = 0; v < vertex_count; ++v) {
-    const Vec3 p{attrib.vertices[3 * v], attrib.vertices[3 * v + 1], attrib.vertices[3 * v + 2]};
-    if (!is_finite(p) || std::fabs(p.x) > 1e12 || std::fabs(p.y) > 1e12 || std::fabs(p.z) > 1e12) {
-      const int line = v < lines.vertex_line.size() ? lines.vertex_line[v] : 0;
-      throw InputError(path, line, "vertex coordinate is not finite or exceeds 1e12 in magnitude");
-    }
-  }
 
   std::size_t face_counter = 0;
   for (const tinyobj::shape_t& shape : shapes) {
     std::size_t offset = 0;
     for (std::size_t f = 0; f < shape.mesh.num_face_vertices.size(); ++f, ++face_counter) {
-      const int line = face_counter < lines.face_line.size() ? lines.face_line[face_counter] : 0;
+      const int line = face_counter < face_lines.size() ? face_lines[face_counter] : 0;
       const std::size_t count = shape.mesh.num_face_vertices[f];
       Polygon polygon;
       polygon.group = shape.name;

@@ -37,10 +37,6 @@ double polygon_area(const std::vector<Vec3>& vertices) {
 
 namespace {
 
-// Coordinates beyond this make squared distances overflow float precision
-// in Embree and double precision in form factors of distant patches.
-constexpr double kMaxCoordinate = 1e12;
-
 void check_material(const Material& m) {
   for (int k = 0; k < 3; ++k) {
     const double rho = m.reflectance[k];
@@ -67,8 +63,7 @@ void validate_scene(Scene& scene) {
   Box3 box;
   for (Polygon& polygon : scene.polygons) {
     for (Vec3 v : polygon.vertices) {
-      if (!is_finite(v) || std::fabs(v.x) > kMaxCoordinate || std::fabs(v.y) > kMaxCoordinate ||
-          std::fabs(v.z) > kMaxCoordinate) {
+      if (!representable_coordinate(v.x) || !representable_coordinate(v.y) || !representable_coordinate(v.z)) {
         throw InputError(scene.source, polygon.source_line,
                          "vertex coordinate is not finite or exceeds 1e12 in magnitude");
       }
