@@ -51,6 +51,18 @@ struct System {
   const std::vector<Rgb>& E;
   double emitted_power = 0;  // sum_i A_i E_i over channels
 
+  System(const FormFactorMatrix& F_, const std::vector<double>& A_, const std::vector<Rgb>& rho_,
+         const std::vector<Rgb>& E_)
+      : F(F_), A(A_), rho(rho_), E(E_) {
+    for (std::size_t i = 0; i < A.size(); ++i) emitted_power += A[i] * E[i].sum();
+  }
+
+  // Power of the difference between two radiosities of patch i (all
+  // channels): the unit of every residual and change below.
+  double power_difference(std::size_t i, const Rgb& a, const Rgb& b) const {
+    return A[i] * (std::fabs(a[0] - b[0]) + std::fabs(a[1] - b[1]) + std::fabs(a[2] - b[2]));
+  }
+
   Rgb gather(std::size_t i, const std::vector<Rgb>& B) const {
     Rgb g;
     for (std::size_t e = F.row_start[i]; e < F.row_start[i + 1]; ++e) {
@@ -69,9 +81,7 @@ struct System {
   double residual(const std::vector<Rgb>& B) const {
     if (emitted_power <= 0) return 0.0;
     const double unbalanced = parallel::ordered_sum(B.size(), 256, [&](std::size_t i) {
-      const Rgb u = update(i, B);
-      return A[i] *
-             (std::fabs(u[0] - B[i][0]) + std::fabs(u[1] - B[i][1]) + std::fabs(u[2] - B[i][2]));
+      return power_difference(i, update(i, B), B[i]);
     });
     return unbalanced / emitted_power;
   }
@@ -94,7 +104,7 @@ bool converged_after_sweep(const System& s, const SolveOptions& o, double change
   return r.converged;
 }
 
-SolveResult gauss_seidel(const System& s, const SolveOptions& o, ProgressCounter& progress) {
+SolveResult gauss_seidel(const System& s, const SolveOptions& o) {
   const std::size_t n = s.A.size();
   SolveResult r;
   r.radiosity = s.E;
@@ -103,13 +113,11 @@ SolveResult gauss_seidel(const System& s, const SolveOptions& o, ProgressCounter
     double change = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
       const Rgb u = s.update(i, B);
-      change += s.A[i] *
-                (std::fabs(u[0] - B[i][0]) + std::fabs(u[1] - B[i][1]) + std::fabs(u[2] - B[i][2]));
+      change += s.power_difference(i, u, B[i]);
       B[i] = u;
     }
     ++r.iterations;
     if (converged_after_sweep(s, o, change, r)) return r;
-    progress.add(0);
   }
   r.residual = s.residual(B);
   return r;
@@ -146,9 +154,7 @@ SolveResult block_gauss_seidel(const System& s, const SolveOptions& o) {
       parallel::for_each_index(count, 8, [&](std::size_t k) {
         const std::size_t i = rows[k];
         updated[k] = s.update(i, B);
-        row_change[k] =
-            s.A[i] * (std::fabs(updated[k][0] - B[i][0]) + std::fabs(updated[k][1] - B[i][1]) +
-                      std::fabs(updated[k][2] - B[i][2]));
+        row_change[k] = s.power_difference(i, updated[k], B[i]);
       });
       for (std::size_t k = 0; k < count; ++k) {
         B[rows[k]] = updated[k];
@@ -171,9 +177,7 @@ SolveResult jacobi(const System& s, const SolveOptions& o) {
     parallel::for_each_index(n, 256, [&](std::size_t i) { next[i] = s.update(i, r.radiosity); });
     // next - B is exactly the residual of B.
     const double unbalanced = parallel::ordered_sum(n, 256, [&](std::size_t i) {
-      return s.A[i] * (std::fabs(next[i][0] - r.radiosity[i][0]) +
-                       std::fabs(next[i][1] - r.radiosity[i][1]) +
-                       std::fabs(next[i][2] - r.radiosity[i][2]));
+      return s.power_difference(i, next[i], r.radiosity[i]);
     });
     r.radiosity.swap(next);
     ++r.iterations;
@@ -197,9 +201,7 @@ SolveResult southwell(const System& s, const SolveOptions& o) {
   double unshot_power = s.emitted_power;
   const long long max_shots = static_cast<long long>(o.max_iterations) *
                               static_cast<long long>(std::max<std::size_t>(n, 1));
-  auto power = [&](std::size_t i) {
-    return s.A[i] * (std::fabs(unshot[i][0]) + std::fabs(unshot[i][1]) + std::fabs(unshot[i][2]));
-  };
+  auto power = [&](std::size_t i) { return s.power_difference(i, unshot[i], Rgb{}); };
   std::vector<double> patch_power(n);
   for (std::size_t i = 0; i < n; ++i) patch_power[i] = power(i);
   while (s.emitted_power > 0 && unshot_power / s.emitted_power >= o.tolerance &&
@@ -263,9 +265,7 @@ SolveResult direct(const System& s, const SolveOptions& o) {
 double relative_residual(const FormFactorMatrix& F, const std::vector<double>& areas,
                          const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,
                          const std::vector<Rgb>& radiosity) {
-  System s{F, areas, reflectance, emission};
-  for (std::size_t i = 0; i < areas.size(); ++i) s.emitted_power += areas[i] * emission[i].sum();
-  return s.residual(radiosity);
+  return System(F, areas, reflectance, emission).residual(radiosity);
 }
 
 SolveResult solve_radiosity(const FormFactorMatrix& F, const std::vector<double>& areas,
@@ -276,13 +276,12 @@ SolveResult solve_radiosity(const FormFactorMatrix& F, const std::vector<double>
       if (!(reflectance[i][k] >= 0.0 && reflectance[i][k] < 1.0))
         throw std::logic_error("solve_radiosity: reflectance " + std::to_string(reflectance[i][k]) +
                                " of patch " + std::to_string(i) + " outside [0, 1)");
-  System s{F, areas, reflectance, emission};
-  for (std::size_t i = 0; i < areas.size(); ++i) s.emitted_power += areas[i] * emission[i].sum();
+  const System s(F, areas, reflectance, emission);
   ProgressCounter counter(progress, "solve", 1);
   SolveResult r;
   switch (options.solver) {
     case SolverKind::GaussSeidel:
-      r = gauss_seidel(s, options, counter);
+      r = gauss_seidel(s, options);
       break;
     case SolverKind::BlockGaussSeidel:
       r = block_gauss_seidel(s, options);
