@@ -322,8 +322,7 @@ std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const 
   const int counted = static_cast<int>(reference.size());
   for (const auto& r : reference) {
     mean += r.radiosity.luminance() / counted;
-    const double se =
-        0.2126 * r.standard_error[0] + 0.7152 * r.standard_error[1] + 0.0722 * r.standard_error[2];
+    const double se = r.standard_error.luminance();
     sum_sq += se * se;
   }
   sum_sq /= mean > 0 ? mean * mean : 1;

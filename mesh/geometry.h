@@ -83,7 +83,9 @@ inline void tangent_frame(Vec3 n, Vec3& u, Vec3& v) {
 // Coordinates beyond this make squared distances lose float precision in
 // Embree and overflow double precision in form factors of distant patches.
 constexpr double kMaxCoordinate = 1e12;
-inline bool representable_coordinate(double x) { return std::isfinite(x) && std::fabs(x) <= kMaxCoordinate; }
+inline bool representable_coordinate(double x) {
+  return std::isfinite(x) && std::fabs(x) <= kMaxCoordinate;
+}
 
 struct Box3 {
   Vec3 lo{INFINITY, INFINITY, INFINITY};

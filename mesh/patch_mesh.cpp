@@ -44,7 +44,7 @@ struct PatchMesh::Impl {
     mesh.add_property(normal, "f:normal");
     mesh.add_property(area, "f:area");
     mesh.add_property(vertex_radiosity, "v:radiosity");
-    for (auto p : {&surface}) mesh.property(*p).set_persistent(true);
+    mesh.property(surface).set_persistent(true);
     mesh.property(radiosity).set_persistent(true);
     mesh.property(vertex_radiosity).set_persistent(true);
   }
@@ -78,10 +78,8 @@ PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c,
                    c2 = add_vertex(position(c));
     face = m.add_face(Impl::vh(a2), Impl::vh(b2), Impl::vh(c2));
   }
-  const Vec3 p0 = position(corners({static_cast<std::uint32_t>(face.idx())})[0]);
-  const Vec3 p1 = position(corners({static_cast<std::uint32_t>(face.idx())})[1]);
-  const Vec3 p2 = position(corners({static_cast<std::uint32_t>(face.idx())})[2]);
-  const Vec3 n = cross(p1 - p0, p2 - p0);
+  const auto t = triangle({static_cast<std::uint32_t>(face.idx())});
+  const Vec3 n = cross(t[1] - t[0], t[2] - t[0]);
   m.property(impl_->surface, face) = attributes.surface;
   m.property(impl_->reflectance, face) = rgb_to_om(attributes.reflectance);
   m.property(impl_->emission, face) = rgb_to_om(attributes.emission);

@@ -63,7 +63,8 @@ void validate_scene(Scene& scene) {
   Box3 box;
   for (Polygon& polygon : scene.polygons) {
     for (Vec3 v : polygon.vertices) {
-      if (!representable_coordinate(v.x) || !representable_coordinate(v.y) || !representable_coordinate(v.z)) {
+      if (!representable_coordinate(v.x) || !representable_coordinate(v.y) ||
+          !representable_coordinate(v.z)) {
         throw InputError(scene.source, polygon.source_line,
                          "vertex coordinate is not finite or exceeds 1e12 in magnitude");
       }

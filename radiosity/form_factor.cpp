@@ -46,6 +46,12 @@ double point_triangle_form_factor(Vec3 x, Vec3 n, const std::array<Vec3, 3>& tri
   return std::fabs(sum) / (2.0 * std::numbers::pi);
 }
 
+bool partly_in_front(Vec3 normal, Vec3 point, const std::array<Vec3, 3>& other, double tolerance) {
+  for (const Vec3& v : other)
+    if (dot(normal, v - point) > tolerance) return true;
+  return false;
+}
+
 double FormFactorMatrix::row_sum(std::size_t i) const {
   double sum = 0.0;
   for (std::size_t e = row_start[i]; e < row_start[i + 1]; ++e) sum += value[e];
@@ -76,17 +82,7 @@ FormFactorMatrix FormFactorMatrix::transposed() const {
   return t;
 }
 
-namespace {
-
-// Some corner of `b` strictly in front of `a`'s plane: otherwise no light
-// can pass from one to the other (coplanar or back-to-back patches).
-bool in_front(const PatchSet& p, std::size_t a, std::size_t b, double tolerance) {
-  for (const Vec3& v : p.triangles[b])
-    if (dot(p.normals[a], v - p.triangles[a][0]) > tolerance) return true;
-  return false;
-}
-
-}  // namespace
+namespace {}  // namespace
 
 namespace {
 
@@ -104,8 +100,10 @@ struct RowContext {
 };
 
 bool may_exchange(const RowContext& ctx, std::size_t i, std::size_t j) {
-  return j != i && in_front(ctx.patches, i, j, ctx.plane_tolerance) &&
-         in_front(ctx.patches, j, i, ctx.plane_tolerance);
+  const PatchSet& p = ctx.patches;
+  return j != i &&
+         partly_in_front(p.normals[i], p.triangles[i][0], p.triangles[j], ctx.plane_tolerance) &&
+         partly_in_front(p.normals[j], p.triangles[j][0], p.triangles[i], ctx.plane_tolerance);
 }
 
 // Dunavant (1985) degree-4 rule on a triangle: barycentrics and weights.

@@ -21,6 +21,11 @@ namespace rad {
 // approaches the triangle, so it stays accurate for touching patches.
 double point_triangle_form_factor(Vec3 x, Vec3 n, const std::array<Vec3, 3>& triangle);
 
+// Some corner of `other` lies strictly (by more than tolerance) in front of
+// the plane through `point` with unit normal `normal`. Two patches can
+// exchange light only if each is partly in front of the other.
+bool partly_in_front(Vec3 normal, Vec3 point, const std::array<Vec3, 3>& other, double tolerance);
+
 // Mean over the receiver triangle of point_triangle_form_factor, by the
 // 6-point degree-4 rule of Dunavant (1985): the analytic method's F_ij
 // without visibility.

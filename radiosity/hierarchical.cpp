@@ -141,12 +141,10 @@ class Hierarchy {
  private:
   bool facing(std::uint32_t a, std::uint32_t b) const {
     const double tol = 1e-9 * std::sqrt(total_area_);
-    auto front = [&](const Element& p, const Element& q) {
-      for (const Vec3& v : q.triangle)
-        if (dot(p.normal, v - p.triangle[0]) > tol) return true;
-      return false;
-    };
-    return front(elements_[a], elements_[b]) && front(elements_[b], elements_[a]);
+    const Element& p = elements_[a];
+    const Element& q = elements_[b];
+    return partly_in_front(p.normal, p.triangle[0], q.triangle, tol) &&
+           partly_in_front(q.normal, q.triangle[0], p.triangle, tol);
   }
 
   // Links for the pairs, in parallel; each a function of its pair only.

@@ -80,9 +80,8 @@ struct System {
   }
   double residual(const std::vector<Rgb>& B) const {
     if (emitted_power <= 0) return 0.0;
-    const double unbalanced = parallel::ordered_sum(B.size(), 256, [&](std::size_t i) {
-      return power_difference(i, update(i, B), B[i]);
-    });
+    const double unbalanced = parallel::ordered_sum(
+        B.size(), 256, [&](std::size_t i) { return power_difference(i, update(i, B), B[i]); });
     return unbalanced / emitted_power;
   }
 };
@@ -176,9 +175,8 @@ SolveResult jacobi(const System& s, const SolveOptions& o) {
   while (r.iterations < o.max_iterations) {
     parallel::for_each_index(n, 256, [&](std::size_t i) { next[i] = s.update(i, r.radiosity); });
     // next - B is exactly the residual of B.
-    const double unbalanced = parallel::ordered_sum(n, 256, [&](std::size_t i) {
-      return s.power_difference(i, next[i], r.radiosity[i]);
-    });
+    const double unbalanced = parallel::ordered_sum(
+        n, 256, [&](std::size_t i) { return s.power_difference(i, next[i], r.radiosity[i]); });
     r.radiosity.swap(next);
     ++r.iterations;
     if (s.emitted_power <= 0 || unbalanced / s.emitted_power < o.tolerance) break;

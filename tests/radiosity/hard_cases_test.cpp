@@ -133,24 +133,14 @@ TEST(HardCases, CoplanarAndBackFacingPairsExchangeNothing) {
 // radiosities agree far inside the 0.5% (measured: 1e-8 or better).
 TEST(HardCases, TranslatedAndScaledCornellBoxGiveTheSameRadiosity) {
   const mesh::Scene base = mesh::cornell_box();
-  auto surface_means = [](const mesh::PatchMesh& m) {
-    std::map<std::string, std::pair<Rgb, double>> acc;
-    for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-      auto& [sum, area] = acc[m.surface_names[m.surface({p})]];
-      sum = sum + m.radiosity({p}) * m.area({p});
-      area += m.area({p});
-    }
-    std::map<std::string, Rgb> out;
-    for (auto& [name, v] : acc) out[name] = v.first * (1 / v.second);
-    return out;
-  };
-  const auto reference = surface_means(solve_scene(base, {.mesh = {.max_edge = 70}}).mesh);
+  const auto reference = test::surface_means(solve_scene(base, {.mesh = {.max_edge = 70}}).mesh);
   for (const auto& [offset, scale] :
        std::vector<std::pair<double, double>>{{1e6, 1.0}, {0.0, 1e-3}, {0.0, 1e3}}) {
     mesh::Scene moved = base;
     for (mesh::Polygon& p : moved.polygons)
       for (Vec3& v : p.vertices) v = v * scale + Vec3{offset, offset, -offset};
-    const auto means = surface_means(solve_scene(moved, {.mesh = {.max_edge = 70 * scale}}).mesh);
+    const auto means =
+        test::surface_means(solve_scene(moved, {.mesh = {.max_edge = 70 * scale}}).mesh);
     double worst = 0;
     for (const auto& [name, rgb] : reference)
       worst = std::max(worst, std::fabs(means.at(name)[1] - rgb[1]) / rgb[1]);

@@ -13,18 +13,6 @@
 namespace rad {
 namespace {
 
-std::map<std::string, Rgb> surface_means(const mesh::PatchMesh& m) {
-  std::map<std::string, std::pair<Rgb, double>> acc;
-  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-    auto& [sum, area] = acc[m.surface_names[m.surface({p})]];
-    sum = sum + m.radiosity({p}) * m.area({p});
-    area += m.area({p});
-  }
-  std::map<std::string, Rgb> out;
-  for (auto& [name, v] : acc) out[name] = v.first * (1 / v.second);
-  return out;
-}
-
 // The closed furnace: B = 2 everywhere. The BFA oracle bounds the power
 // error, so the area-weighted mean holds to 0.5%; a single leaf receives
 // the light of its coarse links as its parent's mean and may err more
@@ -55,7 +43,8 @@ TEST(Hierarchical, AnalyticParallelSquares) {
   s.materials[0].emission = {};
   s.materials.push_back({"lamp", {{0, 0, 0}}, {{1, 1, 1}}, "test", 0});
   s.polygons[1].material = 1;
-  const auto means = surface_means(solve_hierarchical(s, {.epsilon = 1e-6, .min_area = 1e-4}));
+  const auto means =
+      test::surface_means(solve_hierarchical(s, {.epsilon = 1e-6, .min_area = 1e-4}));
   EXPECT_NEAR(means.at("bottom")[0], 0.5 * 0.19982, 0.01 * 0.5 * 0.19982);
 }
 
@@ -63,9 +52,9 @@ TEST(Hierarchical, AnalyticParallelSquares) {
 // within the oracle's tolerance (measured per surface).
 TEST(Hierarchical, AgreesWithTheFullSolveOnTheCornellBox) {
   const auto full =
-      surface_means(solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 40}}).mesh);
+      test::surface_means(solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 40}}).mesh);
   HierarchicalStats stats;
-  const auto hier = surface_means(
+  const auto hier = test::surface_means(
       solve_hierarchical(mesh::cornell_box(), {.epsilon = 1e-5, .min_area = 1e-5}, &stats));
   double worst = 0;
   for (const auto& [name, rgb] : full) {

@@ -11,19 +11,6 @@
 namespace rad {
 namespace {
 
-// Area-weighted mean radiosity per surface name.
-std::map<std::string, Rgb> surface_means(const mesh::PatchMesh& m) {
-  std::map<std::string, Rgb> sum;
-  std::map<std::string, double> area;
-  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-    const std::string& name = m.surface_names[m.surface({p})];
-    sum[name] = sum[name] + m.radiosity({p}) * m.area({p});
-    area[name] += m.area({p});
-  }
-  for (auto& [name, s] : sum) s = s * (1.0 / area[name]);
-  return sum;
-}
-
 TEST(CornellBox, ColourBleedsFromTheSideWalls) {
   const SceneSolution s = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 60}});
   EXPECT_TRUE(s.solve.converged);
@@ -39,7 +26,7 @@ TEST(CornellBox, ColourBleedsFromTheSideWalls) {
   EXPECT_GT(near_red[0] / near_red[1], 1.1 * near_green[0] / near_green[1]);
   EXPECT_GT(near_green[1] / near_green[0], 1.1 * near_red[1] / near_red[0]);
   // Everything lit is finite and the light itself is brightest.
-  const auto means = surface_means(s.mesh);
+  const auto means = test::surface_means(s.mesh);
   for (const auto& [name, b] : means)
     if (name != "light") EXPECT_LT(b.max(), means.at("light").max()) << name;
 }
@@ -50,8 +37,8 @@ TEST(CornellBox, SameAnswerTranslatedFarFromTheOrigin) {
   for (mesh::Polygon& p : far.polygons)
     for (Vec3& v : p.vertices) v += Vec3{1e6, -1e6, 1e6};
   const SceneSolveOptions options{.mesh = {.max_edge = 80}};
-  const auto a = surface_means(solve_scene(base, options).mesh);
-  const auto b = surface_means(solve_scene(far, options).mesh);
+  const auto a = test::surface_means(solve_scene(base, options).mesh);
+  const auto b = test::surface_means(solve_scene(far, options).mesh);
   for (const auto& [name, rgb] : a)
     for (int k = 0; k < 3; ++k)
       EXPECT_NEAR(b.at(name)[k], rgb[k], 0.005 * rgb[k] + 1e-9) << name << " " << k;

@@ -80,6 +80,18 @@ double surface_form_factor(const Solved& s, std::uint32_t a, std::uint32_t b) {
   return transfer / area;
 }
 
+std::map<std::string, Rgb> surface_means(const mesh::PatchMesh& m) {
+  std::map<std::string, Rgb> sum;
+  std::map<std::string, double> area;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const std::string& name = m.surface_names[m.surface({p})];
+    sum[name] = sum[name] + m.radiosity({p}) * m.area({p});
+    area[name] += m.area({p});
+  }
+  for (auto& [name, s] : sum) s = s * (1.0 / area[name]);
+  return sum;
+}
+
 TempDir::TempDir() {
   std::random_device rd;
   path_ = (std::filesystem::temp_directory_path() / ("radiosity_test_" + std::to_string(rd())))

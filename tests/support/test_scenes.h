@@ -1,6 +1,7 @@
 // Small scenes with known answers, built in code, and helpers shared by tests.
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,9 @@ Solved form_factors_of(const mesh::Scene& scene, double max_edge, FormFactorOpti
 
 // Area-weighted form factor from surface a to surface b: sum_{i in a, j in b} A_i F_ij / A_a.
 double surface_form_factor(const Solved& s, std::uint32_t a, std::uint32_t b);
+
+// Area-weighted mean radiosity of each surface, by surface name.
+std::map<std::string, Rgb> surface_means(const mesh::PatchMesh& mesh);
 
 // A fresh empty folder under the system temp dir, removed by the destructor.
 class TempDir {
