@@ -173,7 +173,7 @@ int run_solve(const SolveArgs& args) {
   report["stages"]["load"] = clock.seconds();
   for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
 
-  const SceneSolution solution = [&] {
+  SceneSolution solution = [&] {
     SceneSolution s =
         solve_scene(scene,
                     {.mesh = {.max_edge = args.max_edge},
@@ -190,7 +190,7 @@ int run_solve(const SolveArgs& args) {
   for (const auto& [stage, seconds] : solution.stage_seconds) report["stages"][stage] = seconds;
   for (const std::string& w : solution.mesh_stats.warnings)
     fmt::print(stderr, "radiosity: warning: {}: {}\n", args.scene, w);
-  mesh::PatchMesh& patches = const_cast<mesh::PatchMesh&>(solution.mesh);
+  mesh::PatchMesh& patches = solution.mesh;
   const double exposure = args.out.exposure > 0 ? args.out.exposure : auto_exposure(patches);
   std::optional<mesh::CameraSpec> camera;
   if (args.scene == "cornell") camera = mesh::cornell_camera();
