@@ -36,7 +36,9 @@ find_package(PkgConfig REQUIRED)
 # OpenImageIO's CMake config names a missing /usr/include/opencv4.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 
-add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# Designated initialisers leave fields at their defaults on purpose; GCC 12
+# warns about each one under -Wextra.
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers)
 
 add_subdirectory(parallel)
 add_subdirectory(mesh)

@@ -5,6 +5,7 @@
 #include <fmt/core.h>
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -64,6 +65,11 @@ struct SolveArgs {
   int hemicube_resolution = 64;
   int threads = 0;
   std::uint64_t seed = 1;
+  bool adaptive = false;
+  double variation = AdaptiveOptions{}.variation;
+  std::size_t max_patches = AdaptiveOptions{}.max_patches;
+  int max_passes = AdaptiveOptions{}.max_passes;
+  double min_edge = 0;
   OutputArgs out;
 };
 
@@ -77,6 +83,7 @@ struct ReferenceArgs {
 
 struct BenchArgs {
   std::string scene, out, points;
+  std::vector<std::string> methods;  // empty: every curve of the sweep
   int point_count = 64;
   int reference_samples = 16384;
   bool quick = false;
@@ -164,6 +171,19 @@ int run_solve(const SolveArgs& args) {
   if (!(args.epsilon > 0) || !(args.min_area > 0) || args.min_area >= 1)
     throw InputError("--epsilon",
                      "--epsilon and --min-area must be positive (and --min-area below 1)");
+  if (args.adaptive) {
+    if (solver == SolverKind::Hierarchical)
+      throw InputError("--adaptive",
+                       "adaptive meshing runs with the full-row solvers (the hierarchical solver "
+                       "refines its own elements)");
+    if (!(args.variation > 0)) throw InputError("--variation", "must be positive");
+    if (args.max_patches < 1 || args.max_patches > SceneSolveOptions{}.max_full_patches)
+      throw InputError("--max-patches", fmt::format("must be between 1 and {}",
+                                                    SceneSolveOptions{}.max_full_patches));
+    if (args.max_passes < 1 || args.max_passes > 20)
+      throw InputError("--max-passes", "must be between 1 and 20");
+    if (args.min_edge < 0) throw InputError("--min-edge", "must be positive");
+  }
   parallel::ThreadLimit threads(args.threads);
   app::ProgressBar bar(!args.out.quiet);
   nlohmann::json report;
@@ -182,7 +202,13 @@ int run_solve(const SolveArgs& args) {
                                       .samples = args.samples,
                                       .seed = args.seed},
                      .solve = {.solver = solver, .tolerance = args.tolerance},
-                     .hierarchical = {.epsilon = args.epsilon, .min_area = args.min_area}},
+                     .hierarchical = {.epsilon = args.epsilon, .min_area = args.min_area},
+                     .adaptive = {.enabled = args.adaptive,
+                                  .variation = args.variation,
+                                  .max_patches = args.max_patches,
+                                  .max_passes = args.max_passes,
+                                  .start_edge = args.max_edge,
+                                  .min_edge = args.min_edge}},
                     [&](std::string_view stage, double f) { bar.update(stage, f); });
     bar.clear();
     return s;
@@ -215,9 +241,29 @@ int run_solve(const SolveArgs& args) {
   report["exposure"] = exposure;
   report["total_seconds"] = total.seconds();
   report["peak_memory_bytes"] = peak_memory_bytes();
+  for (const AdaptivePass& pass : solution.adaptive_passes)
+    report["adaptive_passes"].push_back({{"patches", pass.patches},
+                                         {"marked", pass.marked},
+                                         {"max_variation", pass.max_variation},
+                                         {"min_angle_degrees", pass.min_angle_degrees},
+                                         {"seconds", pass.seconds}});
   if (!args.out.report.empty()) write_report(args.out.report, report);
 
   if (!args.out.quiet) {
+    for (std::size_t k = 0; k < solution.adaptive_passes.size(); ++k) {
+      const AdaptivePass& pass = solution.adaptive_passes[k];
+      fmt::print(
+          "pass {}: {:>6} patches, {:>5} marked, max variation {:.3f}, min angle {:.1f} deg, "
+          "{:.2f}s\n",
+          k + 1, pass.patches, pass.marked, pass.max_variation, pass.min_angle_degrees,
+          pass.seconds);
+    }
+    if (!solution.adaptive_passes.empty() &&
+        solution.adaptive_passes.back().max_variation > args.variation)
+      fmt::print(
+          "adaptive: stopped at the patch budget or pass limit before every patch was "
+          "within --variation {}\n",
+          args.variation);
     const auto& st = report["stages"];
     auto stage = [&](const char* name) { return st.contains(name) ? st[name].get<double>() : 0.0; };
     fmt::print("{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg)\n",
@@ -369,6 +415,9 @@ int run_bench(const BenchArgs& args) {
   fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9}\n", "method", "label", "patches",
              "links", "rays", "time s", "rms err", "max err");
   for (const BenchCase& c : default_sweep(scene, args.quick)) {
+    if (!args.methods.empty() &&
+        std::find(args.methods.begin(), args.methods.end(), c.method) == args.methods.end())
+      continue;
     results.push_back(run_case(scene, c, points, reference));
     const BenchResult& r = results.back();
     fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f}\n", r.method, r.label,
@@ -460,7 +509,43 @@ int main(int argc, char** argv) {
                         "Worker threads (default: all cores); results do not depend on it");
   solve_cmd->add_option("--seed", solve.seed, "Seed of the jittered sampling")
       ->capture_default_str();
+  auto add_adaptive_options = [](CLI::App* cmd, SolveArgs& a) {
+    cmd->add_option("--variation", a.variation,
+                    "Adaptive: refine patches whose luminance differs from a neighbour's by more "
+                    "than this fraction of the mean")
+        ->capture_default_str();
+    cmd->add_option("--max-patches", a.max_patches, "Adaptive: patch budget")
+        ->capture_default_str();
+    cmd->add_option("--max-passes", a.max_passes, "Adaptive: mesh-solve passes at most")
+        ->capture_default_str();
+    cmd->add_option("--min-edge", a.min_edge,
+                    "Adaptive: smallest target edge (default: start edge / 32)");
+  };
+  solve_cmd->add_flag("--adaptive", solve.adaptive,
+                      "Refine the mesh where the lighting varies (--max-edge is the start)");
+  add_adaptive_options(solve_cmd, solve);
   add_output_options(solve_cmd, solve.out, false);
+
+  SolveArgs adaptive_mesh;
+  adaptive_mesh.adaptive = true;
+  auto* mesh_cmd = app.add_subcommand(
+      "mesh", "Adaptive meshing: mesh, solve, refine where the lighting varies, repeat");
+  mesh_cmd->add_option("scene", adaptive_mesh.scene, "'cornell', an OBJ or an MGF file")
+      ->required();
+  mesh_cmd
+      ->add_option("-o,--output", adaptive_mesh.out.ply,
+                   "Refined mesh as PLY (per face: surface id, area, radiosity)")
+      ->required();
+  mesh_cmd->add_option("--max-edge", adaptive_mesh.max_edge,
+                       "Edge of the first pass (default: scene diagonal / 10)");
+  add_adaptive_options(mesh_cmd, adaptive_mesh);
+  mesh_cmd->add_option("--threads", adaptive_mesh.threads, "Worker threads (default: all cores)");
+  mesh_cmd->add_option("--seed", adaptive_mesh.seed, "Seed of the jittered sampling")
+      ->capture_default_str();
+  mesh_cmd->add_option("--off", adaptive_mesh.out.off, "Also as COFF (vertex colours)");
+  mesh_cmd->add_flag("--ascii", adaptive_mesh.out.ascii, "Write ASCII PLY instead of binary");
+  mesh_cmd->add_option("--report", adaptive_mesh.out.report, "JSON report with the passes");
+  mesh_cmd->add_flag("-q,--quiet", adaptive_mesh.out.quiet, "No progress bars, no summary");
 
   auto* render_cmd =
       app.add_subcommand("render", "Render an already solved PLY again, without solving");
@@ -500,6 +585,11 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--reference-samples", bench.reference_samples, "Paths per reference point")
       ->capture_default_str();
   bench_cmd->add_flag("--quick", bench.quick, "A short sweep");
+  bench_cmd
+      ->add_option("--methods", bench.methods,
+                   "Only these curves (raytrace, analytic, hemicube-64, hierarchical, adaptive, "
+                   "raytrace+<solver>)")
+      ->delimiter(',');
   bench_cmd->add_flag("--scaling", bench.scaling,
                       "Time each stage with 1, 2, 4, ... threads instead");
   bench_cmd->add_option("--threads", bench.threads, "Most threads to use (default: all cores)");
@@ -517,6 +607,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*solve_cmd) return run_solve(solve);
+    if (*mesh_cmd) return run_solve(adaptive_mesh);
     if (*render_cmd) return run_render(render);
     if (*reference_cmd) return run_reference(reference);
     if (*bench_cmd) return run_bench(bench);

@@ -1,5 +1,7 @@
 #include "radiosity/bench.h"
 
+#include "mesh/triangle_locator.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -52,6 +54,14 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
     std::snprintf(label, sizeof label, "eps=%.0e", eps);
     cases.push_back({"hierarchical", label, o});
   }
+  // Adaptive meshing from diag/10 with full rows: a curve over patch budgets.
+  for (std::size_t budget : quick ? std::vector<std::size_t>{1500, 3000}
+                                  : std::vector<std::size_t>{1500, 3000, 6000, 12000}) {
+    SceneSolveOptions o;
+    o.solve.tolerance = 1e-6;
+    o.adaptive = {.enabled = true, .max_patches = budget};
+    cases.push_back({"adaptive", "max=" + std::to_string(budget), o});
+  }
   if (!quick) {
     for (SolverKind s : {SolverKind::BlockGaussSeidel, SolverKind::Jacobi, SolverKind::Southwell})
       add("raytrace+" + solver_name(s), 20, {}, s);
@@ -88,16 +98,19 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
   for (const auto& r : reference) mean += r.radiosity.luminance() / reference.size();
   double sum_sq = 0, worst = 0;
   std::map<std::string, std::pair<double, int>> surfaces;
+  std::vector<std::array<Vec3, 3>> triangles(solved.patch_count());
+  std::vector<Vec3> normals(solved.patch_count());
+  for (std::uint32_t p = 0; p < solved.patch_count(); ++p)
+    triangles[p] = solved.triangle({p}), normals[p] = solved.normal({p});
+  const mesh::TriangleLocator locator(std::move(triangles));
   for (std::size_t k = 0; k < points.size(); ++k) {
     // The patch of the point's side that is closest to it.
-    std::int64_t found = -1;
-    double nearest = INFINITY;
-    for (std::uint32_t p = 0; p < solved.patch_count(); ++p) {
-      if (length(points[k].normal) > 0 && dot(solved.normal({p}), points[k].normal) < 0.5) continue;
-      const double d = length(closest_on_triangle(points[k].position, solved.triangle({p})) -
-                              points[k].position);
-      if (d < nearest) nearest = d, found = p;
-    }
+    const Vec3 n = points[k].normal;
+    const std::int64_t found =
+        locator
+            .nearest(points[k].position,
+                     [&](std::uint32_t p) { return length(n) == 0 || dot(normals[p], n) >= 0.5; })
+            .triangle;
     if (found < 0) continue;
     const mesh::PatchId patch{static_cast<std::uint32_t>(found)};
     const double error =

@@ -1,5 +1,7 @@
 #include "radiosity/reference.h"
 
+#include "mesh/triangle_locator.h"
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -48,31 +50,6 @@ std::vector<SurfacePoint> read_points(const std::string& path) {
   }
   if (points.empty()) throw InputError(path, "no points in the file");
   return points;
-}
-
-namespace {}  // namespace
-
-// Closest point on a triangle (Ericson, Real-Time Collision Detection, 5.1.5).
-Vec3 closest_on_triangle(Vec3 p, const std::array<Vec3, 3>& t) {
-  const Vec3 a = t[0], b = t[1], c = t[2];
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Vec3 bp = p - b;
-  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
-  const Vec3 cp = p - c;
-  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-  const double denom = 1 / (va + vb + vc);
-  return a + ab * (vb * denom) + ac * (vc * denom);
 }
 
 namespace {
@@ -201,18 +178,14 @@ std::vector<ReferenceEstimate> estimate_radiosity(const mesh::Scene& scene,
     std::uint32_t patch;
   };
   std::vector<Snapped> snapped(points.size());
+  const mesh::TriangleLocator locator(patches.triangles);
   for (std::size_t k = 0; k < points.size(); ++k) {
     const Vec3 p = points[k].position - patches.origin;
-    double best = INFINITY;
-    for (std::uint32_t i = 0; i < patches.size(); ++i) {
-      if (length(points[k].normal) > 0 && dot(points[k].normal, patches.normals[i]) < 0.5) continue;
-      const Vec3 q = closest_on_triangle(p, patches.triangles[i]);
-      const double d = length(q - p);
-      if (d < best) {
-        best = d;
-        snapped[k] = {q, i};
-      }
-    }
+    const Vec3 n = points[k].normal;
+    const auto hit = locator.nearest(
+        p, [&](std::uint32_t i) { return length(n) == 0 || dot(n, patches.normals[i]) >= 0.5; });
+    const double best = hit.distance;
+    if (hit.triangle >= 0) snapped[k] = {hit.point, static_cast<std::uint32_t>(hit.triangle)};
     if (!(best <= tolerance))
       throw InputError(
           options.points_file, points[k].line,

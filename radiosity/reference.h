@@ -24,8 +24,6 @@ struct SurfacePoint {
   int line = 0;
 };
 
-Vec3 closest_on_triangle(Vec3 p, const std::array<Vec3, 3>& triangle);
-
 // Reads `x y z` or `x y z nx ny nz` per line; blank lines and # comments
 // allowed. Throws InputError naming the file and line.
 std::vector<SurfacePoint> read_points(const std::string& path);

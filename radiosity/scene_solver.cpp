@@ -26,6 +26,101 @@ void Stopwatch::restart() {
   start_ns_ = now_ns();
 }
 
+namespace {
+
+// Form factors and solve on the mesh already in the solution.
+void solve_full_rows(SceneSolution& solution, const SceneSolveOptions& options,
+                     const ProgressFn& progress) {
+  // Full rows store up to n^2 / 2 entries: refuse what cannot fit rather
+  // than run out of memory hours later.
+  const std::size_t n = solution.mesh.patch_count();
+  if (n > options.max_full_patches)
+    throw InputError("--max-edge", "the mesh has " + std::to_string(n) +
+                                       " patches; full form-factor rows allow at most " +
+                                       std::to_string(options.max_full_patches) +
+                                       " (a larger --max-edge, or --solver hierarchical)");
+  Stopwatch clock;
+  const PatchSet patches = PatchSet::from_mesh(solution.mesh);
+  const RayCaster rays(patches);
+  FormFactorStats ff_stats;
+  const FormFactorMatrix F =
+      compute_form_factors(patches, rays, options.form_factors, &ff_stats, progress);
+  solution.links = ff_stats.entries;
+  solution.rays = ff_stats.rays;
+  solution.form_factor_bytes = F.memory_bytes();
+  solution.stage_seconds["form_factors"] = clock.seconds();
+
+  clock.restart();
+  SolveOptions solve_options = options.solve;
+  if (solve_options.solver == SolverKind::BlockGaussSeidel && solve_options.block_keys.empty())
+    solve_options.block_keys = spatial_keys(patches);
+  solution.solve = solve_radiosity(F, patches.areas, patches.reflectance, patches.emission,
+                                   solve_options, progress);
+  for (std::uint32_t i = 0; i < patches.size(); ++i)
+    solution.mesh.set_radiosity({i}, solution.solve.radiosity[i]);
+  average_vertex_radiosity(solution.mesh);
+  solution.stage_seconds["solve"] = clock.seconds();
+}
+
+// The adaptive loop (adaptive.h): each pass meshes with the size field the
+// previous pass planned and starts its solve from the previous solution.
+SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& options,
+                             const ProgressFn& progress) {
+  const AdaptiveOptions& a = options.adaptive;
+  const double diagonal = scene.bounds().diagonal();
+  const double start_edge = a.start_edge > 0 ? a.start_edge : diagonal / 10;
+  const double min_edge = a.min_edge > 0 ? a.min_edge : start_edge / 32;
+  SceneSolution solution;
+  mesh::SizeField field;
+  RefinementPlan plan;
+  for (int pass = 0; pass < std::max(1, a.max_passes); ++pass) {
+    Stopwatch pass_clock;
+    SceneSolution next;
+    SceneSolveOptions o = options;
+    o.mesh.max_edge = start_edge;
+    o.mesh.min_size = min_edge;
+    // A halved patch becomes about four, not exactly: where the mesh comes
+    // out over the budget, halve fewer patches (worst first) and mesh again.
+    for (int attempt = 0;; ++attempt) {
+      o.mesh.size_field = field;
+      next.mesh = mesh::mesh_scene(scene, o.mesh, &next.mesh_stats);
+      const std::size_t n = next.mesh.patch_count(), before = solution.mesh.patch_count();
+      if (pass == 0 || n <= a.max_patches || attempt == 3 || plan.marked == 0 || n <= before) break;
+      const double fits = static_cast<double>(a.max_patches - std::min(a.max_patches, before)) /
+                          static_cast<double>(n - before);
+      plan = plan.halving(static_cast<std::size_t>(0.95 * fits * plan.marked));
+      field = size_field(solution.mesh, plan.target);
+    }
+    next.stage_seconds["mesh"] = pass_clock.seconds();
+    if (pass > 0) o.solve.initial = carry_radiosity(solution.mesh, next.mesh);
+    solve_full_rows(next, o, progress);
+    for (const auto& [stage, seconds] : solution.stage_seconds)
+      next.stage_seconds[stage] += seconds;
+    next.adaptive_passes = std::move(solution.adaptive_passes);
+    solution = std::move(next);
+
+    std::vector<double> target(solution.mesh.patch_count(), start_edge);
+    if (pass > 0)
+      for (std::uint32_t p = 0; p < target.size(); ++p)
+        target[p] = field(solution.mesh.centroid({p}), solution.mesh.surface({p}));
+    for (double& t : target) t = t > 0 ? std::min(t, start_edge) : start_edge;
+    plan = plan_refinement(solution.mesh, target, a, min_edge);
+    const bool last =
+        pass + 1 >= a.max_passes || 3.0 * plan.marked < a.min_growth * solution.mesh.patch_count();
+    solution.adaptive_passes.push_back({.patches = solution.mesh.patch_count(),
+                                        .marked = last ? 0 : plan.marked,
+                                        .max_variation = plan.max_variation,
+                                        .min_angle_degrees = solution.mesh_stats.min_angle_degrees,
+                                        .seconds = pass_clock.seconds()});
+    if (progress) progress("adaptive pass", static_cast<double>(pass + 1) / a.max_passes);
+    if (plan.marked == 0 || last) break;
+    field = size_field(solution.mesh, plan.target);
+  }
+  return solution;
+}
+
+}  // namespace
+
 SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& options,
                           const ProgressFn& progress) {
   SceneSolution solution;
@@ -50,40 +145,12 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
         std::max(0.0, clock.seconds() - st.refine_seconds - st.sweep_seconds);
     return solution;
   }
+  if (options.adaptive.enabled) return solve_adaptive(scene, options, progress);
   if (progress) progress("mesh", 0.0);
   solution.mesh = mesh::mesh_scene(scene, options.mesh, &solution.mesh_stats);
   if (progress) progress("mesh", 1.0);
   solution.stage_seconds["mesh"] = clock.seconds();
-
-  // Full rows store up to n^2 / 2 entries: refuse what cannot fit rather
-  // than run out of memory hours later.
-  const std::size_t n = solution.mesh.patch_count();
-  if (n > options.max_full_patches)
-    throw InputError("--max-edge", "the mesh has " + std::to_string(n) +
-                                       " patches; full form-factor rows allow at most " +
-                                       std::to_string(options.max_full_patches) +
-                                       " (a larger --max-edge, or --solver hierarchical)");
-  clock.restart();
-  const PatchSet patches = PatchSet::from_mesh(solution.mesh);
-  const RayCaster rays(patches);
-  FormFactorStats ff_stats;
-  const FormFactorMatrix F =
-      compute_form_factors(patches, rays, options.form_factors, &ff_stats, progress);
-  solution.links = ff_stats.entries;
-  solution.rays = ff_stats.rays;
-  solution.form_factor_bytes = F.memory_bytes();
-  solution.stage_seconds["form_factors"] = clock.seconds();
-
-  clock.restart();
-  SolveOptions solve_options = options.solve;
-  if (solve_options.solver == SolverKind::BlockGaussSeidel && solve_options.block_keys.empty())
-    solve_options.block_keys = spatial_keys(patches);
-  solution.solve = solve_radiosity(F, patches.areas, patches.reflectance, patches.emission,
-                                   solve_options, progress);
-  for (std::uint32_t i = 0; i < patches.size(); ++i)
-    solution.mesh.set_radiosity({i}, solution.solve.radiosity[i]);
-  average_vertex_radiosity(solution.mesh);
-  solution.stage_seconds["solve"] = clock.seconds();
+  solve_full_rows(solution, options, progress);
   return solution;
 }
 

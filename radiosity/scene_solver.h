@@ -5,10 +5,12 @@
 #include <cstdint>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "mesh/mesher.h"
 #include "mesh/patch_mesh.h"
 #include "mesh/scene.h"
+#include "radiosity/adaptive.h"
 #include "radiosity/form_factor.h"
 #include "radiosity/hierarchical.h"
 #include "radiosity/progress.h"
@@ -21,6 +23,7 @@ struct SceneSolveOptions {
   FormFactorOptions form_factors;
   SolveOptions solve;
   HierarchicalOptions hierarchical;  // used when solve.solver is Hierarchical
+  AdaptiveOptions adaptive;          // mesh, solve, refine, repeat (full-row solvers)
   // Full-matrix solvers refuse meshes larger than this (about 5 GB of rows).
   std::size_t max_full_patches = 40000;
 };
@@ -34,6 +37,7 @@ struct SceneSolution {
   HierarchicalStats hierarchical;
   SolveResult solve;
   std::map<std::string, double> stage_seconds;  // "mesh", "form_factors", "solve"
+  std::vector<AdaptivePass> adaptive_passes;    // one per pass when adaptive
 };
 
 SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& options,

@@ -94,6 +94,13 @@ void check_finite(const std::vector<Rgb>& B, const char* solver) {
                                " channel " + std::to_string(k) + " is " + std::to_string(B[i][k]));
 }
 
+// The iterations start from the caller's guess (a warm start, for example
+// the previous adaptive pass carried over) or from the emission, the first
+// term of the Neumann series.
+std::vector<Rgb> initial_guess(const System& s, const SolveOptions& o) {
+  return o.initial.size() == s.E.size() ? o.initial : s.E;
+}
+
 // After a sweep: the sweep's change is a cheap proxy for the residual;
 // confirm with the true residual. Returns true when converged.
 bool converged_after_sweep(const System& s, const SolveOptions& o, double change, SolveResult& r) {
@@ -106,7 +113,7 @@ bool converged_after_sweep(const System& s, const SolveOptions& o, double change
 SolveResult gauss_seidel(const System& s, const SolveOptions& o) {
   const std::size_t n = s.A.size();
   SolveResult r;
-  r.radiosity = s.E;
+  r.radiosity = initial_guess(s, o);
   std::vector<Rgb>& B = r.radiosity;
   while (r.iterations < o.max_iterations) {
     double change = 0.0;
@@ -141,7 +148,7 @@ SolveResult block_gauss_seidel(const System& s, const SolveOptions& o) {
   }
   const parallel::BlockPartition blocks(keys, o.block_size);
   SolveResult r;
-  r.radiosity = s.E;
+  r.radiosity = initial_guess(s, o);
   std::vector<Rgb>& B = r.radiosity;
   std::vector<Rgb> updated(o.block_size);
   std::vector<double> row_change(o.block_size);
@@ -170,7 +177,7 @@ SolveResult block_gauss_seidel(const System& s, const SolveOptions& o) {
 SolveResult jacobi(const System& s, const SolveOptions& o) {
   const std::size_t n = s.A.size();
   SolveResult r;
-  r.radiosity = s.E;
+  r.radiosity = initial_guess(s, o);
   std::vector<Rgb> next(n);
   while (r.iterations < o.max_iterations) {
     parallel::for_each_index(n, 256, [&](std::size_t i) { next[i] = s.update(i, r.radiosity); });
@@ -188,20 +195,31 @@ SolveResult jacobi(const System& s, const SolveOptions& o) {
 
 // Southwell / progressive refinement (Cohen et al. 1988): shoot the patch
 // with the most unshot power A_j |dB_j|; with the transposed matrix,
-// B_i += rho_i F_ij dB_j for every i that sees j. The unshot radiosity is
-// exactly the residual, so the stopping test is exact.
+// B_i += rho_i F_ij dB_j for every i that sees j. The residual is R F times
+// the unshot radiosity, so with rows summing to at most 1 the unshot power
+// bounds the residual's: the stopping test is safe.
 SolveResult southwell(const System& s, const SolveOptions& o) {
   const std::size_t n = s.A.size();
   const FormFactorMatrix columns = s.F.transposed();
   SolveResult r;
+  // Invariant: residual(B) = R F unshot. From the emission, B = unshot = E.
+  // From a warm start B0 with residual r0 = E + R F B0 - B0: B = B0 + r0 and
+  // unshot = r0 (signed), since then E + R F B - B = R F r0.
   r.radiosity = s.E;
   std::vector<Rgb> unshot = s.E;
-  double unshot_power = s.emitted_power;
+  if (o.initial.size() == n) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const Rgb u = s.update(i, o.initial);
+      for (int k = 0; k < 3; ++k) unshot[i][k] = u[k] - o.initial[i][k];
+      r.radiosity[i] = u;
+    }
+  }
   const long long max_shots = static_cast<long long>(o.max_iterations) *
                               static_cast<long long>(std::max<std::size_t>(n, 1));
   auto power = [&](std::size_t i) { return s.power_difference(i, unshot[i], Rgb{}); };
   std::vector<double> patch_power(n);
-  for (std::size_t i = 0; i < n; ++i) patch_power[i] = power(i);
+  double unshot_power = 0;
+  for (std::size_t i = 0; i < n; ++i) unshot_power += patch_power[i] = power(i);
   while (s.emitted_power > 0 && unshot_power / s.emitted_power >= o.tolerance &&
          r.iterations < max_shots) {
     const std::size_t j = static_cast<std::size_t>(

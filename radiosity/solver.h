@@ -31,6 +31,9 @@ struct SolveOptions {
   // between blocks, blocks in parallel. Without keys, patch order is used.
   std::vector<std::uint64_t> block_keys;
   std::size_t block_size = 32;
+  // Starting radiosity per patch for the iterative solvers (empty: the
+  // emission). Any start converges; a good one saves sweeps.
+  std::vector<Rgb> initial;
 };
 
 struct SolveResult {

@@ -20,6 +20,10 @@ TEST(Cli, HelpDescribesEveryOption) {
     EXPECT_NE(r.output.find(option), std::string::npos) << option;
   EXPECT_EQ(run_cli("--help").exit_code, 0);
   EXPECT_EQ(run_cli("render --help").exit_code, 0);
+  const auto mesh_help = run_cli("mesh --help");
+  EXPECT_EQ(mesh_help.exit_code, 0);
+  for (const char* option : {"--max-edge", "--variation", "--max-patches", "--max-passes"})
+    EXPECT_NE(mesh_help.output.find(option), std::string::npos) << option;
 }
 
 TEST(Cli, SolveWritesEveryOutputAndAReport) {
@@ -57,6 +61,12 @@ TEST(Cli, BadInputsGiveOneLineErrorsAndNoFiles) {
        "newmtl a\nKd 1 0.5 0.5\nKe 1 1 1\n", "", "scene.mtl:2"},
       {"solver", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--solver magic", "unknown solver"},
       {"extension", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--image out.gif", "out.gif"},
+      {"variation", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --variation 0",
+       "--variation"},
+      {"adaptive-hierarchical", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "",
+       "--adaptive --solver hierarchical", "--adaptive"},
+      {"budget", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --max-patches 0",
+       "--max-patches"},
   };
   for (const BadCase& c : cases) {
     test::TempDir dir;
@@ -77,6 +87,29 @@ TEST(Cli, BadInputsGiveOneLineErrorsAndNoFiles) {
   const auto usage = run_cli("solve cornell --no-such-option");
   EXPECT_EQ(usage.exit_code, 2);
   EXPECT_EQ(usage.output.rfind("radiosity: error: ", 0), 0u);
+}
+
+TEST(Cli, MeshRefinesAdaptivelyAndReportsEachPass) {
+  test::TempDir dir;
+  const auto r = run_cli("mesh cornell -o " + dir.file("m.ply") + " --max-patches 2500 --report " +
+                         dir.file("m.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("pass 1:"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("pass 2:"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("marked"), std::string::npos) << r.output;
+  EXPECT_EQ(dir.entries(), 2u);
+  std::ifstream in(dir.file("m.json"));
+  const nlohmann::json report = nlohmann::json::parse(in);
+  ASSERT_GE(report["adaptive_passes"].size(), 2u);
+  const auto& passes = report["adaptive_passes"];
+  EXPECT_GT(passes[1]["patches"].get<int>(), passes[0]["patches"].get<int>());
+  EXPECT_LE(report["patches"].get<int>(), 2500);
+  EXPECT_EQ(report["patches"].get<int>(), passes.back()["patches"].get<int>());
+  // The mesh command needs an output; `solve --adaptive` runs the same loop.
+  EXPECT_EQ(run_cli("mesh cornell").exit_code, 2);
+  const auto solve =
+      run_cli("solve cornell --adaptive --max-patches 1500 -q -o " + dir.file("s.ply"));
+  EXPECT_EQ(solve.exit_code, 0) << solve.output;
 }
 
 TEST(Cli, SceneWithoutEmittersSolvesToZeroWithAWarning) {

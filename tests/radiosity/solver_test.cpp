@@ -12,6 +12,15 @@
 namespace rad {
 namespace {
 
+// Largest |a - b| / b over patches and channels (b floored at 1e-3).
+double worst_relative_difference(const std::vector<Rgb>& a, const std::vector<Rgb>& b) {
+  double worst = 0;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      worst = std::max(worst, std::fabs(a[i][k] - b[i][k]) / std::max(b[i][k], 1e-3));
+  return worst;
+}
+
 class Furnace : public ::testing::TestWithParam<SolverKind> {};
 
 // Closed furnace (pbrt / Nori style): every surface emits E = 1 and reflects
@@ -45,12 +54,34 @@ TEST(Solvers, AgreeWithTheDirectSolveOnACornellBox) {
                                           s.patches.emission, {.solver = kind, .tolerance = 1e-9});
     EXPECT_TRUE(r.converged) << solver_name(kind);
     EXPECT_LT(r.residual, 1e-9);
-    double worst = 0;
-    for (std::size_t i = 0; i < r.radiosity.size(); ++i)
-      for (int k = 0; k < 3; ++k)
-        worst = std::max(worst, std::fabs(r.radiosity[i][k] - direct.radiosity[i][k]) /
-                                    std::max(direct.radiosity[i][k], 1e-3));
-    EXPECT_LT(worst, 1e-4) << solver_name(kind);
+    EXPECT_LT(worst_relative_difference(r.radiosity, direct.radiosity), 1e-4) << solver_name(kind);
+  }
+}
+
+// A warm start (the adaptive loop's carried-over solution) must reach the
+// same answer as the dense solve, and a good one in fewer sweeps.
+TEST(Solvers, WarmStartReachesTheDirectSolution) {
+  const test::Solved s = test::form_factors_of(mesh::cornell_box(), 120);
+  const SolveResult direct = solve_radiosity(s.F, s.patches.areas, s.patches.reflectance,
+                                             s.patches.emission, {.solver = SolverKind::Direct});
+  std::vector<Rgb> rough = direct.radiosity;
+  for (std::size_t i = 0; i < rough.size(); ++i) rough[i] = rough[i] * (i % 2 ? 0.7 : 1.4);
+  for (SolverKind kind : {SolverKind::GaussSeidel, SolverKind::Jacobi, SolverKind::Southwell,
+                          SolverKind::BlockGaussSeidel}) {
+    const SolveOptions cold{.solver = kind, .tolerance = 1e-9};
+    SolveOptions warm = cold;
+    warm.initial = rough;
+    const SolveResult r =
+        solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission, warm);
+    EXPECT_TRUE(r.converged) << solver_name(kind);
+    EXPECT_LT(worst_relative_difference(r.radiosity, direct.radiosity), 1e-4) << solver_name(kind);
+    if (kind == SolverKind::Southwell) continue;  // counts shots, not sweeps
+    warm.initial = direct.radiosity;
+    const SolveResult from_answer =
+        solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission, warm);
+    const SolveResult from_emission =
+        solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission, cold);
+    EXPECT_LT(from_answer.iterations, from_emission.iterations) << solver_name(kind);
   }
 }
 

@@ -1,0 +1,112 @@
+#include "radiosity/adaptive.h"
+
+#include <algorithm>
+#include <memory>
+#include <numeric>
+
+#include "mesh/triangle_locator.h"
+
+namespace rad {
+
+namespace {
+
+// One nearest-triangle grid per surface, so a query never lands on the
+// other side of a crease.
+class SurfaceLocator {
+ public:
+  explicit SurfaceLocator(const mesh::PatchMesh& mesh) {
+    std::vector<std::vector<std::array<Vec3, 3>>> triangles(mesh.surface_count());
+    patches_.resize(mesh.surface_count());
+    for (std::uint32_t p = 0; p < mesh.patch_count(); ++p) {
+      const std::uint32_t s = mesh.surface({p});
+      if (s >= triangles.size()) triangles.resize(s + 1), patches_.resize(s + 1);
+      triangles[s].push_back(mesh.triangle({p}));
+      patches_[s].push_back(p);
+    }
+    for (auto& t : triangles) locators_.emplace_back(std::move(t));
+  }
+  // -1 where the surface has no patch.
+  std::int64_t patch_near(Vec3 point, std::uint32_t surface) const {
+    if (surface >= locators_.size()) return -1;
+    const auto hit = locators_[surface].nearest(point);
+    return hit.triangle < 0 ? -1 : patches_[surface][static_cast<std::size_t>(hit.triangle)];
+  }
+
+ private:
+  std::vector<mesh::TriangleLocator> locators_;
+  std::vector<std::vector<std::uint32_t>> patches_;
+};
+
+}  // namespace
+
+std::vector<double> lighting_variation(const mesh::PatchMesh& mesh) {
+  const std::size_t n = mesh.patch_count();
+  double mean = 0, area = 0;
+  for (std::uint32_t p = 0; p < n; ++p) {
+    mean += mesh.radiosity({p}).luminance() * mesh.area({p});
+    area += mesh.area({p});
+  }
+  mean = area > 0 ? mean / area : 0;
+  std::vector<double> variation(n, 0.0);
+  if (!(mean > 0)) return variation;
+  for (std::uint32_t p = 0; p < n; ++p) {
+    const double own = mesh.radiosity({p}).luminance();
+    for (mesh::VertexId v : mesh.corners({p}))
+      for (mesh::PatchId q : mesh.patches_around(v))
+        variation[p] = std::max(variation[p], std::fabs(mesh.radiosity(q).luminance() - own));
+    variation[p] /= mean;
+  }
+  return variation;
+}
+
+RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<double>& target,
+                               const AdaptiveOptions& options, double min_edge) {
+  RefinementPlan plan;
+  plan.target = target;
+  const std::vector<double> variation = lighting_variation(solved);
+  std::vector<std::uint32_t> candidates;
+  for (std::uint32_t p = 0; p < variation.size(); ++p) {
+    plan.max_variation = std::max(plan.max_variation, variation[p]);
+    if (variation[p] > options.variation && target[p] * 0.5 >= min_edge) candidates.push_back(p);
+  }
+  // Worst first by variation. (Ordering by the patch's share of the L2
+  // error, area * variation^2, was tried: 1.4% instead of 1.0% RMS at 6,000
+  // patches on the Cornell box, since shadow edges then stay coarse.)
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [&](std::uint32_t a, std::uint32_t b) { return variation[a] > variation[b]; });
+  const double limit = std::min(static_cast<double>(options.max_patches),
+                                options.max_growth * static_cast<double>(solved.patch_count()));
+  const double room = std::max(0.0, limit - static_cast<double>(solved.patch_count()));
+  plan.ranked = std::move(candidates);
+  return plan.halving(std::min(plan.ranked.size(), static_cast<std::size_t>(room / 3)));
+}
+
+RefinementPlan RefinementPlan::halving(std::size_t k) const {
+  RefinementPlan plan = *this;
+  // Undo this plan's halvings, then halve the first k.
+  for (std::size_t i = 0; i < marked; ++i) plan.target[ranked[i]] *= 2;
+  plan.marked = std::min(k, ranked.size());
+  for (std::size_t i = 0; i < plan.marked; ++i) plan.target[ranked[i]] *= 0.5;
+  return plan;
+}
+
+mesh::SizeField size_field(const mesh::PatchMesh& solved, std::vector<double> target) {
+  auto locator = std::make_shared<const SurfaceLocator>(solved);
+  auto targets = std::make_shared<const std::vector<double>>(std::move(target));
+  return [locator, targets](Vec3 point, std::uint32_t surface) {
+    const std::int64_t p = locator->patch_near(point, surface);
+    return p < 0 ? 0.0 : (*targets)[static_cast<std::size_t>(p)];
+  };
+}
+
+std::vector<Rgb> carry_radiosity(const mesh::PatchMesh& from, const mesh::PatchMesh& to) {
+  const SurfaceLocator locator(from);
+  std::vector<Rgb> carried(to.patch_count());
+  for (std::uint32_t p = 0; p < to.patch_count(); ++p) {
+    const std::int64_t q = locator.patch_near(to.centroid({p}), to.surface({p}));
+    carried[p] = q < 0 ? to.emission({p}) : from.radiosity({static_cast<std::uint32_t>(q)});
+  }
+  return carried;
+}
+
+}  // namespace rad

@@ -1,0 +1,75 @@
+// Adaptive meshing (Cohen & Wallace ch. 8; Heckbert 1992 "Discontinuity
+// meshing" for why shadow edges need it): after a solve, patches whose
+// lighting differs much from their neighbours' get a smaller target size,
+// the surfaces are meshed again by Delaunay refinement with that size field,
+// the solution is carried over as the next solve's start, and the loop
+// repeats until the lighting is even across every patch or the budget is
+// spent. mesh/ only sees a size field; the loop is in solve_scene.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "mesh/mesher.h"
+#include "mesh/patch_mesh.h"
+
+namespace rad {
+
+struct AdaptiveOptions {
+  bool enabled = false;
+  // A patch is refined while its luminance differs from a neighbour's (a
+  // patch of its surface sharing a corner) by more than this fraction of
+  // the scene's mean luminance: the jump piecewise-constant shading shows,
+  // and about twice the error of the patch's value inside it.
+  double variation = 0.05;
+  std::size_t max_patches = 20000;  // no pass is planned beyond this
+  int max_passes = 8;
+  // Another pass re-meshes and recomputes every row: it is only run when
+  // the plan grows the mesh by at least this fraction.
+  double min_growth = 0.1;
+  // A pass at most multiplies the patches by this. (2 spends the budget
+  // over more passes on the worst patches; on the Cornell box that gave
+  // 1.7% instead of 1.0% RMS error at 6,000 patches: the smooth gradients
+  // of the big walls matter more than the shadow edges.)
+  double max_growth = 4.0;
+  double start_edge = 0;  // first pass's edge (<= 0: scene diagonal / 10)
+  double min_edge = 0;    // never below (<= 0: start_edge / 32)
+};
+
+struct AdaptivePass {
+  std::size_t patches = 0;
+  std::size_t marked = 0;        // patches whose size is halved for the next pass
+  double max_variation = 0;      // largest relative variation of this pass's solution
+  double min_angle_degrees = 0;  // of this pass's mesh
+  double seconds = 0;            // mesh + form factors + solve of this pass
+};
+
+// Per patch: the largest luminance difference to a patch sharing a corner,
+// over the area-weighted mean luminance of the mesh (0 for a black scene).
+std::vector<double> lighting_variation(const mesh::PatchMesh& mesh);
+
+struct RefinementPlan {
+  std::vector<double> target;         // next target edge per patch of the solved mesh
+  std::vector<std::uint32_t> ranked;  // patches over the variation, worst first
+  std::size_t marked = 0;             // the first `marked` of them are halved in target
+  double max_variation = 0;
+  // The plan with only the first k of `ranked` halved (k <= ranked.size()),
+  // for when the mesh came out larger than predicted.
+  RefinementPlan halving(std::size_t k) const;
+};
+// Halves the target of the patches over the variation, worst first, as long
+// as the next mesh is predicted (a halved patch becomes about four) to stay
+// within max_patches and max_growth times the current count, and the target
+// above min_edge.
+RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<double>& target,
+                               const AdaptiveOptions& options, double min_edge);
+
+// The size field of a plan: at a point, the target of the solved mesh's
+// patch of the same surface nearest to it.
+mesh::SizeField size_field(const mesh::PatchMesh& solved, std::vector<double> target);
+
+// Per patch of `to`: the radiosity of the patch of `from` (same surface)
+// nearest to its centroid, the warm start of the next solve.
+std::vector<Rgb> carry_radiosity(const mesh::PatchMesh& from, const mesh::PatchMesh& to);
+
+}  // namespace rad

@@ -1,0 +1,171 @@
+#include "radiosity/adaptive.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "mesh/cornell.h"
+#include "radiosity/bench.h"
+#include "radiosity/reference.h"
+#include "radiosity/scene_solver.h"
+#include "support/test_scenes.h"
+
+namespace rad {
+namespace {
+
+// Floor footprints of the Cornell blocks (x, z), from mesh/cornell.cpp.
+const double kShortBlock[4][2] = {{290, 114}, {240, 272}, {82, 225}, {130, 65}};
+const double kTallBlock[4][2] = {{423, 247}, {472, 406}, {314, 456}, {265, 296}};
+
+double distance_to_segment(double px, double pz, const double a[2], const double b[2]) {
+  const double dx = b[0] - a[0], dz = b[1] - a[1];
+  const double t =
+      std::clamp(((px - a[0]) * dx + (pz - a[1]) * dz) / (dx * dx + dz * dz), 0.0, 1.0);
+  return std::hypot(px - a[0] - t * dx, pz - a[1] - t * dz);
+}
+// Signed: negative inside the (convex) footprint.
+double footprint_distance(double x, double z, const double quad[4][2]) {
+  double d = INFINITY;
+  bool inside = true;
+  for (int k = 0; k < 4; ++k) {
+    const double* a = quad[k];
+    const double* b = quad[(k + 1) % 4];
+    d = std::min(d, distance_to_segment(x, z, a, b));
+    const double side = (b[0] - a[0]) * (z - a[1]) - (b[1] - a[1]) * (x - a[0]);
+    if (side > 0) inside = false;
+  }
+  return inside ? -d : d;
+}
+
+SceneSolution adaptive_cornell(std::size_t max_patches, double variation = 0.05) {
+  return solve_scene(
+      mesh::cornell_box(),
+      {.adaptive = {
+           .enabled = true, .variation = variation, .max_patches = max_patches, .max_passes = 4}});
+}
+
+TEST(Adaptive, ShadowsGetSmallerPatchesThanTheMiddleOfTheBackWall) {
+  // A variation bound of 20% leaves the smooth gradients alone.
+  const SceneSolution s = adaptive_cornell(4000, 0.2);
+  ASSERT_GE(s.adaptive_passes.size(), 2u);
+  double shadow_area = 0, wall_area = 0;
+  int shadow_count = 0, wall_count = 0;
+  for (std::uint32_t p = 0; p < s.mesh.patch_count(); ++p) {
+    const std::string& name = s.mesh.surface_names[s.mesh.surface({p})];
+    const Vec3 c = s.mesh.centroid({p});
+    if (name == "floor") {
+      // Outside a block, within 40 mm of its base: contact shadows, penumbrae.
+      const double d = std::min(footprint_distance(c.x, c.z, kShortBlock),
+                                footprint_distance(c.x, c.z, kTallBlock));
+      if (d > 0 && d < 40) shadow_area += s.mesh.area({p}), ++shadow_count;
+    }
+    if (name == "back" && c.x > 180 && c.x < 380 && c.y > 300 && c.y < 450)
+      wall_area += s.mesh.area({p}), ++wall_count;
+  }
+  ASSERT_GT(shadow_count, 0);
+  ASSERT_GT(wall_count, 0);
+  const double shadow_mean = shadow_area / shadow_count, wall_mean = wall_area / wall_count;
+  EXPECT_LT(shadow_mean, 0.5 * wall_mean) << shadow_mean << " mm^2 against " << wall_mean;
+}
+
+TEST(Adaptive, MeshIsConformingWithinEverySurface) {
+  const SceneSolution s = adaptive_cornell(3000);
+  const mesh::PatchMesh& m = s.mesh;
+  // Every edge has one patch (outline) or two; no vertex of a surface lies
+  // inside an edge of that surface (a T-junction).
+  std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+  std::map<std::uint32_t, std::set<std::uint32_t>> vertices_of_surface;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const auto c = m.corners({p});
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = c[k].index, b = c[(k + 1) % 3].index;
+      ++uses[{std::min(a, b), std::max(a, b)}];
+      vertices_of_surface[m.surface({p})].insert(a);
+    }
+  }
+  for (const auto& [edge, count] : uses) ASSERT_LE(count, 2);
+  std::size_t t_junctions = 0;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const auto c = m.corners({p});
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 a = m.position(c[k]), b = m.position(c[(k + 1) % 3]);
+      const double len = length(b - a);
+      for (std::uint32_t v : vertices_of_surface[m.surface({p})]) {
+        if (v == c[k].index || v == c[(k + 1) % 3].index) continue;
+        const Vec3 x = m.position({v});
+        const double t = dot(x - a, b - a) / (len * len);
+        if (t <= 1e-9 || t >= 1 - 1e-9) continue;
+        if (length(a + (b - a) * t - x) < 1e-6 * len) ++t_junctions;
+      }
+    }
+  }
+  EXPECT_EQ(t_junctions, 0u);
+}
+
+TEST(Adaptive, BeatsItsStartMeshAgainstTheReference) {
+  const mesh::Scene scene = mesh::cornell_box();
+  const auto points = bench_points(scene, 48, 7);
+  const auto reference = estimate_radiosity(scene, points, {.samples = 2048});
+  BenchResult start, adaptive;
+  measure_error(solve_scene(scene, {.mesh = {.max_edge = scene.bounds().diagonal() / 10}}).mesh,
+                points, reference, start);
+  const SceneSolution s = adaptive_cornell(5000);
+  measure_error(s.mesh, points, reference, adaptive);
+  // The reference's own noise at 2,048 paths is about 0.7% RMS of the mean.
+  EXPECT_LT(adaptive.rms_error, 0.75 * start.rms_error)
+      << adaptive.rms_error << " against " << start.rms_error;
+  EXPECT_LE(s.mesh.patch_count(), 5000u);
+}
+
+TEST(Adaptive, ClosedFurnaceIsEvenSoNothingIsRefined) {
+  const SceneSolution s =
+      solve_scene(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
+                  {.form_factors = {.method = FormFactorMethod::Analytic},
+                   .solve = {.tolerance = 1e-8},
+                   .adaptive = {.enabled = true, .variation = 0.02, .start_edge = 0.3}});
+  EXPECT_EQ(s.adaptive_passes.size(), 1u);
+  EXPECT_EQ(s.adaptive_passes.front().marked, 0u);
+  for (std::uint32_t p = 0; p < s.mesh.patch_count(); ++p)
+    EXPECT_NEAR(s.mesh.radiosity({p})[0], 2.0, 0.01);
+}
+
+TEST(Adaptive, PlanKeepsToTheBudgetWorstFirst) {
+  const SceneSolution s = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 120}});
+  const std::vector<double> variation = lighting_variation(s.mesh);
+  const std::vector<double> target(s.mesh.patch_count(), 120.0);
+  const std::size_t n = s.mesh.patch_count();
+  const RefinementPlan plan =
+      plan_refinement(s.mesh, target, {.variation = 0.01, .max_patches = n + 30}, 1.0);
+  EXPECT_EQ(plan.marked, 10u);
+  double smallest_marked = INFINITY, largest_unmarked = 0;
+  for (std::size_t p = 0; p < n; ++p) {
+    if (plan.target[p] < 120)
+      smallest_marked = std::min(smallest_marked, variation[p]);
+    else
+      largest_unmarked = std::max(largest_unmarked, variation[p]);
+  }
+  EXPECT_GE(smallest_marked, largest_unmarked);
+  // No refinement below the minimum edge.
+  EXPECT_EQ(plan_refinement(s.mesh, target, {.variation = 0.01}, 100.0).marked, 0u);
+}
+
+TEST(Adaptive, CarriesTheSolutionOverSurfaceBySurface) {
+  const mesh::Scene scene = mesh::cornell_box();
+  const SceneSolution coarse = solve_scene(scene, {.mesh = {.max_edge = 150}});
+  const mesh::PatchMesh fine = mesh::mesh_scene(scene, {.max_edge = 60});
+  const std::vector<Rgb> carried = carry_radiosity(coarse.mesh, fine);
+  ASSERT_EQ(carried.size(), fine.patch_count());
+  // Each value is one of its own surface's coarse values (never another surface's).
+  for (std::uint32_t p = 0; p < fine.patch_count(); ++p) {
+    bool found = false;
+    for (std::uint32_t q = 0; q < coarse.mesh.patch_count() && !found; ++q)
+      found = coarse.mesh.surface({q}) == fine.surface({p}) &&
+              coarse.mesh.radiosity({q})[0] == carried[p][0];
+    EXPECT_TRUE(found) << p;
+  }
+}
+
+}  // namespace
+}  // namespace rad
