@@ -63,6 +63,7 @@ struct SolveArgs {
   double epsilon = HierarchicalOptions{}.epsilon;
   double min_area = HierarchicalOptions{}.min_area;
   int hemicube_resolution = 64;
+  std::size_t block_size = SolveOptions{}.block_size;
   int threads = 0;
   std::uint64_t seed = 1;
   bool adaptive = false;
@@ -168,6 +169,8 @@ int run_solve(const SolveArgs& args) {
   if (args.samples < 1 || args.samples > 1024)
     throw InputError("--samples", "must be between 1 and 1024");
   if (args.max_edge < 0) throw InputError("--max-edge", "must be positive");
+  if (args.block_size < 1 || args.block_size > 65536)
+    throw InputError("--block-size", "must be between 1 and 65536");
   if (!(args.epsilon > 0) || !(args.min_area > 0) || args.min_area >= 1)
     throw InputError("--epsilon",
                      "--epsilon and --min-area must be positive (and --min-area below 1)");
@@ -194,22 +197,22 @@ int run_solve(const SolveArgs& args) {
   for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
 
   SceneSolution solution = [&] {
-    SceneSolution s =
-        solve_scene(scene,
-                    {.mesh = {.max_edge = args.max_edge},
-                     .form_factors = {.method = parse_form_factor_method(args.form_factors),
-                                      .hemicube_resolution = args.hemicube_resolution,
-                                      .samples = args.samples,
-                                      .seed = args.seed},
-                     .solve = {.solver = solver, .tolerance = args.tolerance},
-                     .hierarchical = {.epsilon = args.epsilon, .min_area = args.min_area},
-                     .adaptive = {.enabled = args.adaptive,
-                                  .variation = args.variation,
-                                  .max_patches = args.max_patches,
-                                  .max_passes = args.max_passes,
-                                  .start_edge = args.max_edge,
-                                  .min_edge = args.min_edge}},
-                    [&](std::string_view stage, double f) { bar.update(stage, f); });
+    SceneSolution s = solve_scene(
+        scene,
+        {.mesh = {.max_edge = args.max_edge},
+         .form_factors = {.method = parse_form_factor_method(args.form_factors),
+                          .hemicube_resolution = args.hemicube_resolution,
+                          .samples = args.samples,
+                          .seed = args.seed},
+         .solve = {.solver = solver, .tolerance = args.tolerance, .block_size = args.block_size},
+         .hierarchical = {.epsilon = args.epsilon, .min_area = args.min_area},
+         .adaptive = {.enabled = args.adaptive,
+                      .variation = args.variation,
+                      .max_patches = args.max_patches,
+                      .max_passes = args.max_passes,
+                      .start_edge = args.max_edge,
+                      .min_edge = args.min_edge}},
+        [&](std::string_view stage, double f) { bar.update(stage, f); });
     bar.clear();
     return s;
   }();
@@ -504,6 +507,10 @@ int main(int argc, char** argv) {
   solve_cmd
       ->add_option("--hemicube-res", solve.hemicube_resolution,
                    "Hemicube pixels along the top face")
+      ->capture_default_str();
+  solve_cmd
+      ->add_option("--block-size", solve.block_size,
+                   "Block Gauss-Seidel: patches per block (rows of a block run in parallel)")
       ->capture_default_str();
   solve_cmd->add_option("--threads", solve.threads,
                         "Worker threads (default: all cores); results do not depend on it");

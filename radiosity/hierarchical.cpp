@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <numbers>
 
 #include "mesh/mesher.h"
 #include "parallel/threading.h"
@@ -25,13 +26,52 @@ struct Element {
   std::int32_t parent = -1, first_child = -1;  // four children, contiguous
   Rgb rho, emission;
   Rgb radiosity;  // at this level (area mean of its leaves after pull)
-  Rgb gathered;   // rho * sum over its links of F B, this sweep
+  Rgb gathered;   // sum over its links of F B this sweep (before reflection)
 };
+
+// Clusters (Smits, Arvo & Greenberg 1994; Sillion 1995): a bounding-volume
+// hierarchy over the top elements, so that the first links join groups of
+// polygons rather than every pair of them. A cluster exchanges light as an
+// isotropic volume: its projected area in any direction is A / 4 (Cauchy's
+// mean projection of a surface of area A), and what it gathers reaches all
+// its members alike.
+struct Cluster {
+  Vec3 center;
+  double radius = 0;  // of the bounding sphere around the box
+  double area = 0;
+  std::uint32_t begin = 0, end = 0;  // its top elements: order_[begin, end)
+  std::int32_t first_child = -1;     // two sub-clusters; -1: its children are the elements
+  std::int32_t second_child = -1;
+  Rgb radiosity;         // area mean of its members
+  Rgb gathered;          // like Element::gathered
+  double brightest = 0;  // largest channel of any member's radiosity
+};
+
+// Link ends: an element index, or a cluster index with this bit set.
+constexpr std::uint32_t kClusterBit = 0x80000000u;
+bool is_cluster(std::uint32_t node) {
+  return (node & kClusterBit) != 0;
+}
+
+constexpr std::uint32_t kNoSamples = 0xffffffffu;
+constexpr int kMaxClusterSamples = 8;
 
 struct Link {
   std::uint32_t receiver, source;
   float form_factor;  // unoccluded point-to-triangle factor times visibility
   float visibility;   // fraction of unblocked rays
+  // From a source cluster: its sampled members (MemberSamples), kNoSamples
+  // otherwise.
+  std::uint32_t samples = kNoSamples;
+};
+
+// The Monte Carlo terms of a cluster-source link: F_RS B_S is estimated as
+// sum_k weight_k B(member_k), each member's own radiosity, so a bright
+// member is not averaged with dark ones and a member facing away weighs 0.
+struct MemberSamples {
+  std::array<std::uint32_t, kMaxClusterSamples> member{};
+  std::array<float, kMaxClusterSamples> weight{};
+  int count = 0;
 };
 
 class Hierarchy {
@@ -60,8 +100,31 @@ class Hierarchy {
   std::size_t link_count() const { return links_.size(); }
   std::uint64_t rays() const { return rays_cast_; }
 
-  // Initial links: every pair of top elements that face each other.
+  std::size_t cluster_count() const { return clusters_.size(); }
+
+  // Initial links. With clusters, one self-link of the root cluster, which
+  // the first refinement opens level by level where the oracle asks;
+  // without, every pair of top elements that face each other (quadratic in
+  // the number of input polygons).
   void link_top_level() {
+    if (options_.clusters && top_count_ > 1) {
+      order_.resize(top_count_);
+      for (std::uint32_t i = 0; i < top_count_; ++i) order_[i] = i;
+      // Emitters and reflectors in separate subtrees under the root: a source
+      // cluster sends its members' area-mean radiosity, and a light averaged
+      // with the walls around it would reach the room diluted (measured:
+      // Cornell floor 14% too dark).
+      const auto emitters_end =
+          std::stable_partition(order_.begin(), order_.end(),
+                                [&](std::uint32_t i) { return elements_[i].emission.max() > 0; });
+      build_cluster(0, static_cast<std::uint32_t>(top_count_),
+                    static_cast<std::uint32_t>(emitters_end - order_.begin()));
+      area_prefix_.assign(top_count_ + 1, 0.0);
+      for (std::size_t k = 0; k < top_count_; ++k)
+        area_prefix_[k + 1] = area_prefix_[k] + elements_[order_[k]].area;
+      links_ = {{kClusterBit, kClusterBit, 0.0f, 1.0f, kNoSamples}};
+      return;
+    }
     std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
     for (std::uint32_t i = 0; i < top_count_; ++i)
       for (std::uint32_t j = 0; j < top_count_; ++j)
@@ -90,13 +153,18 @@ class Hierarchy {
           continue;
         }
         ++refined;
+        if (split[k] == 3) {  // a cluster's self-link: every ordered pair of its children
+          const std::vector<std::uint32_t> children = children_of(l.receiver);
+          for (std::uint32_t a : children)
+            for (std::uint32_t b : children)
+              if (a != b ? pair_may_exchange(a, b) : is_cluster(a)) pairs.push_back({a, b});
+          continue;
+        }
         const std::uint32_t parent = split[k] == 1 ? l.receiver : l.source;
-        subdivide(parent);
-        for (int c = 0; c < 4; ++c) {
-          const std::uint32_t child = static_cast<std::uint32_t>(elements_[parent].first_child + c);
+        for (std::uint32_t child : children_of(parent)) {
           const std::uint32_t r = split[k] == 1 ? child : l.receiver,
                               s = split[k] == 1 ? l.source : child;
-          if (facing(r, s)) pairs.push_back({r, s});
+          if (pair_may_exchange(r, s)) pairs.push_back({r, s});
         }
       }
       current = make_links(pairs);
@@ -106,28 +174,43 @@ class Hierarchy {
       return a.receiver != b.receiver ? a.receiver < b.receiver : a.source < b.source;
     });
     links_.swap(next);
+    // Keep the member samples of the surviving links only.
+    std::vector<MemberSamples> kept;
+    for (Link& l : links_) {
+      if (l.samples == kNoSamples) continue;
+      kept.push_back(samples_[l.samples]);
+      l.samples = static_cast<std::uint32_t>(kept.size() - 1);
+    }
+    samples_.swap(kept);
     return refined;
   }
 
   // Gather over links, then push-pull; Jacobi over elements. Returns the
   // relative change of reflected power.
   double sweep() {
-    // Offsets of each receiver's links.
-    std::vector<std::size_t> start(elements_.size() + 1, 0);
-    for (const Link& l : links_) ++start[l.receiver + 1];
-    for (std::size_t i = 0; i < elements_.size(); ++i) start[i + 1] += start[i];
-    parallel::for_each_index(elements_.size(), 64, [&](std::size_t i) {
+    // Offsets of each receiver's links; nodes numbered elements first, then
+    // clusters (the links' sort order).
+    const std::size_t nodes = elements_.size() + clusters_.size();
+    auto dense = [&](std::uint32_t node) {
+      return is_cluster(node) ? elements_.size() + (node & ~kClusterBit) : node;
+    };
+    std::vector<std::size_t> start(nodes + 1, 0);
+    for (const Link& l : links_) ++start[dense(l.receiver) + 1];
+    for (std::size_t i = 0; i < nodes; ++i) start[i + 1] += start[i];
+    parallel::for_each_index(nodes, 64, [&](std::size_t i) {
       Rgb g;
-      for (std::size_t k = start[i]; k < start[i + 1]; ++k) {
-        const Link& l = links_[k];
-        const Rgb& b = elements_[l.source].radiosity;
-        for (int c = 0; c < 3; ++c) g[c] += l.form_factor * b[c];
-      }
-      for (int c = 0; c < 3; ++c) g[c] *= elements_[i].rho[c];
-      elements_[i].gathered = g;
+      for (std::size_t k = start[i]; k < start[i + 1]; ++k) g = g + transfer(links_[k]);
+      if (i < elements_.size())
+        elements_[i].gathered = g;
+      else
+        clusters_[i - elements_.size()].gathered = g;
     });
     double change = 0, power = 0;
-    for (std::uint32_t root = 0; root < top_count_; ++root) push_pull(root, Rgb{}, change, power);
+    if (!clusters_.empty()) {
+      cluster_push_pull(0, Rgb{}, change, power);
+    } else {
+      for (std::uint32_t root = 0; root < top_count_; ++root) push_pull(root, Rgb{}, change, power);
+    }
     return emitted_ > 0 ? change / std::max(power, emitted_) : 0;
   }
 
@@ -147,18 +230,195 @@ class Hierarchy {
            partly_in_front(q.normal, q.triangle[0], p.triangle, tol);
   }
 
+  // Median split of order_[begin, end) along the longest axis of the
+  // centroids' box, down to at most four elements per cluster; or at
+  // `split` where that lies inside the range.
+  std::uint32_t build_cluster(std::uint32_t begin, std::uint32_t end, std::uint32_t split = 0) {
+    const std::uint32_t index = static_cast<std::uint32_t>(clusters_.size());
+    clusters_.emplace_back();
+    Box3 box, centroids;
+    double area = 0;
+    Rgb power;
+    for (std::uint32_t k = begin; k < end; ++k) {
+      const Element& e = elements_[order_[k]];
+      for (const Vec3& v : e.triangle) box.extend(v);
+      centroids.extend(e.centroid);
+      area += e.area;
+      power = power + e.emission * e.area;
+    }
+    Cluster c;
+    c.center = box.center();
+    c.radius = 0.5 * box.diagonal();
+    c.area = area;
+    c.begin = begin;
+    c.end = end;
+    c.radiosity = area > 0 ? power * (1.0 / area) : Rgb{};
+    for (std::uint32_t k = begin; k < end; ++k)
+      c.brightest = std::max(c.brightest, elements_[order_[k]].emission.max());
+    if (split > begin && split < end) {
+      clusters_[index] = c;
+      const std::uint32_t left = build_cluster(begin, split);
+      const std::uint32_t right = build_cluster(split, end);
+      clusters_[index].first_child = static_cast<std::int32_t>(left);
+      clusters_[index].second_child = static_cast<std::int32_t>(right);
+    } else if (end - begin > 4) {
+      const Vec3 extent = centroids.hi - centroids.lo;
+      const int axis =
+          extent.x >= extent.y && extent.x >= extent.z ? 0 : (extent.y >= extent.z ? 1 : 2);
+      const std::uint32_t middle = begin + (end - begin) / 2;
+      // Ties broken by index: the tree is a function of the input alone.
+      std::nth_element(order_.begin() + begin, order_.begin() + middle, order_.begin() + end,
+                       [&](std::uint32_t a, std::uint32_t b) {
+                         const double ca = elements_[a].centroid[axis],
+                                      cb = elements_[b].centroid[axis];
+                         return ca != cb ? ca < cb : a < b;
+                       });
+      clusters_[index] = c;
+      const std::uint32_t left = build_cluster(begin, middle);
+      const std::uint32_t right = build_cluster(middle, end);
+      clusters_[index].first_child = static_cast<std::int32_t>(left);
+      clusters_[index].second_child = static_cast<std::int32_t>(right);
+    } else {
+      clusters_[index] = c;
+    }
+    return index;
+  }
+
+  // What a link end opens into: an element's four children (subdividing it
+  // on first use), a cluster's two sub-clusters or its elements.
+  std::vector<std::uint32_t> children_of(std::uint32_t node) {
+    std::vector<std::uint32_t> out;
+    if (!is_cluster(node)) {
+      subdivide(node);
+      for (int c = 0; c < 4; ++c)
+        out.push_back(static_cast<std::uint32_t>(elements_[node].first_child + c));
+      return out;
+    }
+    const Cluster& c = clusters_[node & ~kClusterBit];
+    if (c.first_child >= 0) {
+      out.push_back(static_cast<std::uint32_t>(c.first_child) | kClusterBit);
+      out.push_back(static_cast<std::uint32_t>(c.second_child) | kClusterBit);
+    } else {
+      for (std::uint32_t k = c.begin; k < c.end; ++k) out.push_back(order_[k]);
+    }
+    return out;
+  }
+  bool pair_may_exchange(std::uint32_t r, std::uint32_t s) const {
+    if (is_cluster(r) || is_cluster(s)) return true;  // culled by the link's factor instead
+    return r != s && facing(r, s);
+  }
+
+  const Rgb& radiosity_of(std::uint32_t node) const {
+    return is_cluster(node) ? clusters_[node & ~kClusterBit].radiosity : elements_[node].radiosity;
+  }
+  double area_of(std::uint32_t node) const {
+    return is_cluster(node) ? clusters_[node & ~kClusterBit].area : elements_[node].area;
+  }
+  Vec3 center_of(std::uint32_t node) const {
+    return is_cluster(node) ? clusters_[node & ~kClusterBit].center : elements_[node].centroid;
+  }
+  double radius_of(std::uint32_t node) const {
+    if (is_cluster(node)) return clusters_[node & ~kClusterBit].radius;
+    const Element& e = elements_[node];
+    double r = 0;
+    for (const Vec3& v : e.triangle) r = std::max(r, length(v - e.centroid));
+    return r;
+  }
+  // A point on the node's surfaces (a cluster's members chosen by area) and
+  // the normal there.
+  Vec3 surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal,
+                     std::uint32_t& element) const {
+    element = node;
+    if (is_cluster(node)) {
+      const Cluster& c = clusters_[node & ~kClusterBit];
+      const double u =
+          area_prefix_[c.begin] + rng.next() * (area_prefix_[c.end] - area_prefix_[c.begin]);
+      const auto k =
+          std::upper_bound(area_prefix_.begin() + c.begin + 1, area_prefix_.begin() + c.end, u) -
+          area_prefix_.begin() - 1;
+      element = order_[static_cast<std::size_t>(k)];
+    }
+    const Element& e = elements_[element];
+    normal = e.normal;
+    const double a = rng.next(), b = rng.next();
+    return sample_triangle(e.triangle, a, b);
+  }
+
   // Links for the pairs, in parallel; each a function of its pair only.
   std::vector<Link> make_links(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& pairs) {
     std::vector<Link> links(pairs.size());
+    std::vector<MemberSamples> samples(pairs.size());
     parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) {
-      links[k] = make_link(pairs[k].first, pairs[k].second);
+      links[k] = make_link(pairs[k].first, pairs[k].second, samples[k]);
     });
+    for (std::size_t k = 0; k < links.size(); ++k) {
+      if (samples[k].count == 0) continue;
+      links[k].samples = static_cast<std::uint32_t>(samples_.size());
+      samples_.push_back(samples[k]);
+    }
     rays_cast_ += static_cast<std::uint64_t>(pairs.size()) *
                   static_cast<std::uint64_t>(std::max(1, options_.visibility_rays));
     return links;
   }
 
-  Link make_link(std::uint32_t r, std::uint32_t s) const {
+  // A link with a cluster end: Monte Carlo estimate of the area-to-area
+  // factor over the members, F_RS = A_S E[cos_r cos_s V / (pi r^2)] with one
+  // point uniform (by area) on each end, at most 1. It needs no isotropic
+  // cluster model (a wall's cluster facing the receiver would be four times
+  // too dark as A / 4), and members facing away contribute nothing. Only
+  // used for ends far apart for their size: choose_split opens near ones.
+  Link make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
+    SampleStream rng(options_.seed, r, static_cast<std::uint64_t>(s) + 1);
+    const int n = std::clamp(options_.visibility_rays, 1, kMaxClusterSamples);
+    double sum = 0;
+    int facing_pairs = 0, open = 0;
+    for (int k = 0; k < n; ++k) {
+      Vec3 na, nb;
+      std::uint32_t member = 0;
+      const Vec3 a = surface_point(r, rng, na, member);
+      const Vec3 b = surface_point(s, rng, nb, member);
+      const Vec3 d = b - a;
+      const double r2 = dot(d, d);
+      if (!(r2 > 0)) continue;
+      const double inv = 1 / std::sqrt(r2);
+      const double cos_a = dot(na, d) * inv, cos_b = -dot(nb, d) * inv;
+      if (cos_a <= 0 || cos_b <= 0) continue;
+      ++facing_pairs;
+      if (rays_.occluded(a + na * rays_.offset(), b + nb * rays_.offset())) continue;
+      ++open;
+      const double term = cos_a * cos_b / (std::numbers::pi * r2);
+      sum += term;
+      if (is_cluster(s)) {
+        members.member[members.count] = member;
+        members.weight[members.count] = static_cast<float>(area_of(s) * term / n);
+        ++members.count;
+      }
+    }
+    // At most 1: scale the member weights alike.
+    const double f = area_of(s) * sum / n, scale = f > 1 ? 1 / f : 1.0;
+    for (int k = 0; k < members.count; ++k) members.weight[k] *= static_cast<float>(scale);
+    const float v = facing_pairs > 0 ? static_cast<float>(open) / facing_pairs : 0.0f;
+    return {r, s, static_cast<float>(f * scale), v};
+  }
+
+  // F B of a link: the source's radiosity, or its sampled members'.
+  Rgb transfer(const Link& l) const {
+    Rgb t;
+    if (l.samples == kNoSamples) {
+      const Rgb& b = radiosity_of(l.source);
+      for (int c = 0; c < 3; ++c) t[c] = l.form_factor * b[c];
+      return t;
+    }
+    const MemberSamples& m = samples_[l.samples];
+    for (int k = 0; k < m.count; ++k) {
+      const Rgb& b = elements_[m.member[k]].radiosity;
+      for (int c = 0; c < 3; ++c) t[c] += m.weight[k] * b[c];
+    }
+    return t;
+  }
+
+  Link make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
+    if (is_cluster(r) || is_cluster(s)) return make_cluster_link(r, s, members);
     const Element& R = elements_[r];
     const Element& S = elements_[s];
     // Lambert's formula (exact inner integral) averaged by quadrature over
@@ -183,8 +443,10 @@ class Hierarchy {
     return {r, s, static_cast<float>(f) * v, v};
   }
 
-  // 0: keep; 1: split the receiver; 2: split the source.
+  // 0: keep; 1: split the receiver; 2: split the source; 3: open a
+  // cluster's self-link.
   int choose_split(const Link& l) const {
+    if (is_cluster(l.receiver) || is_cluster(l.source)) return choose_cluster_split(l);
     const Element& R = elements_[l.receiver];
     const Element& S = elements_[l.source];
     const double source = std::max(S.radiosity.max(), S.emission.max());
@@ -201,6 +463,34 @@ class Hierarchy {
     const bool can_r = R.area > min_area, can_s = S.area > min_area;
     if (!can_r && !can_s) return 0;
     if (can_r && (!can_s || R.area >= S.area)) return 1;
+    return 2;
+  }
+
+  // Links with a cluster end open a cluster, never an element: elements are
+  // only subdivided for element-to-element links, where the factor is
+  // computed exactly. Clusters only send: a cluster receiver would hand the
+  // same light to members facing every way (measured: Cornell box surfaces
+  // 10-16% off the full solve), so it always opens, and every element
+  // gathers from source clusters. Near sources always open (the sampled
+  // factor is noisy there and the kernel's 1/r^2 unbounded); far ones by BF
+  // refinement as for elements.
+  int choose_cluster_split(const Link& l) const {
+    if (l.receiver == l.source) return 3;
+    if (is_cluster(l.receiver)) return 1;
+    const double rr = radius_of(l.receiver), rs = radius_of(l.source);
+    const double distance = length(center_of(l.source) - center_of(l.receiver));
+    const bool near = distance < 2 * (rr + rs);
+    if (!near) {
+      // A bound, not the sampled estimate: deciding on the estimate keeps
+      // the links whose few samples came out low and refines the high ones,
+      // a bias toward dark (measured: furnace 1% low). The kernel is at
+      // most 1 / (pi d^2) with d the gap between the bounding spheres.
+      const double gap = distance - rr - rs;
+      const double bound = std::min(1.0, area_of(l.source) / (std::numbers::pi * gap * gap));
+      const double transported =
+          area_of(l.receiver) * bound * clusters_[l.source & ~kClusterBit].brightest;
+      if (!(transported > options_.epsilon * emitted_)) return 0;
+    }
     return 2;
   }
 
@@ -231,7 +521,7 @@ class Hierarchy {
     const Rgb here = down + el.gathered;
     Rgb up;
     if (el.first_child < 0) {
-      up = el.emission + here;
+      for (int c = 0; c < 3; ++c) up[c] = el.emission[c] + el.rho[c] * here[c];
     } else {
       for (int c = 0; c < 4; ++c) {
         const Rgb child = push_pull(static_cast<std::uint32_t>(elements_[e].first_child + c), here,
@@ -248,8 +538,39 @@ class Hierarchy {
     return up;
   }
 
+  // The same for a cluster: its gathered light goes to every member, its
+  // radiosity is their area mean.
+  Rgb cluster_push_pull(std::uint32_t index, Rgb down, double& change, double& power) {
+    const Cluster c = clusters_[index];
+    const Rgb here = down + c.gathered;
+    Rgb up;
+    double brightest = 0;
+    if (c.first_child >= 0) {
+      for (std::int32_t child : {c.first_child, c.second_child}) {
+        up = up + cluster_push_pull(static_cast<std::uint32_t>(child), here, change, power) *
+                      clusters_[static_cast<std::size_t>(child)].area;
+        brightest = std::max(brightest, clusters_[static_cast<std::size_t>(child)].brightest);
+      }
+    } else {
+      for (std::uint32_t k = c.begin; k < c.end; ++k) {
+        const Rgb member = push_pull(order_[k], here, change, power);
+        up = up + member * elements_[order_[k]].area;
+        brightest =
+            std::max(brightest, std::max(member.max(), elements_[order_[k]].emission.max()));
+      }
+    }
+    if (c.area > 0) up = up * (1.0 / c.area);
+    clusters_[index].radiosity = up;
+    clusters_[index].brightest = brightest;
+    return up;
+  }
+
   const RayCaster& rays_;
   HierarchicalOptions options_;
+  std::vector<Cluster> clusters_;
+  std::vector<std::uint32_t> order_;    // top elements in cluster order
+  std::vector<double> area_prefix_;     // prefix sums of their areas
+  std::vector<MemberSamples> samples_;  // of the cluster-source links
   std::vector<Element> elements_;
   std::vector<Link> links_;
   std::size_t top_count_ = 0;
@@ -312,6 +633,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalO
   average_vertex_radiosity(out);
   if (stats) {
     stats->top_elements = h.top_count();
+    stats->clusters = h.cluster_count();
     stats->elements = h.elements().size();
     stats->leaves = leaves.size();
     stats->links = h.link_count();

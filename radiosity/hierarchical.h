@@ -27,12 +27,15 @@ struct HierarchicalOptions {
   double top_edge = 0;
   int visibility_rays = 4;  // per link, between jittered points
   int refine_passes = 6;    // refine-solve passes at most
+  // Clusters above the top elements (Smits 1994, Sillion 1995): the first
+  // links join groups of polygons, not every pair of them.
+  bool clusters = true;
   double tolerance = 1e-5;  // of the gather iterations (relative change of power)
   std::uint64_t seed = 1;
 };
 
 struct HierarchicalStats {
-  std::size_t top_elements = 0, elements = 0, leaves = 0, links = 0;
+  std::size_t top_elements = 0, clusters = 0, elements = 0, leaves = 0, links = 0;
   std::uint64_t rays = 0;
   int passes = 0;
   long long iterations = 0;  // gather + push-pull sweeps, all passes

@@ -35,7 +35,9 @@ TEST(TriangleLocator, AgreesWithBruteForce) {
     const auto hit = locator.nearest(p, [&](std::uint32_t i) { return !odd_only || i % 2 == 1; });
     ASSERT_GE(hit.triangle, 0);
     EXPECT_DOUBLE_EQ(hit.distance, best) << q;
-    if (odd_only) EXPECT_EQ(hit.triangle % 2, 1);
+    if (odd_only) {
+      EXPECT_EQ(hit.triangle % 2, 1);
+    }
   }
 }
 

@@ -62,7 +62,7 @@ TEST(Hierarchical, AgreesWithTheFullSolveOnTheCornellBox) {
     for (int k = 0; k < 3; ++k) {
       const double diff = std::fabs(hier.at(name)[k] - rgb[k]) / rgb[k];
       worst = std::max(worst, diff);
-      EXPECT_LT(diff, 0.06) << name << " channel " << k;  // measured 5.0e-2
+      EXPECT_LT(diff, 0.06) << name << " channel " << k;  // measured 5.1e-2
     }
   }
   std::printf(
@@ -85,6 +85,57 @@ TEST(Hierarchical, LinksGrowAboutLinearlyWithLeaves) {
                        std::log(counts.back().first / counts.front().first);
   EXPECT_GT(counts.back().first, 4 * counts.front().first);
   EXPECT_LT(slope, 1.5) << "links grow like leaves^" << slope;
+}
+
+// Many input polygons: two facing walls of separate tiles, one wall
+// emitting. Without clusters the first links join every facing pair of
+// tiles; with clusters far groups of tiles exchange light as groups.
+mesh::Scene tiled_walls(int tiles) {
+  mesh::Scene scene;
+  const std::uint32_t emitter = test::add_material(scene, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}, "lamp");
+  const std::uint32_t wall = test::add_material(scene, {{0.5, 0.5, 0.5}}, {}, "wall");
+  const double pitch = 4.0 / tiles, size = 0.75 * pitch;
+  for (int i = 0; i < tiles; ++i)
+    for (int j = 0; j < tiles; ++j) {
+      const double x = i * pitch, y = j * pitch;
+      const std::string name = std::to_string(i) + "_" + std::to_string(j);
+      test::add_polygon(scene,
+                        {{x, y, 0}, {x + size, y, 0}, {x + size, y + size, 0}, {x, y + size, 0}},
+                        emitter, "lamp" + name);
+      test::add_polygon(scene,
+                        {{x, y, 1}, {x, y + size, 1}, {x + size, y + size, 1}, {x + size, y, 1}},
+                        wall, "wall" + name);
+    }
+  return scene;
+}
+
+TEST(Hierarchical, ClustersAvoidQuadraticInitialLinks) {
+  const mesh::Scene scene = tiled_walls(16);  // 512 tiles, 2 triangles each
+  const double size = 0.75 * 4.0 / 16;
+  HierarchicalStats clustered, flat;
+  const HierarchicalOptions options{.epsilon = 1e-4, .min_area = 1e-4, .top_edge = 2 * size};
+  const mesh::PatchMesh with = solve_hierarchical(scene, options, &clustered);
+  HierarchicalOptions no_clusters = options;
+  no_clusters.clusters = false;
+  solve_hierarchical(scene, no_clusters, &flat);
+  std::printf("[ measured ] %zu top elements: %zu links with clusters, %zu without\n",
+              clustered.top_elements, clustered.links, flat.links);
+  EXPECT_GT(clustered.clusters, 0u);
+  EXPECT_LT(clustered.links, flat.links / 3);
+  // Against the full-matrix solve of the same tiles (analytic factors).
+  const auto full = test::surface_means(
+      solve_scene(scene, {.mesh = {.max_edge = size},
+                          .form_factors = {.method = FormFactorMethod::Analytic}})
+          .mesh);
+  const auto hier = test::surface_means(with);
+  double full_wall = 0, hier_wall = 0;
+  int walls = 0;
+  for (const auto& [name, rgb] : full)
+    if (name.rfind("wall", 0) == 0) full_wall += rgb[0], hier_wall += hier.at(name)[0], ++walls;
+  ASSERT_EQ(walls, 16 * 16);
+  std::printf("[ measured ] mean wall radiosity / full solve's: %.4f\n", hier_wall / full_wall);
+  EXPECT_NEAR(hier_wall / full_wall, 1.0, 0.02)
+      << hier_wall / walls << " against " << full_wall / walls;
 }
 
 }  // namespace

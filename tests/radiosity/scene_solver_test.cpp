@@ -28,7 +28,9 @@ TEST(CornellBox, ColourBleedsFromTheSideWalls) {
   // Everything lit is finite and the light itself is brightest.
   const auto means = test::surface_means(s.mesh);
   for (const auto& [name, b] : means)
-    if (name != "light") EXPECT_LT(b.max(), means.at("light").max()) << name;
+    if (name != "light") {
+      EXPECT_LT(b.max(), means.at("light").max()) << name;
+    }
 }
 
 TEST(CornellBox, SameAnswerTranslatedFarFromTheOrigin) {
