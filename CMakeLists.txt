@@ -17,8 +17,11 @@ endif()
 option(RADIOSITY_BUILD_TESTS "Build the test suite" ON)
 option(RADIOSITY_TSAN "Build with ThreadSanitizer" OFF)
 if(RADIOSITY_TSAN)
-  add_compile_options(-fsanitize=thread -g)
+  # parallel/ switches to std::thread teams; Embree builds its BVH on one
+  # thread (its TBB is not instrumented either). See .ci/tsan.
+  add_compile_options(-fsanitize=thread -g -O1)
   add_link_options(-fsanitize=thread)
+  add_compile_definitions(RADIOSITY_EMBREE_DEVICE_CONFIG="threads=1")
 endif()
 
 # Order matters: CGAL's module path shadows OpenMesh and Eigen3 with Find

@@ -1,55 +1,8 @@
 #include "parallel/threading.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/global_control.h>
-#include <tbb/info.h>
-#include <tbb/parallel_for.h>
-#include <tbb/partitioner.h>
-
 #include <algorithm>
 
 namespace rad::parallel {
-
-int hardware_threads() {
-  return tbb::info::default_concurrency();
-}
-
-struct ThreadLimit::Impl {
-  std::unique_ptr<tbb::global_control> control;
-};
-
-ThreadLimit::ThreadLimit(int threads) : impl_(std::make_unique<Impl>()), threads_(threads) {
-  if (threads > 0) {
-    impl_->control = std::make_unique<tbb::global_control>(
-        tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
-  } else {
-    threads_ = hardware_threads();
-  }
-}
-
-ThreadLimit::~ThreadLimit() = default;
-
-int active_threads() {
-  return static_cast<int>(
-      tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
-}
-
-void for_chunks(std::size_t n, std::size_t grain,
-                const std::function<void(std::size_t, std::size_t)>& body) {
-  if (n == 0) return;
-  grain = std::max<std::size_t>(grain, 1);
-  const std::size_t chunks = (n + grain - 1) / grain;
-  // simple_partitioner with grain 1 over chunk indices: TBB never merges or
-  // splits our chunks, so their boundaries are fixed by (n, grain) alone.
-  tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, chunks, 1),
-      [&](const tbb::blocked_range<std::size_t>& range) {
-        for (std::size_t c = range.begin(); c != range.end(); ++c) {
-          body(c * grain, std::min(n, (c + 1) * grain));
-        }
-      },
-      tbb::simple_partitioner());
-}
 
 void for_each_index(std::size_t n, std::size_t grain,
                     const std::function<void(std::size_t)>& body) {

@@ -10,11 +10,12 @@
 
 namespace rad::parallel {
 
-// Number of hardware threads TBB would use without a limit.
+// Number of hardware threads used without a limit.
 int hardware_threads();
 
-// Limits TBB to `threads` workers for the lifetime of the object
-// (tbb::global_control). threads <= 0 keeps the hardware default.
+// Limits the engine to `threads` workers for the lifetime of the object
+// (tbb::global_control; the sanitizer backend keeps its own limit).
+// threads <= 0 keeps the hardware default.
 class ThreadLimit {
  public:
   explicit ThreadLimit(int threads);

@@ -34,7 +34,11 @@ struct RayCaster::Impl {
 
 RayCaster::RayCaster(const PatchSet& patches) : impl_(std::make_unique<Impl>()) {
   offset_ = 1e-5 * patches.scale;
+#ifdef RADIOSITY_EMBREE_DEVICE_CONFIG
+  impl_->device = rtcNewDevice(RADIOSITY_EMBREE_DEVICE_CONFIG);
+#else
   impl_->device = rtcNewDevice(nullptr);
+#endif
   if (!impl_->device) throw std::runtime_error("cannot create the Embree device");
   rtcSetDeviceErrorFunction(impl_->device, embree_error, &impl_->error);
   impl_->scene = rtcNewScene(impl_->device);

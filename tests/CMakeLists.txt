@@ -9,10 +9,19 @@ target_compile_definitions(test_support PUBLIC
   RADIOSITY_BINARY="$<TARGET_FILE:radiosity_cli>")
 
 # One executable per module, mirroring the libraries.
+# Under ThreadSanitizer (RADIOSITY_TSAN) only the modules with parallel
+# loops carry the "tsan" label; .ci/tsan builds and runs just those.
+set(RADIOSITY_TSAN_TESTS threading_test solver_test form_factor_test hierarchical_test
+  reference_test)
 function(radiosity_test name source)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE test_support GTest::gtest_main ${ARGN})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS "unit")
+  set(labels "unit")
+  if(RADIOSITY_TSAN AND name IN_LIST RADIOSITY_TSAN_TESTS)
+    set(labels "tsan")
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 600 PROPERTIES LABELS ${labels}
+    ENVIRONMENT "TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/.ci/tsan.supp second_deadlock_stack=1")
 endfunction()
 
 radiosity_test(threading_test parallel/threading_test.cpp rad::parallel)
