@@ -92,6 +92,9 @@ void expect_surface_factor(const mesh::Scene& scene, double max_edge, double ana
       estimates[0], seeds, mean, standard_error, analytic,
       std::fabs(estimates[0] - analytic) / analytic);
   EXPECT_NEAR(estimates[0], analytic, 0.01 * analytic);
+  // The 1e-3 target, on the estimator (mean of the seeds): measured
+  // 5e-5 (parallel) and 7e-4 (perpendicular).
+  EXPECT_NEAR(mean, analytic, 1e-3 * analytic);
   EXPECT_NEAR(mean, analytic, 4 * standard_error + 2e-4 * analytic)
       << "standard error " << standard_error;
 }
