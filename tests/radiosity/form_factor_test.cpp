@@ -126,6 +126,53 @@ TEST(FormFactors, AnalyticMethodReachesOneInTenThousandOrBetter) {
 // Coaxial unit disks one apart: F = (X - sqrt(X^2 - 4)) / 2 with X = 3,
 // 0.381966. The disks are 256-gons, whose area falls short of the disk's by
 // 1e-4, which bounds how close any method can come here.
+// Polygon-to-polygon form factor by Stokes' theorem (Sparrow 1963; Cohen &
+// Wallace eq. 4.13): F_12 = 1 / (2 pi A_1) * contour integrals of
+// ln r dx1 . dx2 over both outlines, here by 8-point Gauss-Legendre per
+// edge. Independent of any area quadrature; fine for separated polygons
+// (ln r is smooth there). Sign: the contours as given; callers take |F|.
+double contour_form_factor(const std::vector<Vec3>& a, const std::vector<Vec3>& b) {
+  static const double x[8] = {-0.9602898564975363, -0.7966664774136267, -0.5255324099163290,
+                              -0.1834346424956498, 0.1834346424956498,  0.5255324099163290,
+                              0.7966664774136267,  0.9602898564975363};
+  static const double w[8] = {0.1012285362903763, 0.2223810344533745, 0.3137066458778873,
+                              0.3626837833783620, 0.3626837833783620, 0.3137066458778873,
+                              0.2223810344533745, 0.1012285362903763};
+  double sum = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const Vec3 a0 = a[i], a1 = a[(i + 1) % a.size()], da = a1 - a0;
+    for (std::size_t j = 0; j < b.size(); ++j) {
+      const Vec3 b0 = b[j], b1 = b[(j + 1) % b.size()], db = b1 - b0;
+      double edge = 0;
+      for (int p = 0; p < 8; ++p)
+        for (int q = 0; q < 8; ++q) {
+          const Vec3 pa = a0 + da * (0.5 * (x[p] + 1)), pb = b0 + db * (0.5 * (x[q] + 1));
+          edge += w[p] * w[q] * std::log(length(pa - pb));
+        }
+      sum += 0.25 * edge * dot(da, db);
+    }
+  }
+  double area = 0;  // of polygon a (planar, any orientation)
+  Vec3 n{};
+  for (std::size_t i = 0; i < a.size(); ++i) n += cross(a[i], a[(i + 1) % a.size()]);
+  area = 0.5 * length(n);
+  return std::fabs(sum / (2 * kPi * area));
+}
+
+TEST(FormFactors, ContourReferenceMatchesTheClosedForms) {
+  const std::vector<Vec3> bottom = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  const std::vector<Vec3> top = {{0, 0, 1}, {0, 1, 1}, {1, 1, 1}, {1, 0, 1}};
+  EXPECT_NEAR(contour_form_factor(bottom, top), 0.199825, 2e-6);
+  std::vector<Vec3> disk_a, disk_b;
+  for (int k = 0; k < 1024; ++k) {
+    const double t = 2 * kPi * k / 1024;
+    disk_a.push_back({std::cos(t), std::sin(t), 0});
+    disk_b.push_back({std::cos(-t), std::sin(-t), 1});
+  }
+  // A 1024-gon's area is short of the disk's by 6.3e-6.
+  EXPECT_NEAR(contour_form_factor(disk_a, disk_b), (3 - std::sqrt(5.0)) / 2, 1e-5);
+}
+
 TEST(FormFactors, CoaxialDisks) {
   mesh::Scene s;
   s.source = "disks";
@@ -139,13 +186,18 @@ TEST(FormFactors, CoaxialDisks) {
   test::add_polygon(s, bottom, m, "bottom");
   test::add_polygon(s, top, m, "top");
   const double exact = (3 - std::sqrt(5.0)) / 2;
+  // The 256-gons the mesh represents, whose area falls short of the disks'
+  // by 1e-4: their own factor, by contour integration.
+  const double polygons = contour_form_factor(bottom, top);
   const double analytic = test::surface_form_factor(
       test::form_factors_of(s, 0.25, {.method = FormFactorMethod::Analytic}), 0, 1);
   const double sampled = test::surface_form_factor(test::form_factors_of(s, 0.25), 0, 1);
   std::printf(
-      "[ measured ] disks: analytic %.6f (error %.1e), raytrace %.6f (error %.1e), exact %.6f\n",
-      analytic, std::fabs(analytic - exact) / exact, sampled, std::fabs(sampled - exact) / exact,
-      exact);
+      "[ measured ] disks: analytic %.7f (error %.1e against the 256-gons' %.7f), raytrace %.6f "
+      "(error %.1e against the disks' %.6f)\n",
+      analytic, std::fabs(analytic - polygons) / polygons, polygons, sampled,
+      std::fabs(sampled - exact) / exact, exact);
+  EXPECT_NEAR(analytic, polygons, 1e-5 * polygons);
   EXPECT_NEAR(analytic, exact, 1e-4 * exact);
   EXPECT_NEAR(sampled, exact, 1e-3 * exact);
 }
