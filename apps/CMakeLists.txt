@@ -1,4 +1,4 @@
-add_executable(radiosity_cli radiosity.cpp progress_bar.cpp)
+add_executable(radiosity_cli radiosity.cpp commands.cpp progress_bar.cpp)
 set_target_properties(radiosity_cli PROPERTIES OUTPUT_NAME radiosity RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 target_link_libraries(radiosity_cli PRIVATE rad::radiosity rad::mesh rad::parallel fmt::fmt nlohmann_json::nlohmann_json)
 if(TARGET CLI11::CLI11)

@@ -63,8 +63,13 @@ TEST(Mesher, RespectsMaxEdgeAndAngleBound) {
 TEST(Mesher, NormalsFaceTheFrontSide) {
   const PatchMesh m = mesh_scene(cornell_box(), {.max_edge = 100});
   for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-    if (m.surface_names[m.surface({p})] == "floor") EXPECT_GT(m.normal({p}).y, 0.999);
-    if (m.surface_names[m.surface({p})] == "light") EXPECT_LT(m.normal({p}).y, -0.999);
+    const std::string& name = m.surface_names[m.surface({p})];
+    if (name == "floor") {
+      EXPECT_GT(m.normal({p}).y, 0.999);
+    }
+    if (name == "light") {
+      EXPECT_LT(m.normal({p}).y, -0.999);
+    }
   }
 }
 

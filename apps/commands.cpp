@@ -1,0 +1,369 @@
+#include "apps/commands.h"
+
+#include <sys/resource.h>
+
+#include <fmt/core.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "apps/progress_bar.h"
+#include "mesh/atomic_file.h"
+#include "mesh/input_error.h"
+#include "mesh/ply_io.h"
+#include "mesh/scene.h"
+#include "parallel/threading.h"
+#include "radiosity/bench.h"
+#include "radiosity/image_io.h"
+#include "radiosity/reference.h"
+#include "radiosity/render.h"
+#include "radiosity/shading.h"
+
+namespace rad::app {
+
+namespace {
+
+long long peak_memory_bytes() {
+  struct rusage usage {};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<long long>(usage.ru_maxrss) * 1024;  // Linux reports KiB
+}
+
+void check_extension(const std::string& path, std::initializer_list<const char*> allowed,
+                     const char* option) {
+  if (path.empty()) return;
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  for (const char* a : allowed)
+    if (ext == a) return;
+  std::string list;
+  for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
+  throw InputError(path, std::string(option) + " expects a file ending in " + list);
+}
+
+void check_outputs(const OutputArgs& o) {
+  check_extension(o.ply, {".ply"}, "-o");
+  check_extension(o.off, {".off"}, "--off");
+  check_extension(o.image, {".png", ".exr"}, "--image");
+  check_extension(o.report, {".json"}, "--report");
+  parse_shading(o.shading);
+  o.camera.spec();
+  if (o.width < 1 || o.height < 1 || o.width > 16384 || o.height > 16384)
+    throw InputError("--size", "image size must be between 1 and 16384 pixels");
+}
+
+void write_report(const std::string& path, const nlohmann::json& report) {
+  mesh::AtomicFile file(path);
+  file.stream(std::ios::out) << report.dump(2) << '\n';
+  file.commit();
+}
+
+// Writes whatever outputs were asked for; fills the timings.
+void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o,
+                   std::optional<mesh::CameraSpec> camera, double exposure, ProgressBar& bar,
+                   nlohmann::json& report) {
+  Stopwatch clock;
+  if (!o.image.empty()) {
+    const mesh::CameraSpec cam = o.camera.spec().value_or(camera.value_or(frame_camera(patches)));
+    std::uint64_t rays = 0;
+    const Image image =
+        render_image(patches, cam,
+                     {.width = o.width,
+                      .height = o.height,
+                      .shading = parse_shading(o.shading),
+                      .exposure = exposure},
+                     &rays, [&](std::string_view s, double f) { bar.update(s, f); });
+    bar.clear();
+    write_image(image, o.image, exposure);
+    report["stages"]["render"] = clock.seconds();
+    report["render_rays"] = rays;
+  }
+  clock.restart();
+  const mesh::ExportOptions export_options{.ascii = o.ascii, .exposure = exposure};
+  if (!o.ply.empty()) mesh::write_ply(patches, o.ply, export_options);
+  if (!o.off.empty()) mesh::write_off(patches, o.off, export_options);
+  if (!o.ply.empty() || !o.off.empty()) report["stages"]["write"] = clock.seconds();
+}
+
+// The reference for a scene is computed once and cached in the output folder.
+std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const BenchArgs& args,
+                                                const std::vector<SurfacePoint>& points,
+                                                double& noise) {
+  const std::string key_path = args.out + "/reference_key.txt",
+                    csv_path = args.out + "/reference.csv";
+  std::string key = fmt::format("scene={} points={} count={} samples={}\n", args.scene,
+                                args.points.empty() ? "auto" : args.points, points.size(),
+                                args.reference_samples);
+  std::vector<ReferenceEstimate> reference;
+  std::ifstream key_in(key_path);
+  std::string old_key((std::istreambuf_iterator<char>(key_in)), std::istreambuf_iterator<char>());
+  if (old_key == key && std::filesystem::exists(csv_path)) reference = read_reference_csv(csv_path);
+  if (reference.size() != points.size()) {
+    fmt::print("computing the reference: {} points x {} paths ...\n", points.size(),
+               args.reference_samples);
+    reference = estimate_radiosity(scene, points,
+                                   {.samples = args.reference_samples, .points_file = args.points});
+    write_reference_csv(reference, csv_path);
+    mesh::AtomicFile key_file(key_path);
+    key_file.stream(std::ios::out) << key;
+    key_file.commit();
+  }
+  // The reference's own noise on the bench's scale: RMS standard error
+  // relative to the mean luminance, the floor under any measured error.
+  double sum_sq = 0, mean = 0;
+  const int counted = static_cast<int>(reference.size());
+  for (const auto& r : reference) {
+    mean += r.radiosity.luminance() / counted;
+    const double se = r.standard_error.luminance();
+    sum_sq += se * se;
+  }
+  sum_sq /= mean > 0 ? mean * mean : 1;
+  noise = counted ? std::sqrt(sum_sq / counted) : 0;
+  return reference;
+}
+
+}  // namespace
+
+int run_solve(const SolveArgs& args) {
+  check_outputs(args.out);
+  const SolverKind solver = parse_solver(args.solver);
+  parse_form_factor_method(args.form_factors);
+  if (args.hemicube_resolution < 2 || args.hemicube_resolution > 4096)
+    throw InputError("--hemicube-res", "must be between 2 and 4096");
+  if (!(args.tolerance > 0)) throw InputError("--tolerance", "must be positive");
+  if (args.samples < 1 || args.samples > 1024)
+    throw InputError("--samples", "must be between 1 and 1024");
+  if (args.max_edge < 0) throw InputError("--max-edge", "must be positive");
+  if (args.block_size < 1 || args.block_size > 65536)
+    throw InputError("--block-size", "must be between 1 and 65536");
+  if (!(args.epsilon > 0) || !(args.min_area > 0) || args.min_area >= 1)
+    throw InputError("--epsilon",
+                     "--epsilon and --min-area must be positive (and --min-area below 1)");
+  if (args.adaptive) {
+    if (solver == SolverKind::Hierarchical)
+      throw InputError("--adaptive",
+                       "adaptive meshing runs with the full-row solvers (the hierarchical solver "
+                       "refines its own elements)");
+    if (!(args.variation > 0)) throw InputError("--variation", "must be positive");
+    if (args.max_patches < 1 || args.max_patches > SceneSolveOptions{}.max_full_patches)
+      throw InputError("--max-patches", fmt::format("must be between 1 and {}",
+                                                    SceneSolveOptions{}.max_full_patches));
+    if (args.max_passes < 1 || args.max_passes > 20)
+      throw InputError("--max-passes", "must be between 1 and 20");
+    if (args.min_edge < 0) throw InputError("--min-edge", "must be positive");
+  }
+  parallel::ThreadLimit threads(args.threads);
+  ProgressBar bar(!args.out.quiet);
+  nlohmann::json report;
+  Stopwatch total, clock;
+
+  mesh::Scene scene = mesh::load_scene(args.scene);
+  report["stages"]["load"] = clock.seconds();
+  for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
+
+  SceneSolution solution = [&] {
+    SceneSolution s = solve_scene(
+        scene,
+        {.mesh = {.max_edge = args.max_edge},
+         .form_factors = {.method = parse_form_factor_method(args.form_factors),
+                          .hemicube_resolution = args.hemicube_resolution,
+                          .samples = args.samples,
+                          .seed = args.seed},
+         .solve = {.solver = solver, .tolerance = args.tolerance, .block_size = args.block_size},
+         .hierarchical = {.epsilon = args.epsilon, .min_area = args.min_area},
+         .adaptive = {.enabled = args.adaptive,
+                      .variation = args.variation,
+                      .max_patches = args.max_patches,
+                      .max_passes = args.max_passes,
+                      .start_edge = args.max_edge,
+                      .min_edge = args.min_edge}},
+        [&](std::string_view stage, double f) { bar.update(stage, f); });
+    bar.clear();
+    return s;
+  }();
+  for (const auto& [stage, seconds] : solution.stage_seconds) report["stages"][stage] = seconds;
+  for (const std::string& w : solution.mesh_stats.warnings)
+    fmt::print(stderr, "radiosity: warning: {}: {}\n", args.scene, w);
+  mesh::PatchMesh& patches = solution.mesh;
+  const double exposure = args.out.exposure > 0 ? args.out.exposure : auto_exposure(patches);
+  std::optional<mesh::CameraSpec> camera;
+  if (args.scene == "cornell") camera = mesh::cornell_camera();
+  write_outputs(patches, args.out, camera, exposure, bar, report);
+
+  report["scene"] = args.scene;
+  report["patches"] = solution.mesh.patch_count();
+  report["surfaces"] = solution.mesh_stats.surfaces;
+  report["vertices"] = solution.mesh.vertex_count();
+  report["max_edge"] = solution.mesh_stats.max_edge;
+  report["min_angle_degrees"] = solution.mesh_stats.min_angle_degrees;
+  report["links"] = solution.links;
+  report["form_factor_bytes"] = solution.form_factor_bytes;
+  report["rays"] = solution.rays;
+  report["solver"] = solver_name(solver);
+  report["form_factor_method"] = args.form_factors;
+  report["iterations"] = solution.solve.iterations;
+  report["residual"] = solution.solve.residual;
+  report["converged"] = solution.solve.converged;
+  report["threads"] = parallel::active_threads();
+  report["seed"] = args.seed;
+  report["exposure"] = exposure;
+  report["total_seconds"] = total.seconds();
+  report["peak_memory_bytes"] = peak_memory_bytes();
+  for (const AdaptivePass& pass : solution.adaptive_passes)
+    report["adaptive_passes"].push_back({{"patches", pass.patches},
+                                         {"marked", pass.marked},
+                                         {"max_variation", pass.max_variation},
+                                         {"min_angle_degrees", pass.min_angle_degrees},
+                                         {"seconds", pass.seconds}});
+  if (!args.out.report.empty()) write_report(args.out.report, report);
+
+  if (!args.out.quiet) {
+    for (std::size_t k = 0; k < solution.adaptive_passes.size(); ++k) {
+      const AdaptivePass& pass = solution.adaptive_passes[k];
+      fmt::print(
+          "pass {}: {:>6} patches, {:>5} marked, max variation {:.3f}, min angle {:.1f} deg, "
+          "{:.2f}s\n",
+          k + 1, pass.patches, pass.marked, pass.max_variation, pass.min_angle_degrees,
+          pass.seconds);
+    }
+    if (!solution.adaptive_passes.empty() &&
+        solution.adaptive_passes.back().max_variation > args.variation)
+      fmt::print(
+          "adaptive: stopped at the patch budget or pass limit before every patch was "
+          "within --variation {}\n",
+          args.variation);
+    const auto& st = report["stages"];
+    auto stage = [&](const char* name) { return st.contains(name) ? st[name].get<double>() : 0.0; };
+    fmt::print("{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg)\n",
+               args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces,
+               solution.mesh_stats.max_edge, solution.mesh_stats.min_angle_degrees);
+    fmt::print("form factors: {} entries ({:.1f} MB), {} rays\n", solution.links,
+               solution.form_factor_bytes / 1e6, solution.rays);
+    fmt::print("{}: {} iterations, residual {:.3g}{}\n", solver_name(solver),
+               solution.solve.iterations, solution.solve.residual,
+               solution.solve.converged ? "" : " (NOT converged)");
+    fmt::print(
+        "time: load {:.2f}s, mesh {:.2f}s, form factors {:.2f}s, solve {:.2f}s, render {:.2f}s, "
+        "write {:.2f}s; total {:.2f}s on {} threads, peak memory {:.0f} MB\n",
+        stage("load"), stage("mesh"), stage("form_factors"), stage("solve"), stage("render"),
+        stage("write"), total.seconds(), parallel::active_threads(), peak_memory_bytes() / 1e6);
+    for (const std::string* path :
+         {&args.out.ply, &args.out.off, &args.out.image, &args.out.report})
+      if (!path->empty()) fmt::print("wrote {}\n", *path);
+  }
+  return solution.solve.converged ? 0 : 1;
+}
+
+int run_render(const RenderArgs& args) {
+  check_outputs(args.out);
+  if (args.out.image.empty())
+    throw InputError("-o", "render needs an output image (-o image.png|image.exr)");
+  ProgressBar bar(!args.out.quiet);
+  nlohmann::json report;
+  Stopwatch clock;
+  mesh::PlyContents contents = mesh::read_ply(args.ply);
+  report["stages"]["load"] = clock.seconds();
+  if (!contents.has_radiosity)
+    fmt::print(stderr, "radiosity: warning: {}: no radiosity properties; the image will be black\n",
+               args.ply);
+  const double exposure =
+      args.out.exposure > 0
+          ? args.out.exposure
+          : (contents.exposure > 0 ? contents.exposure : auto_exposure(contents.mesh));
+  write_outputs(contents.mesh, args.out, std::nullopt, exposure, bar, report);
+  report["patches"] = contents.mesh.patch_count();
+  report["peak_memory_bytes"] = peak_memory_bytes();
+  if (!args.out.report.empty()) write_report(args.out.report, report);
+  if (!args.out.quiet)
+    fmt::print("rendered {} patches to {}\n", contents.mesh.patch_count(), args.out.image);
+  return 0;
+}
+
+int run_reference(const ReferenceArgs& args) {
+  check_extension(args.output, {".csv"}, "-o");
+  if (args.samples < 1) throw InputError("--samples", "must be positive");
+  parallel::ThreadLimit threads(args.threads);
+  ProgressBar bar(!args.quiet);
+  Stopwatch clock;
+  const mesh::Scene scene = mesh::load_scene(args.scene);
+  for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
+  const auto points = read_points(args.points);
+  const auto estimates = estimate_radiosity(
+      scene, points, {.samples = args.samples, .seed = args.seed, .points_file = args.points},
+      [&](std::string_view s, double f) { bar.update(s, f); });
+  bar.clear();
+  write_reference_csv(estimates, args.output);
+  if (!args.quiet) {
+    double worst = 0;
+    for (const auto& e : estimates)
+      for (int c = 0; c < 3; ++c)
+        if (e.radiosity[c] > 0) worst = std::max(worst, e.standard_error[c] / e.radiosity[c]);
+    fmt::print(
+        "reference: {} points, {} paths each, largest relative standard error {:.2g}, {:.2f}s on "
+        "{} threads\n",
+        estimates.size(), args.samples, worst, clock.seconds(), parallel::active_threads());
+    fmt::print("wrote {}\n", args.output);
+  }
+  return 0;
+}
+
+int run_bench(const BenchArgs& args) {
+  std::filesystem::create_directories(args.out);
+  parallel::ThreadLimit threads(args.threads);
+  const mesh::Scene scene = mesh::load_scene(args.scene);
+  for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
+  if (args.scaling) {
+    const int max_threads = args.threads > 0 ? args.threads : parallel::hardware_threads();
+    const SceneSolveOptions options{.solve = {.solver = SolverKind::BlockGaussSeidel}};
+    const auto rows = run_scaling(scene, options, max_threads);
+    write_scaling_csv(rows, args.out + "/scaling.csv");
+    fmt::print("{:>7} {:>22} {:>22} {:>22} {:>22} {:>9}\n", "threads", "mesh s (speedup,eff)",
+               "form_factors", "solve", "render", "identical");
+    for (const auto& row : rows) {
+      fmt::print("{:>7}", row.threads);
+      for (const char* stage : {"mesh", "form_factors", "solve", "render"}) {
+        const double s = row.stage_seconds.at(stage), base = rows.front().stage_seconds.at(stage);
+        fmt::print(" {:>8.3f} ({:>4.2f}x {:>4.0f}%)", s, base / s, 100 * base / s / row.threads);
+      }
+      fmt::print(" {:>9}\n", row.identical ? "yes" : "NO");
+    }
+    const SceneSolution s = solve_scene(scene, options);
+    const double ff_rate = s.rays / s.stage_seconds.at("form_factors");
+    const double raw = raw_occlusion_throughput(s.mesh, 20'000'000);
+    fmt::print(
+        "form-factor rays: {:.1f} M/s; raw Embree occlusion on facing-pair segments: {:.1f} M/s; "
+        "ratio {:.2f} "
+        "({} threads)\n",
+        ff_rate / 1e6, raw / 1e6, ff_rate / raw, parallel::active_threads());
+    fmt::print("wrote {}/scaling.csv\n", args.out);
+    return 0;
+  }
+  const std::vector<SurfacePoint> points =
+      args.points.empty() ? bench_points(scene, args.point_count, 1) : read_points(args.points);
+  double noise = 0;
+  const auto reference = cached_reference(scene, args, points, noise);
+  std::vector<BenchResult> results;
+  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9}\n", "method", "label", "patches",
+             "links", "rays", "time s", "rms err", "max err");
+  for (const BenchCase& c : default_sweep(scene, args.quick)) {
+    if (!args.methods.empty() &&
+        std::find(args.methods.begin(), args.methods.end(), c.method) == args.methods.end())
+      continue;
+    results.push_back(run_case(scene, c, points, reference));
+    const BenchResult& r = results.back();
+    fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f}\n", r.method, r.label,
+               r.patches, r.links, r.rays, r.seconds, r.rms_error, r.max_error);
+  }
+  write_results_csv(results, args.out + "/results.csv");
+  write_error_plot_svg(results, "error against time: " + args.scene, noise,
+                       args.out + "/error_time.svg");
+  fmt::print(
+      "reference noise (RMS relative standard error): {:.4f}\nwrote {}/results.csv and "
+      "{}/error_time.svg\n",
+      noise, args.out, args.out);
+  return 0;
+}
+
+}  // namespace rad::app

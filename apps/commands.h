@@ -1,0 +1,91 @@
+// The `radiosity` subcommands: their options as structs (filled by the
+// command line in apps/radiosity.cpp) and the functions that run them. The
+// only code that prints, besides main's error messages.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "mesh/cornell.h"
+#include "mesh/input_error.h"
+#include "radiosity/scene_solver.h"
+
+namespace rad::app {
+
+struct CameraArgs {
+  std::vector<double> values;  // eye(3) target(3) up(3) fov
+  std::optional<mesh::CameraSpec> spec() const {
+    if (values.empty()) return std::nullopt;
+    if (values.size() != 10)
+      throw InputError("--camera",
+                       "expects 10 numbers: eye x y z, target x y z, up x y z, vertical fov");
+    return mesh::CameraSpec{{values[0], values[1], values[2]},
+                            {values[3], values[4], values[5]},
+                            {values[6], values[7], values[8]},
+                            values[9]};
+  }
+};
+
+struct OutputArgs {
+  std::string ply, off, image, report;
+  bool ascii = false;
+  bool quiet = false;
+  int width = 512, height = 512;
+  std::string shading = "smooth";
+  double exposure = 0;  // 0: automatic
+  CameraArgs camera;
+};
+
+struct SolveArgs {
+  std::string scene;
+  double max_edge = 0;
+  std::string solver = "gauss-seidel";
+  double tolerance = 1e-4;
+  int samples = 4;
+  std::string form_factors = "raytrace";
+  double epsilon = HierarchicalOptions{}.epsilon;
+  double min_area = HierarchicalOptions{}.min_area;
+  int hemicube_resolution = 64;
+  std::size_t block_size = SolveOptions{}.block_size;
+  int threads = 0;
+  std::uint64_t seed = 1;
+  bool adaptive = false;
+  double variation = AdaptiveOptions{}.variation;
+  std::size_t max_patches = AdaptiveOptions{}.max_patches;
+  int max_passes = AdaptiveOptions{}.max_passes;
+  double min_edge = 0;
+  OutputArgs out;
+};
+
+struct ReferenceArgs {
+  std::string scene, points, output;
+  int samples = 4096;
+  std::uint64_t seed = 1;
+  int threads = 0;
+  bool quiet = false;
+};
+
+struct BenchArgs {
+  std::string scene, out, points;
+  std::vector<std::string> methods;  // empty: every curve of the sweep
+  int point_count = 64;
+  int reference_samples = 16384;
+  bool quick = false;
+  bool scaling = false;
+  int threads = 0;
+};
+
+struct RenderArgs {
+  std::string ply;
+  OutputArgs out;
+};
+
+// Each returns the process exit code; input errors are thrown (InputError).
+int run_solve(const SolveArgs& args);  // also `mesh` (adaptive set)
+int run_render(const RenderArgs& args);
+int run_reference(const ReferenceArgs& args);
+int run_bench(const BenchArgs& args);
+
+}  // namespace rad::app
