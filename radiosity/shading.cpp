@@ -4,18 +4,23 @@
 #include <utility>
 #include <vector>
 
+#include "parallel/threading.h"
+
 namespace rad {
 
 void average_vertex_radiosity(mesh::PatchMesh& mesh) {
-  for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) {
+  // Each vertex reads its own ring and writes only itself: parallel, and
+  // the same for any thread count.
+  parallel::for_each_index(mesh.vertex_count(), 512, [&](std::size_t index) {
+    const mesh::VertexId v{static_cast<std::uint32_t>(index)};
     Rgb sum;
     double area = 0;
-    for (mesh::PatchId p : mesh.patches_around({v})) {
+    for (mesh::PatchId p : mesh.patches_around(v)) {
       sum = sum + mesh.radiosity(p) * mesh.area(p);
       area += mesh.area(p);
     }
-    mesh.set_vertex_radiosity({v}, area > 0 ? sum * (1.0 / area) : Rgb{});
-  }
+    mesh.set_vertex_radiosity(v, area > 0 ? sum * (1.0 / area) : Rgb{});
+  });
 }
 
 double auto_exposure(const mesh::PatchMesh& mesh) {
