@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <map>
 #include <numbers>
 
@@ -610,25 +611,60 @@ mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalO
   }
 
   // The leaves as a patch mesh; vertices shared within a surface where they
-  // coincide.
+  // coincide. A leaf next to finer leaves has their corners on its edges
+  // (T-junctions, where smooth shading would crack): such a leaf is split
+  // into a fan around its centroid through those points, so the exported
+  // mesh is conforming. They lie at dyadic points of the edge (the
+  // neighbours halved it), found by looking up midpoints recursively.
   mesh::PatchMesh out;
   out.surface_names = top_mesh.surface_names;
-  std::map<std::pair<std::uint32_t, std::array<long long, 3>>, mesh::VertexId> vertex_ids;
+  using Key = std::pair<std::uint32_t, std::array<long long, 3>>;
+  std::map<Key, mesh::VertexId> vertex_ids;
   const double grid = 1e-9 * top.scale;
+  auto key_of = [&](std::uint32_t surface, Vec3 local) {
+    return Key{
+        surface,
+        {std::llround(local.x / grid), std::llround(local.y / grid), std::llround(local.z / grid)}};
+  };
   auto vertex_of = [&](std::uint32_t surface, Vec3 local) {
-    const std::array<long long, 3> key = {
-        std::llround(local.x / grid), std::llround(local.y / grid), std::llround(local.z / grid)};
-    auto [it, inserted] = vertex_ids.try_emplace({surface, key}, mesh::VertexId{});
+    auto [it, inserted] = vertex_ids.try_emplace(key_of(surface, local), mesh::VertexId{});
     if (inserted) it->second = out.add_vertex(local + top.origin);
     return it->second;
   };
   const std::vector<std::uint32_t> leaves = h.leaves();
+  for (std::uint32_t leaf : leaves)
+    for (const Vec3& corner : h.elements()[leaf].triangle)
+      vertex_of(h.elements()[leaf].surface, corner);
+  std::function<void(std::uint32_t, Vec3, Vec3, std::vector<Vec3>&)> edge_points =
+      [&](std::uint32_t surface, Vec3 a, Vec3 b, std::vector<Vec3>& points) {
+        const Vec3 m = (a + b) * 0.5;
+        if (!vertex_ids.contains(key_of(surface, m))) return;
+        edge_points(surface, a, m, points);
+        points.push_back(m);
+        edge_points(surface, m, b, points);
+      };
   for (std::uint32_t leaf : leaves) {
     const Element& e = h.elements()[leaf];
-    const mesh::PatchId p =
-        out.add_patch(vertex_of(e.surface, e.triangle[0]), vertex_of(e.surface, e.triangle[1]),
-                      vertex_of(e.surface, e.triangle[2]), {e.surface, e.rho, e.emission});
-    out.set_radiosity(p, e.radiosity);
+    const mesh::PatchAttributes attributes{e.surface, e.rho, e.emission};
+    std::vector<Vec3> outline;
+    for (int k = 0; k < 3; ++k) {
+      outline.push_back(e.triangle[k]);
+      edge_points(e.surface, e.triangle[k], e.triangle[(k + 1) % 3], outline);
+    }
+    if (outline.size() == 3) {
+      const mesh::PatchId p =
+          out.add_patch(vertex_of(e.surface, e.triangle[0]), vertex_of(e.surface, e.triangle[1]),
+                        vertex_of(e.surface, e.triangle[2]), attributes);
+      out.set_radiosity(p, e.radiosity);
+      continue;
+    }
+    const mesh::VertexId center = vertex_of(e.surface, e.centroid);
+    for (std::size_t k = 0; k < outline.size(); ++k) {
+      const mesh::PatchId p = out.add_patch(vertex_of(e.surface, outline[k]),
+                                            vertex_of(e.surface, outline[(k + 1) % outline.size()]),
+                                            center, attributes);
+      out.set_radiosity(p, e.radiosity);
+    }
   }
   average_vertex_radiosity(out);
   if (stats) {

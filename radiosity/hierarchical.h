@@ -45,8 +45,9 @@ struct HierarchicalStats {
 };
 
 // Solves the scene; returns the leaves as patches with their radiosity and
-// smooth vertex radiosity. Leaves of different levels meet with T-junctions
-// (not yet a conforming mesh).
+// smooth vertex radiosity. Leaves next to finer ones are split into fans
+// through the finer corners on their edges, so the mesh is conforming
+// within each surface (no T-junctions).
 mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
                                    HierarchicalStats* stats = nullptr,
                                    const ProgressFn& progress = {});

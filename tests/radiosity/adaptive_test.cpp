@@ -3,8 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <map>
-#include <set>
 
 #include "mesh/cornell.h"
 #include "radiosity/bench.h"
@@ -75,33 +73,9 @@ TEST(Adaptive, MeshIsConformingWithinEverySurface) {
   const mesh::PatchMesh& m = s.mesh;
   // Every edge has one patch (outline) or two; no vertex of a surface lies
   // inside an edge of that surface (a T-junction).
-  std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
-  std::map<std::uint32_t, std::set<std::uint32_t>> vertices_of_surface;
-  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-    const auto c = m.corners({p});
-    for (int k = 0; k < 3; ++k) {
-      const std::uint32_t a = c[k].index, b = c[(k + 1) % 3].index;
-      ++uses[{std::min(a, b), std::max(a, b)}];
-      vertices_of_surface[m.surface({p})].insert(a);
-    }
-  }
-  for (const auto& [edge, count] : uses) ASSERT_LE(count, 2);
-  std::size_t t_junctions = 0;
-  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-    const auto c = m.corners({p});
-    for (int k = 0; k < 3; ++k) {
-      const Vec3 a = m.position(c[k]), b = m.position(c[(k + 1) % 3]);
-      const double len = length(b - a);
-      for (std::uint32_t v : vertices_of_surface[m.surface({p})]) {
-        if (v == c[k].index || v == c[(k + 1) % 3].index) continue;
-        const Vec3 x = m.position({v});
-        const double t = dot(x - a, b - a) / (len * len);
-        if (t <= 1e-9 || t >= 1 - 1e-9) continue;
-        if (length(a + (b - a) * t - x) < 1e-6 * len) ++t_junctions;
-      }
-    }
-  }
-  EXPECT_EQ(t_junctions, 0u);
+  const test::Conformity c = test::conformity(m);
+  EXPECT_LE(c.most_patches_per_edge, 2);
+  EXPECT_EQ(c.t_junctions, 0u);
 }
 
 TEST(Adaptive, BeatsItsStartMeshAgainstTheReference) {

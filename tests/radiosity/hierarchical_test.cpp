@@ -87,6 +87,18 @@ TEST(Hierarchical, LinksGrowAboutLinearlyWithLeaves) {
   EXPECT_LT(slope, 1.5) << "links grow like leaves^" << slope;
 }
 
+TEST(Hierarchical, ExportedLeavesAreConforming) {
+  HierarchicalStats stats;
+  const mesh::PatchMesh m =
+      solve_hierarchical(mesh::cornell_box(), {.epsilon = 1e-4, .min_area = 1e-4}, &stats);
+  const test::Conformity c = test::conformity(m);
+  std::printf("[ measured ] %zu leaves exported as %zu patches, %zu T-junctions\n", stats.leaves,
+              m.patch_count(), c.t_junctions);
+  EXPECT_GT(m.patch_count(), stats.leaves);  // some leaves border finer ones
+  EXPECT_LE(c.most_patches_per_edge, 2);
+  EXPECT_EQ(c.t_junctions, 0u);
+}
+
 // Many input polygons: two facing walls of separate tiles, one wall
 // emitting. Without clusters the first links join every facing pair of
 // tiles; with clusters far groups of tiles exchange light as groups.

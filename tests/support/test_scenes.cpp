@@ -1,5 +1,11 @@
 #include "support/test_scenes.h"
 
+#include <algorithm>
+
+#include <map>
+
+#include <set>
+
 #include <sys/wait.h>
 
 #include <array>
@@ -122,6 +128,36 @@ CommandResult run_cli(const std::string& arguments) {
     result.output.append(buffer.data(), n);
   const int status = ::pclose(pipe);
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return result;
+}
+
+Conformity conformity(const mesh::PatchMesh& m) {
+  Conformity result;
+  std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+  std::map<std::uint32_t, std::set<std::uint32_t>> vertices_of_surface;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const auto c = m.corners({p});
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = c[k].index, b = c[(k + 1) % 3].index;
+      result.most_patches_per_edge =
+          std::max(result.most_patches_per_edge, ++uses[{std::min(a, b), std::max(a, b)}]);
+      vertices_of_surface[m.surface({p})].insert(a);
+    }
+  }
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const auto c = m.corners({p});
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 a = m.position(c[k]), b = m.position(c[(k + 1) % 3]);
+      const double len = length(b - a);
+      for (std::uint32_t v : vertices_of_surface[m.surface({p})]) {
+        if (v == c[k].index || v == c[(k + 1) % 3].index) continue;
+        const Vec3 x = m.position({v});
+        const double t = dot(x - a, b - a) / (len * len);
+        if (t <= 1e-9 || t >= 1 - 1e-9) continue;
+        if (length(a + (b - a) * t - x) < 1e-6 * len) ++result.t_junctions;
+      }
+    }
+  }
   return result;
 }
 

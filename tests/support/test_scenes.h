@@ -41,6 +41,15 @@ double surface_form_factor(const Solved& s, std::uint32_t a, std::uint32_t b);
 // Area-weighted mean radiosity of each surface, by surface name.
 std::map<std::string, Rgb> surface_means(const mesh::PatchMesh& mesh);
 
+// Conformity of a patch mesh within each surface: how many patches share
+// the busiest edge, and how many (vertex, edge) pairs of one surface have
+// the vertex strictly inside the edge (T-junctions).
+struct Conformity {
+  int most_patches_per_edge = 0;
+  std::size_t t_junctions = 0;
+};
+Conformity conformity(const mesh::PatchMesh& mesh);
+
 // A fresh empty folder under the system temp dir, removed by the destructor.
 class TempDir {
  public:
