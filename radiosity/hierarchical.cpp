@@ -32,10 +32,9 @@ struct Element {
 
 // Clusters (Smits, Arvo & Greenberg 1994; Sillion 1995): a bounding-volume
 // hierarchy over the top elements, so that the first links join groups of
-// polygons rather than every pair of them. A cluster exchanges light as an
-// isotropic volume: its projected area in any direction is A / 4 (Cauchy's
-// mean projection of a surface of area A), and what it gathers reaches all
-// its members alike.
+// polygons rather than every pair of them. A cluster only sends: links
+// from it sample its members (MemberSamples), and links to it are always
+// opened (choose_cluster_split), so it keeps no radiosity of its own.
 struct Cluster {
   Vec3 center;
   double radius = 0;  // of the bounding sphere around the box
@@ -43,9 +42,7 @@ struct Cluster {
   std::uint32_t begin = 0, end = 0;  // its top elements: order_[begin, end)
   std::int32_t first_child = -1;     // two sub-clusters; -1: its children are the elements
   std::int32_t second_child = -1;
-  Rgb radiosity;         // area mean of its members
-  Rgb gathered;          // like Element::gathered
-  double brightest = 0;  // largest channel of any member's radiosity
+  double brightest = 0;  // largest channel of any member's radiosity or emission
 };
 
 // Link ends: an element index, or a cluster index with this bit set.
@@ -111,15 +108,16 @@ class Hierarchy {
     if (options_.clusters && top_count_ > 1) {
       order_.resize(top_count_);
       for (std::uint32_t i = 0; i < top_count_; ++i) order_[i] = i;
-      // Emitters and reflectors in separate subtrees under the root: a source
-      // cluster sends its members' area-mean radiosity, and a light averaged
-      // with the walls around it would reach the room diluted (measured:
-      // Cornell floor 14% too dark).
+      // Emitters and reflectors in separate subtrees under the root: a
+      // cluster's members are sampled by area, and a small lamp among walls
+      // would seldom be drawn. (While clusters still sent their area-mean
+      // radiosity, that mixing made the Cornell floor 14% too dark.)
       const auto emitters_end =
           std::stable_partition(order_.begin(), order_.end(),
                                 [&](std::uint32_t i) { return elements_[i].emission.max() > 0; });
       build_cluster(0, static_cast<std::uint32_t>(top_count_),
                     static_cast<std::uint32_t>(emitters_end - order_.begin()));
+      update_brightest();
       area_prefix_.assign(top_count_ + 1, 0.0);
       for (std::size_t k = 0; k < top_count_; ++k)
         area_prefix_[k + 1] = area_prefix_[k] + elements_[order_[k]].area;
@@ -189,29 +187,22 @@ class Hierarchy {
   // Gather over links, then push-pull; Jacobi over elements. Returns the
   // relative change of reflected power.
   double sweep() {
-    // Offsets of each receiver's links; nodes numbered elements first, then
-    // clusters (the links' sort order).
-    const std::size_t nodes = elements_.size() + clusters_.size();
-    auto dense = [&](std::uint32_t node) {
-      return is_cluster(node) ? elements_.size() + (node & ~kClusterBit) : node;
-    };
-    std::vector<std::size_t> start(nodes + 1, 0);
-    for (const Link& l : links_) ++start[dense(l.receiver) + 1];
-    for (std::size_t i = 0; i < nodes; ++i) start[i + 1] += start[i];
-    parallel::for_each_index(nodes, 64, [&](std::size_t i) {
+    // Offsets of each receiver's links (receivers are always elements:
+    // links to clusters are opened during refinement).
+    std::vector<std::size_t> start(elements_.size() + 1, 0);
+    for (const Link& l : links_) ++start[l.receiver + 1];
+    for (std::size_t i = 0; i < elements_.size(); ++i) start[i + 1] += start[i];
+    parallel::for_each_index(elements_.size(), 64, [&](std::size_t i) {
       Rgb g;
       for (std::size_t k = start[i]; k < start[i + 1]; ++k) g = g + transfer(links_[k]);
-      if (i < elements_.size())
-        elements_[i].gathered = g;
-      else
-        clusters_[i - elements_.size()].gathered = g;
+      elements_[i].gathered = g;
     });
     double change = 0, power = 0;
-    if (!clusters_.empty()) {
-      cluster_push_pull(0, Rgb{}, change, power);
-    } else {
-      for (std::uint32_t root = 0; root < top_count_; ++root) push_pull(root, Rgb{}, change, power);
-    }
+    // In cluster order where there are clusters, so that the sums of change
+    // and power are added in a fixed order either way.
+    for (std::uint32_t k = 0; k < top_count_; ++k)
+      push_pull(order_.empty() ? k : order_[k], Rgb{}, change, power);
+    update_brightest();
     return emitted_ > 0 ? change / std::max(power, emitted_) : 0;
   }
 
@@ -239,13 +230,11 @@ class Hierarchy {
     clusters_.emplace_back();
     Box3 box, centroids;
     double area = 0;
-    Rgb power;
     for (std::uint32_t k = begin; k < end; ++k) {
       const Element& e = elements_[order_[k]];
       for (const Vec3& v : e.triangle) box.extend(v);
       centroids.extend(e.centroid);
       area += e.area;
-      power = power + e.emission * e.area;
     }
     Cluster c;
     c.center = box.center();
@@ -253,9 +242,6 @@ class Hierarchy {
     c.area = area;
     c.begin = begin;
     c.end = end;
-    c.radiosity = area > 0 ? power * (1.0 / area) : Rgb{};
-    for (std::uint32_t k = begin; k < end; ++k)
-      c.brightest = std::max(c.brightest, elements_[order_[k]].emission.max());
     if (split > begin && split < end) {
       clusters_[index] = c;
       const std::uint32_t left = build_cluster(begin, split);
@@ -309,9 +295,6 @@ class Hierarchy {
     return r != s && facing(r, s);
   }
 
-  const Rgb& radiosity_of(std::uint32_t node) const {
-    return is_cluster(node) ? clusters_[node & ~kClusterBit].radiosity : elements_[node].radiosity;
-  }
   double area_of(std::uint32_t node) const {
     return is_cluster(node) ? clusters_[node & ~kClusterBit].area : elements_[node].area;
   }
@@ -402,11 +385,13 @@ class Hierarchy {
     return {r, s, static_cast<float>(f * scale), v};
   }
 
-  // F B of a link: the source's radiosity, or its sampled members'.
+  // F B of a link: the source element's radiosity, or a source cluster's
+  // sampled members' (none where no sample saw the receiver: F = 0).
   Rgb transfer(const Link& l) const {
     Rgb t;
+    if (is_cluster(l.source) && l.samples == kNoSamples) return t;
     if (l.samples == kNoSamples) {
-      const Rgb& b = radiosity_of(l.source);
+      const Rgb& b = elements_[l.source].radiosity;
       for (int c = 0; c < 3; ++c) t[c] = l.form_factor * b[c];
       return t;
     }
@@ -539,31 +524,22 @@ class Hierarchy {
     return up;
   }
 
-  // The same for a cluster: its gathered light goes to every member, its
-  // radiosity is their area mean.
-  Rgb cluster_push_pull(std::uint32_t index, Rgb down, double& change, double& power) {
-    const Cluster c = clusters_[index];
-    const Rgb here = down + c.gathered;
-    Rgb up;
-    double brightest = 0;
-    if (c.first_child >= 0) {
-      for (std::int32_t child : {c.first_child, c.second_child}) {
-        up = up + cluster_push_pull(static_cast<std::uint32_t>(child), here, change, power) *
-                      clusters_[static_cast<std::size_t>(child)].area;
-        brightest = std::max(brightest, clusters_[static_cast<std::size_t>(child)].brightest);
+  // Each cluster's brightest member, for the BF bound of links from it.
+  // Children come after their parent (built depth first): one backward pass.
+  void update_brightest() {
+    for (std::size_t i = clusters_.size(); i-- > 0;) {
+      Cluster& c = clusters_[i];
+      c.brightest = 0;
+      if (c.first_child >= 0) {
+        for (std::int32_t child : {c.first_child, c.second_child})
+          c.brightest = std::max(c.brightest, clusters_[static_cast<std::size_t>(child)].brightest);
+        continue;
       }
-    } else {
       for (std::uint32_t k = c.begin; k < c.end; ++k) {
-        const Rgb member = push_pull(order_[k], here, change, power);
-        up = up + member * elements_[order_[k]].area;
-        brightest =
-            std::max(brightest, std::max(member.max(), elements_[order_[k]].emission.max()));
+        const Element& e = elements_[order_[k]];
+        c.brightest = std::max(c.brightest, std::max(e.radiosity.max(), e.emission.max()));
       }
     }
-    if (c.area > 0) up = up * (1.0 / c.area);
-    clusters_[index].radiosity = up;
-    clusters_[index].brightest = brightest;
-    return up;
   }
 
   const RayCaster& rays_;
