@@ -4,40 +4,25 @@
 #include <memory>
 #include <numeric>
 
-#include "mesh/triangle_locator.h"
-
 namespace rad {
 
-namespace {
-
-// One nearest-triangle grid per surface, so a query never lands on the
-// other side of a crease.
-class SurfaceLocator {
- public:
-  explicit SurfaceLocator(const mesh::PatchMesh& mesh) {
-    std::vector<std::vector<std::array<Vec3, 3>>> triangles(mesh.surface_count());
-    patches_.resize(mesh.surface_count());
-    for (std::uint32_t p = 0; p < mesh.patch_count(); ++p) {
-      const std::uint32_t s = mesh.surface({p});
-      if (s >= triangles.size()) triangles.resize(s + 1), patches_.resize(s + 1);
-      triangles[s].push_back(mesh.triangle({p}));
-      patches_[s].push_back(p);
-    }
-    for (auto& t : triangles) locators_.emplace_back(std::move(t));
+SurfaceLocator::SurfaceLocator(const mesh::PatchMesh& mesh) {
+  std::vector<std::vector<std::array<Vec3, 3>>> triangles(mesh.surface_count());
+  patches_.resize(mesh.surface_count());
+  for (std::uint32_t p = 0; p < mesh.patch_count(); ++p) {
+    const std::uint32_t s = mesh.surface({p});
+    if (s >= triangles.size()) triangles.resize(s + 1), patches_.resize(s + 1);
+    triangles[s].push_back(mesh.triangle({p}));
+    patches_[s].push_back(p);
   }
-  // -1 where the surface has no patch.
-  std::int64_t patch_near(Vec3 point, std::uint32_t surface) const {
-    if (surface >= locators_.size()) return -1;
-    const auto hit = locators_[surface].nearest(point);
-    return hit.triangle < 0 ? -1 : patches_[surface][static_cast<std::size_t>(hit.triangle)];
-  }
+  for (auto& t : triangles) locators_.emplace_back(std::move(t));
+}
 
- private:
-  std::vector<mesh::TriangleLocator> locators_;
-  std::vector<std::vector<std::uint32_t>> patches_;
-};
-
-}  // namespace
+std::int64_t SurfaceLocator::patch_near(Vec3 point, std::uint32_t surface) const {
+  if (surface >= locators_.size()) return -1;
+  const auto hit = locators_[surface].nearest(point);
+  return hit.triangle < 0 ? -1 : patches_[surface][static_cast<std::size_t>(hit.triangle)];
+}
 
 std::vector<double> lighting_variation(const mesh::PatchMesh& mesh) {
   const std::size_t n = mesh.patch_count();
@@ -90,8 +75,8 @@ RefinementPlan RefinementPlan::halving(std::size_t k) const {
   return plan;
 }
 
-mesh::SizeField size_field(const mesh::PatchMesh& solved, std::vector<double> target) {
-  auto locator = std::make_shared<const SurfaceLocator>(solved);
+mesh::SizeField size_field(std::shared_ptr<const SurfaceLocator> locator,
+                           std::vector<double> target) {
   auto targets = std::make_shared<const std::vector<double>>(std::move(target));
   return [locator, targets](Vec3 point, std::uint32_t surface) {
     const std::int64_t p = locator->patch_near(point, surface);
@@ -99,8 +84,8 @@ mesh::SizeField size_field(const mesh::PatchMesh& solved, std::vector<double> ta
   };
 }
 
-std::vector<Rgb> carry_radiosity(const mesh::PatchMesh& from, const mesh::PatchMesh& to) {
-  const SurfaceLocator locator(from);
+std::vector<Rgb> carry_radiosity(const mesh::PatchMesh& from, const SurfaceLocator& locator,
+                                 const mesh::PatchMesh& to) {
   std::vector<Rgb> carried(to.patch_count());
   for (std::uint32_t p = 0; p < to.patch_count(); ++p) {
     const std::int64_t q = locator.patch_near(to.centroid({p}), to.surface({p}));

@@ -8,10 +8,12 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "mesh/mesher.h"
 #include "mesh/patch_mesh.h"
+#include "mesh/triangle_locator.h"
 
 namespace rad {
 
@@ -64,12 +66,28 @@ struct RefinementPlan {
 RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<double>& target,
                                const AdaptiveOptions& options, double min_edge);
 
+// The patch of a solved mesh nearest to a point, among those of one surface
+// (a nearest-triangle grid per surface, so a query never lands on the other
+// side of a crease). One per solved mesh serves its size field, its
+// re-planned size fields and the carrying over of its solution.
+class SurfaceLocator {
+ public:
+  explicit SurfaceLocator(const mesh::PatchMesh& mesh);
+  std::int64_t patch_near(Vec3 point, std::uint32_t surface) const;  // -1: no patch there
+
+ private:
+  std::vector<mesh::TriangleLocator> locators_;
+  std::vector<std::vector<std::uint32_t>> patches_;
+};
+
 // The size field of a plan: at a point, the target of the solved mesh's
 // patch of the same surface nearest to it.
-mesh::SizeField size_field(const mesh::PatchMesh& solved, std::vector<double> target);
+mesh::SizeField size_field(std::shared_ptr<const SurfaceLocator> solved,
+                           std::vector<double> target);
 
 // Per patch of `to`: the radiosity of the patch of `from` (same surface)
 // nearest to its centroid, the warm start of the next solve.
-std::vector<Rgb> carry_radiosity(const mesh::PatchMesh& from, const mesh::PatchMesh& to);
+std::vector<Rgb> carry_radiosity(const mesh::PatchMesh& from, const SurfaceLocator& near_from,
+                                 const mesh::PatchMesh& to);
 
 }  // namespace rad

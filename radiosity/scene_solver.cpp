@@ -72,6 +72,7 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
   const double min_edge = a.min_edge > 0 ? a.min_edge : start_edge / 32;
   SceneSolution solution;
   mesh::SizeField field;
+  std::shared_ptr<const SurfaceLocator> near_solved;  // over solution.mesh, once per pass
   RefinementPlan plan;
   for (int pass = 0; pass < std::max(1, a.max_passes); ++pass) {
     Stopwatch pass_clock;
@@ -89,10 +90,10 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
       const double fits = static_cast<double>(a.max_patches - std::min(a.max_patches, before)) /
                           static_cast<double>(n - before);
       plan = plan.halving(static_cast<std::size_t>(0.95 * fits * plan.marked));
-      field = size_field(solution.mesh, plan.target);
+      field = size_field(near_solved, plan.target);
     }
     next.stage_seconds["mesh"] = pass_clock.seconds();
-    if (pass > 0) o.solve.initial = carry_radiosity(solution.mesh, next.mesh);
+    if (pass > 0) o.solve.initial = carry_radiosity(solution.mesh, *near_solved, next.mesh);
     solve_full_rows(next, o, progress);
     for (const auto& [stage, seconds] : solution.stage_seconds)
       next.stage_seconds[stage] += seconds;
@@ -114,7 +115,8 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
                                         .seconds = pass_clock.seconds()});
     if (progress) progress("adaptive pass", static_cast<double>(pass + 1) / a.max_passes);
     if (plan.marked == 0 || last) break;
-    field = size_field(solution.mesh, plan.target);
+    near_solved = std::make_shared<const SurfaceLocator>(solution.mesh);
+    field = size_field(near_solved, plan.target);
   }
   return solution;
 }

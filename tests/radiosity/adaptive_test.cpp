@@ -129,7 +129,7 @@ TEST(Adaptive, CarriesTheSolutionOverSurfaceBySurface) {
   const mesh::Scene scene = mesh::cornell_box();
   const SceneSolution coarse = solve_scene(scene, {.mesh = {.max_edge = 150}});
   const mesh::PatchMesh fine = mesh::mesh_scene(scene, {.max_edge = 60});
-  const std::vector<Rgb> carried = carry_radiosity(coarse.mesh, fine);
+  const std::vector<Rgb> carried = carry_radiosity(coarse.mesh, SurfaceLocator(coarse.mesh), fine);
   ASSERT_EQ(carried.size(), fine.patch_count());
   // Each value is one of its own surface's coarse values (never another surface's).
   for (std::uint32_t p = 0; p < fine.patch_count(); ++p) {
