@@ -16,6 +16,13 @@ namespace rad::mesh {
 // Closest point on a triangle (Ericson, Real-Time Collision Detection, 5.1.5).
 Vec3 closest_on_triangle(Vec3 p, const std::array<Vec3, 3>& triangle);
 
+// Whether a triangle with this normal is on the side a point's normal hint
+// picks (where surfaces meet; a zero hint accepts every side). Shared by the
+// reference's snapping and the bench's matching, which must agree.
+inline bool on_hinted_side(Vec3 hint, Vec3 normal) {
+  return length(hint) == 0 || dot(hint, normal) >= 0.5;
+}
+
 class TriangleLocator {
  public:
   explicit TriangleLocator(std::vector<std::array<Vec3, 3>> triangles);

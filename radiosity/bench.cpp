@@ -109,7 +109,7 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
     const std::int64_t found =
         locator
             .nearest(points[k].position,
-                     [&](std::uint32_t p) { return length(n) == 0 || dot(normals[p], n) >= 0.5; })
+                     [&](std::uint32_t p) { return mesh::on_hinted_side(n, normals[p]); })
             .triangle;
     if (found < 0) continue;
     const mesh::PatchId patch{static_cast<std::uint32_t>(found)};

@@ -183,7 +183,7 @@ std::vector<ReferenceEstimate> estimate_radiosity(const mesh::Scene& scene,
     const Vec3 p = points[k].position - patches.origin;
     const Vec3 n = points[k].normal;
     const auto hit = locator.nearest(
-        p, [&](std::uint32_t i) { return length(n) == 0 || dot(n, patches.normals[i]) >= 0.5; });
+        p, [&](std::uint32_t i) { return mesh::on_hinted_side(n, patches.normals[i]); });
     const double best = hit.distance;
     if (hit.triangle >= 0) snapped[k] = {hit.point, static_cast<std::uint32_t>(hit.triangle)};
     if (!(best <= tolerance))
