@@ -25,6 +25,10 @@ namespace rad::app {
 
 namespace {
 
+// Top elements the adaptive hierarchical solve may mesh (about 1 GB of
+// elements before any subdivision).
+constexpr std::size_t kMaxHierarchicalPatches = 5'000'000;
+
 long long peak_memory_bytes() {
   struct rusage usage {};
   getrusage(RUSAGE_SELF, &usage);
@@ -142,14 +146,14 @@ int run_solve(const SolveArgs& args) {
     throw InputError("--epsilon",
                      "--epsilon and --min-area must be positive (and --min-area below 1)");
   if (args.adaptive) {
-    if (solver == SolverKind::Hierarchical)
-      throw InputError("--adaptive",
-                       "adaptive meshing runs with the full-row solvers (the hierarchical solver "
-                       "refines its own elements)");
     if (!(args.variation > 0)) throw InputError("--variation", "must be positive");
-    if (args.max_patches < 1 || args.max_patches > SceneSolveOptions{}.max_full_patches)
-      throw InputError("--max-patches", fmt::format("must be between 1 and {}",
-                                                    SceneSolveOptions{}.max_full_patches));
+    // Full rows are quadratic in the patches; the hierarchical solver's
+    // top elements are bounded by memory only.
+    const std::size_t budget = solver == SolverKind::Hierarchical
+                                   ? kMaxHierarchicalPatches
+                                   : SceneSolveOptions{}.max_full_patches;
+    if (args.max_patches < 1 || args.max_patches > budget)
+      throw InputError("--max-patches", fmt::format("must be between 1 and {}", budget));
     if (args.max_passes < 1 || args.max_passes > 20)
       throw InputError("--max-passes", "must be between 1 and 20");
     if (args.min_edge < 0) throw InputError("--min-edge", "must be positive");
@@ -172,7 +176,9 @@ int run_solve(const SolveArgs& args) {
                           .samples = args.samples,
                           .seed = args.seed},
          .solve = {.solver = solver, .tolerance = args.tolerance, .block_size = args.block_size},
-         .hierarchical = {.epsilon = args.epsilon, .min_area = args.min_area},
+         .hierarchical = {.epsilon = args.epsilon,
+                          .min_area = args.min_area,
+                          .top_edge = args.max_edge},
          .adaptive = {.enabled = args.adaptive,
                       .variation = args.variation,
                       .max_patches = args.max_patches,
@@ -211,8 +217,20 @@ int run_solve(const SolveArgs& args) {
   report["exposure"] = exposure;
   report["total_seconds"] = total.seconds();
   report["peak_memory_bytes"] = peak_memory_bytes();
+  if (solver == SolverKind::Hierarchical) {
+    const HierarchicalStats& h = solution.hierarchical;
+    report["hierarchical"] = {{"top_elements", h.top_elements},
+                              {"clusters", h.clusters},
+                              {"elements", h.elements},
+                              {"leaves", h.leaves},
+                              {"links", h.links},
+                              {"passes", h.passes},
+                              {"link_bytes", h.link_bytes},
+                              {"element_bytes", h.element_bytes}};
+  }
   for (const AdaptivePass& pass : solution.adaptive_passes)
     report["adaptive_passes"].push_back({{"patches", pass.patches},
+                                         {"leaves", pass.leaves},
                                          {"marked", pass.marked},
                                          {"max_variation", pass.max_variation},
                                          {"min_angle_degrees", pass.min_angle_degrees},
@@ -222,10 +240,12 @@ int run_solve(const SolveArgs& args) {
   if (!args.out.quiet) {
     for (std::size_t k = 0; k < solution.adaptive_passes.size(); ++k) {
       const AdaptivePass& pass = solution.adaptive_passes[k];
+      const std::string leaves =
+          pass.leaves > 0 ? fmt::format(" ({} leaves)", pass.leaves) : std::string();
       fmt::print(
-          "pass {}: {:>6} patches, {:>5} marked, max variation {:.3f}, min angle {:.1f} deg, "
+          "pass {}: {:>6} patches{}, {:>5} marked, max variation {:.3f}, min angle {:.1f} deg, "
           "{:.2f}s\n",
-          k + 1, pass.patches, pass.marked, pass.max_variation, pass.min_angle_degrees,
+          k + 1, pass.patches, leaves, pass.marked, pass.max_variation, pass.min_angle_degrees,
           pass.seconds);
     }
     if (!solution.adaptive_passes.empty() &&
@@ -239,6 +259,12 @@ int run_solve(const SolveArgs& args) {
     fmt::print("{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg)\n",
                args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces,
                solution.mesh_stats.max_edge, solution.mesh_stats.min_angle_degrees);
+    if (solver == SolverKind::Hierarchical) {
+      const HierarchicalStats& h = solution.hierarchical;
+      fmt::print("hierarchy: {} top elements, {} clusters, {} leaves, {} links ({:.1f} per leaf)\n",
+                 h.top_elements, h.clusters, h.leaves, h.links,
+                 h.leaves ? static_cast<double>(h.links) / static_cast<double>(h.leaves) : 0.0);
+    }
     fmt::print("form factors: {} entries ({:.1f} MB), {} rays\n", solution.links,
                solution.form_factor_bytes / 1e6, solution.rays);
     fmt::print("{}: {} iterations, residual {:.3g}{}\n", solver_name(solver),

@@ -51,7 +51,8 @@ int main(int argc, char** argv) {
   solve_cmd->add_option("scene", solve.scene, "'cornell' (built-in Cornell box) or an OBJ file")
       ->required();
   solve_cmd->add_option("--max-edge", solve.max_edge,
-                        "Longest patch edge (default: scene diagonal / 20)");
+                        "Longest patch edge (default: scene diagonal / 20; hierarchical: of "
+                        "the top elements, diagonal / 6)");
   solve_cmd
       ->add_option("--solver", solve.solver,
                    "gauss-seidel, block-gauss-seidel (parallel), jacobi, southwell, direct (dense, "
@@ -70,15 +71,16 @@ int main(int argc, char** argv) {
           "--form-factors", solve.form_factors,
           "raytrace (jittered, analytic near pairs), analytic (Lambert + quadrature) or hemicube")
       ->capture_default_str();
-  solve_cmd
-      ->add_option(
-          "--epsilon", solve.epsilon,
-          "Hierarchical: refine links transporting more than this fraction of the emitted power")
-      ->capture_default_str();
-  solve_cmd
-      ->add_option("--min-area", solve.min_area,
-                   "Hierarchical: smallest element, as a fraction of the scene's surface area")
-      ->capture_default_str();
+  auto add_hierarchical_options = [](CLI::App* cmd, SolveArgs& a) {
+    cmd->add_option(
+           "--epsilon", a.epsilon,
+           "Hierarchical: refine links transporting more than this fraction of the emitted power")
+        ->capture_default_str();
+    cmd->add_option("--min-area", a.min_area,
+                    "Hierarchical: smallest element, as a fraction of the scene's surface area")
+        ->capture_default_str();
+  };
+  add_hierarchical_options(solve_cmd, solve);
   solve_cmd
       ->add_option("--hemicube-res", solve.hemicube_resolution,
                    "Hemicube pixels along the top face")
@@ -121,6 +123,12 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--max-edge", adaptive_mesh.max_edge,
                        "Edge of the first pass (default: scene diagonal / 10)");
   add_adaptive_options(mesh_cmd, adaptive_mesh);
+  mesh_cmd
+      ->add_option("--solver", adaptive_mesh.solver,
+                   "Solver of each pass: gauss-seidel (full rows) or hierarchical (the mesh is "
+                   "its top elements, the output its leaves)")
+      ->capture_default_str();
+  add_hierarchical_options(mesh_cmd, adaptive_mesh);
   mesh_cmd->add_option("--threads", adaptive_mesh.threads, "Worker threads (default: all cores)");
   mesh_cmd->add_option("--seed", adaptive_mesh.seed, "Seed of the jittered sampling")
       ->capture_default_str();
@@ -170,6 +178,7 @@ int main(int argc, char** argv) {
   bench_cmd
       ->add_option("--methods", bench.methods,
                    "Only these curves (raytrace, analytic, hemicube-64, hierarchical, adaptive, "
+                   "hierarchical-adaptive, "
                    "raytrace+<solver>)")
       ->delimiter(',');
   bench_cmd->add_flag("--scaling", bench.scaling,

@@ -45,7 +45,8 @@ std::vector<double> lighting_variation(const mesh::PatchMesh& mesh) {
 }
 
 RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<double>& target,
-                               const AdaptiveOptions& options, double min_edge) {
+                               const AdaptiveOptions& options, double min_edge,
+                               std::size_t meshed) {
   RefinementPlan plan;
   plan.target = target;
   const std::vector<double> variation = lighting_variation(solved);
@@ -59,9 +60,14 @@ RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<
   // patches on the Cornell box, since shadow edges then stay coarse.)
   std::stable_sort(candidates.begin(), candidates.end(),
                    [&](std::uint32_t a, std::uint32_t b) { return variation[a] > variation[b]; });
-  const double limit = std::min(static_cast<double>(options.max_patches),
-                                options.max_growth * static_cast<double>(solved.patch_count()));
-  const double room = std::max(0.0, limit - static_cast<double>(solved.patch_count()));
+  // The budget counts meshed patches; where the solved mesh is finer (the
+  // hierarchical solver's leaves), a halved solved patch covers a
+  // proportionally smaller part of a meshed one.
+  const double solved_count = static_cast<double>(solved.patch_count());
+  const double meshed_count = meshed > 0 ? static_cast<double>(meshed) : solved_count;
+  const double limit =
+      std::min(static_cast<double>(options.max_patches), options.max_growth * meshed_count);
+  const double room = std::max(0.0, limit - meshed_count) * solved_count / meshed_count;
   plan.ranked = std::move(candidates);
   return plan.halving(std::min(plan.ranked.size(), static_cast<std::size_t>(room / 3)));
 }

@@ -39,7 +39,8 @@ struct AdaptiveOptions {
 };
 
 struct AdaptivePass {
-  std::size_t patches = 0;
+  std::size_t patches = 0;       // meshed (the hierarchical solver's top elements)
+  std::size_t leaves = 0;        // hierarchical: leaf elements solved; 0 with full rows
   std::size_t marked = 0;        // patches whose size is halved for the next pass
   double max_variation = 0;      // largest relative variation of this pass's solution
   double min_angle_degrees = 0;  // of this pass's mesh
@@ -62,9 +63,11 @@ struct RefinementPlan {
 // Halves the target of the patches over the variation, worst first, as long
 // as the next mesh is predicted (a halved patch becomes about four) to stay
 // within max_patches and max_growth times the current count, and the target
-// above min_edge.
+// above min_edge. `meshed`: the patches of the mesh that was solved, where
+// the solved mesh is finer (hierarchical leaves); 0: the solved mesh's.
 RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<double>& target,
-                               const AdaptiveOptions& options, double min_edge);
+                               const AdaptiveOptions& options, double min_edge,
+                               std::size_t meshed = 0);
 
 // The patch of a solved mesh nearest to a point, among those of one surface
 // (a nearest-triangle grid per surface, so a query never lands on the other

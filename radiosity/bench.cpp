@@ -62,6 +62,14 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
     o.adaptive = {.enabled = true, .max_patches = budget};
     cases.push_back({"adaptive", "max=" + std::to_string(budget), o});
   }
+  // Adaptive meshing of the hierarchical solver's top elements.
+  for (std::size_t budget :
+       quick ? std::vector<std::size_t>{1500} : std::vector<std::size_t>{1500, 3000, 6000, 12000}) {
+    SceneSolveOptions o;
+    o.solve.solver = SolverKind::Hierarchical;
+    o.adaptive = {.enabled = true, .max_patches = budget};
+    cases.push_back({"hierarchical-adaptive", "max=" + std::to_string(budget), o});
+  }
   if (!quick) {
     for (SolverKind s : {SolverKind::BlockGaussSeidel, SolverKind::Jacobi, SolverKind::Southwell})
       add("raytrace+" + solver_name(s), 20, {}, s);

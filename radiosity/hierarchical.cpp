@@ -134,21 +134,30 @@ class Hierarchy {
   // One refinement pass over all links with the current radiosities, in
   // rounds: decide every link's split in parallel, subdivide serially (in
   // link order, so element numbering is deterministic), create the child
-  // links in parallel. Returns the number of links refined.
+  // links in parallel. Links that are kept stay where they are (no copy of
+  // the whole set per round). Returns the number of links refined.
   std::size_t refine() {
-    std::vector<Link> next, current = links_;
-    next.reserve(links_.size());
+    std::vector<Link> current;
     std::size_t refined = 0;
-    while (!current.empty()) {
-      std::vector<std::int8_t> split(current.size());
-      parallel::for_each_index(current.size(), 256, [&](std::size_t k) {
-        split[k] = static_cast<std::int8_t>(choose_split(current[k]));
+    bool first_round = true;
+    std::vector<std::int8_t> split;
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
+    while (first_round || !current.empty()) {
+      const std::vector<Link>& deciding = first_round ? links_ : current;
+      split.assign(deciding.size(), 0);
+      parallel::for_each_index(deciding.size(), 256, [&](std::size_t k) {
+        split[k] = static_cast<std::int8_t>(choose_split(deciding[k]));
       });
-      std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
-      for (std::size_t k = 0; k < current.size(); ++k) {
-        const Link& l = current[k];
+      pairs.clear();
+      std::size_t kept = first_round ? 0 : links_.size();
+      if (!first_round) links_.reserve(links_.size() + deciding.size());
+      for (std::size_t k = 0; k < deciding.size(); ++k) {
+        const Link l = deciding[k];
         if (split[k] == 0) {
-          next.push_back(l);
+          if (first_round)
+            links_[kept++] = l;
+          else
+            links_.push_back(l);
           continue;
         }
         ++refined;
@@ -166,32 +175,47 @@ class Hierarchy {
           if (pair_may_exchange(r, s)) pairs.push_back({r, s});
         }
       }
+      if (first_round) links_.resize(kept);
+      first_round = false;
       current = make_links(pairs);
     }
-    // Grouped by receiver for the parallel gather; order fixed by (receiver, source).
-    std::sort(next.begin(), next.end(), [](const Link& a, const Link& b) {
-      return a.receiver != b.receiver ? a.receiver < b.receiver : a.source < b.source;
-    });
-    links_.swap(next);
-    // Keep the member samples of the surviving links only.
-    std::vector<MemberSamples> kept;
-    for (Link& l : links_) {
-      if (l.samples == kNoSamples) continue;
-      kept.push_back(samples_[l.samples]);
-      l.samples = static_cast<std::uint32_t>(kept.size() - 1);
+    group_by_receiver();
+    // Drop the member samples of refined links once they are most of them.
+    std::size_t live = 0;
+    for (const Link& l : links_) live += l.samples != kNoSamples ? 1 : 0;
+    if (2 * live < samples_.size()) {
+      std::vector<MemberSamples> compact;
+      compact.reserve(live);
+      for (Link& l : links_) {
+        if (l.samples == kNoSamples) continue;
+        compact.push_back(samples_[l.samples]);
+        l.samples = static_cast<std::uint32_t>(compact.size() - 1);
+      }
+      samples_.swap(compact);
     }
-    samples_.swap(kept);
     return refined;
+  }
+
+  // Links grouped by receiver for the parallel gather (a stable counting
+  // sort: within a receiver, the order they were made in, a function of the
+  // input alone), and each receiver's first link in receiver_start_.
+  void group_by_receiver() {
+    receiver_start_.assign(elements_.size() + 1, 0);
+    for (const Link& l : links_) ++receiver_start_[l.receiver + 1];
+    for (std::size_t i = 0; i < elements_.size(); ++i) receiver_start_[i + 1] += receiver_start_[i];
+    std::vector<Link>& grouped = spare_links_;  // keeps its pages between passes
+    grouped.resize(links_.size());
+    std::vector<std::size_t> next(receiver_start_.begin(), receiver_start_.end() - 1);
+    for (const Link& l : links_) grouped[next[l.receiver]++] = l;
+    links_.swap(grouped);
   }
 
   // Gather over links, then push-pull; Jacobi over elements. Returns the
   // relative change of reflected power.
   double sweep() {
-    // Offsets of each receiver's links (receivers are always elements:
-    // links to clusters are opened during refinement).
-    std::vector<std::size_t> start(elements_.size() + 1, 0);
-    for (const Link& l : links_) ++start[l.receiver + 1];
-    for (std::size_t i = 0; i < elements_.size(); ++i) start[i + 1] += start[i];
+    // Receivers are always elements (links to clusters are opened during
+    // refinement), grouped by group_by_receiver.
+    const std::vector<std::size_t>& start = receiver_start_;
     parallel::for_each_index(elements_.size(), 64, [&](std::size_t i) {
       Rgb g;
       for (std::size_t k = start[i]; k < start[i + 1]; ++k) g = g + transfer(links_[k]);
@@ -331,15 +355,23 @@ class Hierarchy {
   // Links for the pairs, in parallel; each a function of its pair only.
   std::vector<Link> make_links(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& pairs) {
     std::vector<Link> links(pairs.size());
-    std::vector<MemberSamples> samples(pairs.size());
+    // Member samples only for the pairs from a source cluster, in pair order.
+    std::vector<std::uint32_t> slot(pairs.size(), kNoSamples);
+    std::size_t from_clusters = 0;
+    for (std::size_t k = 0; k < pairs.size(); ++k)
+      if (is_cluster(pairs[k].second)) slot[k] = static_cast<std::uint32_t>(from_clusters++);
+    // Written in place at the end of samples_ (a slot whose samples all
+    // missed stays unused until the next compaction).
+    const std::size_t base = samples_.size();
+    samples_.resize(base + from_clusters);
     parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) {
-      links[k] = make_link(pairs[k].first, pairs[k].second, samples[k]);
+      MemberSamples scratch;
+      const bool sampled = slot[k] != kNoSamples;
+      MemberSamples& members = sampled ? samples_[base + slot[k]] : scratch;
+      links[k] = make_link(pairs[k].first, pairs[k].second, members);
+      if (sampled && members.count > 0)
+        links[k].samples = static_cast<std::uint32_t>(base + slot[k]);
     });
-    for (std::size_t k = 0; k < links.size(); ++k) {
-      if (samples[k].count == 0) continue;
-      links[k].samples = static_cast<std::uint32_t>(samples_.size());
-      samples_.push_back(samples[k]);
-    }
     rays_cast_ += static_cast<std::uint64_t>(pairs.size()) *
                   static_cast<std::uint64_t>(std::max(1, options_.visibility_rays));
     return links;
@@ -550,6 +582,8 @@ class Hierarchy {
   std::vector<MemberSamples> samples_;  // of the cluster-source links
   std::vector<Element> elements_;
   std::vector<Link> links_;
+  std::vector<Link> spare_links_;
+  std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
   std::size_t top_count_ = 0;
   double total_area_ = 0, emitted_ = 0;
   std::uint64_t rays_cast_ = 0;
@@ -560,7 +594,13 @@ class Hierarchy {
 mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
                                    HierarchicalStats* stats, const ProgressFn& progress) {
   const double top_edge = options.top_edge > 0 ? options.top_edge : scene.bounds().diagonal() / 6;
-  mesh::PatchMesh top_mesh = mesh::mesh_scene(scene, {.max_edge = top_edge});
+  return solve_hierarchical(mesh::mesh_scene(scene, {.max_edge = top_edge}), options, stats,
+                            progress);
+}
+
+mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
+                                   const HierarchicalOptions& options, HierarchicalStats* stats,
+                                   const ProgressFn& progress) {
   const PatchSet top = PatchSet::from_mesh(top_mesh);
   const RayCaster rays(top);
   Hierarchy h(top, rays, options);

@@ -52,4 +52,11 @@ mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalO
                                    HierarchicalStats* stats = nullptr,
                                    const ProgressFn& progress = {});
 
+// The same over a given top-level mesh (adaptive meshing hands it one):
+// its patches are the top elements, subdivided further where the oracle asks.
+mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
+                                   const HierarchicalOptions& options,
+                                   HierarchicalStats* stats = nullptr,
+                                   const ProgressFn& progress = {});
+
 }  // namespace rad

@@ -62,6 +62,38 @@ void solve_full_rows(SceneSolution& solution, const SceneSolveOptions& options,
   solution.stage_seconds["solve"] = clock.seconds();
 }
 
+void copy_hierarchical_stats(SceneSolution& solution, const HierarchicalOptions& h) {
+  const HierarchicalStats& st = solution.hierarchical;
+  solution.links = st.links;
+  solution.rays = st.rays;
+  solution.form_factor_bytes = st.links * st.link_bytes + st.elements * st.element_bytes;
+  solution.solve.iterations = st.iterations;
+  solution.solve.residual = st.residual;
+  solution.solve.converged = st.residual < h.tolerance;
+  solution.stage_seconds["form_factors"] = st.refine_seconds;  // links and their visibility
+  solution.stage_seconds["solve"] = st.sweep_seconds;
+}
+
+HierarchicalOptions hierarchical_options(const SceneSolveOptions& options) {
+  HierarchicalOptions h = options.hierarchical;
+  h.seed = options.form_factors.seed;
+  return h;
+}
+
+// One pass's solve on the mesh in the solution: full rows over its
+// patches, or the hierarchical solver with them as its top elements (the
+// solution's mesh becomes the leaves).
+void solve_pass(SceneSolution& solution, const SceneSolveOptions& options,
+                const ProgressFn& progress) {
+  if (options.solve.solver != SolverKind::Hierarchical) {
+    solve_full_rows(solution, options, progress);
+    return;
+  }
+  const HierarchicalOptions h = hierarchical_options(options);
+  solution.mesh = solve_hierarchical(solution.mesh, h, &solution.hierarchical, progress);
+  copy_hierarchical_stats(solution, h);
+}
+
 // The adaptive loop (adaptive.h): each pass meshes with the size field the
 // previous pass planned and starts its solve from the previous solution.
 SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& options,
@@ -74,6 +106,9 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
   mesh::SizeField field;
   std::shared_ptr<const SurfaceLocator> near_solved;  // over solution.mesh, once per pass
   RefinementPlan plan;
+  // Patches of the last mesh meshed (with the hierarchical solver the solved
+  // mesh is its leaves, finer than the top elements the budget counts).
+  std::size_t meshed = 0;
   for (int pass = 0; pass < std::max(1, a.max_passes); ++pass) {
     Stopwatch pass_clock;
     SceneSolution next;
@@ -85,7 +120,7 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
     for (int attempt = 0;; ++attempt) {
       o.mesh.size_field = field;
       next.mesh = mesh::mesh_scene(scene, o.mesh, &next.mesh_stats);
-      const std::size_t n = next.mesh.patch_count(), before = solution.mesh.patch_count();
+      const std::size_t n = next.mesh.patch_count(), before = meshed;
       if (pass == 0 || n <= a.max_patches || attempt == 3 || plan.marked == 0 || n <= before) break;
       const double fits = static_cast<double>(a.max_patches - std::min(a.max_patches, before)) /
                           static_cast<double>(n - before);
@@ -93,8 +128,12 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
       field = size_field(near_solved, plan.target);
     }
     next.stage_seconds["mesh"] = pass_clock.seconds();
-    if (pass > 0) o.solve.initial = carry_radiosity(solution.mesh, *near_solved, next.mesh);
-    solve_full_rows(next, o, progress);
+    meshed = next.mesh.patch_count();
+    // The hierarchical solver needs no start: its sweeps are cheap next to
+    // its links (0.02 of 0.6 s on the Cornell box).
+    if (pass > 0 && o.solve.solver != SolverKind::Hierarchical)
+      o.solve.initial = carry_radiosity(solution.mesh, *near_solved, next.mesh);
+    solve_pass(next, o, progress);
     for (const auto& [stage, seconds] : solution.stage_seconds)
       next.stage_seconds[stage] += seconds;
     next.adaptive_passes = std::move(solution.adaptive_passes);
@@ -105,10 +144,15 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
       for (std::uint32_t p = 0; p < target.size(); ++p)
         target[p] = field(solution.mesh.centroid({p}), solution.mesh.surface({p}));
     for (double& t : target) t = t > 0 ? std::min(t, start_edge) : start_edge;
-    plan = plan_refinement(solution.mesh, target, a, min_edge);
+    plan = plan_refinement(solution.mesh, target, a, min_edge, meshed);
+    const double expected_growth = 3.0 * static_cast<double>(plan.marked) *
+                                   static_cast<double>(meshed) /
+                                   static_cast<double>(solution.mesh.patch_count());
     const bool last =
-        pass + 1 >= a.max_passes || 3.0 * plan.marked < a.min_growth * solution.mesh.patch_count();
-    solution.adaptive_passes.push_back({.patches = solution.mesh.patch_count(),
+        pass + 1 >= a.max_passes || expected_growth < a.min_growth * static_cast<double>(meshed);
+    const bool hierarchical = o.solve.solver == SolverKind::Hierarchical;
+    solution.adaptive_passes.push_back({.patches = meshed,
+                                        .leaves = hierarchical ? solution.hierarchical.leaves : 0,
                                         .marked = last ? 0 : plan.marked,
                                         .max_variation = plan.max_variation,
                                         .min_angle_degrees = solution.mesh_stats.min_angle_degrees,
@@ -127,27 +171,19 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
                           const ProgressFn& progress) {
   SceneSolution solution;
   Stopwatch clock;
+  if (options.adaptive.enabled) return solve_adaptive(scene, options, progress);
   if (options.solve.solver == SolverKind::Hierarchical) {
-    HierarchicalOptions h = options.hierarchical;
-    h.seed = options.form_factors.seed;
+    const HierarchicalOptions h = hierarchical_options(options);
     solution.mesh = solve_hierarchical(scene, h, &solution.hierarchical, progress);
-    const HierarchicalStats& st = solution.hierarchical;
     solution.mesh_stats.patches = solution.mesh.patch_count();
     solution.mesh_stats.vertices = solution.mesh.vertex_count();
     solution.mesh_stats.surfaces = solution.mesh.surface_count();
-    solution.links = st.links;
-    solution.rays = st.rays;
-    solution.form_factor_bytes = st.links * st.link_bytes + st.elements * st.element_bytes;
-    solution.solve.iterations = st.iterations;
-    solution.solve.residual = st.residual;
-    solution.solve.converged = st.residual < h.tolerance;
-    solution.stage_seconds["form_factors"] = st.refine_seconds;  // links and their visibility
-    solution.stage_seconds["solve"] = st.sweep_seconds;
+    copy_hierarchical_stats(solution, h);
+    const HierarchicalStats& st = solution.hierarchical;
     solution.stage_seconds["mesh"] =
         std::max(0.0, clock.seconds() - st.refine_seconds - st.sweep_seconds);
     return solution;
   }
-  if (options.adaptive.enabled) return solve_adaptive(scene, options, progress);
   if (progress) progress("mesh", 0.0);
   solution.mesh = mesh::mesh_scene(scene, options.mesh, &solution.mesh_stats);
   if (progress) progress("mesh", 1.0);

@@ -63,8 +63,8 @@ TEST(Cli, BadInputsGiveOneLineErrorsAndNoFiles) {
       {"extension", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--image out.gif", "out.gif"},
       {"variation", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --variation 0",
        "--variation"},
-      {"adaptive-hierarchical", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "",
-       "--adaptive --solver hierarchical", "--adaptive"},
+      {"full-rows-budget", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "",
+       "--adaptive --max-patches 50000", "--max-patches"},
       {"budget", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --max-patches 0",
        "--max-patches"},
   };
@@ -110,6 +110,23 @@ TEST(Cli, MeshRefinesAdaptivelyAndReportsEachPass) {
   const auto solve =
       run_cli("solve cornell --adaptive --max-patches 1500 -q -o " + dir.file("s.ply"));
   EXPECT_EQ(solve.exit_code, 0) << solve.output;
+}
+
+TEST(Cli, MeshWithTheHierarchicalSolverReportsTopElementsAndLeaves) {
+  test::TempDir dir;
+  const auto r = run_cli("mesh cornell --solver hierarchical --max-patches 2000 -o " +
+                         dir.file("m.ply") + " --report " + dir.file("m.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("leaves)"), std::string::npos) << r.output;
+  std::ifstream in(dir.file("m.json"));
+  const nlohmann::json report = nlohmann::json::parse(in);
+  const auto& passes = report["adaptive_passes"];
+  ASSERT_GE(passes.size(), 2u);
+  EXPECT_LE(passes.back()["patches"].get<int>(), 2000);
+  // The leaves refine the top elements; the hierarchy's own counts agree.
+  EXPECT_GE(passes.back()["leaves"].get<int>(), passes.back()["patches"].get<int>());
+  EXPECT_EQ(report["hierarchical"]["top_elements"].get<int>(), passes.back()["patches"].get<int>());
+  EXPECT_EQ(report["hierarchical"]["leaves"].get<int>(), passes.back()["leaves"].get<int>());
 }
 
 TEST(Cli, SceneWithoutEmittersSolvesToZeroWithAWarning) {

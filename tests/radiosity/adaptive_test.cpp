@@ -37,16 +37,29 @@ double footprint_distance(double x, double z, const double quad[4][2]) {
   return inside ? -d : d;
 }
 
-SceneSolution adaptive_cornell(std::size_t max_patches, double variation = 0.05) {
+SceneSolution adaptive_cornell(std::size_t max_patches, double variation = 0.05,
+                               SolverKind solver = SolverKind::GaussSeidel) {
   return solve_scene(
       mesh::cornell_box(),
-      {.adaptive = {
+      {.solve = {.solver = solver},
+       .adaptive = {
            .enabled = true, .variation = variation, .max_patches = max_patches, .max_passes = 4}});
 }
 
-TEST(Adaptive, ShadowsGetSmallerPatchesThanTheMiddleOfTheBackWall) {
+// Full rows, and the hierarchical solver over the adaptive mesh as its top
+// elements (its leaves are the solved mesh).
+class AdaptiveWith : public ::testing::TestWithParam<SolverKind> {};
+INSTANTIATE_TEST_SUITE_P(Solvers, AdaptiveWith,
+                         ::testing::Values(SolverKind::GaussSeidel, SolverKind::Hierarchical),
+                         [](const auto& info) {
+                           return solver_name(info.param) == "hierarchical"
+                                      ? std::string("Hierarchical")
+                                      : std::string("FullRows");
+                         });
+
+TEST_P(AdaptiveWith, ShadowsGetSmallerPatchesThanTheMiddleOfTheBackWall) {
   // A variation bound of 20% leaves the smooth gradients alone.
-  const SceneSolution s = adaptive_cornell(4000, 0.2);
+  const SceneSolution s = adaptive_cornell(4000, 0.2, GetParam());
   ASSERT_GE(s.adaptive_passes.size(), 2u);
   double shadow_area = 0, wall_area = 0;
   int shadow_count = 0, wall_count = 0;
@@ -68,8 +81,8 @@ TEST(Adaptive, ShadowsGetSmallerPatchesThanTheMiddleOfTheBackWall) {
   EXPECT_LT(shadow_mean, 0.5 * wall_mean) << shadow_mean << " mm^2 against " << wall_mean;
 }
 
-TEST(Adaptive, MeshIsConformingWithinEverySurface) {
-  const SceneSolution s = adaptive_cornell(3000);
+TEST_P(AdaptiveWith, MeshIsConformingWithinEverySurface) {
+  const SceneSolution s = adaptive_cornell(3000, 0.05, GetParam());
   const mesh::PatchMesh& m = s.mesh;
   // Every edge has one patch (outline) or two; no vertex of a surface lies
   // inside an edge of that surface (a T-junction).
@@ -78,19 +91,23 @@ TEST(Adaptive, MeshIsConformingWithinEverySurface) {
   EXPECT_EQ(c.t_junctions, 0u);
 }
 
-TEST(Adaptive, BeatsItsStartMeshAgainstTheReference) {
+TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
   const mesh::Scene scene = mesh::cornell_box();
   const auto points = bench_points(scene, 48, 7);
   const auto reference = estimate_radiosity(scene, points, {.samples = 2048});
   BenchResult start, adaptive;
-  measure_error(solve_scene(scene, {.mesh = {.max_edge = scene.bounds().diagonal() / 10}}).mesh,
+  const double start_edge = scene.bounds().diagonal() / 10;
+  measure_error(solve_scene(scene, {.mesh = {.max_edge = start_edge},
+                                    .solve = {.solver = GetParam()},
+                                    .hierarchical = {.top_edge = start_edge}})
+                    .mesh,
                 points, reference, start);
-  const SceneSolution s = adaptive_cornell(5000);
+  const SceneSolution s = adaptive_cornell(5000, 0.05, GetParam());
   measure_error(s.mesh, points, reference, adaptive);
   // The reference's own noise at 2,048 paths is about 0.7% RMS of the mean.
   EXPECT_LT(adaptive.rms_error, 0.75 * start.rms_error)
       << adaptive.rms_error << " against " << start.rms_error;
-  EXPECT_LE(s.mesh.patch_count(), 5000u);
+  EXPECT_LE(s.adaptive_passes.back().patches, 5000u);
 }
 
 TEST(Adaptive, ClosedFurnaceIsEvenSoNothingIsRefined) {
