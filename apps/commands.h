@@ -47,6 +47,7 @@ struct SolveArgs {
   std::string form_factors = "raytrace";
   double epsilon = HierarchicalOptions{}.epsilon;
   double min_area = HierarchicalOptions{}.min_area;
+  bool cluster_receivers = false;
   int hemicube_resolution = 64;
   std::size_t block_size = SolveOptions{}.block_size;
   int threads = 0;

@@ -79,6 +79,9 @@ int main(int argc, char** argv) {
     cmd->add_option("--min-area", a.min_area,
                     "Hierarchical: smallest element, as a fraction of the scene's surface area")
         ->capture_default_str();
+    cmd->add_flag("--cluster-receivers", a.cluster_receivers,
+                  "Hierarchical: planar clusters receive from far sources (fewer links on fine "
+                  "meshes; may miss a shadow on part of a cluster)");
   };
   add_hierarchical_options(solve_cmd, solve);
   solve_cmd
@@ -178,7 +181,7 @@ int main(int argc, char** argv) {
   bench_cmd
       ->add_option("--methods", bench.methods,
                    "Only these curves (raytrace, analytic, hemicube-64, hierarchical, adaptive, "
-                   "hierarchical-adaptive, "
+                   "hierarchical-adaptive, hierarchical-receivers, "
                    "raytrace+<solver>)")
       ->delimiter(',');
   bench_cmd->add_flag("--scaling", bench.scaling,

@@ -62,6 +62,16 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
     o.adaptive = {.enabled = true, .max_patches = budget};
     cases.push_back({"adaptive", "max=" + std::to_string(budget), o});
   }
+  // Fine uniform top elements with planar cluster receivers (the scaling
+  // configuration of docs/performance.md).
+  for (double division : quick ? std::vector<double>{24} : std::vector<double>{24, 48, 96}) {
+    SceneSolveOptions o;
+    o.solve.solver = SolverKind::Hierarchical;
+    o.hierarchical.top_edge = diagonal / division;
+    o.hierarchical.cluster_receivers = true;
+    cases.push_back(
+        {"hierarchical-receivers", "top=diag/" + std::to_string(static_cast<int>(division)), o});
+  }
   // Adaptive meshing of the hierarchical solver's top elements.
   for (std::size_t budget :
        quick ? std::vector<std::size_t>{1500} : std::vector<std::size_t>{1500, 3000, 6000, 12000}) {

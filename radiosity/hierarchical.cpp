@@ -32,9 +32,12 @@ struct Element {
 
 // Clusters (Smits, Arvo & Greenberg 1994; Sillion 1995): a bounding-volume
 // hierarchy over the top elements, so that the first links join groups of
-// polygons rather than every pair of them. A cluster only sends: links
-// from it sample its members (MemberSamples), and links to it are always
-// opened (choose_cluster_split), so it keeps no radiosity of its own.
+// polygons rather than every pair of them. Links from a cluster sample its
+// members (MemberSamples). With HierarchicalOptions::cluster_receivers a
+// cluster whose members lie in one plane also receives (they all see a
+// source alike: the same normal, so the area mean factor the link samples
+// is each member's far-field factor); links to any other cluster are
+// opened (choose_cluster_split).
 struct Cluster {
   Vec3 center;
   double radius = 0;  // of the bounding sphere around the box
@@ -43,6 +46,11 @@ struct Cluster {
   std::int32_t first_child = -1;     // two sub-clusters; -1: its children are the elements
   std::int32_t second_child = -1;
   double brightest = 0;  // largest channel of any member's radiosity or emission
+  std::int32_t parent = -1;
+  bool planar = false;  // members in one plane, facing the same way
+  Vec3 normal;          // of that plane, where planar
+  double offset = 0;    // dot(normal, x) on that plane
+  Rgb gathered;         // as a receiver: sum over its links of F B this sweep
 };
 
 // Link ends: an element index, or a cluster index with this bit set.
@@ -200,32 +208,52 @@ class Hierarchy {
   // sort: within a receiver, the order they were made in, a function of the
   // input alone), and each receiver's first link in receiver_start_.
   void group_by_receiver() {
-    receiver_start_.assign(elements_.size() + 1, 0);
-    for (const Link& l : links_) ++receiver_start_[l.receiver + 1];
-    for (std::size_t i = 0; i < elements_.size(); ++i) receiver_start_[i + 1] += receiver_start_[i];
+    const std::size_t n = elements_.size(), receivers = n + clusters_.size();
+    auto slot = [n](std::uint32_t r) { return is_cluster(r) ? n + (r & ~kClusterBit) : r; };
+    receiver_start_.assign(receivers + 1, 0);
+    for (const Link& l : links_) ++receiver_start_[slot(l.receiver) + 1];
+    for (std::size_t i = 0; i < receivers; ++i) receiver_start_[i + 1] += receiver_start_[i];
     std::vector<Link>& grouped = spare_links_;  // keeps its pages between passes
     grouped.resize(links_.size());
     std::vector<std::size_t> next(receiver_start_.begin(), receiver_start_.end() - 1);
-    for (const Link& l : links_) grouped[next[l.receiver]++] = l;
+    for (const Link& l : links_) grouped[next[slot(l.receiver)]++] = l;
     links_.swap(grouped);
   }
 
   // Gather over links, then push-pull; Jacobi over elements. Returns the
   // relative change of reflected power.
   double sweep() {
-    // Receivers are always elements (links to clusters are opened during
-    // refinement), grouped by group_by_receiver.
+    // Receivers: the elements, then the (planar) clusters, grouped by
+    // group_by_receiver.
     const std::vector<std::size_t>& start = receiver_start_;
-    parallel::for_each_index(elements_.size(), 64, [&](std::size_t i) {
+    const std::size_t n = elements_.size();
+    parallel::for_each_index(n + clusters_.size(), 64, [&](std::size_t i) {
       Rgb g;
       for (std::size_t k = start[i]; k < start[i + 1]; ++k) g = g + transfer(links_[k]);
-      elements_[i].gathered = g;
+      if (i < n)
+        elements_[i].gathered = g;
+      else
+        clusters_[i - n].gathered = g;
     });
+    // What a cluster gathered reaches its members through their ancestors
+    // (parents come first: built depth first).
+    std::vector<Rgb> down(clusters_.size());
+    for (std::size_t c = 0; c < clusters_.size(); ++c)
+      down[c] =
+          clusters_[c].gathered +
+          (clusters_[c].parent >= 0 ? down[static_cast<std::size_t>(clusters_[c].parent)] : Rgb{});
+    std::vector<Rgb> top_down(top_count_);
+    for (std::size_t c = 0; c < clusters_.size(); ++c)
+      if (clusters_[c].first_child < 0)
+        for (std::uint32_t k = clusters_[c].begin; k < clusters_[c].end; ++k)
+          top_down[order_[k]] = down[c];
     double change = 0, power = 0;
     // In cluster order where there are clusters, so that the sums of change
     // and power are added in a fixed order either way.
-    for (std::uint32_t k = 0; k < top_count_; ++k)
-      push_pull(order_.empty() ? k : order_[k], Rgb{}, change, power);
+    for (std::uint32_t k = 0; k < top_count_; ++k) {
+      const std::uint32_t e = order_.empty() ? k : order_[k];
+      push_pull(e, top_down[e], change, power);
+    }
     update_brightest();
     return emitted_ > 0 ? change / std::max(power, emitted_) : 0;
   }
@@ -266,12 +294,24 @@ class Hierarchy {
     c.area = area;
     c.begin = begin;
     c.end = end;
+    const Element& first = elements_[order_[begin]];
+    c.normal = first.normal;
+    c.offset = dot(first.normal, first.centroid);
+    c.planar = true;
+    const double tol = 1e-9 * std::sqrt(total_area_);
+    for (std::uint32_t k = begin; k < end && c.planar; ++k) {
+      const Element& e = elements_[order_[k]];
+      c.planar = dot(e.normal, c.normal) > 1 - 1e-9;
+      for (const Vec3& v : e.triangle)
+        c.planar = c.planar && std::fabs(dot(c.normal, v) - c.offset) < tol;
+    }
     if (split > begin && split < end) {
       clusters_[index] = c;
       const std::uint32_t left = build_cluster(begin, split);
       const std::uint32_t right = build_cluster(split, end);
       clusters_[index].first_child = static_cast<std::int32_t>(left);
       clusters_[index].second_child = static_cast<std::int32_t>(right);
+      clusters_[left].parent = clusters_[right].parent = static_cast<std::int32_t>(index);
     } else if (end - begin > 4) {
       const Vec3 extent = centroids.hi - centroids.lo;
       const int axis =
@@ -289,6 +329,7 @@ class Hierarchy {
       const std::uint32_t right = build_cluster(middle, end);
       clusters_[index].first_child = static_cast<std::int32_t>(left);
       clusters_[index].second_child = static_cast<std::int32_t>(right);
+      clusters_[left].parent = clusters_[right].parent = static_cast<std::int32_t>(index);
     } else {
       clusters_[index] = c;
     }
@@ -315,6 +356,13 @@ class Hierarchy {
     return out;
   }
   bool pair_may_exchange(std::uint32_t r, std::uint32_t s) const {
+    if (is_cluster(r) && is_cluster(s)) {
+      const Cluster& a = clusters_[r & ~kClusterBit];
+      const Cluster& b = clusters_[s & ~kClusterBit];
+      // Two pieces of one plane see nothing of each other.
+      return !(a.planar && b.planar && dot(a.normal, b.normal) > 1 - 1e-9 &&
+               std::fabs(a.offset - b.offset) < 1e-9 * std::sqrt(total_area_));
+    }
     if (is_cluster(r) || is_cluster(s)) return true;  // culled by the link's factor instead
     return r != s && facing(r, s);
   }
@@ -352,14 +400,24 @@ class Hierarchy {
     return sample_triangle(e.triangle, a, b);
   }
 
+  // Rays (samples) per link; a cluster receiver spreads what its samples
+  // saw over all its members: twice the samples there, so a partial shadow
+  // is seldom missed (and the link then refined as partly visible).
+  int cluster_link_rays(bool to_cluster) const {
+    return to_cluster ? kMaxClusterSamples
+                      : std::clamp(options_.visibility_rays, 1, kMaxClusterSamples);
+  }
+
   // Links for the pairs, in parallel; each a function of its pair only.
   std::vector<Link> make_links(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& pairs) {
     std::vector<Link> links(pairs.size());
     // Member samples only for the pairs from a source cluster, in pair order.
     std::vector<std::uint32_t> slot(pairs.size(), kNoSamples);
-    std::size_t from_clusters = 0;
-    for (std::size_t k = 0; k < pairs.size(); ++k)
+    std::size_t from_clusters = 0, to_clusters = 0;
+    for (std::size_t k = 0; k < pairs.size(); ++k) {
       if (is_cluster(pairs[k].second)) slot[k] = static_cast<std::uint32_t>(from_clusters++);
+      if (is_cluster(pairs[k].first)) ++to_clusters;
+    }
     // Written in place at the end of samples_ (a slot whose samples all
     // missed stays unused until the next compaction).
     const std::size_t base = samples_.size();
@@ -372,8 +430,9 @@ class Hierarchy {
       if (sampled && members.count > 0)
         links[k].samples = static_cast<std::uint32_t>(base + slot[k]);
     });
-    rays_cast_ += static_cast<std::uint64_t>(pairs.size()) *
-                  static_cast<std::uint64_t>(std::max(1, options_.visibility_rays));
+    const std::uint64_t rays = static_cast<std::uint64_t>(cluster_link_rays(false)),
+                        receiver_rays = static_cast<std::uint64_t>(cluster_link_rays(true));
+    rays_cast_ += (pairs.size() - to_clusters) * rays + to_clusters * receiver_rays;
     return links;
   }
 
@@ -385,7 +444,7 @@ class Hierarchy {
   // used for ends far apart for their size: choose_split opens near ones.
   Link make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
     SampleStream rng(options_.seed, r, static_cast<std::uint64_t>(s) + 1);
-    const int n = std::clamp(options_.visibility_rays, 1, kMaxClusterSamples);
+    const int n = cluster_link_rays(is_cluster(r));
     double sum = 0;
     int facing_pairs = 0, open = 0;
     for (int k = 0; k < n; ++k) {
@@ -486,30 +545,42 @@ class Hierarchy {
 
   // Links with a cluster end open a cluster, never an element: elements are
   // only subdivided for element-to-element links, where the factor is
-  // computed exactly. Clusters only send: a cluster receiver would hand the
-  // same light to members facing every way (measured: Cornell box surfaces
-  // 10-16% off the full solve), so it always opens, and every element
-  // gathers from source clusters. Near sources always open (the sampled
-  // factor is noisy there and the kernel's 1/r^2 unbounded); far ones by BF
-  // refinement as for elements.
+  // computed exactly. A cluster receives only where it is planar and
+  // options_.cluster_receivers asks for it: a cluster facing every way
+  // would hand the same light to all its members (measured: Cornell box
+  // surfaces 10-16% off the full solve), and a planar one spreads its
+  // samples' visibility over all members (measured: a floor point under a
+  // block lit, 50% off, on an adaptive Cornell mesh); other cluster
+  // receivers always open. Near pairs always open (the sampled
+  // factor is noisy there and the kernel's 1/r^2 unbounded), the larger end
+  // first; far ones by BF refinement as for elements.
   int choose_cluster_split(const Link& l) const {
     if (l.receiver == l.source) return 3;
-    if (is_cluster(l.receiver)) return 1;
+    const bool receiver_cluster = is_cluster(l.receiver), source_cluster = is_cluster(l.source);
+    if (receiver_cluster &&
+        !(options_.cluster_receivers && clusters_[l.receiver & ~kClusterBit].planar))
+      return 1;
     const double rr = radius_of(l.receiver), rs = radius_of(l.source);
+    // The end to open: a cluster (elements are split only between elements).
+    const int open = !source_cluster ? 1 : (!receiver_cluster || rs >= rr ? 2 : 1);
     const double distance = length(center_of(l.source) - center_of(l.receiver));
     const bool near = distance < 2 * (rr + rs);
-    if (!near) {
-      // A bound, not the sampled estimate: deciding on the estimate keeps
-      // the links whose few samples came out low and refines the high ones,
-      // a bias toward dark (measured: furnace 1% low). The kernel is at
-      // most 1 / (pi d^2) with d the gap between the bounding spheres.
-      const double gap = distance - rr - rs;
-      const double bound = std::min(1.0, area_of(l.source) / (std::numbers::pi * gap * gap));
-      const double transported =
-          area_of(l.receiver) * bound * clusters_[l.source & ~kClusterBit].brightest;
-      if (!(transported > options_.epsilon * emitted_)) return 0;
-    }
-    return 2;
+    if (near) return open;
+    // A bound, not the sampled estimate: deciding on the estimate keeps
+    // the links whose few samples came out low and refines the high ones,
+    // a bias toward dark (measured: furnace 1% low). The kernel is at
+    // most 1 / (pi d^2) with d the gap between the bounding spheres.
+    const double gap = distance - rr - rs;
+    const double bound = std::min(1.0, area_of(l.source) / (std::numbers::pi * gap * gap));
+    const double brightest = source_cluster ? clusters_[l.source & ~kClusterBit].brightest
+                                            : std::max(elements_[l.source].radiosity.max(),
+                                                       elements_[l.source].emission.max());
+    const double transported = area_of(l.receiver) * bound * brightest;
+    // Partly hidden links to a cluster receiver spread their shadow evenly
+    // over its members: refine them ten times further, as between elements.
+    const bool partial = receiver_cluster && l.visibility > 0 && l.visibility < 1;
+    const double threshold = options_.epsilon * emitted_ * (partial ? 0.1 : 1.0);
+    return transported > threshold ? open : 0;
   }
 
   void subdivide(std::uint32_t e) {

@@ -30,6 +30,11 @@ struct HierarchicalOptions {
   // Clusters above the top elements (Smits 1994, Sillion 1995): the first
   // links join groups of polygons, not every pair of them.
   bool clusters = true;
+  // Planar clusters (members in one plane) may receive, from far sources
+  // by the same BF bound: far fewer links on fine top meshes, but a
+  // cluster's few visibility samples can miss a shadow on part of it
+  // (docs/performance.md), so off by default.
+  bool cluster_receivers = false;
   double tolerance = 1e-5;  // of the gather iterations (relative change of power)
   std::uint64_t seed = 1;
 };

@@ -90,7 +90,8 @@ void solve_pass(SceneSolution& solution, const SceneSolveOptions& options,
     return;
   }
   const HierarchicalOptions h = hierarchical_options(options);
-  solution.mesh = solve_hierarchical(solution.mesh, h, &solution.hierarchical, progress);
+  solution.top_mesh = std::move(solution.mesh);
+  solution.mesh = solve_hierarchical(solution.top_mesh, h, &solution.hierarchical, progress);
   copy_hierarchical_stats(solution, h);
 }
 

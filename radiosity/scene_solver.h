@@ -30,6 +30,9 @@ struct SceneSolveOptions {
 
 struct SceneSolution {
   mesh::PatchMesh mesh;  // with patch and vertex radiosity
+  // Adaptive with the hierarchical solver: the last pass's meshed top
+  // elements (`mesh` holds its leaves); empty otherwise.
+  mesh::PatchMesh top_mesh;
   mesh::MeshStats mesh_stats;
   std::size_t links = 0;  // stored form-factor entries
   std::uint64_t rays = 0;

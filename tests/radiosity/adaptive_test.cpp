@@ -61,19 +61,23 @@ TEST_P(AdaptiveWith, ShadowsGetSmallerPatchesThanTheMiddleOfTheBackWall) {
   // A variation bound of 20% leaves the smooth gradients alone.
   const SceneSolution s = adaptive_cornell(4000, 0.2, GetParam());
   ASSERT_GE(s.adaptive_passes.size(), 2u);
+  // What adaptive meshing made: the hierarchical solver's top elements
+  // (its leaves refine them again where power flows).
+  const mesh::PatchMesh& m = s.top_mesh.patch_count() > 0 ? s.top_mesh : s.mesh;
+  ASSERT_EQ(m.patch_count(), s.adaptive_passes.back().patches);
   double shadow_area = 0, wall_area = 0;
   int shadow_count = 0, wall_count = 0;
-  for (std::uint32_t p = 0; p < s.mesh.patch_count(); ++p) {
-    const std::string& name = s.mesh.surface_names[s.mesh.surface({p})];
-    const Vec3 c = s.mesh.centroid({p});
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const std::string& name = m.surface_names[m.surface({p})];
+    const Vec3 c = m.centroid({p});
     if (name == "floor") {
       // Outside a block, within 40 mm of its base: contact shadows, penumbrae.
       const double d = std::min(footprint_distance(c.x, c.z, kShortBlock),
                                 footprint_distance(c.x, c.z, kTallBlock));
-      if (d > 0 && d < 40) shadow_area += s.mesh.area({p}), ++shadow_count;
+      if (d > 0 && d < 40) shadow_area += m.area({p}), ++shadow_count;
     }
     if (name == "back" && c.x > 180 && c.x < 380 && c.y > 300 && c.y < 450)
-      wall_area += s.mesh.area({p}), ++wall_count;
+      wall_area += m.area({p}), ++wall_count;
   }
   ASSERT_GT(shadow_count, 0);
   ASSERT_GT(wall_count, 0);

@@ -48,6 +48,18 @@ TEST(Hierarchical, AnalyticParallelSquares) {
   EXPECT_NEAR(means.at("bottom")[0], 0.5 * 0.19982, 0.01 * 0.5 * 0.19982);
 }
 
+// Relative, over the surfaces but the light and the colour channels.
+template <typename Means>
+double largest_surface_difference(const Means& full, const Means& hier) {
+  double worst = 0;
+  for (const auto& [name, rgb] : full) {
+    if (name == "light") continue;
+    for (int k = 0; k < 3; ++k)
+      worst = std::max(worst, std::fabs(hier.at(name)[k] - rgb[k]) / rgb[k]);
+  }
+  return worst;
+}
+
 // Same scene, same answer as the full-matrix solve at a similar leaf size,
 // within the oracle's tolerance (measured per surface).
 TEST(Hierarchical, AgreesWithTheFullSolveOnTheCornellBox) {
@@ -56,15 +68,8 @@ TEST(Hierarchical, AgreesWithTheFullSolveOnTheCornellBox) {
   HierarchicalStats stats;
   const auto hier = test::surface_means(
       solve_hierarchical(mesh::cornell_box(), {.epsilon = 1e-5, .min_area = 1e-5}, &stats));
-  double worst = 0;
-  for (const auto& [name, rgb] : full) {
-    if (name == "light") continue;
-    for (int k = 0; k < 3; ++k) {
-      const double diff = std::fabs(hier.at(name)[k] - rgb[k]) / rgb[k];
-      worst = std::max(worst, diff);
-      EXPECT_LT(diff, 0.06) << name << " channel " << k;  // measured 5.1e-2
-    }
-  }
+  const double worst = largest_surface_difference(full, hier);
+  EXPECT_LT(worst, 0.06);  // measured 5.1e-2
   std::printf(
       "[ measured ] %zu leaves, %zu links: largest surface difference to the full solve %.2e\n",
       stats.leaves, stats.links, worst);
@@ -85,6 +90,50 @@ TEST(Hierarchical, LinksGrowAboutLinearlyWithLeaves) {
                        std::log(counts.back().first / counts.front().first);
   EXPECT_GT(counts.back().first, 4 * counts.front().first);
   EXPECT_LT(slope, 1.5) << "links grow like leaves^" << slope;
+}
+
+// Planar cluster receivers on fine top meshes: far light reaches a whole
+// planar cluster through one link, so links per leaf fall as the top
+// elements shrink (measured 120, 68, 51, 47 from 24 k to 10^6 leaves).
+TEST(Hierarchical, ClusterReceiversKeepLinksPerLeafFalling) {
+  std::vector<double> leaves, per_leaf;
+  const double diagonal = mesh::cornell_box().bounds().diagonal();
+  for (double division : {24.0, 48.0}) {
+    HierarchicalStats stats;
+    solve_hierarchical(mesh::cornell_box(),
+                       {.top_edge = diagonal / division, .cluster_receivers = true}, &stats);
+    leaves.push_back(static_cast<double>(stats.leaves));
+    per_leaf.push_back(static_cast<double>(stats.links) / leaves.back());
+    std::printf("[ measured ] top diag/%.0f: %zu leaves, %zu links, %.1f links per leaf\n",
+                division, stats.leaves, stats.links, per_leaf.back());
+  }
+  EXPECT_GT(leaves[1], 2.5 * leaves[0]);
+  EXPECT_LT(per_leaf[1], 0.8 * per_leaf[0]);  // measured 189 -> 120
+}
+
+// The same receivers keep the furnace and the full solve's surface means.
+TEST(Hierarchical, ClusterReceiversKeepTheFurnaceAndTheFullSolve) {
+  HierarchicalStats stats;
+  const mesh::PatchMesh furnace =
+      solve_hierarchical(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
+                         {.top_edge = 0.1, .cluster_receivers = true, .tolerance = 1e-8}, &stats);
+  double mean = 0, area = 0;
+  for (std::uint32_t p = 0; p < furnace.patch_count(); ++p) {
+    mean += furnace.radiosity({p})[0] * furnace.area({p});
+    area += furnace.area({p});
+  }
+  std::printf("[ measured ] furnace with cluster receivers: %zu leaves, mean %.5f\n", stats.leaves,
+              mean / area);
+  EXPECT_NEAR(mean / area, 2.0, 0.005 * 2.0);
+
+  const auto full =
+      test::surface_means(solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 40}}).mesh);
+  const auto hier = test::surface_means(solve_hierarchical(
+      mesh::cornell_box(), {.epsilon = 1e-5, .top_edge = 40, .cluster_receivers = true}));
+  const double worst = largest_surface_difference(full, hier);
+  EXPECT_LT(worst, 0.06);
+  std::printf("[ measured ] cluster receivers: largest surface difference to the full solve %.2e\n",
+              worst);
 }
 
 TEST(Hierarchical, ExportedLeavesAreConforming) {
