@@ -382,13 +382,16 @@ class Hierarchy {
   }
   // A point on the node's surfaces (a cluster's members chosen by area) and
   // the normal there.
-  Vec3 surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal,
-                     std::uint32_t& element) const {
+  // Stratum `stratum` of `strata` equal parts of the members' area (in
+  // cluster order, so spatially coherent): samples spread over the whole
+  // cluster, and a shadow on part of it is seldom missed.
+  Vec3 surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal, std::uint32_t& element,
+                     int stratum, int strata) const {
     element = node;
     if (is_cluster(node)) {
       const Cluster& c = clusters_[node & ~kClusterBit];
-      const double u =
-          area_prefix_[c.begin] + rng.next() * (area_prefix_[c.end] - area_prefix_[c.begin]);
+      const double t = (stratum + rng.next()) / strata;
+      const double u = area_prefix_[c.begin] + t * (area_prefix_[c.end] - area_prefix_[c.begin]);
       const auto k =
           std::upper_bound(area_prefix_.begin() + c.begin + 1, area_prefix_.begin() + c.end, u) -
           area_prefix_.begin() - 1;
@@ -450,8 +453,10 @@ class Hierarchy {
     for (int k = 0; k < n; ++k) {
       Vec3 na, nb;
       std::uint32_t member = 0;
-      const Vec3 a = surface_point(r, rng, na, member);
-      const Vec3 b = surface_point(s, rng, nb, member);
+      // The source's strata in another order (5 is prime to 4 and 8), so
+      // the pairs do not join like parts of the two ends.
+      const Vec3 a = surface_point(r, rng, na, member, k, n);
+      const Vec3 b = surface_point(s, rng, nb, member, (5 * k + 3) % n, n);
       const Vec3 d = b - a;
       const double r2 = dot(d, d);
       if (!(r2 > 0)) continue;
