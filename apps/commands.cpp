@@ -257,9 +257,13 @@ int run_solve(const SolveArgs& args) {
           args.variation);
     const auto& st = report["stages"];
     auto stage = [&](const char* name) { return st.contains(name) ? st[name].get<double>() : 0.0; };
-    fmt::print("{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg)\n",
-               args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces,
-               solution.mesh_stats.max_edge, solution.mesh_stats.min_angle_degrees);
+    if (solver == SolverKind::Hierarchical && !args.adaptive)
+      fmt::print("{}: {} patches on {} surfaces (the leaves, as conforming triangles)\n",
+                 args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces);
+    else
+      fmt::print("{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg)\n",
+                 args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces,
+                 solution.mesh_stats.max_edge, solution.mesh_stats.min_angle_degrees);
     if (solver == SolverKind::Hierarchical) {
       const HierarchicalStats& h = solution.hierarchical;
       fmt::print("hierarchy: {} top elements, {} clusters, {} leaves, {} links ({:.1f} per leaf)\n",

@@ -115,6 +115,7 @@ int main(int argc, char** argv) {
 
   SolveArgs adaptive_mesh;
   adaptive_mesh.adaptive = true;
+  adaptive_mesh.solver = "gauss-seidel";  // the mesh's own patches, solved with full rows
   auto* mesh_cmd = app.add_subcommand(
       "mesh", "Adaptive meshing: mesh, solve, refine where the lighting varies, repeat");
   mesh_cmd->add_option("scene", adaptive_mesh.scene, "'cornell', an OBJ or an MGF file")

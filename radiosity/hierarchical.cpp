@@ -9,6 +9,7 @@
 #include "mesh/mesher.h"
 #include "parallel/threading.h"
 #include "radiosity/form_factor.h"
+#include "radiosity/huge_pages.h"
 #include "radiosity/patch_set.h"
 #include "radiosity/ray_caster.h"
 #include "radiosity/sampling.h"
@@ -59,6 +60,8 @@ bool is_cluster(std::uint32_t node) {
   return (node & kClusterBit) != 0;
 }
 
+using PairList = HugeVector<std::pair<std::uint32_t, std::uint32_t>>;
+
 constexpr std::uint32_t kNoSamples = 0xffffffffu;
 constexpr int kMaxClusterSamples = 8;
 
@@ -102,7 +105,7 @@ class Hierarchy {
   }
 
   std::size_t top_count() const { return top_count_; }
-  const std::vector<Element>& elements() const { return elements_; }
+  const HugeVector<Element>& elements() const { return elements_; }
   std::size_t link_count() const { return links_.size(); }
   std::uint64_t rays() const { return rays_cast_; }
 
@@ -132,7 +135,7 @@ class Hierarchy {
       links_ = {{kClusterBit, kClusterBit, 0.0f, 1.0f, kNoSamples}};
       return;
     }
-    std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
+    PairList pairs;
     for (std::uint32_t i = 0; i < top_count_; ++i)
       for (std::uint32_t j = 0; j < top_count_; ++j)
         if (i != j && facing(i, j)) pairs.push_back({i, j});
@@ -145,13 +148,13 @@ class Hierarchy {
   // links in parallel. Links that are kept stay where they are (no copy of
   // the whole set per round). Returns the number of links refined.
   std::size_t refine() {
-    std::vector<Link> current;
+    HugeVector<Link> current;
     std::size_t refined = 0;
     bool first_round = true;
-    std::vector<std::int8_t> split;
-    std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs;
+    HugeVector<std::int8_t> split;
+    PairList pairs;
     while (first_round || !current.empty()) {
-      const std::vector<Link>& deciding = first_round ? links_ : current;
+      const HugeVector<Link>& deciding = first_round ? links_ : current;
       split.assign(deciding.size(), 0);
       parallel::for_each_index(deciding.size(), 256, [&](std::size_t k) {
         split[k] = static_cast<std::int8_t>(choose_split(deciding[k]));
@@ -192,7 +195,7 @@ class Hierarchy {
     std::size_t live = 0;
     for (const Link& l : links_) live += l.samples != kNoSamples ? 1 : 0;
     if (2 * live < samples_.size()) {
-      std::vector<MemberSamples> compact;
+      HugeVector<MemberSamples> compact;
       compact.reserve(live);
       for (Link& l : links_) {
         if (l.samples == kNoSamples) continue;
@@ -213,7 +216,7 @@ class Hierarchy {
     receiver_start_.assign(receivers + 1, 0);
     for (const Link& l : links_) ++receiver_start_[slot(l.receiver) + 1];
     for (std::size_t i = 0; i < receivers; ++i) receiver_start_[i + 1] += receiver_start_[i];
-    std::vector<Link>& grouped = spare_links_;  // keeps its pages between passes
+    HugeVector<Link>& grouped = spare_links_;  // keeps its pages between passes
     grouped.resize(links_.size());
     std::vector<std::size_t> next(receiver_start_.begin(), receiver_start_.end() - 1);
     for (const Link& l : links_) grouped[next[slot(l.receiver)]++] = l;
@@ -412,10 +415,10 @@ class Hierarchy {
   }
 
   // Links for the pairs, in parallel; each a function of its pair only.
-  std::vector<Link> make_links(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& pairs) {
-    std::vector<Link> links(pairs.size());
+  HugeVector<Link> make_links(const PairList& pairs) {
+    HugeVector<Link> links(pairs.size());
     // Member samples only for the pairs from a source cluster, in pair order.
-    std::vector<std::uint32_t> slot(pairs.size(), kNoSamples);
+    HugeVector<std::uint32_t> slot(pairs.size(), kNoSamples);
     std::size_t from_clusters = 0, to_clusters = 0;
     for (std::size_t k = 0; k < pairs.size(); ++k) {
       if (is_cluster(pairs[k].second)) slot[k] = static_cast<std::uint32_t>(from_clusters++);
@@ -653,12 +656,12 @@ class Hierarchy {
   const RayCaster& rays_;
   HierarchicalOptions options_;
   std::vector<Cluster> clusters_;
-  std::vector<std::uint32_t> order_;    // top elements in cluster order
-  std::vector<double> area_prefix_;     // prefix sums of their areas
-  std::vector<MemberSamples> samples_;  // of the cluster-source links
-  std::vector<Element> elements_;
-  std::vector<Link> links_;
-  std::vector<Link> spare_links_;
+  std::vector<std::uint32_t> order_;   // top elements in cluster order
+  std::vector<double> area_prefix_;    // prefix sums of their areas
+  HugeVector<MemberSamples> samples_;  // of the cluster-source links
+  HugeVector<Element> elements_;
+  HugeVector<Link> links_;
+  HugeVector<Link> spare_links_;
   std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
   std::size_t top_count_ = 0;
   double total_area_ = 0, emitted_ = 0;

@@ -20,9 +20,12 @@ struct HierarchicalOptions {
   // A_receiver F B_source (largest channel), exceeds epsilon times the
   // scene's emitted power. Links with partial visibility are refined down
   // to a tenth of that.
-  double epsilon = 2e-5;
+  // The default: on the Cornell box 3.7% RMS in 1.6 s against full rows'
+  // 4.0% in 2.1 s; on cube.mgf 1.1% in 1.5 s against 2.3% in 3.9 s
+  // (docs/performance.md).
+  double epsilon = 3e-6;
   // Elements are not split below this fraction of the scene's surface area.
-  double min_area = 2e-5;
+  double min_area = 3e-6;
   // Top-level elements: the surfaces meshed to this edge (<= 0: diagonal / 6).
   double top_edge = 0;
   int visibility_rays = 4;  // per link, between jittered points

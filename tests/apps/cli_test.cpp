@@ -64,7 +64,7 @@ TEST(Cli, BadInputsGiveOneLineErrorsAndNoFiles) {
       {"variation", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --variation 0",
        "--variation"},
       {"full-rows-budget", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "",
-       "--adaptive --max-patches 50000", "--max-patches"},
+       "--adaptive --solver gauss-seidel --max-patches 50000", "--max-patches"},
       {"budget", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --max-patches 0",
        "--max-patches"},
   };
@@ -114,8 +114,9 @@ TEST(Cli, MeshRefinesAdaptivelyAndReportsEachPass) {
 
 TEST(Cli, MeshWithTheHierarchicalSolverReportsTopElementsAndLeaves) {
   test::TempDir dir;
-  const auto r = run_cli("mesh cornell --solver hierarchical --max-patches 2000 -o " +
-                         dir.file("m.ply") + " --report " + dir.file("m.json"));
+  const auto r =
+      run_cli("mesh cornell --solver hierarchical --epsilon 2e-5 --max-patches 2000 -o " +
+              dir.file("m.ply") + " --report " + dir.file("m.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("leaves)"), std::string::npos) << r.output;
   std::ifstream in(dir.file("m.json"));

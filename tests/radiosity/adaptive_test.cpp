@@ -42,6 +42,7 @@ SceneSolution adaptive_cornell(std::size_t max_patches, double variation = 0.05,
   return solve_scene(
       mesh::cornell_box(),
       {.solve = {.solver = solver},
+       .hierarchical = {.epsilon = 2e-5, .min_area = 2e-5},
        .adaptive = {
            .enabled = true, .variation = variation, .max_patches = max_patches, .max_passes = 4}});
 }
@@ -101,11 +102,13 @@ TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
   const auto reference = estimate_radiosity(scene, points, {.samples = 2048});
   BenchResult start, adaptive;
   const double start_edge = scene.bounds().diagonal() / 10;
-  measure_error(solve_scene(scene, {.mesh = {.max_edge = start_edge},
-                                    .solve = {.solver = GetParam()},
-                                    .hierarchical = {.top_edge = start_edge}})
-                    .mesh,
-                points, reference, start);
+  measure_error(
+      solve_scene(scene,
+                  {.mesh = {.max_edge = start_edge},
+                   .solve = {.solver = GetParam()},
+                   .hierarchical = {.epsilon = 2e-5, .min_area = 2e-5, .top_edge = start_edge}})
+          .mesh,
+      points, reference, start);
   const SceneSolution s = adaptive_cornell(5000, 0.05, GetParam());
   measure_error(s.mesh, points, reference, adaptive);
   // The reference's own noise at 2,048 paths is about 0.7% RMS of the mean.

@@ -101,7 +101,11 @@ TEST(Hierarchical, ClusterReceiversKeepLinksPerLeafFalling) {
   for (double division : {24.0, 48.0}) {
     HierarchicalStats stats;
     solve_hierarchical(mesh::cornell_box(),
-                       {.top_edge = diagonal / division, .cluster_receivers = true}, &stats);
+                       {.epsilon = 2e-5,
+                        .min_area = 2e-5,
+                        .top_edge = diagonal / division,
+                        .cluster_receivers = true},
+                       &stats);
     leaves.push_back(static_cast<double>(stats.leaves));
     per_leaf.push_back(static_cast<double>(stats.links) / leaves.back());
     std::printf("[ measured ] top diag/%.0f: %zu leaves, %zu links, %.1f links per leaf\n",
@@ -116,7 +120,12 @@ TEST(Hierarchical, ClusterReceiversKeepTheFurnaceAndTheFullSolve) {
   HierarchicalStats stats;
   const mesh::PatchMesh furnace =
       solve_hierarchical(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
-                         {.top_edge = 0.1, .cluster_receivers = true, .tolerance = 1e-8}, &stats);
+                         {.epsilon = 2e-5,
+                          .min_area = 2e-5,
+                          .top_edge = 0.1,
+                          .cluster_receivers = true,
+                          .tolerance = 1e-8},
+                         &stats);
   double mean = 0, area = 0;
   for (std::uint32_t p = 0; p < furnace.patch_count(); ++p) {
     mean += furnace.radiosity({p})[0] * furnace.area({p});
