@@ -5,7 +5,11 @@
 #include <functional>
 #include <map>
 #include <numbers>
+#include <string>
 
+#include <unistd.h>
+
+#include "mesh/input_error.h"
 #include "mesh/mesher.h"
 #include "parallel/threading.h"
 #include "radiosity/form_factor.h"
@@ -188,6 +192,7 @@ class Hierarchy {
       }
       if (first_round) links_.resize(kept);
       first_round = false;
+      check_link_budget(current.capacity(), pairs.size());
       current = make_links(pairs);
     }
     group_by_receiver();
@@ -205,6 +210,33 @@ class Hierarchy {
       samples_.swap(compact);
     }
     return refined;
+  }
+
+  // Cluttered scenes (many small polygons filling a volume, such as
+  // classroom.mgf's 208,826 triangles) open far more source clusters per
+  // receiver than surfaces do; stop with a clear error before memory runs
+  // out rather than be killed.
+  void check_link_budget(std::size_t deciding, std::size_t new_pairs) const {
+    const std::size_t budget = options_.max_link_bytes > 0
+                                   ? options_.max_link_bytes
+                                   : static_cast<std::size_t>(sysconf(_SC_PHYS_PAGES)) *
+                                         static_cast<std::size_t>(sysconf(_SC_PAGESIZE)) * 2 / 5;
+    // What is allocated (kept links, the counting sort's spare, the links
+    // of this round, member samples) and what the new pairs will take
+    // (their links, slots and samples, the pairs themselves), with room for
+    // the arrays' doubling growth.
+    const std::size_t bytes =
+        (links_.capacity() + spare_links_.capacity() + deciding) * sizeof(Link) +
+        samples_.capacity() * sizeof(MemberSamples) +
+        2 * new_pairs *
+            (sizeof(Link) + sizeof(std::pair<std::uint32_t, std::uint32_t>) +
+             sizeof(std::uint32_t) + sizeof(MemberSamples));
+    if (bytes > budget)
+      throw InputError("--epsilon", "the hierarchy needs more than " +
+                                        std::to_string(budget >> 20) + " MB of links (" +
+                                        std::to_string(links_.size() + new_pairs) +
+                                        " and growing; " + std::to_string(top_count_) +
+                                        " top elements): raise --epsilon, or a coarser --max-edge");
   }
 
   // Links grouped by receiver for the parallel gather (a stable counting

@@ -39,6 +39,10 @@ struct HierarchicalOptions {
   // (docs/performance.md), so off by default.
   bool cluster_receivers = false;
   double tolerance = 1e-5;  // of the gather iterations (relative change of power)
+  // Refinement stops with an error (InputError naming --epsilon) before its
+  // links and their scratch would pass this many bytes; 0: half of the
+  // machine's physical memory.
+  std::size_t max_link_bytes = 0;
   std::uint64_t seed = 1;
 };
 

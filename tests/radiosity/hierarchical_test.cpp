@@ -7,6 +7,7 @@
 #include <map>
 
 #include "mesh/cornell.h"
+#include "mesh/input_error.h"
 #include "radiosity/scene_solver.h"
 #include "support/test_scenes.h"
 
@@ -143,6 +144,24 @@ TEST(Hierarchical, ClusterReceiversKeepTheFurnaceAndTheFullSolve) {
   EXPECT_LT(worst, 0.06);
   std::printf("[ measured ] cluster receivers: largest surface difference to the full solve %.2e\n",
               worst);
+}
+
+// A hierarchy larger than its memory budget stops with an input error
+// naming --epsilon (classroom.mgf needs more than 9.6 GB), not bad_alloc or
+// the kernel's OOM killer.
+TEST(Hierarchical, LinksBeyondTheMemoryBudgetAreAClearError) {
+  try {
+    solve_hierarchical(mesh::cornell_box(), {.max_link_bytes = std::size_t{1} << 20});
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), "--epsilon");
+    EXPECT_NE(e.message().find("MB of links"), std::string::npos) << e.message();
+  }
+  HierarchicalStats stats;  // and within a budget that fits, the same solve runs
+  solve_hierarchical(mesh::cornell_box(),
+                     {.epsilon = 2e-5, .min_area = 2e-5, .max_link_bytes = std::size_t{1} << 30},
+                     &stats);
+  EXPECT_GT(stats.links, 0u);
 }
 
 TEST(Hierarchical, ExportedLeavesAreConforming) {
