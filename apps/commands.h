@@ -41,7 +41,7 @@ struct OutputArgs {
 struct SolveArgs {
   std::string scene;
   double max_edge = 0;
-  std::string solver = "hierarchical";
+  std::string solver = "gauss-seidel";
   double tolerance = 1e-4;
   int samples = 4;
   std::string form_factors = "raytrace";
