@@ -301,8 +301,13 @@ class Hierarchy {
   }
 
  private:
+  // Lengths below this are zero at the scene's scale (the same snap as the
+  // facing test's), and unit normals this close are one direction.
+  double length_tolerance() const { return 1e-9 * std::sqrt(total_area_); }
+  static bool same_normal(Vec3 a, Vec3 b) { return dot(a, b) > 1 - 1e-9; }
+
   bool facing(std::uint32_t a, std::uint32_t b) const {
-    const double tol = 1e-9 * std::sqrt(total_area_);
+    const double tol = length_tolerance();
     const Element& p = elements_[a];
     const Element& q = elements_[b];
     return partly_in_front(p.normal, p.triangle[0], q.triangle, tol) &&
@@ -333,25 +338,20 @@ class Hierarchy {
     c.normal = first.normal;
     c.offset = dot(first.normal, first.centroid);
     c.planar = true;
-    const double tol = 1e-9 * std::sqrt(total_area_);
     for (std::uint32_t k = begin; k < end && c.planar; ++k) {
       const Element& e = elements_[order_[k]];
-      c.planar = dot(e.normal, c.normal) > 1 - 1e-9;
+      c.planar = same_normal(e.normal, c.normal);
       for (const Vec3& v : e.triangle)
-        c.planar = c.planar && std::fabs(dot(c.normal, v) - c.offset) < tol;
+        c.planar = c.planar && std::fabs(dot(c.normal, v) - c.offset) < length_tolerance();
     }
-    if (split > begin && split < end) {
-      clusters_[index] = c;
-      const std::uint32_t left = build_cluster(begin, split);
-      const std::uint32_t right = build_cluster(split, end);
-      clusters_[index].first_child = static_cast<std::int32_t>(left);
-      clusters_[index].second_child = static_cast<std::int32_t>(right);
-      clusters_[left].parent = clusters_[right].parent = static_cast<std::int32_t>(index);
-    } else if (end - begin > 4) {
+    clusters_[index] = c;
+    std::uint32_t middle = split;
+    if (!(split > begin && split < end)) {
+      if (end - begin <= 4) return index;  // a leaf cluster: its children are the elements
       const Vec3 extent = centroids.hi - centroids.lo;
       const int axis =
           extent.x >= extent.y && extent.x >= extent.z ? 0 : (extent.y >= extent.z ? 1 : 2);
-      const std::uint32_t middle = begin + (end - begin) / 2;
+      middle = begin + (end - begin) / 2;
       // Ties broken by index: the tree is a function of the input alone.
       std::nth_element(order_.begin() + begin, order_.begin() + middle, order_.begin() + end,
                        [&](std::uint32_t a, std::uint32_t b) {
@@ -359,15 +359,12 @@ class Hierarchy {
                                       cb = elements_[b].centroid[axis];
                          return ca != cb ? ca < cb : a < b;
                        });
-      clusters_[index] = c;
-      const std::uint32_t left = build_cluster(begin, middle);
-      const std::uint32_t right = build_cluster(middle, end);
-      clusters_[index].first_child = static_cast<std::int32_t>(left);
-      clusters_[index].second_child = static_cast<std::int32_t>(right);
-      clusters_[left].parent = clusters_[right].parent = static_cast<std::int32_t>(index);
-    } else {
-      clusters_[index] = c;
     }
+    const std::uint32_t left = build_cluster(begin, middle);
+    const std::uint32_t right = build_cluster(middle, end);
+    clusters_[index].first_child = static_cast<std::int32_t>(left);
+    clusters_[index].second_child = static_cast<std::int32_t>(right);
+    clusters_[left].parent = clusters_[right].parent = static_cast<std::int32_t>(index);
     return index;
   }
 
@@ -395,8 +392,8 @@ class Hierarchy {
       const Cluster& a = clusters_[r & ~kClusterBit];
       const Cluster& b = clusters_[s & ~kClusterBit];
       // Two pieces of one plane see nothing of each other.
-      return !(a.planar && b.planar && dot(a.normal, b.normal) > 1 - 1e-9 &&
-               std::fabs(a.offset - b.offset) < 1e-9 * std::sqrt(total_area_));
+      return !(a.planar && b.planar && same_normal(a.normal, b.normal) &&
+               std::fabs(a.offset - b.offset) < length_tolerance());
     }
     if (is_cluster(r) || is_cluster(s)) return true;  // culled by the link's factor instead
     return r != s && facing(r, s);
@@ -415,11 +412,10 @@ class Hierarchy {
     for (const Vec3& v : e.triangle) r = std::max(r, length(v - e.centroid));
     return r;
   }
-  // A point on the node's surfaces (a cluster's members chosen by area) and
-  // the normal there.
-  // Stratum `stratum` of `strata` equal parts of the members' area (in
-  // cluster order, so spatially coherent): samples spread over the whole
-  // cluster, and a shadow on part of it is seldom missed.
+  // A point on the node's surfaces and the normal there; a cluster's member
+  // is drawn by area from stratum `stratum` of `strata` equal parts of the
+  // members' area (in cluster order, so spatially coherent): samples spread
+  // over the whole cluster, and a shadow on part of it is seldom missed.
   Vec3 surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal, std::uint32_t& element,
                      int stratum, int strata) const {
     element = node;
