@@ -165,7 +165,6 @@ class Hierarchy {
       });
       pairs.clear();
       std::size_t kept = first_round ? 0 : links_.size();
-      if (!first_round) links_.reserve(links_.size() + deciding.size());
       for (std::size_t k = 0; k < deciding.size(); ++k) {
         const Link l = deciding[k];
         if (split[k] == 0) {
@@ -270,8 +269,23 @@ class Hierarchy {
       else
         clusters_[i - n].gathered = g;
     });
-    // What a cluster gathered reaches its members through their ancestors
-    // (parents come first: built depth first).
+    const std::vector<Rgb> top_down = cluster_light_of_top_elements();
+    double change = 0, power = 0;
+    // In cluster order where there are clusters, so that the sums of change
+    // and power are added in a fixed order either way.
+    for (std::uint32_t k = 0; k < top_count_; ++k) {
+      const std::uint32_t e = order_.empty() ? k : order_[k];
+      push_pull(e, top_down.empty() ? Rgb{} : top_down[e], change, power);
+    }
+    update_brightest();
+    return emitted_ > 0 ? change / std::max(power, emitted_) : 0;
+  }
+
+  // What the clusters gathered, reaching each top element through its
+  // ancestors (parents come first: built depth first). Empty without
+  // cluster receivers, where no cluster gathers.
+  std::vector<Rgb> cluster_light_of_top_elements() const {
+    if (!options_.cluster_receivers || clusters_.empty()) return {};
     std::vector<Rgb> down(clusters_.size());
     for (std::size_t c = 0; c < clusters_.size(); ++c)
       down[c] =
@@ -282,15 +296,7 @@ class Hierarchy {
       if (clusters_[c].first_child < 0)
         for (std::uint32_t k = clusters_[c].begin; k < clusters_[c].end; ++k)
           top_down[order_[k]] = down[c];
-    double change = 0, power = 0;
-    // In cluster order where there are clusters, so that the sums of change
-    // and power are added in a fixed order either way.
-    for (std::uint32_t k = 0; k < top_count_; ++k) {
-      const std::uint32_t e = order_.empty() ? k : order_[k];
-      push_pull(e, top_down[e], change, power);
-    }
-    update_brightest();
-    return emitted_ > 0 ? change / std::max(power, emitted_) : 0;
+    return top_down;
   }
 
   std::vector<std::uint32_t> leaves() const {
