@@ -179,7 +179,8 @@ int run_solve(const SolveArgs& args) {
          .hierarchical = {.epsilon = args.epsilon,
                           .min_area = args.min_area,
                           .top_edge = args.max_edge,
-                          .cluster_receivers = args.cluster_receivers},
+                          .cluster_receivers = args.cluster_receivers,
+                          .final_gather = args.final_gather},
          .adaptive = {.enabled = args.adaptive,
                       .variation = args.variation,
                       .max_patches = args.max_patches,
@@ -226,6 +227,8 @@ int run_solve(const SolveArgs& args) {
                               {"leaves", h.leaves},
                               {"links", h.links},
                               {"passes", h.passes},
+                              {"final_gather_links", h.gathered_links},
+                              {"final_gather_seconds", h.gather_seconds},
                               {"link_bytes", h.link_bytes},
                               {"element_bytes", h.element_bytes}};
   }

@@ -48,6 +48,7 @@ struct SolveArgs {
   double epsilon = HierarchicalOptions{}.epsilon;
   double min_area = HierarchicalOptions{}.min_area;
   bool cluster_receivers = false;
+  bool final_gather = true;
   int hemicube_resolution = 64;
   std::size_t block_size = SolveOptions{}.block_size;
   int threads = 0;

@@ -82,6 +82,9 @@ int main(int argc, char** argv) {
     cmd->add_flag("--cluster-receivers", a.cluster_receivers,
                   "Hierarchical: planar clusters receive from far sources (fewer links on fine "
                   "meshes; may miss a shadow on part of a cluster)");
+    cmd->add_flag("!--no-final-gather", a.final_gather,
+                  "Hierarchical: leave out the last per-leaf gather over the ancestors' links "
+                  "(leaves then show the level their links ended at)");
   };
   add_hierarchical_options(solve_cmd, solve);
   solve_cmd

@@ -68,6 +68,13 @@ using PairList = HugeVector<std::pair<std::uint32_t, std::uint32_t>>;
 
 constexpr std::uint32_t kNoSamples = 0xffffffffu;
 constexpr int kMaxClusterSamples = 8;
+// The final gather's rays per partly visible element link and leaf, and
+// its random stream (apart from the links' own).
+constexpr int kFinalGatherRays = 16;
+constexpr std::uint64_t kFinalGatherStream = 0x5bd1e995ULL;
+// Links that, unoccluded, add less than this share of a leaf's radiosity
+// keep their own visibility (the noise of their few rays is a fraction of it).
+constexpr double kFinalGatherShare = 0.01;
 
 struct Link {
   std::uint32_t receiver, source;
@@ -297,6 +304,131 @@ class Hierarchy {
         for (std::uint32_t k = clusters_[c].begin; k < clusters_[c].end; ++k)
           top_down[order_[k]] = down[c];
     return top_down;
+  }
+
+  // Largest channel of what R reflects of S's radiosity per unit factor.
+  static double reflected_max(const Element& R, const Element& S) {
+    double m = 0;
+    for (int c = 0; c < 3; ++c) m = std::max(m, R.rho[c] * S.radiosity[c]);
+    return m;
+  }
+
+  static bool partly_visible(const Link& l) {
+    return !is_cluster(l.source) && l.visibility > 0 && l.visibility < 1;
+  }
+
+  // The final gather's sample points q_i = centroid + (corner_i - centroid)
+  // / 2 (off the corners, which creases share with sources), and the
+  // weights of the linear function through them at x, mu_i = 2 lambda_i -
+  // 1/3 from x's barycentrics lambda (1 at q_i, 0 at the other two).
+  static std::array<Vec3, 3> inner_points(const std::array<Vec3, 3>& t) {
+    const Vec3 c = (t[0] + t[1] + t[2]) / 3.0;
+    return {c + (t[0] - c) * 0.5, c + (t[1] - c) * 0.5, c + (t[2] - c) * 0.5};
+  }
+  static std::array<double, 3> inner_weights(const std::array<Vec3, 3>& t, Vec3 normal, Vec3 x) {
+    const double twice_area = dot(cross(t[1] - t[0], t[2] - t[0]), normal);
+    const double l1 = dot(cross(x - t[0], t[2] - t[0]), normal) / twice_area;
+    const double l2 = dot(cross(t[1] - t[0], x - t[0]), normal) / twice_area;
+    const double l0 = 1 - l1 - l2;
+    return {2 * l0 - 1.0 / 3, 2 * l1 - 1.0 / 3, 2 * l2 - 1.0 / 3};
+  }
+
+  // Final gather (Lischinski, Tampieri & Greenberg 1993; Smits 1994): once
+  // the sources' radiosities have converged, each leaf gathers again. The
+  // solve hands every leaf under a link the receiver's mean factor,
+  // piecewise constant at whatever level the oracle stopped (blotches where
+  // neighbouring leaves hang from links at different levels). Here each
+  // inner element's unoccluded links are evaluated at three inner points,
+  // scaled to the link's mean (the linear interpolant's mean is the mean
+  // of the three, so no link gains or loses power), and each leaf adds the
+  // interpolants of its ancestors at its centroid (which is their mean over
+  // the leaf). Measured on the Cornell box against the exact per-leaf
+  // quadrature of every ancestor link: 3.07% against 3.09% RMS, 0.1 s
+  // against 3.8 s. Partly visible links bright enough to show their noise
+  // are gathered per leaf with the leaf's own rays. Returns the number of
+  // links evaluated at inner points.
+  std::uint64_t final_gather() {
+    const std::vector<Rgb> top_down = cluster_light_of_top_elements();
+    const std::size_t n = elements_.size();
+    const std::vector<std::size_t>& start = receiver_start_;
+    std::vector<std::array<Rgb, 3>> corner(n);
+    std::vector<std::uint64_t> evaluated(n, 0);
+    parallel::for_each_index(n, 16, [&](std::size_t e) {
+      const Element& R = elements_[e];
+      if (R.first_child < 0) return;
+      const std::array<Vec3, 3> q = inner_points(R.triangle);
+      std::array<Rgb, 3> g{};
+      for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
+        const Link& l = links_[i];
+        if (partly_visible(l)) continue;  // gathered per leaf with its own rays
+        if (is_cluster(l.source) || l.form_factor <= 0) {
+          const Rgb t = transfer(l);
+          for (auto& gk : g) gk = gk + t;
+          continue;
+        }
+        const Element& S = elements_[l.source];
+        std::array<double, 3> c;
+        for (int k = 0; k < 3; ++k) c[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
+        const double mean = (c[0] + c[1] + c[2]) / 3;
+        ++evaluated[e];
+        for (int k = 0; k < 3; ++k) {
+          const double f = mean > 0 ? c[k] * l.form_factor / mean : l.form_factor;
+          for (int ch = 0; ch < 3; ++ch) g[k][ch] += f * S.radiosity[ch];
+        }
+      }
+      corner[e] = g;
+    });
+    const std::vector<std::uint32_t> leaf = leaves();
+    std::vector<Rgb> radiosity(leaf.size());
+    std::vector<std::uint64_t> leaf_rays(leaf.size(), 0);
+    parallel::for_each_index(leaf.size(), 64, [&](std::size_t k) {
+      const Element& L = elements_[leaf[k]];
+      Rgb g;
+      std::uint64_t rays = 0;
+      // Partly visible links of the leaf and its ancestors, with the leaf's
+      // own stratified rays: a link's few rays spread one visibility over
+      // its receiver (jagged, noisy penumbrae).
+      auto gather_partial = [&](std::uint32_t e, bool own) {
+        for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
+          const Link& l = links_[i];
+          if (!partly_visible(l)) {
+            if (own) g = g + transfer(l);
+            continue;
+          }
+          const Element& S = elements_[l.source];
+          const double unoccluded = unoccluded_factor(L, S);
+          if (!(unoccluded * reflected_max(L, S) > kFinalGatherShare * L.radiosity.max())) {
+            g = g + transfer(l);  // too faint for its noise to show
+            continue;
+          }
+          SampleStream rng(options_.seed ^ kFinalGatherStream, leaf[k], l.source + 1);
+          const double f = unoccluded * visible_fraction(L, S, kFinalGatherRays, rng);
+          rays += kFinalGatherRays;
+          for (int ch = 0; ch < 3; ++ch) g[ch] += f * S.radiosity[ch];
+        }
+      };
+      gather_partial(leaf[k], true);
+      std::uint32_t top = leaf[k];
+      for (std::int32_t e = L.parent; e >= 0; e = elements_[e].parent) {
+        top = static_cast<std::uint32_t>(e);
+        gather_partial(top, false);
+        const Element& A = elements_[top];
+        const std::array<double, 3> w = inner_weights(A.triangle, A.normal, L.centroid);
+        for (int ch = 0; ch < 3; ++ch)
+          g[ch] += std::max(0.0, w[0] * corner[top][0][ch] + w[1] * corner[top][1][ch] +
+                                     w[2] * corner[top][2][ch]);
+      }
+      if (!top_down.empty()) g = g + top_down[top];
+      for (int c = 0; c < 3; ++c) radiosity[k][c] = L.emission[c] + L.rho[c] * g[c];
+      leaf_rays[k] = rays;
+    });
+    std::uint64_t total = 0;
+    for (std::size_t k = 0; k < leaf.size(); ++k) {
+      elements_[leaf[k]].radiosity = radiosity[k];
+      rays_cast_ += leaf_rays[k];
+    }
+    for (std::uint64_t e : evaluated) total += e;
+    return total;
   }
 
   std::vector<std::uint32_t> leaves() const {
@@ -536,30 +668,39 @@ class Hierarchy {
     return t;
   }
 
+  // Lambert's formula (exact inner integral) averaged by quadrature over
+  // the smaller of the two, and reciprocity A_R F_RS = A_S F_SR: a fixed
+  // rule over a large receiver misses how its factor peaks next to a small
+  // nearby source (measured: leaf errors of 25-50% in the furnace).
+  static double unoccluded_factor(const Element& R, const Element& S) {
+    return S.area < R.area
+               ? S.area / R.area * receiver_mean_form_factor(S.triangle, S.normal, R.triangle)
+               : receiver_mean_form_factor(R.triangle, R.normal, S.triangle);
+  }
+
   Link make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
     if (is_cluster(r) || is_cluster(s)) return make_cluster_link(r, s, members);
     const Element& R = elements_[r];
     const Element& S = elements_[s];
-    // Lambert's formula (exact inner integral) averaged by quadrature over
-    // the smaller of the two, and reciprocity A_R F_RS = A_S F_SR: a fixed
-    // rule over a large receiver misses how its factor peaks next to a small
-    // nearby source (measured: leaf errors of 25-50% in the furnace).
-    const double f =
-        S.area < R.area
-            ? S.area / R.area * receiver_mean_form_factor(S.triangle, S.normal, R.triangle)
-            : receiver_mean_form_factor(R.triangle, R.normal, S.triangle);
+    const double f = unoccluded_factor(R, S);
     SampleStream rng(options_.seed, r, s + 1);
+    const float v = static_cast<float>(visible_fraction(R, S, options_.visibility_rays, rng));
+    return {r, s, static_cast<float>(f) * v, v};
+  }
+
+  // Fraction of n rays between stratified points of the two that no
+  // surface blocks; the source's strata in another order (5 is prime to the
+  // grid sizes used), so the pairs do not join like parts of the two ends.
+  double visible_fraction(const Element& R, const Element& S, int n, SampleStream& rng) const {
+    n = std::max(1, n);
     int open = 0;
-    const int n = std::max(1, options_.visibility_rays);
     for (int k = 0; k < n; ++k) {
-      const Vec3 a =
-          sample_triangle(R.triangle, rng.next(), rng.next()) + R.normal * rays_.offset();
-      const Vec3 b =
-          sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
+      const auto u = stratified_2d(k, n, rng), w = stratified_2d((5 * k + 3) % n, n, rng);
+      const Vec3 a = sample_triangle(R.triangle, u[0], u[1]) + R.normal * rays_.offset();
+      const Vec3 b = sample_triangle(S.triangle, w[0], w[1]) + S.normal * rays_.offset();
       open += rays_.occluded(a, b) ? 0 : 1;
     }
-    const float v = static_cast<float>(open) / n;
-    return {r, s, static_cast<float>(f) * v, v};
+    return static_cast<double>(open) / n;
   }
 
   // 0: keep; 1: split the receiver; 2: split the source; 3: open a
@@ -738,6 +879,13 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     if (progress) progress("hierarchical", static_cast<double>(pass + 1) / options.refine_passes);
     if (refined == 0 && pass > 0) break;
   }
+  double gather_seconds = 0;
+  std::uint64_t gathered_links = 0;
+  if (options.final_gather) {
+    Stopwatch clock;
+    gathered_links = h.final_gather();
+    gather_seconds = clock.seconds();
+  }
 
   // The leaves as a patch mesh; vertices shared within a surface where they
   // coincide. A leaf next to finer leaves has their corners on its edges
@@ -810,6 +958,8 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->element_bytes = sizeof(Element);
     stats->refine_seconds = refine_seconds;
     stats->sweep_seconds = sweep_seconds;
+    stats->gather_seconds = gather_seconds;
+    stats->gathered_links = gathered_links;
   }
   return out;
 }

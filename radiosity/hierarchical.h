@@ -38,6 +38,10 @@ struct HierarchicalOptions {
   // cluster's few visibility samples can miss a shadow on part of it
   // (docs/performance.md), so off by default.
   bool cluster_receivers = false;
+  // A last gather per leaf over its ancestors' links, each element
+  // source's factor evaluated over the leaf (smooth where links end at
+  // coarse levels).
+  bool final_gather = true;
   double tolerance = 1e-5;  // of the gather iterations (relative change of power)
   // Refinement stops with an error (InputError naming --epsilon) before its
   // links and their scratch would pass this many bytes; 0: half of the
@@ -54,6 +58,8 @@ struct HierarchicalStats {
   double residual = 0;       // relative change of the last sweep
   std::size_t link_bytes = 0, element_bytes = 0;
   double refine_seconds = 0, sweep_seconds = 0;
+  double gather_seconds = 0;         // the final gather
+  std::uint64_t gathered_links = 0;  // coarse element links evaluated again per leaf
 };
 
 // Solves the scene; returns the leaves as patches with their radiosity and

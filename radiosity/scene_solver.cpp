@@ -71,7 +71,7 @@ void copy_hierarchical_stats(SceneSolution& solution, const HierarchicalOptions&
   solution.solve.residual = st.residual;
   solution.solve.converged = st.residual < h.tolerance;
   solution.stage_seconds["form_factors"] = st.refine_seconds;  // links and their visibility
-  solution.stage_seconds["solve"] = st.sweep_seconds;
+  solution.stage_seconds["solve"] = st.sweep_seconds + st.gather_seconds;
 }
 
 HierarchicalOptions hierarchical_options(const SceneSolveOptions& options) {
@@ -182,7 +182,7 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
     copy_hierarchical_stats(solution, h);
     const HierarchicalStats& st = solution.hierarchical;
     solution.stage_seconds["mesh"] =
-        std::max(0.0, clock.seconds() - st.refine_seconds - st.sweep_seconds);
+        std::max(0.0, clock.seconds() - st.refine_seconds - st.sweep_seconds - st.gather_seconds);
     return solution;
   }
   if (progress) progress("mesh", 0.0);

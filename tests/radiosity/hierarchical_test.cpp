@@ -5,9 +5,11 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <numbers>
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
+#include "radiosity/sampling.h"
 #include "radiosity/scene_solver.h"
 #include "support/test_scenes.h"
 
@@ -15,9 +17,9 @@ namespace rad {
 namespace {
 
 // The closed furnace: B = 2 everywhere. The BFA oracle bounds the power
-// error, so the area-weighted mean holds to 0.5%; a single leaf receives
-// the light of its coarse links as its parent's mean and may err more
-// (measured up to 27% at the cube's creases: printed, a known limit).
+// error, so the area-weighted mean holds to 0.5%; a single leaf may err
+// more at the cube's creases (measured 8.5% and 11% with the final gather,
+// 25% and 33% without it).
 TEST(Hierarchical, ClosedFurnace) {
   for (double eps : {1e-4, 1e-5}) {
     HierarchicalStats stats;
@@ -34,7 +36,7 @@ TEST(Hierarchical, ClosedFurnace) {
     std::printf("[ measured ] furnace eps %.0e: %zu leaves, mean %.5f, worst leaf error %.2e\n",
                 eps, stats.leaves, mean, worst);
     EXPECT_NEAR(mean, 2.0, 0.005 * 2.0);
-    EXPECT_LT(worst, 0.35);
+    EXPECT_LT(worst, 0.15);
   }
 }
 
@@ -47,6 +49,67 @@ TEST(Hierarchical, AnalyticParallelSquares) {
   const auto means =
       test::surface_means(solve_hierarchical(s, {.epsilon = 1e-6, .min_area = 1e-4}));
   EXPECT_NEAR(means.at("bottom")[0], 0.5 * 0.19982, 0.01 * 0.5 * 0.19982);
+}
+
+// Differential area to a parallel rectangle a x b at distance c, the point
+// below one corner (Howell's catalogue, C-11).
+double point_below_corner_factor(double a, double b, double c) {
+  const double x = a / c, y = b / c, sx = std::sqrt(1 + x * x), sy = std::sqrt(1 + y * y);
+  return (x / sx * std::atan(y / sx) + y / sy * std::atan(x / sy)) / (2 * std::numbers::pi);
+}
+
+// The same for a point (x, y) below the unit square at height c: the four
+// rectangles the point splits it into.
+double point_below_unit_square_factor(double x, double y, double c) {
+  double f = 0;
+  for (double a : {x, 1 - x})
+    for (double b : {y, 1 - y})
+      if (a > 0 && b > 0) f += point_below_corner_factor(a, b, c);
+  return f;
+}
+
+// A lamp over a reflecting square at a coarse epsilon, where the solve's
+// links end high in the hierarchy: every leaf against the exact area mean
+// of rho E F(x) over it (Howell's formula by a 36-point rule per exported
+// patch; the patches of one leaf, a fan where finer neighbours are, share
+// its radiosity bit for bit). Without the final gather the leaves under one
+// coarse link share its mean (steps); with it they follow the fall-off.
+TEST(Hierarchical, FinalGatherFollowsTheAnalyticFactorAcrossTheLeaves) {
+  mesh::Scene s = test::parallel_squares(0.5);
+  s.materials[0].emission = {};
+  s.materials.push_back({"lamp", {{0, 0, 0}}, {{1, 1, 1}}, "test", 0});
+  s.polygons[1].material = 1;
+  std::map<bool, double> worst;
+  for (bool gather : {false, true}) {
+    HierarchicalStats stats;
+    const mesh::PatchMesh m = solve_hierarchical(
+        s, {.epsilon = 1e-3, .min_area = 1e-4, .top_edge = 0.5, .final_gather = gather}, &stats);
+    std::map<double, std::pair<double, double>> leaves;  // radiosity: area, exact integral
+    double total = 0, area = 0;
+    for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+      if (m.surface_names[m.surface({p})] != "bottom") continue;
+      const auto t = m.triangle({p});
+      double exact = 0;
+      for (int i = 0; i < 6; ++i)
+        for (int j = 0; j < 6; ++j) {
+          const Vec3 x = sample_triangle(t, (i + 0.5) / 6, (j + 0.5) / 6);
+          exact += 0.5 * point_below_unit_square_factor(x.x, x.y, 0.5) / 36;
+        }
+      auto& leaf = leaves[m.radiosity({p})[0]];
+      leaf.first += m.area({p});
+      leaf.second += exact * m.area({p});
+      total += exact * m.area({p});
+      area += m.area({p});
+    }
+    double error = 0;
+    for (const auto& [radiosity, leaf] : leaves)
+      error = std::max(error, std::fabs(radiosity - leaf.second / leaf.first));
+    worst[gather] = error / (total / area);
+    std::printf("[ measured ] final gather %s: %zu leaves, worst %.2e of the mean\n",
+                gather ? "on" : "off", stats.leaves, worst[gather]);
+  }
+  EXPECT_LT(worst[true], 0.5 * worst[false]);
+  EXPECT_LT(worst[true], 0.02);
 }
 
 // Relative, over the surfaces but the light and the colour channels.
@@ -70,7 +133,7 @@ TEST(Hierarchical, AgreesWithTheFullSolveOnTheCornellBox) {
   const auto hier = test::surface_means(
       solve_hierarchical(mesh::cornell_box(), {.epsilon = 1e-5, .min_area = 1e-5}, &stats));
   const double worst = largest_surface_difference(full, hier);
-  EXPECT_LT(worst, 0.06);  // measured 5.1e-2
+  EXPECT_LT(worst, 0.05);  // measured 3.9e-2 (5.1e-2 without the final gather)
   std::printf(
       "[ measured ] %zu leaves, %zu links: largest surface difference to the full solve %.2e\n",
       stats.leaves, stats.links, worst);
