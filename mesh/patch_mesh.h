@@ -15,9 +15,11 @@ namespace rad::mesh {
 
 struct PatchId {
   std::uint32_t index = 0;
+  friend bool operator==(PatchId, PatchId) = default;
 };
 struct VertexId {
   std::uint32_t index = 0;
+  friend bool operator==(VertexId, VertexId) = default;
 };
 
 struct PatchAttributes {

@@ -396,11 +396,14 @@ class Hierarchy {
             continue;
           }
           const Element& S = elements_[l.source];
-          const double unoccluded = unoccluded_factor(L, S);
-          if (!(unoccluded * reflected_max(L, S) > kFinalGatherShare * L.radiosity.max())) {
+          // The link's own unoccluded factor (its receiver's mean) decides,
+          // as the leaf's would cost a quadrature for every faint link.
+          if (!(l.form_factor / l.visibility * reflected_max(L, S) >
+                kFinalGatherShare * L.radiosity.max())) {
             g = g + transfer(l);  // too faint for its noise to show
             continue;
           }
+          const double unoccluded = unoccluded_factor(L, S);
           SampleStream rng(options_.seed ^ kFinalGatherStream, leaf[k], l.source + 1);
           const double f = unoccluded * visible_fraction(L, S, kFinalGatherRays, rng);
           rays += kFinalGatherRays;
@@ -845,9 +848,13 @@ class Hierarchy {
 
 }  // namespace
 
+double default_top_edge(const mesh::Scene& scene) {
+  return scene.bounds().diagonal() / 6;
+}
+
 mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
                                    HierarchicalStats* stats, const ProgressFn& progress) {
-  const double top_edge = options.top_edge > 0 ? options.top_edge : scene.bounds().diagonal() / 6;
+  const double top_edge = options.top_edge > 0 ? options.top_edge : default_top_edge(scene);
   return solve_hierarchical(mesh::mesh_scene(scene, {.max_edge = top_edge}), options, stats,
                             progress);
 }
@@ -915,7 +922,11 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   std::function<void(std::uint32_t, Vec3, Vec3, std::vector<Vec3>&)> edge_points =
       [&](std::uint32_t surface, Vec3 a, Vec3 b, std::vector<Vec3>& points) {
         const Vec3 m = (a + b) * 0.5;
-        if (!vertex_ids.contains(key_of(surface, m))) return;
+        const Key mid = key_of(surface, m);
+        // An edge shorter than the key's grid has its midpoint at an end's
+        // key (office2.mgf: the recursion never ended).
+        if (mid == key_of(surface, a) || mid == key_of(surface, b) || !vertex_ids.contains(mid))
+          return;
         edge_points(surface, a, m, points);
         points.push_back(m);
         edge_points(surface, m, b, points);
@@ -928,20 +939,21 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
       outline.push_back(e.triangle[k]);
       edge_points(e.surface, e.triangle[k], e.triangle[(k + 1) % 3], outline);
     }
+    // Corners that share a vertex key (a sliver thinner than the grid)
+    // make no patch: OpenMesh refuses a face with a repeated vertex.
+    auto add = [&](mesh::VertexId a, mesh::VertexId b, mesh::VertexId c) {
+      if (a == b || b == c || c == a) return;
+      out.set_radiosity(out.add_patch(a, b, c, attributes), e.radiosity);
+    };
     if (outline.size() == 3) {
-      const mesh::PatchId p =
-          out.add_patch(vertex_of(e.surface, e.triangle[0]), vertex_of(e.surface, e.triangle[1]),
-                        vertex_of(e.surface, e.triangle[2]), attributes);
-      out.set_radiosity(p, e.radiosity);
+      add(vertex_of(e.surface, e.triangle[0]), vertex_of(e.surface, e.triangle[1]),
+          vertex_of(e.surface, e.triangle[2]));
       continue;
     }
     const mesh::VertexId center = vertex_of(e.surface, e.centroid);
-    for (std::size_t k = 0; k < outline.size(); ++k) {
-      const mesh::PatchId p = out.add_patch(vertex_of(e.surface, outline[k]),
-                                            vertex_of(e.surface, outline[(k + 1) % outline.size()]),
-                                            center, attributes);
-      out.set_radiosity(p, e.radiosity);
-    }
+    for (std::size_t k = 0; k < outline.size(); ++k)
+      add(vertex_of(e.surface, outline[k]), vertex_of(e.surface, outline[(k + 1) % outline.size()]),
+          center);
   }
   average_vertex_radiosity(out);
   if (stats) {

@@ -62,6 +62,10 @@ struct HierarchicalStats {
   std::uint64_t gathered_links = 0;  // coarse element links evaluated again per leaf
 };
 
+// The top elements' edge when HierarchicalOptions::top_edge is unset: the
+// scene's diagonal / 6.
+double default_top_edge(const mesh::Scene& scene);
+
 // Solves the scene; returns the leaves as patches with their radiosity and
 // smooth vertex radiosity. Leaves next to finer ones are split into fans
 // through the finer corners on their edges, so the mesh is conforming

@@ -227,6 +227,26 @@ TEST(Hierarchical, LinksBeyondTheMemoryBudgetAreAClearError) {
   EXPECT_GT(stats.links, 0u);
 }
 
+// A top element with an edge shorter than the export's vertex grid (1e-9
+// of the scene): office2.mgf has such slivers, and the search for finer
+// corners on that edge recursed until the stack ran out.
+TEST(Hierarchical, SliverTopElementsExportWithoutRunaway) {
+  mesh::PatchMesh top;
+  top.surface_names = {"floor", "lamp"};
+  const mesh::PatchAttributes floor{0, {{0.5, 0.5, 0.5}}, {}}, lamp{1, {}, {{1, 1, 1}}};
+  const auto a = top.add_vertex({0, 0, 0}), b = top.add_vertex({1, 0, 0}),
+             c = top.add_vertex({1, 1e-12, 0}), d = top.add_vertex({0.5, 1, 0});
+  top.add_patch(a, b, d, floor);
+  top.add_patch(b, c, d, floor);  // the sliver: edge b-c is 1e-12 long
+  const auto e = top.add_vertex({0, 0, 1}), f = top.add_vertex({0.5, 1, 1}),
+             g = top.add_vertex({1, 0, 1});
+  top.add_patch(e, f, g, lamp);  // faces down
+  const mesh::PatchMesh m = solve_hierarchical(top, {.epsilon = 1e-6, .min_area = 1e-4});
+  EXPECT_GT(m.patch_count(), 3u);
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p)
+    EXPECT_TRUE(std::isfinite(m.radiosity({p})[0]));
+}
+
 TEST(Hierarchical, ExportedLeavesAreConforming) {
   HierarchicalStats stats;
   const mesh::PatchMesh m =
