@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <ranges>
 
 #include "apps/progress_bar.h"
 #include "mesh/atomic_file.h"
@@ -104,7 +105,15 @@ std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const 
   std::ifstream key_in(key_path);
   std::string old_key((std::istreambuf_iterator<char>(key_in)), std::istreambuf_iterator<char>());
   if (old_key == key && std::filesystem::exists(csv_path)) reference = read_reference_csv(csv_path);
-  if (reference.size() != points.size()) {
+  // The cached estimates must be at these points (the automatic points
+  // follow the scene's outline triangulation, which a mesher change moves).
+  const double tolerance = 1e-4 * scene.bounds().diagonal();
+  const bool same_points =
+      reference.size() == points.size() &&
+      std::ranges::all_of(std::views::iota(std::size_t{0}, points.size()), [&](std::size_t k) {
+        return length(reference[k].position - points[k].position) <= tolerance;
+      });
+  if (!same_points) {
     fmt::print("computing the reference: {} points x {} paths ...\n", points.size(),
                args.reference_samples);
     reference = estimate_radiosity(scene, points,
@@ -170,7 +179,7 @@ int run_solve(const SolveArgs& args) {
   SceneSolution solution = [&] {
     SceneSolution s = solve_scene(
         scene,
-        {.mesh = {.max_edge = args.max_edge},
+        {.mesh = {.max_edge = args.max_edge, .contact_edges = args.contact_edges},
          .form_factors = {.method = parse_form_factor_method(args.form_factors),
                           .hemicube_resolution = args.hemicube_resolution,
                           .samples = args.samples,
@@ -206,6 +215,7 @@ int run_solve(const SolveArgs& args) {
   report["vertices"] = solution.mesh.vertex_count();
   report["max_edge"] = solution.mesh_stats.max_edge;
   report["min_angle_degrees"] = solution.mesh_stats.min_angle_degrees;
+  report["contact_edges"] = solution.mesh_stats.contact_edges;
   report["links"] = solution.links;
   report["form_factor_bytes"] = solution.form_factor_bytes;
   report["rays"] = solution.rays;
@@ -261,12 +271,17 @@ int run_solve(const SolveArgs& args) {
     const auto& st = report["stages"];
     auto stage = [&](const char* name) { return st.contains(name) ? st[name].get<double>() : 0.0; };
     if (solver == SolverKind::Hierarchical && !args.adaptive)
-      fmt::print("{}: {} patches on {} surfaces (the leaves, as conforming triangles)\n",
-                 args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces);
+      fmt::print(
+          "{}: {} patches on {} surfaces (the leaves, as conforming triangles; {} contact edges)\n",
+          args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces,
+          solution.mesh_stats.contact_edges);
     else
-      fmt::print("{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg)\n",
-                 args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces,
-                 solution.mesh_stats.max_edge, solution.mesh_stats.min_angle_degrees);
+      fmt::print(
+          "{}: {} patches on {} surfaces (max edge {:.4g}, min angle {:.1f} deg, {} contact "
+          "edges)\n",
+          args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces,
+          solution.mesh_stats.max_edge, solution.mesh_stats.min_angle_degrees,
+          solution.mesh_stats.contact_edges);
     if (solver == SolverKind::Hierarchical) {
       const HierarchicalStats& h = solution.hierarchical;
       fmt::print("hierarchy: {} top elements, {} clusters, {} leaves, {} links ({:.1f} per leaf)\n",

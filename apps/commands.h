@@ -41,6 +41,7 @@ struct OutputArgs {
 struct SolveArgs {
   std::string scene;
   double max_edge = 0;
+  bool contact_edges = true;
   std::string solver = "gauss-seidel";
   double tolerance = 1e-4;
   int samples = 4;

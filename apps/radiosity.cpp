@@ -53,6 +53,9 @@ int main(int argc, char** argv) {
   solve_cmd->add_option("--max-edge", solve.max_edge,
                         "Longest patch edge (default: scene diagonal / 20; hierarchical: of "
                         "the top elements, diagonal / 6)");
+  solve_cmd->add_flag("!--no-contact-edges", solve.contact_edges,
+                      "Mesh without the edges where surfaces touch (a block's footprint on the "
+                      "floor); patches may then straddle lit and hidden parts");
   solve_cmd
       ->add_option("--solver", solve.solver,
                    "gauss-seidel, block-gauss-seidel (parallel), jacobi, southwell, direct (dense, "
@@ -130,6 +133,8 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--max-edge", adaptive_mesh.max_edge,
                        "Edge of the first pass (default: scene diagonal / 10)");
   add_adaptive_options(mesh_cmd, adaptive_mesh);
+  mesh_cmd->add_flag("!--no-contact-edges", adaptive_mesh.contact_edges,
+                     "Mesh without the edges where surfaces touch");
   mesh_cmd
       ->add_option("--solver", adaptive_mesh.solver,
                    "Solver of each pass: gauss-seidel (full rows) or hierarchical (the mesh is "

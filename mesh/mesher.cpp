@@ -14,9 +14,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <map>
 #include <numbers>
 #include <numeric>
+#include <tuple>
 #include <unordered_map>
 
 namespace rad::mesh {
@@ -226,6 +228,136 @@ double triangle_min_angle_degrees(Vec3 a, Vec3 b, Vec3 c) {
   return std::min({angle(a, b, c), angle(b, c, a), angle(c, a, b)}) * 180.0 / std::numbers::pi;
 }
 
+// Edges of other surfaces' polygons that lie in a surface's plane, where
+// they touch it (a block standing on the floor, a picture on a wall): the
+// discontinuities of radiosity itself (D0, Heckbert 1992; Lischinski,
+// Tampieri & Greenberg 1992). Meshing along them keeps a patch from
+// straddling a lit floor and the dark footprint, an average that no
+// refinement of the straddling patches removes. Returns them per surface,
+// in 3D, found through a grid of surfaces' boxes (no surface x edge loop).
+std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
+    const Scene& scene, const std::vector<std::uint32_t>& surface_of, std::uint32_t surface_count) {
+  const Box3 bounds = scene.bounds();
+  const double diagonal = std::max(bounds.diagonal(), 1e-300);
+  const double tol = 1e-3 * diagonal, cell = diagonal / 32;
+  std::vector<Box3> boxes(surface_count);
+  std::vector<Vec3> normals(surface_count);
+  std::vector<Vec3> points(surface_count);
+  for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
+    const auto& vs = scene.polygons[p].vertices;
+    for (Vec3 v : vs) boxes[surface_of[p]].extend(v);
+    normals[surface_of[p]] += newell_vector(vs);
+    points[surface_of[p]] = vs.front();
+  }
+  auto cell_of = [&](Vec3 p) {
+    std::array<long long, 3> c;
+    for (int k = 0; k < 3; ++k)
+      c[k] = static_cast<long long>(std::floor((p[k] - bounds.lo[k]) / cell));
+    return c;
+  };
+  std::map<std::array<long long, 3>, std::vector<std::uint32_t>> grid;
+  for (std::uint32_t s = 0; s < surface_count; ++s) {
+    normals[s] = normalize(normals[s]);
+    const auto lo = cell_of(boxes[s].lo - Vec3{tol, tol, tol}),
+               hi = cell_of(boxes[s].hi + Vec3{tol, tol, tol});
+    for (long long x = lo[0]; x <= hi[0]; ++x)
+      for (long long y = lo[1]; y <= hi[1]; ++y)
+        for (long long z = lo[2]; z <= hi[2]; ++z) grid[{x, y, z}].push_back(s);
+  }
+  auto within = [&](std::uint32_t s, Vec3 p) {
+    for (int k = 0; k < 3; ++k)
+      if (p[k] < boxes[s].lo[k] - tol || p[k] > boxes[s].hi[k] + tol) return false;
+    return std::fabs(dot(p - points[s], normals[s])) <= tol;
+  };
+  std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
+  for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
+    const auto& vs = scene.polygons[p].vertices;
+    for (std::size_t k = 0; k < vs.size(); ++k) {
+      const Vec3 a = vs[k], b = vs[(k + 1) % vs.size()];
+      const auto it = grid.find(cell_of((a + b) * 0.5));
+      if (it == grid.end()) continue;
+      for (std::uint32_t s : it->second)
+        if (s != surface_of[p] && within(s, a) && within(s, b)) segments[s].push_back({a, b});
+    }
+  }
+  return segments;
+}
+
+// Exact orientation of (a, b, c) on the frame's integer grid (coordinates
+// below 2^31, so the products fit in 128 bits): -1, 0 or 1.
+int orientation(const Point2& a, const Point2& b, const Point2& c) {
+  const auto x = [](double v) { return static_cast<__int128>(static_cast<long long>(v)); };
+  const __int128 det =
+      (x(b.x()) - x(a.x())) * (x(c.y()) - x(a.y())) - (x(b.y()) - x(a.y())) * (x(c.x()) - x(a.x()));
+  return det > 0 ? 1 : (det < 0 ? -1 : 0);
+}
+
+// Whether c, collinear with [a, b], lies inside it (ends excluded).
+bool strictly_between(const Point2& a, const Point2& b, const Point2& c) {
+  return c != a && c != b && std::min(a.x(), b.x()) <= c.x() && c.x() <= std::max(a.x(), b.x()) &&
+         std::min(a.y(), b.y()) <= c.y() && c.y() <= std::max(a.y(), b.y());
+}
+
+// Whether segments [p, q] and [a, b] meet anywhere but at a shared end
+// (crossing, touching or overlapping), by exact predicates.
+bool segments_interfere(const Point2& p, const Point2& q, const Point2& a, const Point2& b) {
+  const int o1 = orientation(p, q, a), o2 = orientation(p, q, b);
+  const int o3 = orientation(a, b, p), o4 = orientation(a, b, q);
+  if (o1 * o2 < 0 && o3 * o4 < 0) return true;  // proper crossing
+  return (o1 == 0 && strictly_between(p, q, a)) || (o2 == 0 && strictly_between(p, q, b)) ||
+         (o3 == 0 && strictly_between(a, b, p)) || (o4 == 0 && strictly_between(a, b, q)) ||
+         (o1 == 0 && o2 == 0 && ((p == a && q == b) || (p == b && q == a)));
+}
+
+double point_segment_distance(const Point2& c, const Point2& a, const Point2& b) {
+  const double dx = b.x() - a.x(), dy = b.y() - a.y(), len2 = dx * dx + dy * dy;
+  const double t =
+      len2 > 0 ? std::clamp(((c.x() - a.x()) * dx + (c.y() - a.y()) * dy) / len2, 0.0, 1.0) : 0.0;
+  return std::hypot(c.x() - (a.x() + t * dx), c.y() - (a.y() + t * dy));
+}
+
+// Whether two segments that meet nowhere else come closer than `spacing`,
+// or, sharing an end, leave an angle under 30 degrees there: Delaunay
+// refinement fills such a gap or wedge with triangles of its width
+// (measured: 14 M patches on corridor.mgf before this test).
+bool too_close(const Point2& p, const Point2& q, const Point2& a, const Point2& b, double spacing) {
+  for (const auto& [v, far1, far2] :
+       {std::tuple{p, q, a == p ? b : a}, std::tuple{q, p, a == q ? b : a}})
+    if (v == a || v == b) {
+      const double ux = far1.x() - v.x(), uy = far1.y() - v.y();
+      const double wx = far2.x() - v.x(), wy = far2.y() - v.y();
+      return ux * wx + uy * wy >
+             std::cos(std::numbers::pi / 6) * std::hypot(ux, uy) * std::hypot(wx, wy);
+    }
+  return std::min({point_segment_distance(p, a, b), point_segment_distance(q, a, b),
+                   point_segment_distance(a, p, q), point_segment_distance(b, p, q)}) < spacing;
+}
+
+// Contact segments that can be constraints without CGAL constructing an
+// intersection point (its Exact_predicates_tag computes those inexactly,
+// which crashed on cube.mgf): inside the surface, and meeting the
+// outlines and the segments taken before only at shared ends. Segments
+// along an outline (a wall's foot on the floor's edge) and repeats (an
+// edge of two polygons) fall out by the same test; so do segments too
+// close to another constraint for the patch size (too_close).
+std::vector<std::array<Point2, 2>> usable_contacts(
+    const std::vector<std::array<Point2, 2>>& candidates, const std::vector<Polygon2>& outlines,
+    const std::function<bool(double, double)>& inside, double spacing) {
+  std::vector<std::array<Point2, 2>> taken, fixed;
+  for (const Polygon2& o : outlines)
+    for (std::size_t k = 0; k < o.points.size(); ++k)
+      fixed.push_back({o.points[k], o.points[(k + 1) % o.points.size()]});
+  for (const auto& [p, q] : candidates) {
+    if (p == q || !inside(0.5 * (p.x() + q.x()), 0.5 * (p.y() + q.y()))) continue;
+    auto interferes = [&](const std::array<Point2, 2>& e) {
+      return segments_interfere(p, q, e[0], e[1]) || too_close(p, q, e[0], e[1], spacing);
+    };
+    if (std::ranges::any_of(fixed, interferes) || std::ranges::any_of(taken, interferes)) continue;
+    taken.push_back({p, q});
+  }
+  return taken;
+}
+
 }  // namespace
 
 double default_max_edge(const Scene& scene) {
@@ -247,6 +379,10 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
   PatchMesh mesh;
   mesh.surface_names.resize(surface_count);
   double min_angle = 180.0;
+  std::size_t contact_edges = 0;
+  const auto contacts = options.contact_edges
+                            ? contact_segments(scene, surface_of, surface_count)
+                            : std::vector<std::vector<std::array<Vec3, 2>>>(surface_count);
 
   for (std::uint32_t s = 0; s < surface_count; ++s) {
     const auto& polys = members[s];
@@ -286,6 +422,16 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
         if (point_in_polygon(o, x, y)) return true;
       return false;
     };
+    std::vector<std::array<Point2, 2>> candidates;
+    for (const auto& [a, b] : contacts[s])
+      candidates.push_back({frame.project(a), frame.project(b)});
+    // Rounded to float like the size criterion below (a scaled scene must
+    // take the same contacts).
+    const double spacing = static_cast<float>(max_edge / 8 / frame.unit);
+    for (const auto& [p, q] : usable_contacts(candidates, outlines, inside_surface, spacing)) {
+      cdt.insert_constraint(p, q);
+      ++contact_edges;
+    }
     // Seeds mark the regions CGAL must leave alone: every face of the
     // outline's triangulation outside all polygons (holes, concavities).
     std::vector<Point2> seeds;
@@ -376,6 +522,7 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     stats->vertices = mesh.vertex_count();
     stats->max_edge = max_edge;
     stats->min_angle_degrees = min_angle;
+    stats->contact_edges = contact_edges;
   }
   return mesh;
 }

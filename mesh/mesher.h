@@ -25,6 +25,9 @@ struct MeshOptions {
   SizeField size_field;
   // Smallest size the size field asks for (bounds the refinement budget).
   double min_size = 0;
+  // Mesh along the edges where other surfaces touch a surface (a block's
+  // footprint on the floor), so no patch straddles lit and hidden parts.
+  bool contact_edges = true;
 };
 
 struct MeshStats {
@@ -33,6 +36,7 @@ struct MeshStats {
   std::size_t vertices = 0;
   double max_edge = 0;
   double min_angle_degrees = 0;  // smallest patch angle (input corners sharper than the bound stay)
+  std::size_t contact_edges = 0;  // constraints where other surfaces touch (pieces inside surfaces)
   std::vector<std::string> warnings;  // surfaces whose refinement hit its budget
 };
 

@@ -88,8 +88,10 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
 }
 
 std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std::uint64_t seed) {
-  // The outline triangles of the polygons, sampled by area.
-  const mesh::PatchMesh outline = mesh::mesh_scene(scene, {.max_edge = 1e300, .shape_bound = 0.0});
+  // The outline triangles of the polygons, sampled by area (without contact
+  // edges: the same points as benches before them, whose references are cached).
+  const mesh::PatchMesh outline =
+      mesh::mesh_scene(scene, {.max_edge = 1e300, .shape_bound = 0.0, .contact_edges = false});
   std::vector<double> cdf;
   double total = 0;
   for (std::uint32_t p = 0; p < outline.patch_count(); ++p) {

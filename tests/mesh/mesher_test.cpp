@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <numbers>
 #include <set>
@@ -43,6 +44,95 @@ TEST(Mesher, PatchAreasSumToPolygonAreas) {
     const double tolerance = m.surface_names[s] == "left" ? 1e-5 : 1e-8;
     EXPECT_NEAR(total_area(m, static_cast<int>(s)), area, tolerance * area) << m.surface_names[s];
   }
+}
+
+// Floor patches crossed inside by a block's bottom edge (the edge passes
+// through the patch's interior, not along its sides).
+std::size_t patches_straddling_the_footprints(const Scene& scene, const PatchMesh& m) {
+  std::vector<std::array<Vec3, 2>> footprint;
+  for (const Polygon& p : scene.polygons) {
+    if (p.group.find("block") == std::string::npos) continue;
+    for (std::size_t k = 0; k < p.vertices.size(); ++k) {
+      const Vec3 a = p.vertices[k], b = p.vertices[(k + 1) % p.vertices.size()];
+      if (a.y == 0 && b.y == 0) footprint.push_back({a, b});
+    }
+  }
+  EXPECT_EQ(footprint.size(), 8u);  // four sides of each block
+  std::size_t straddling = 0;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    if (m.surface_names[m.surface({p})] != "floor") continue;
+    const auto t = m.triangle({p});
+    for (const auto& [a, b] : footprint) {
+      // Signed distances of the corners from the edge's line (in x, z),
+      // and where the line crosses the triangle, as a parameter along a-b.
+      const double dx = b.x - a.x, dz = b.z - a.z, len = std::hypot(dx, dz);
+      std::array<double, 3> side;
+      for (int k = 0; k < 3; ++k) side[k] = (dx * (t[k].z - a.z) - dz * (t[k].x - a.x)) / len;
+      double lo = INFINITY, hi = -INFINITY;
+      for (int k = 0; k < 3; ++k) {
+        const int j = (k + 1) % 3;
+        if ((side[k] > 1e-6 && side[j] < -1e-6) || (side[k] < -1e-6 && side[j] > 1e-6)) {
+          const Vec3 x = t[k] + (t[j] - t[k]) * (side[k] / (side[k] - side[j]));
+          const double along = ((x.x - a.x) * dx + (x.z - a.z) * dz) / (len * len);
+          lo = std::min(lo, along);
+          hi = std::max(hi, along);
+        }
+      }
+      if (hi > 1e-6 && lo < 1 - 1e-6 && hi > lo) {
+        ++straddling;
+        break;
+      }
+    }
+  }
+  return straddling;
+}
+
+// Where a block stands on the floor the floor is meshed along its
+// footprint: no patch averages the lit floor with the dark one under the
+// block. Without the contact edges many do (the test sees them).
+TEST(Mesher, FloorIsMeshedAlongTheBlocksFootprints) {
+  const Scene scene = cornell_box();
+  MeshStats with, without;
+  const PatchMesh meshed = mesh_scene(scene, {.max_edge = 40}, &with);
+  const PatchMesh plain = mesh_scene(scene, {.max_edge = 40, .contact_edges = false}, &without);
+  EXPECT_EQ(patches_straddling_the_footprints(scene, meshed), 0u);
+  EXPECT_GT(patches_straddling_the_footprints(scene, plain), 8u);
+  EXPECT_GE(with.contact_edges, 8u);
+  EXPECT_EQ(without.contact_edges, 0u);
+  // The surfaces keep their area: the footprints are constraints, not holes.
+  EXPECT_NEAR(total_area(meshed), total_area(plain), 1e-6 * total_area(plain));
+}
+
+// Boxes standing on a floor whose footprints cross each other and the
+// floor's edge: constraints that cross would make CGAL construct their
+// intersection inexactly (cube.mgf crashed in it), so a side that crosses
+// a side taken before or the floor's edge is left out; the floor is meshed
+// whole either way.
+TEST(Mesher, CrossingFootprintsAreLeftOutAndTheRestTaken) {
+  Scene scene;
+  const auto m = test::add_material(scene, {{0.5, 0.5, 0.5}}, {});
+  test::add_polygon(scene, {{0, 0, 0}, {0, 0, 10}, {10, 0, 10}, {10, 0, 0}}, m, "floor");
+  auto add_box = [&](double x0, double z0, double x1, double z1, const std::string& name) {
+    const std::array<std::array<double, 2>, 4> c = {{{x0, z0}, {x1, z0}, {x1, z1}, {x0, z1}}};
+    for (int k = 0; k < 4; ++k) {
+      const auto a = c[k], b = c[(k + 1) % 4];
+      test::add_polygon(scene, {{a[0], 0, a[1]}, {b[0], 0, b[1]}, {b[0], 1, b[1]}, {a[0], 1, a[1]}},
+                        m, name);
+    }
+  };
+  add_box(2, 2, 4, 4, "alone");
+  add_box(6, 5, 8, 8, "crossed");
+  add_box(7, 6, 9, 9, "crossing");  // overlaps "crossed"
+  add_box(9, 1, 11, 3, "outside");  // over the floor's edge
+  MeshStats stats;
+  const PatchMesh meshed = mesh_scene(scene, {.max_edge = 1}, &stats);
+  const PatchMesh plain = mesh_scene(scene, {.max_edge = 1, .contact_edges = false});
+  // "alone" gives 4, "crossed" (first) 4, "crossing" the 2 sides that
+  // cross nothing taken before, "outside" its one side inside the floor.
+  EXPECT_EQ(stats.contact_edges, 11u);
+  EXPECT_NEAR(total_area(meshed, 0), 100.0, 1e-6);
+  EXPECT_NEAR(total_area(plain, 0), 100.0, 1e-6);
+  std::printf("[ measured ] %zu contact edges taken\n", stats.contact_edges);
 }
 
 TEST(Mesher, RespectsMaxEdgeAndAngleBound) {
