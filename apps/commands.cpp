@@ -394,16 +394,17 @@ int run_bench(const BenchArgs& args) {
   double noise = 0;
   const auto reference = cached_reference(scene, args, points, noise);
   std::vector<BenchResult> results;
-  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9}\n", "method", "label", "patches",
-             "links", "rays", "time s", "rms err", "max err");
+  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9} {:>9}\n", "method", "label",
+             "patches", "links", "rays", "time s", "rms err", "max err", "median");
   for (const BenchCase& c : default_sweep(scene, args.quick)) {
     if (!args.methods.empty() &&
         std::find(args.methods.begin(), args.methods.end(), c.method) == args.methods.end())
       continue;
     results.push_back(run_case(scene, c, points, reference));
     const BenchResult& r = results.back();
-    fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f}\n", r.method, r.label,
-               r.patches, r.links, r.rays, r.seconds, r.rms_error, r.max_error);
+    fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f} {:>9.4f}\n", r.method,
+               r.label, r.patches, r.links, r.rays, r.seconds, r.rms_error, r.max_error,
+               r.median_error);
   }
   write_results_csv(results, args.out + "/results.csv");
   write_error_plot_svg(results, "error against time: " + args.scene, noise,

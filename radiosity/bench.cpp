@@ -117,6 +117,7 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
   double mean = 0;
   for (const auto& r : reference) mean += r.radiosity.luminance() / reference.size();
   double sum_sq = 0, worst = 0;
+  std::vector<double> errors;
   std::map<std::string, std::pair<double, int>> surfaces;
   std::vector<std::array<Vec3, 3>> triangles(solved.patch_count());
   std::vector<Vec3> normals(solved.patch_count());
@@ -137,12 +138,24 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
         std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance()) / mean;
     sum_sq += error * error;
     worst = std::max(worst, error);
+    errors.push_back(
+        std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance()));
     auto& s = surfaces[solved.surface_names[solved.surface(patch)]];
     s.first += error * error;
     ++s.second;
   }
   result.rms_error = points.empty() ? 0 : std::sqrt(sum_sq / points.size());
   result.max_error = worst;
+  // The median absolute error over the median reference luminance.
+  auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  std::vector<double> values;
+  for (const auto& r : reference) values.push_back(r.radiosity.luminance());
+  const double typical = median(values);
+  result.median_error = typical > 0 ? median(errors) / typical : 0.0;
   for (const auto& [name, s] : surfaces)
     result.surface_rms_error[name] = std::sqrt(s.first / s.second);
 }
@@ -171,7 +184,7 @@ void write_results_csv(const std::vector<BenchResult>& results, const std::strin
   std::ofstream& out = file.stream(std::ios::out);
   out << "method,label,patches,links,form_factor_bytes,rays,iterations,residual,mesh_s,form_"
          "factors_s,solve_s,"
-         "total_s,rms_rel_error,max_rel_error,surface_rms_rel_error\n";
+         "total_s,rms_rel_error,max_rel_error,surface_rms_rel_error,median_rel_error\n";
   for (const BenchResult& r : results) {
     auto stage = [&](const char* s) {
       return r.stage_seconds.contains(s) ? r.stage_seconds.at(s) : 0.0;
@@ -185,7 +198,7 @@ void write_results_csv(const std::vector<BenchResult>& results, const std::strin
       out << (first ? "" : ";") << name << '=' << e;
       first = false;
     }
-    out << "\"\n";
+    out << "\"," << r.median_error << '\n';
   }
   file.commit();
 }

@@ -29,8 +29,11 @@ struct BenchResult {
   std::map<std::string, double> stage_seconds;
   double seconds = 0;  // mesh + form factors + solve
   // Error of the patch value (luminance) at the reference points, relative
-  // to the mean reference luminance: RMS over the points and the largest.
-  double rms_error = 0, max_error = 0;
+  // to the mean reference luminance: RMS over the points and the largest;
+  // and the median absolute error relative to the median reference, which
+  // a few points cannot set (on corridor.mgf three ceiling points beside
+  // its lamps, 14-50 times the mean, set the RMS and the mean itself).
+  double rms_error = 0, max_error = 0, median_error = 0;
   std::map<std::string, double> surface_rms_error;
 };
 
