@@ -20,9 +20,9 @@ struct HierarchicalOptions {
   // A_receiver F B_source (largest channel), exceeds epsilon times the
   // scene's emitted power. Links with partial visibility are refined down
   // to a tenth of that.
-  // The default: on the Cornell box 3.7% RMS in 1.6 s against full rows'
-  // 4.0% in 2.1 s; on cube.mgf 1.1% in 1.5 s against 2.3% in 3.9 s
-  // (docs/performance.md).
+  // The default: on the Cornell box 1.8% RMS in 1.5-2.1 s against full
+  // rows' 2.5% in 1.9-2.1 s; on cube.mgf 0.82% in 1.9 s against 2.3% in
+  // 4.0 s (docs/performance.md, docs/accuracy.md).
   double epsilon = 3e-6;
   // Elements are not split below this fraction of the scene's surface area.
   double min_area = 3e-6;
