@@ -5,6 +5,7 @@
 #include <functional>
 #include <map>
 #include <numbers>
+#include <stdexcept>
 #include <string>
 
 #include <unistd.h>
@@ -99,6 +100,9 @@ class Hierarchy {
   Hierarchy(const PatchSet& top, const RayCaster& rays, const HierarchicalOptions& o)
       : rays_(rays), options_(o) {
     for (std::size_t i = 0; i < top.size(); ++i) {
+      // A flat top element has no normal and divides by its zero area.
+      const Vec3 n = top.normals[i];
+      if (!(top.areas[i] > 0) || !std::isfinite(n.x + n.y + n.z)) continue;
       Element e;
       e.triangle = top.triangles[i];
       e.normal = top.normals[i];
@@ -916,6 +920,12 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     return it->second;
   };
   const std::vector<std::uint32_t> leaves = h.leaves();
+  for (std::uint32_t leaf : leaves)  // the invariant the full-row solvers check too
+    for (int k = 0; k < 3; ++k)
+      if (!std::isfinite(h.elements()[leaf].radiosity[k]))
+        throw std::logic_error("hierarchical: radiosity of leaf " + std::to_string(leaf) +
+                               " channel " + std::to_string(k) + " is " +
+                               std::to_string(h.elements()[leaf].radiosity[k]));
   for (std::uint32_t leaf : leaves)
     for (const Vec3& corner : h.elements()[leaf].triangle)
       vertex_of(h.elements()[leaf].surface, corner);

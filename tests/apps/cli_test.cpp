@@ -14,9 +14,9 @@ using test::run_cli;
 TEST(Cli, HelpDescribesEveryOption) {
   const auto r = run_cli("solve --help");
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* option :
-       {"--max-edge", "--solver", "--tolerance", "--threads", "--seed", "--report", "--image",
-        "--off", "--ascii", "--camera", "--shading", "--quiet"})
+  for (const char* option : {"--max-edge", "--solver", "--tolerance", "--threads", "--seed",
+                             "--report", "--image", "--off", "--ascii", "--camera", "--shading",
+                             "--quiet", "--no-contact-edges", "--no-final-gather"})
     EXPECT_NE(r.output.find(option), std::string::npos) << option;
   EXPECT_EQ(run_cli("--help").exit_code, 0);
   EXPECT_EQ(run_cli("render --help").exit_code, 0);
@@ -44,6 +44,26 @@ TEST(Cli, SolveWritesEveryOutputAndAReport) {
     EXPECT_TRUE(report["stages"].contains(stage)) << stage;
   EXPECT_GT(report["patches"].get<int>(), 50);
   EXPECT_LT(report["residual"].get<double>(), 1e-4);
+}
+
+// The mesher's contact edges and the hierarchical final gather can be left
+// out, and the report says what the mesh got.
+TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {
+  test::TempDir dir;
+  auto report_of = [&](const std::string& args) {
+    const auto r = run_cli("solve cornell -q --report " + dir.file("r.json") + " " + args);
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+    std::ifstream in(dir.file("r.json"));
+    return nlohmann::json::parse(in);
+  };
+  EXPECT_GE(report_of("--max-edge 120")["contact_edges"].get<int>(), 8);
+  EXPECT_EQ(report_of("--max-edge 120 --no-contact-edges")["contact_edges"].get<int>(), 0);
+  const auto gathered = report_of("--solver hierarchical --epsilon 1e-4 --min-area 1e-4");
+  const auto plain =
+      report_of("--solver hierarchical --epsilon 1e-4 --min-area 1e-4 --no-final-gather");
+  EXPECT_GT(gathered["hierarchical"]["final_gather_links"].get<long long>(), 0);
+  EXPECT_EQ(plain["hierarchical"]["final_gather_links"].get<long long>(), 0);
+  EXPECT_EQ(gathered["hierarchical"]["links"], plain["hierarchical"]["links"]);
 }
 
 struct BadCase {

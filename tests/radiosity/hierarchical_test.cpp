@@ -229,7 +229,7 @@ TEST(Hierarchical, LinksBeyondTheMemoryBudgetAreAClearError) {
 
 // A top element with an edge shorter than the export's vertex grid (1e-9
 // of the scene): office2.mgf has such slivers, and the search for finer
-// corners on that edge recursed until the stack ran out.
+// corners on that edge recursed until the stack ran out; and a flat one.
 TEST(Hierarchical, SliverTopElementsExportWithoutRunaway) {
   mesh::PatchMesh top;
   top.surface_names = {"floor", "lamp"};
@@ -241,6 +241,10 @@ TEST(Hierarchical, SliverTopElementsExportWithoutRunaway) {
   const auto e = top.add_vertex({0, 0, 1}), f = top.add_vertex({0.5, 1, 1}),
              g = top.add_vertex({1, 0, 1});
   top.add_patch(e, f, g, lamp);  // faces down
+  // And a flat one (collinear corners: no normal, zero area), which put
+  // NaN into office2.mgf's solve.
+  top.add_patch(top.add_vertex({0, 0.2, 0}), top.add_vertex({0.2, 0.2, 0}),
+                top.add_vertex({0.4, 0.2, 0}), floor);
   const mesh::PatchMesh m = solve_hierarchical(top, {.epsilon = 1e-6, .min_area = 1e-4});
   EXPECT_GT(m.patch_count(), 3u);
   for (std::uint32_t p = 0; p < m.patch_count(); ++p)
