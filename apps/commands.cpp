@@ -288,8 +288,12 @@ int run_solve(const SolveArgs& args) {
                  h.top_elements, h.clusters, h.leaves, h.links,
                  h.leaves ? static_cast<double>(h.links) / static_cast<double>(h.leaves) : 0.0);
     }
-    fmt::print("form factors: {} entries ({:.1f} MB), {} rays\n", solution.links,
-               solution.form_factor_bytes / 1e6, solution.rays);
+    if (solver == SolverKind::Hierarchical)
+      fmt::print("links and elements: {:.1f} MB, {} rays (final gather included)\n",
+                 solution.form_factor_bytes / 1e6, solution.rays);
+    else
+      fmt::print("form factors: {} entries ({:.1f} MB), {} rays\n", solution.links,
+                 solution.form_factor_bytes / 1e6, solution.rays);
     fmt::print("{}: {} iterations, residual {:.3g}{}\n", solver_name(solver),
                solution.solve.iterations, solution.solve.residual,
                solution.solve.converged ? "" : " (NOT converged)");
