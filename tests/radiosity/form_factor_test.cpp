@@ -14,13 +14,6 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-// dA at the origin (normal +z) to a parallel X x Y rectangle at height 1
-// with one corner straight above: Cohen & Wallace, table 4.1 / Howell C-11.
-double corner_rectangle(double X, double Y) {
-  const double a = std::sqrt(1 + X * X), b = std::sqrt(1 + Y * Y);
-  return (X / a * std::atan(Y / a) + Y / b * std::atan(X / b)) / (2 * kPi);
-}
-
 double point_square(Vec3 x, Vec3 n, Vec3 c0, Vec3 c1, Vec3 c2, Vec3 c3) {
   return point_triangle_form_factor(x, n, {c0, c1, c2}) +
          point_triangle_form_factor(x, n, {c0, c2, c3});
@@ -30,10 +23,10 @@ TEST(PointTriangle, MatchesTheClosedFormForAParallelSquare) {
   // Square of side 2 centred 1 above the point, facing down.
   const double f =
       point_square({0, 0, 0}, {0, 0, 1}, {-1, -1, 1}, {-1, 1, 1}, {1, 1, 1}, {1, -1, 1});
-  EXPECT_NEAR(f, 4 * corner_rectangle(1, 1), 1e-12);
+  EXPECT_NEAR(f, 4 * test::point_to_corner_rectangle(1, 1), 1e-12);
   // Off-centre: the rectangle [0, 2] x [0, 3] with its corner above.
   const double g = point_square({0, 0, 0}, {0, 0, 1}, {0, 0, 1}, {0, 3, 1}, {2, 3, 1}, {2, 0, 1});
-  EXPECT_NEAR(g, corner_rectangle(2, 3), 1e-12);
+  EXPECT_NEAR(g, test::point_to_corner_rectangle(2, 3), 1e-12);
 }
 
 TEST(PointTriangle, MatchesTheDiskFormulaForAFinePolygon) {

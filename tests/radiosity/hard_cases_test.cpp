@@ -99,7 +99,7 @@ TEST(HardCases, TinyPatchNextToAHugeOne) {
   test::add_polygon(s, {{-0.5, -0.5, 0.5}, {-0.5, 0.5, 0.5}, {0.5, 0.5, 0.5}, {0.5, -0.5, 0.5}}, m);
   const test::Solved solved = test::form_factors_of(s, 0.1);
   // Four corner rectangles with X = Y = 1 (Howell C-11's point form).
-  const double exact = 4 * (2 / std::sqrt(2.0) * std::atan(1 / std::sqrt(2.0))) / (2 * kPi);
+  const double exact = 4 * test::point_to_corner_rectangle(1, 1);
   EXPECT_NEAR(test::surface_form_factor(solved, 0, 1), exact, 0.01 * exact);
   EXPECT_NEAR(test::surface_form_factor(solved, 1, 0), exact * 1e-6, 0.01 * exact * 1e-6);
 }

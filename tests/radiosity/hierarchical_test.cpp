@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <numbers>
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
@@ -51,20 +50,13 @@ TEST(Hierarchical, AnalyticParallelSquares) {
   EXPECT_NEAR(means.at("bottom")[0], 0.5 * 0.19982, 0.01 * 0.5 * 0.19982);
 }
 
-// Differential area to a parallel rectangle a x b at distance c, the point
-// below one corner (Howell's catalogue, C-11).
-double point_below_corner_factor(double a, double b, double c) {
-  const double x = a / c, y = b / c, sx = std::sqrt(1 + x * x), sy = std::sqrt(1 + y * y);
-  return (x / sx * std::atan(y / sx) + y / sy * std::atan(x / sy)) / (2 * std::numbers::pi);
-}
-
-// The same for a point (x, y) below the unit square at height c: the four
-// rectangles the point splits it into.
+// Point (x, y) below the unit square at height c: the four rectangles the
+// point splits it into, each by Howell's corner form.
 double point_below_unit_square_factor(double x, double y, double c) {
   double f = 0;
   for (double a : {x, 1 - x})
     for (double b : {y, 1 - y})
-      if (a > 0 && b > 0) f += point_below_corner_factor(a, b, c);
+      if (a > 0 && b > 0) f += test::point_to_corner_rectangle(a / c, b / c);
   return f;
 }
 

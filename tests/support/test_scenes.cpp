@@ -9,9 +9,11 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <random>
 
 #include "mesh/mesher.h"
@@ -73,6 +75,11 @@ Solved form_factors_of(const mesh::Scene& scene, double max_edge, FormFactorOpti
   const RayCaster rays(s.patches);
   s.F = compute_form_factors(s.patches, rays, options, &s.stats);
   return s;
+}
+
+double point_to_corner_rectangle(double X, double Y) {
+  const double a = std::sqrt(1 + X * X), b = std::sqrt(1 + Y * Y);
+  return (X / a * std::atan(Y / a) + Y / b * std::atan(X / b)) / (2 * std::numbers::pi);
 }
 
 double surface_form_factor(const Solved& s, std::uint32_t a, std::uint32_t b) {

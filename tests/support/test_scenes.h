@@ -35,6 +35,10 @@ struct Solved {
 };
 Solved form_factors_of(const mesh::Scene& scene, double max_edge, FormFactorOptions options = {});
 
+// Point (normal +z) to a parallel X x Y rectangle at height 1 with one
+// corner straight above it: Cohen & Wallace, table 4.1 / Howell C-11.
+double point_to_corner_rectangle(double X, double Y);
+
 // Area-weighted form factor from surface a to surface b: sum_{i in a, j in b} A_i F_ij / A_a.
 double surface_form_factor(const Solved& s, std::uint32_t a, std::uint32_t b);
 
