@@ -379,7 +379,7 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
   PatchMesh mesh;
   mesh.surface_names.resize(surface_count);
   double min_angle = 180.0;
-  std::size_t contact_edges = 0, degenerate = 0;
+  std::size_t contact_edges = 0;
   const auto contacts = options.contact_edges
                             ? contact_segments(scene, surface_of, surface_count)
                             : std::vector<std::vector<std::array<Vec3, 2>>>(surface_count);
@@ -513,10 +513,7 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
       // A face CGAL left flat (collinear corners, as office2.mgf's slivers
       // give) has no normal: a patch of it would put NaN into the solve.
       const Vec3 pa = mesh.position(a), pb = mesh.position(b), pc = mesh.position(c);
-      if (!(length(cross(pb - pa, pc - pa)) > 0)) {
-        ++degenerate;
-        continue;
-      }
+      if (!(length(cross(pb - pa, pc - pa)) > 0)) continue;
       const PatchId patch = mesh.add_patch(a, b, c, attributes);
       const auto t = mesh.triangle(patch);
       min_angle = std::min(min_angle, triangle_min_angle_degrees(t[0], t[1], t[2]));
@@ -529,7 +526,6 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     stats->max_edge = max_edge;
     stats->min_angle_degrees = min_angle;
     stats->contact_edges = contact_edges;
-    stats->degenerate_faces = degenerate;
   }
   return mesh;
 }

@@ -37,7 +37,6 @@ struct MeshStats {
   double max_edge = 0;
   double min_angle_degrees = 0;  // smallest patch angle (input corners sharper than the bound stay)
   std::size_t contact_edges = 0;  // constraints where other surfaces touch (pieces inside surfaces)
-  std::size_t degenerate_faces = 0;  // flat triangles of the triangulation, left out
   std::vector<std::string> warnings;  // surfaces whose refinement hit its budget
 };
 

@@ -134,12 +134,12 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
             .triangle;
     if (found < 0) continue;
     const mesh::PatchId patch{static_cast<std::uint32_t>(found)};
-    const double error =
-        std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance()) / mean;
+    const double difference =
+        std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance());
+    const double error = difference / mean;
     sum_sq += error * error;
     worst = std::max(worst, error);
-    errors.push_back(
-        std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance()));
+    errors.push_back(difference);
     auto& s = surfaces[solved.surface_names[solved.surface(patch)]];
     s.first += error * error;
     ++s.second;

@@ -5,6 +5,7 @@
 #include <functional>
 #include <map>
 #include <numbers>
+#include <numeric>
 #include <stdexcept>
 #include <string>
 
@@ -365,11 +366,12 @@ class Hierarchy {
       for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
         const Link& l = links_[i];
         if (partly_visible(l)) continue;  // gathered per leaf with its own rays
-        if (is_cluster(l.source) || l.form_factor <= 0) {
+        if (is_cluster(l.source)) {
           const Rgb t = transfer(l);
           for (auto& gk : g) gk = gk + t;
           continue;
         }
+        if (l.form_factor <= 0) continue;  // hidden: transfers nothing
         const Element& S = elements_[l.source];
         std::array<double, 3> c;
         for (int k = 0; k < 3; ++k) c[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
@@ -429,13 +431,11 @@ class Hierarchy {
       for (int c = 0; c < 3; ++c) radiosity[k][c] = L.emission[c] + L.rho[c] * g[c];
       leaf_rays[k] = rays;
     });
-    std::uint64_t total = 0;
     for (std::size_t k = 0; k < leaf.size(); ++k) {
       elements_[leaf[k]].radiosity = radiosity[k];
       rays_cast_ += leaf_rays[k];
     }
-    for (std::uint64_t e : evaluated) total += e;
-    return total;
+    return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
   }
 
   std::vector<std::uint32_t> leaves() const {
