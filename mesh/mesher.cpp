@@ -427,7 +427,8 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
       candidates.push_back({frame.project(a), frame.project(b)});
     // Rounded to float like the size criterion below (a scaled scene must
     // take the same contacts).
-    const double spacing = static_cast<float>(max_edge / 8 / frame.unit);
+    const double spacing = static_cast<float>(
+        (options.contact_spacing > 0 ? options.contact_spacing : max_edge / 8) / frame.unit);
     for (const auto& [p, q] : usable_contacts(candidates, outlines, inside_surface, spacing)) {
       cdt.insert_constraint(p, q);
       ++contact_edges;

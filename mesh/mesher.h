@@ -28,6 +28,12 @@ struct MeshOptions {
   // Mesh along the edges where other surfaces touch a surface (a block's
   // footprint on the floor), so no patch straddles lit and hidden parts.
   bool contact_edges = true;
+  // A contact edge closer than this to another constraint (or meeting one
+  // under 30 degrees) is left out: refinement would fill the gap with tiny
+  // patches. <= 0: max_edge / 8. Coarse meshes that are refined later (the
+  // hierarchical solver's top elements) pass the spacing of the patches
+  // they stand for, or most small outlines (corridor.mgf's lamps) are lost.
+  double contact_spacing = 0;
 };
 
 struct MeshStats {

@@ -53,6 +53,7 @@ struct Cluster {
   std::int32_t first_child = -1;     // two sub-clusters; -1: its children are the elements
   std::int32_t second_child = -1;
   double brightest = 0;  // largest channel of any member's radiosity or emission
+  double power = 0;      // sum of the members' areas times that channel
   std::int32_t parent = -1;
   bool planar = false;  // members in one plane, facing the same way
   Vec3 normal;          // of that plane, where planar
@@ -760,12 +761,24 @@ class Hierarchy {
     // the links whose few samples came out low and refines the high ones,
     // a bias toward dark (measured: furnace 1% low). The kernel is at
     // most 1 / (pi d^2) with d the gap between the bounding spheres.
+    // F_RS B_S is at most B_max (F <= 1) and at most the source's power
+    // P_S = sum A_k B_k over pi gap^2: a cluster holding one bright spot
+    // (corridor.mgf's ceiling above its lamps) is bounded by its power,
+    // not by its area at the spot's radiosity (corridor.mgf at the default
+    // epsilon: 8.5 M links -> 7.0 M, the same floor).
     const double gap = distance - rr - rs;
-    const double bound = std::min(1.0, area_of(l.source) / (std::numbers::pi * gap * gap));
-    const double brightest = source_cluster ? clusters_[l.source & ~kClusterBit].brightest
-                                            : std::max(elements_[l.source].radiosity.max(),
-                                                       elements_[l.source].emission.max());
-    const double transported = area_of(l.receiver) * bound * brightest;
+    double brightest, power;
+    if (source_cluster) {
+      const Cluster& c = clusters_[l.source & ~kClusterBit];
+      brightest = c.brightest;
+      power = c.power;
+    } else {
+      const Element& e = elements_[l.source];
+      brightest = std::max(e.radiosity.max(), e.emission.max());
+      power = brightest * e.area;
+    }
+    const double transported =
+        area_of(l.receiver) * std::min(brightest, power / (std::numbers::pi * gap * gap));
     // Partly hidden links to a cluster receiver spread their shadow evenly
     // over its members: refine them ten times further, as between elements.
     const bool partial = receiver_cluster && l.visibility > 0 && l.visibility < 1;
@@ -822,15 +835,20 @@ class Hierarchy {
   void update_brightest() {
     for (std::size_t i = clusters_.size(); i-- > 0;) {
       Cluster& c = clusters_[i];
-      c.brightest = 0;
+      c.brightest = c.power = 0;
       if (c.first_child >= 0) {
-        for (std::int32_t child : {c.first_child, c.second_child})
-          c.brightest = std::max(c.brightest, clusters_[static_cast<std::size_t>(child)].brightest);
+        for (std::int32_t child : {c.first_child, c.second_child}) {
+          const Cluster& sub = clusters_[static_cast<std::size_t>(child)];
+          c.brightest = std::max(c.brightest, sub.brightest);
+          c.power += sub.power;
+        }
         continue;
       }
       for (std::uint32_t k = c.begin; k < c.end; ++k) {
         const Element& e = elements_[order_[k]];
-        c.brightest = std::max(c.brightest, std::max(e.radiosity.max(), e.emission.max()));
+        const double b = std::max(e.radiosity.max(), e.emission.max());
+        c.brightest = std::max(c.brightest, b);
+        c.power += e.area * b;
       }
     }
   }
@@ -856,11 +874,18 @@ double default_top_edge(const mesh::Scene& scene) {
   return scene.bounds().diagonal() / 6;
 }
 
+mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalOptions& options,
+                                   mesh::MeshOptions base) {
+  base.max_edge = options.top_edge > 0 ? options.top_edge : default_top_edge(scene);
+  if (base.contact_spacing <= 0)
+    base.contact_spacing = std::min(base.max_edge, mesh::default_max_edge(scene)) / 8;
+  return base;
+}
+
 mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
                                    HierarchicalStats* stats, const ProgressFn& progress) {
-  const double top_edge = options.top_edge > 0 ? options.top_edge : default_top_edge(scene);
-  return solve_hierarchical(mesh::mesh_scene(scene, {.max_edge = top_edge}), options, stats,
-                            progress);
+  return solve_hierarchical(mesh::mesh_scene(scene, top_mesh_options(scene, options)), options,
+                            stats, progress);
 }
 
 mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,

@@ -9,6 +9,7 @@
 #include <map>
 #include <string>
 
+#include "mesh/mesher.h"
 #include "mesh/patch_mesh.h"
 #include "mesh/scene.h"
 #include "radiosity/progress.h"
@@ -65,6 +66,15 @@ struct HierarchicalStats {
 // The top elements' edge when HierarchicalOptions::top_edge is unset: the
 // scene's diagonal / 6.
 double default_top_edge(const mesh::Scene& scene);
+
+// The top elements' mesh: `base` (shape, contact edges) at the top edge,
+// keeping the contact edges a full-row mesh of the scene keeps. At the top
+// edge's own spacing (diagonal / 48) corridor.mgf lost most of its lamps'
+// outlines on the ceiling; leaves then straddled the bright spot above a
+// lamp and the part of the ceiling the floor sees, and the floor came out
+// 15% too bright.
+mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalOptions& options,
+                                   mesh::MeshOptions base = {});
 
 // Solves the scene; returns the leaves as patches with their radiosity and
 // smooth vertex radiosity. Leaves next to finer ones are split into fans

@@ -175,9 +175,8 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
   if (options.adaptive.enabled) return solve_adaptive(scene, options, progress);
   if (options.solve.solver == SolverKind::Hierarchical) {
     const HierarchicalOptions h = hierarchical_options(options);
-    mesh::MeshOptions top = options.mesh;  // contact edges and shape as for full rows
-    top.max_edge = h.top_edge > 0 ? h.top_edge : default_top_edge(scene);
-    solution.top_mesh = mesh::mesh_scene(scene, top, &solution.mesh_stats);
+    solution.top_mesh =
+        mesh::mesh_scene(scene, top_mesh_options(scene, h, options.mesh), &solution.mesh_stats);
     solution.mesh = solve_hierarchical(solution.top_mesh, h, &solution.hierarchical, progress);
     solution.mesh_stats.patches = solution.mesh.patch_count();
     solution.mesh_stats.vertices = solution.mesh.vertex_count();

@@ -8,6 +8,9 @@
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
+#include "mesh/mesher.h"
+#include "radiosity/bench.h"
+#include "radiosity/reference.h"
 #include "radiosity/sampling.h"
 #include "radiosity/scene_solver.h"
 #include "support/test_scenes.h"
@@ -304,6 +307,83 @@ TEST(Hierarchical, ClustersAvoidQuadraticInitialLinks) {
   std::printf("[ measured ] mean wall radiosity / full solve's: %.4f\n", hier_wall / full_wall);
   EXPECT_NEAR(hier_wall / full_wall, 1.0, 0.02)
       << hier_wall / walls << " against " << full_wall / walls;
+}
+
+// Lamps hanging just under a ceiling (corridor.mgf): each lamp's back
+// lights a bright spot on the ceiling right above it, which the lamp hides
+// from the floor. The top elements must keep the lamps' outlines as
+// contact edges, or leaves straddle the hidden spot and the part of the
+// ceiling the floor sees (corridor's floor came out 15% too bright). Nine
+// 0.2 m lamps 0.06 m apart, 3 mm under the ceiling of an open 4 x 4 x 2.5 m
+// room: the gaps are under the top edge / 8 but over a full-row patch / 8.
+// Measured with the top edge's own spacing (10 of 36 contact edges): RMS
+// 7.6% against 2.5%, floor mean 5.4% over the full solve's.
+mesh::Scene lamps_under_a_ceiling() {
+  mesh::Scene scene;
+  const std::uint32_t floor = test::add_material(scene, {{0.5, 0.5, 0.5}}, {}, "floor");
+  const std::uint32_t ceiling = test::add_material(scene, {{0.8, 0.8, 0.8}}, {}, "ceiling");
+  const std::uint32_t lamp = test::add_material(scene, {}, {{1, 1, 1}}, "lamp");
+  test::add_polygon(scene, {{0, 0, 0}, {4, 0, 0}, {4, 4, 0}, {0, 4, 0}}, floor, "floor");
+  test::add_polygon(scene, {{0, 0, 2.5}, {0, 4, 2.5}, {4, 4, 2.5}, {4, 0, 2.5}}, ceiling,
+                    "ceiling");
+  const double size = 0.2, pitch = 0.26, z = 2.5 - 0.003;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      const double x = 2 - 1.5 * pitch + i * pitch, y = 2 - 1.5 * pitch + j * pitch;
+      const std::string name = "lamp" + std::to_string(3 * i + j);
+      // Two-sided: one polygon facing down, one facing up.
+      test::add_polygon(scene,
+                        {{x, y, z}, {x, y + size, z}, {x + size, y + size, z}, {x + size, y, z}},
+                        lamp, name + "_down");
+      test::add_polygon(scene,
+                        {{x, y, z}, {x + size, y, z}, {x + size, y + size, z}, {x, y + size, z}},
+                        lamp, name + "_up");
+    }
+  return scene;
+}
+
+TEST(Hierarchical, LampOutlinesOnTheCeilingKeepTheFloorRight) {
+  const mesh::Scene scene = lamps_under_a_ceiling();
+  const HierarchicalOptions options{};
+  mesh::MeshStats full_rows, top;
+  mesh::mesh_scene(scene, {}, &full_rows);
+  mesh::mesh_scene(scene, top_mesh_options(scene, options), &top);
+  EXPECT_EQ(full_rows.contact_edges, 36u);
+  EXPECT_EQ(top.contact_edges, full_rows.contact_edges);
+  // The floor against a path-traced reference at points under the lamps.
+  std::vector<SurfacePoint> points;
+  SampleStream rng(3, 0x666c);
+  for (int k = 0; k < 32; ++k)
+    points.push_back(
+        {{1.2 + 1.6 * (k % 8 + rng.next()) / 8, 1.2 + 1.6 * (k / 8 + rng.next()) / 4, 0},
+         {0, 0, 1},
+         k + 1});
+  const auto reference = estimate_radiosity(scene, points, {.samples = 4096});
+  double mean = 0, noise = 0;
+  for (const auto& r : reference) mean += r.radiosity[0] / reference.size();
+  for (const auto& r : reference) noise += r.standard_error[0] * r.standard_error[0];
+  noise = std::sqrt(noise / reference.size()) / mean;
+  BenchResult kept, lost;
+  const mesh::PatchMesh with_outlines =
+      solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}, .hierarchical = options})
+          .mesh;
+  measure_error(with_outlines, points, reference, kept);
+  // The same top edge at its own contact spacing (the outlines left out).
+  mesh::MeshStats sparse;
+  const mesh::PatchMesh coarse_top =
+      mesh::mesh_scene(scene, {.max_edge = default_top_edge(scene)}, &sparse);
+  measure_error(solve_hierarchical(coarse_top, options), points, reference, lost);
+  std::printf(
+      "[ measured ] floor under the lamps, RMS of the mean: %.4f with the outlines, %.4f with %zu "
+      "of %zu contact edges; reference noise %.4f\n",
+      kept.rms_error, lost.rms_error, sparse.contact_edges, full_rows.contact_edges, noise);
+  EXPECT_LT(kept.rms_error, 3 * noise);
+  // The floor's mean against the full-row solve of the default mesh (its
+  // own patches keep the outlines).
+  const double full = test::surface_means(solve_scene(scene, {}).mesh).at("floor")[0],
+               hierarchical = test::surface_means(with_outlines).at("floor")[0];
+  std::printf("[ measured ] floor mean / full rows': %.4f\n", hierarchical / full);
+  EXPECT_NEAR(hierarchical / full, 1.0, 0.02);
 }
 
 }  // namespace
