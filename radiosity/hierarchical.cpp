@@ -651,8 +651,10 @@ class Hierarchy {
         ++members.count;
       }
     }
-    // At most 1: scale the member weights alike.
-    const double f = area_of(s) * sum / n, scale = f > 1 ? 1 / f : 1.0;
+    // At most 1 and at most A_S / A_R (reciprocity): scale the member
+    // weights alike.
+    const double f = area_of(s) * sum / n, f_max = std::min(1.0, area_of(s) / area_of(r)),
+                 scale = f > f_max ? f_max / f : 1.0;
     for (int k = 0; k < members.count; ++k) members.weight[k] *= static_cast<float>(scale);
     const float v = facing_pairs > 0 ? static_cast<float>(open) / facing_pairs : 0.0f;
     return {r, s, static_cast<float>(f * scale), v};
@@ -742,9 +744,9 @@ class Hierarchy {
   // surfaces 10-16% off the full solve), and a planar one spreads its
   // samples' visibility over all members (measured: a floor point under a
   // block lit, 50% off, on an adaptive Cornell mesh); other cluster
-  // receivers always open. Near pairs always open (the sampled
-  // factor is noisy there and the kernel's 1/r^2 unbounded), the larger end
-  // first; far ones by BF refinement as for elements.
+  // receivers always open. Near pairs open, the larger end first, unless
+  // the source is too dim for any factor to matter; far ones by BF
+  // refinement as for elements.
   int choose_cluster_split(const Link& l) const {
     if (l.receiver == l.source) return 3;
     const bool receiver_cluster = is_cluster(l.receiver), source_cluster = is_cluster(l.source);
@@ -755,18 +757,6 @@ class Hierarchy {
     // The end to open: a cluster (elements are split only between elements).
     const int open = !source_cluster ? 1 : (!receiver_cluster || rs >= rr ? 2 : 1);
     const double distance = length(center_of(l.source) - center_of(l.receiver));
-    const bool near = distance < 2 * (rr + rs);
-    if (near) return open;
-    // A bound, not the sampled estimate: deciding on the estimate keeps
-    // the links whose few samples came out low and refines the high ones,
-    // a bias toward dark (measured: furnace 1% low). The kernel is at
-    // most 1 / (pi d^2) with d the gap between the bounding spheres.
-    // F_RS B_S is at most B_max (F <= 1) and at most the source's power
-    // P_S = sum A_k B_k over pi gap^2: a cluster holding one bright spot
-    // (corridor.mgf's ceiling above its lamps) is bounded by its power,
-    // not by its area at the spot's radiosity (corridor.mgf at the default
-    // epsilon: 8.5 M links -> 7.0 M, the same floor).
-    const double gap = distance - rr - rs;
     double brightest, power;
     if (source_cluster) {
       const Cluster& c = clusters_[l.source & ~kClusterBit];
@@ -777,12 +767,31 @@ class Hierarchy {
       brightest = std::max(e.radiosity.max(), e.emission.max());
       power = brightest * e.area;
     }
-    const double transported =
-        area_of(l.receiver) * std::min(brightest, power / (std::numbers::pi * gap * gap));
     // Partly hidden links to a cluster receiver spread their shadow evenly
     // over its members: refine them ten times further, as between elements.
     const bool partial = receiver_cluster && l.visibility > 0 && l.visibility < 1;
     const double threshold = options_.epsilon * emitted_ * (partial ? 0.1 : 1.0);
+    const double area_r = area_of(l.receiver);
+    // Near pairs (the sampled factor noisy, the kernel's 1/r^2 unbounded)
+    // open unless the source is too dim to matter at any distance: R gets
+    // at most A_R B_max, and at most all that leaves S, P_S (reciprocity,
+    // A_R F_RS = sum A_k F_kR <= sum A_k); the estimate is clamped alike.
+    // (Reflectors are dark in the first pass; their near links stay until
+    // a later pass decides them with their radiosity.) Corridor.mgf at the
+    // default epsilon: 7.0 M -> 5.4 M links, 10.3 s -> 6.9 s, the floor and
+    // walls unchanged; adaptive Cornell meshes: the same error over seeds.
+    if (distance < 2 * (rr + rs)) return std::min(area_r * brightest, power) > threshold ? open : 0;
+    // A bound, not the sampled estimate: deciding on the estimate keeps
+    // the links whose few samples came out low and refines the high ones,
+    // a bias toward dark (measured: furnace 1% low). The kernel is at
+    // most 1 / (pi d^2) with d the gap between the bounding spheres, so
+    // F_RS B_S is at most B_max (F <= 1) and at most the source's power
+    // P_S = sum A_k B_k over pi gap^2: a cluster holding one bright spot
+    // (corridor.mgf's ceiling above its lamps) is bounded by its power,
+    // not by its area at the spot's radiosity (corridor.mgf at the default
+    // epsilon: 8.5 M links -> 7.0 M, the same floor).
+    const double gap = distance - rr - rs;
+    const double transported = area_r * std::min(brightest, power / (std::numbers::pi * gap * gap));
     return transported > threshold ? open : 0;
   }
 

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <vector>
 
 #include "mesh/cornell.h"
 #include "radiosity/bench.h"
@@ -38,10 +40,11 @@ double footprint_distance(double x, double z, const double quad[4][2]) {
 }
 
 SceneSolution adaptive_cornell(std::size_t max_patches, double variation = 0.05,
-                               SolverKind solver = SolverKind::GaussSeidel) {
+                               SolverKind solver = SolverKind::GaussSeidel, unsigned seed = 1) {
   return solve_scene(
       mesh::cornell_box(),
-      {.solve = {.solver = solver},
+      {.form_factors = {.seed = seed},
+       .solve = {.solver = solver},
        .hierarchical = {.epsilon = 2e-5, .min_area = 2e-5},
        .adaptive = {
            .enabled = true, .variation = variation, .max_patches = max_patches, .max_passes = 4}});
@@ -100,21 +103,32 @@ TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
   const mesh::Scene scene = mesh::cornell_box();
   const auto points = bench_points(scene, 48, 7);
   const auto reference = estimate_radiosity(scene, points, {.samples = 2048});
-  BenchResult start, adaptive;
+  // Means over three seeds: from one seed to the next the adaptive mesh's
+  // error moves by up to 0.6% of the mean (hierarchical, measured 2.8% to
+  // 4.9%), more than the margin a single run would leave.
   const double start_edge = scene.bounds().diagonal() / 10;
-  measure_error(
-      solve_scene(scene,
-                  {.mesh = {.max_edge = start_edge},
-                   .solve = {.solver = GetParam()},
-                   .hierarchical = {.epsilon = 2e-5, .min_area = 2e-5, .top_edge = start_edge}})
-          .mesh,
-      points, reference, start);
-  const SceneSolution s = adaptive_cornell(5000, 0.05, GetParam());
-  measure_error(s.mesh, points, reference, adaptive);
+  double start = 0, adaptive = 0;
+  const std::vector<unsigned> seeds = {1, 2, 3};
+  for (unsigned seed : seeds) {
+    BenchResult uniform, refined;
+    measure_error(
+        solve_scene(scene,
+                    {.mesh = {.max_edge = start_edge},
+                     .form_factors = {.seed = seed},
+                     .solve = {.solver = GetParam()},
+                     .hierarchical = {.epsilon = 2e-5, .min_area = 2e-5, .top_edge = start_edge}})
+            .mesh,
+        points, reference, uniform);
+    const SceneSolution s = adaptive_cornell(5000, 0.05, GetParam(), seed);
+    measure_error(s.mesh, points, reference, refined);
+    std::printf("[ measured ] seed %u: RMS error %.4f adaptive against %.4f at the start mesh\n",
+                seed, refined.rms_error, uniform.rms_error);
+    EXPECT_LE(s.adaptive_passes.back().patches, 5000u);
+    start += uniform.rms_error / seeds.size();
+    adaptive += refined.rms_error / seeds.size();
+  }
   // The reference's own noise at 2,048 paths is about 0.7% RMS of the mean.
-  EXPECT_LT(adaptive.rms_error, 0.75 * start.rms_error)
-      << adaptive.rms_error << " against " << start.rms_error;
-  EXPECT_LE(s.adaptive_passes.back().patches, 5000u);
+  EXPECT_LT(adaptive, 0.75 * start) << adaptive << " against " << start;
 }
 
 TEST(Adaptive, ClosedFurnaceIsEvenSoNothingIsRefined) {
