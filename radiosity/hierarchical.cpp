@@ -1,6 +1,7 @@
 #include "radiosity/hierarchical.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <functional>
 #include <map>
@@ -70,21 +71,31 @@ bool is_cluster(std::uint32_t node) {
 using PairList = HugeVector<std::pair<std::uint32_t, std::uint32_t>>;
 
 constexpr std::uint32_t kNoSamples = 0xffffffffu;
+// An element link (no member samples) whose rays and second look all hit.
+constexpr std::uint32_t kConfirmedHidden = 0xfffffffeu;
 constexpr int kMaxClusterSamples = 8;
 // The final gather's rays per partly visible element link and leaf, and
-// its random stream (apart from the links' own).
-constexpr int kFinalGatherRays = 16;
+// its random stream (apart from the links' own). With 16 the penumbrae
+// were mottled leaf by leaf (a visible fraction's noise sqrt(v(1-v)/n)
+// is 12% there); 64 cost the Cornell box 8% more time.
+constexpr int kFinalGatherRays = 64;
 constexpr std::uint64_t kFinalGatherStream = 0x5bd1e995ULL;
+// The second look at links whose rays all hit: its rays and random stream.
+constexpr int kHiddenCheckRays = 16;
+constexpr std::uint64_t kHiddenCheckStream = 0x27d4eb2fULL;
 // Links that, unoccluded, add less than this share of a leaf's radiosity
 // keep their own visibility (the noise of their few rays is a fraction of it).
 constexpr double kFinalGatherShare = 0.01;
 
 struct Link {
   std::uint32_t receiver, source;
-  float form_factor;  // unoccluded point-to-triangle factor times visibility
-  float visibility;   // fraction of unblocked rays
-  // From a source cluster: its sampled members (MemberSamples), kNoSamples
-  // otherwise.
+  // Between elements the unoccluded factor, so that a link whose few rays
+  // all hit still shows what it could carry; with a cluster end the
+  // sampled estimate, visibility included. factor() is what it carries.
+  float form_factor;
+  float visibility;  // fraction of unblocked rays
+  // From a source cluster: its sampled members (MemberSamples) or
+  // kNoSamples; between elements kNoSamples or kConfirmedHidden.
   std::uint32_t samples = kNoSamples;
 };
 
@@ -96,6 +107,13 @@ struct MemberSamples {
   std::array<float, kMaxClusterSamples> weight{};
   int count = 0;
 };
+
+bool is_cluster_link(const Link& l) {
+  return is_cluster(l.receiver) || is_cluster(l.source);
+}
+double factor(const Link& l) {
+  return is_cluster_link(l) ? l.form_factor : static_cast<double>(l.form_factor) * l.visibility;
+}
 
 class Hierarchy {
  public:
@@ -124,7 +142,7 @@ class Hierarchy {
   std::size_t top_count() const { return top_count_; }
   const HugeVector<Element>& elements() const { return elements_; }
   std::size_t link_count() const { return links_.size(); }
-  std::uint64_t rays() const { return rays_cast_; }
+  std::uint64_t rays() const { return rays_cast_ + recheck_rays_.load(); }
 
   std::size_t cluster_count() const { return clusters_.size(); }
 
@@ -171,7 +189,7 @@ class Hierarchy {
     HugeVector<std::int8_t> split;
     PairList pairs;
     while (first_round || !current.empty()) {
-      const HugeVector<Link>& deciding = first_round ? links_ : current;
+      HugeVector<Link>& deciding = first_round ? links_ : current;
       split.assign(deciding.size(), 0);
       parallel::for_each_index(deciding.size(), 256, [&](std::size_t k) {
         split[k] = static_cast<std::int8_t>(choose_split(deciding[k]));
@@ -210,12 +228,12 @@ class Hierarchy {
     group_by_receiver();
     // Drop the member samples of refined links once they are most of them.
     std::size_t live = 0;
-    for (const Link& l : links_) live += l.samples != kNoSamples ? 1 : 0;
+    for (const Link& l : links_) live += is_cluster(l.source) && l.samples != kNoSamples ? 1 : 0;
     if (2 * live < samples_.size()) {
       HugeVector<MemberSamples> compact;
       compact.reserve(live);
       for (Link& l : links_) {
-        if (l.samples == kNoSamples) continue;
+        if (!is_cluster(l.source) || l.samples == kNoSamples) continue;
         compact.push_back(samples_[l.samples]);
         l.samples = static_cast<std::uint32_t>(compact.size() - 1);
       }
@@ -372,14 +390,14 @@ class Hierarchy {
           for (auto& gk : g) gk = gk + t;
           continue;
         }
-        if (l.form_factor <= 0) continue;  // hidden: transfers nothing
+        if (factor(l) <= 0) continue;  // hidden: transfers nothing
         const Element& S = elements_[l.source];
         std::array<double, 3> c;
         for (int k = 0; k < 3; ++k) c[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
         const double mean = (c[0] + c[1] + c[2]) / 3;
         ++evaluated[e];
         for (int k = 0; k < 3; ++k) {
-          const double f = mean > 0 ? c[k] * l.form_factor / mean : l.form_factor;
+          const double f = mean > 0 ? c[k] * factor(l) / mean : factor(l);
           for (int ch = 0; ch < 3; ++ch) g[k][ch] += f * S.radiosity[ch];
         }
       }
@@ -405,8 +423,7 @@ class Hierarchy {
           const Element& S = elements_[l.source];
           // The link's own unoccluded factor (its receiver's mean) decides,
           // as the leaf's would cost a quadrature for every faint link.
-          if (!(l.form_factor / l.visibility * reflected_max(L, S) >
-                kFinalGatherShare * L.radiosity.max())) {
+          if (!(l.form_factor * reflected_max(L, S) > kFinalGatherShare * L.radiosity.max())) {
             g = g + transfer(l);  // too faint for its noise to show
             continue;
           }
@@ -665,9 +682,10 @@ class Hierarchy {
   Rgb transfer(const Link& l) const {
     Rgb t;
     if (is_cluster(l.source) && l.samples == kNoSamples) return t;
-    if (l.samples == kNoSamples) {
+    if (!is_cluster(l.source)) {
       const Rgb& b = elements_[l.source].radiosity;
-      for (int c = 0; c < 3; ++c) t[c] = l.form_factor * b[c];
+      const double f = factor(l);
+      for (int c = 0; c < 3; ++c) t[c] = f * b[c];
       return t;
     }
     const MemberSamples& m = samples_[l.samples];
@@ -695,7 +713,7 @@ class Hierarchy {
     const double f = unoccluded_factor(R, S);
     SampleStream rng(options_.seed, r, s + 1);
     const float v = static_cast<float>(visible_fraction(R, S, options_.visibility_rays, rng));
-    return {r, s, static_cast<float>(f) * v, v};
+    return {r, s, static_cast<float>(f), v};
   }
 
   // Fraction of n rays between stratified points of the two that no
@@ -715,13 +733,30 @@ class Hierarchy {
 
   // 0: keep; 1: split the receiver; 2: split the source; 3: open a
   // cluster's self-link.
-  int choose_split(const Link& l) const {
+  int choose_split(Link& l) const {
     if (is_cluster(l.receiver) || is_cluster(l.source)) return choose_cluster_split(l);
     const Element& R = elements_[l.receiver];
     const Element& S = elements_[l.source];
     const double source = std::max(S.radiosity.max(), S.emission.max());
-    const double transported = R.area * l.form_factor * source;
-    const bool partial = l.visibility > 0 && l.visibility < 1;
+    const double unoccluded = R.area * l.form_factor * source;
+    double transported = unoccluded * l.visibility;
+    bool partial = l.visibility > 0 && l.visibility < 1;
+    // A link whose few rays all hit may still be partly visible (a
+    // penumbra the rays missed): it would carry nothing and never be
+    // refined, and its receiver's leaves would all be dark (the Cornell
+    // box's red wall behind the tall block came out 20% too dark). Where it
+    // could carry enough to be refined as partial, it is tested again with
+    // more rays and refined if any gets through.
+    if (l.visibility == 0 && l.samples != kConfirmedHidden &&
+        unoccluded > 0.1 * options_.epsilon * emitted_) {
+      SampleStream rng(options_.seed ^ kHiddenCheckStream, l.receiver, l.source + 1);
+      const double v = visible_fraction(R, S, kHiddenCheckRays, rng);
+      recheck_rays_ += kHiddenCheckRays;
+      if (v > 0)
+        partial = true, transported = unoccluded * v;
+      else
+        l.samples = kConfirmedHidden;  // not looked at again in later passes
+    }
     const double threshold = options_.epsilon * emitted_ * (partial ? 0.1 : 1.0);
     // BFA: the power the link carries bounds the error of the total. It
     // does not bound what a coarse link hands each leaf under its receiver
@@ -875,6 +910,7 @@ class Hierarchy {
   std::size_t top_count_ = 0;
   double total_area_ = 0, emitted_ = 0;
   std::uint64_t rays_cast_ = 0;
+  mutable std::atomic<std::uint64_t> recheck_rays_{0};  // counted by choose_split's threads
 };
 
 }  // namespace

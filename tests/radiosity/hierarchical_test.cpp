@@ -9,6 +9,7 @@
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
 #include "mesh/mesher.h"
+#include "mesh/triangle_locator.h"
 #include "radiosity/bench.h"
 #include "radiosity/reference.h"
 #include "radiosity/sampling.h"
@@ -384,6 +385,53 @@ TEST(Hierarchical, LampOutlinesOnTheCeilingKeepTheFloorRight) {
                hierarchical = test::surface_means(with_outlines).at("floor")[0];
   std::printf("[ measured ] floor mean / full rows': %.4f\n", hierarchical / full);
   EXPECT_NEAR(hierarchical / full, 1.0, 0.02);
+}
+
+// A link whose few rays all hit carries nothing, so the BF oracle never
+// refines it; where it is in fact partly visible (a penumbra its rays
+// missed) every leaf under its receiver goes dark. On the Cornell box the
+// red wall behind the tall block came out 20% too dark that way (z = 280 to
+// 340 mm at y = 100 mm, against the path-traced reference); such links
+// now get a second look with more rays where they could matter. Measured
+// over these points: RMS 16%, worst 27% before; 5.2% and 8.7% after.
+TEST(Hierarchical, PenumbraBehindTheTallBlockIsNotLost) {
+  const mesh::Scene scene = mesh::cornell_box();
+  std::vector<SurfacePoint> points;
+  for (int k = 0; k < 12; ++k) {
+    const double y = 100, z = 250 + 10 * k;
+    // On the left wall's plane (its corners are not quite coplanar; the
+    // reference snaps the point onto the surface).
+    points.push_back({{552.8 - 3.2 * z / 559.2 + 3.2 * y / 548.8, y, z}, {-1, 0, 0}, k + 1});
+  }
+  const auto reference = estimate_radiosity(scene, points, {.samples = 4096});
+  const mesh::PatchMesh solved =
+      solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}}).mesh;
+  const mesh::TriangleLocator locator = [&] {
+    std::vector<std::array<Vec3, 3>> triangles;
+    for (std::uint32_t p = 0; p < solved.patch_count(); ++p)
+      triangles.push_back(solved.triangle({p}));
+    return mesh::TriangleLocator(std::move(triangles));
+  }();
+  double worst = 0, sum_sq = 0;
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    const auto found = locator.nearest(points[k].position, [&](std::uint32_t p) {
+      return mesh::on_hinted_side(points[k].normal, solved.normal({p}));
+    });
+    ASSERT_GE(found.triangle, 0);
+    const double value = solved.radiosity({static_cast<std::uint32_t>(found.triangle)}).luminance(),
+                 expected = reference[k].radiosity.luminance();
+    worst = std::max(worst, std::fabs(value - expected) / expected);
+    sum_sq += (value - expected) * (value - expected) / (expected * expected);
+  }
+  const double rms = std::sqrt(sum_sq / points.size());
+  std::printf(
+      "[ measured ] red wall behind the tall block, relative to the reference: RMS %.3f, worst "
+      "%.3f\n",
+      rms, worst);
+  // The patch values step across a steep gradient (the reference falls by
+  // a fifth over 20 mm here), the reference's noise is under 2%.
+  EXPECT_LT(rms, 0.06);
+  EXPECT_LT(worst, 0.12);
 }
 
 }  // namespace
