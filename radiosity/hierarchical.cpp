@@ -80,8 +80,14 @@ constexpr int kMaxClusterSamples = 8;
 // is 12% there); 64 cost the Cornell box 8% more time.
 constexpr int kFinalGatherRays = 64;
 constexpr std::uint64_t kFinalGatherStream = 0x5bd1e995ULL;
-// The second look at links whose rays all hit: its rays and random stream.
+// The second look at links whose rays all hit: its rays, its random
+// stream, and the unoccluded power, in refinement thresholds, that earns
+// it. Looking at every link that could be refined as partial (0.1 of the
+// threshold) cost corridor.mgf 35% more time and made cube.mgf brighter
+// than its reference at points on its objects (0.83% -> 1.04% RMS; not
+// understood); at 10 both are as before and the Cornell box keeps the fix.
 constexpr int kHiddenCheckRays = 16;
+constexpr double kHiddenCheckPower = 10;
 constexpr std::uint64_t kHiddenCheckStream = 0x27d4eb2fULL;
 // Links that, unoccluded, add less than this share of a leaf's radiosity
 // keep their own visibility (the noise of their few rays is a fraction of it).
@@ -745,10 +751,10 @@ class Hierarchy {
     // penumbra the rays missed): it would carry nothing and never be
     // refined, and its receiver's leaves would all be dark (the Cornell
     // box's red wall behind the tall block came out 20% too dark). Where it
-    // could carry enough to be refined as partial, it is tested again with
-    // more rays and refined if any gets through.
+    // could carry ten times the threshold it is tested again with more
+    // rays and refined if any gets through.
     if (l.visibility == 0 && l.samples != kConfirmedHidden &&
-        unoccluded > 0.1 * options_.epsilon * emitted_) {
+        unoccluded > kHiddenCheckPower * options_.epsilon * emitted_) {
       SampleStream rng(options_.seed ^ kHiddenCheckStream, l.receiver, l.source + 1);
       const double v = visible_fraction(R, S, kHiddenCheckRays, rng);
       recheck_rays_ += kHiddenCheckRays;

@@ -128,12 +128,8 @@ TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
     adaptive += refined.rms_error / seeds.size();
   }
   // The reference's own noise at 2,048 paths is about 0.7% RMS of the mean.
-  // Measured means: full rows 3.55% against 6.90%; hierarchical 3.81%
-  // against 4.62% (its uniform start already refines links where the light
-  // varies, and since links whose rays all hit get a second look it starts
-  // at 4.6% instead of 5.0%).
-  const double bound = GetParam() == SolverKind::Hierarchical ? 0.9 : 0.75;
-  EXPECT_LT(adaptive, bound * start) << adaptive << " against " << start;
+  // Measured means: full rows 3.55% against 6.90%, hierarchical 3.16% against 5.01%.
+  EXPECT_LT(adaptive, 0.75 * start) << adaptive << " against " << start;
 }
 
 TEST(Adaptive, ClosedFurnaceIsEvenSoNothingIsRefined) {
