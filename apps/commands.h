@@ -42,7 +42,7 @@ struct SolveArgs {
   std::string scene;
   double max_edge = 0;
   bool contact_edges = true;
-  std::string solver = "gauss-seidel";
+  std::string solver = "hierarchical";
   double tolerance = 1e-4;
   int samples = 4;
   std::string form_factors = "raytrace";
