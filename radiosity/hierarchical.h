@@ -21,9 +21,10 @@ struct HierarchicalOptions {
   // A_receiver F B_source (largest channel), exceeds epsilon times the
   // scene's emitted power. Links with partial visibility are refined down
   // to a tenth of that.
-  // The default: on the Cornell box 1.8% RMS in 1.5-2.1 s against full
-  // rows' 2.5% in 1.9-2.1 s; on cube.mgf 0.82% in 1.9 s against 2.3% in
-  // 4.0 s (docs/performance.md, docs/accuracy.md).
+  // The default (bench runs, docs/performance.md and docs/accuracy.md):
+  // Cornell box 1.55% RMS in 1.6 s against full rows' 2.5% in 2.2 s;
+  // cube.mgf 0.85% in 2.0 s against 2.3% in 4.0 s; corridor.mgf 53% in
+  // 7.4 s against 94% in 10.6 s; office2.mgf 9.2% in 16 s against 59% in 26 s.
   double epsilon = 3e-6;
   // Elements are not split below this fraction of the scene's surface area.
   double min_area = 3e-6;
