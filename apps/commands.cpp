@@ -297,11 +297,14 @@ int run_solve(const SolveArgs& args) {
     fmt::print("{}: {} iterations, residual {:.3g}{}\n", solver_name(solver),
                solution.solve.iterations, solution.solve.residual,
                solution.solve.converged ? "" : " (NOT converged)");
+    // The hierarchical solver's transport stage makes its links (the
+    // report keeps the stage's one name, "form_factors").
     fmt::print(
-        "time: load {:.2f}s, mesh {:.2f}s, form factors {:.2f}s, solve {:.2f}s, render {:.2f}s, "
+        "time: load {:.2f}s, mesh {:.2f}s, {} {:.2f}s, solve {:.2f}s, render {:.2f}s, "
         "write {:.2f}s; total {:.2f}s on {} threads, peak memory {:.0f} MB\n",
-        stage("load"), stage("mesh"), stage("form_factors"), stage("solve"), stage("render"),
-        stage("write"), total.seconds(), parallel::active_threads(), peak_memory_bytes() / 1e6);
+        stage("load"), stage("mesh"), solver == SolverKind::Hierarchical ? "links" : "form factors",
+        stage("form_factors"), stage("solve"), stage("render"), stage("write"), total.seconds(),
+        parallel::active_threads(), peak_memory_bytes() / 1e6);
     for (const std::string* path :
          {&args.out.ply, &args.out.off, &args.out.image, &args.out.report})
       if (!path->empty()) fmt::print("wrote {}\n", *path);

@@ -34,6 +34,9 @@ TEST(Cli, SolveWritesEveryOutputAndAReport) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("patches"), std::string::npos);
   EXPECT_NE(r.output.find("iterations"), std::string::npos);
+  // The default solver is hierarchical (its summary counts the hierarchy).
+  EXPECT_NE(r.output.find("hierarchy: "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(", links "), std::string::npos) << r.output;
   EXPECT_EQ(dir.entries(), 4u);
   std::ifstream in(dir.file("r.json"));
   const nlohmann::json report = nlohmann::json::parse(in);
