@@ -287,11 +287,9 @@ int run_solve(const SolveArgs& args) {
       fmt::print("hierarchy: {} top elements, {} clusters, {} leaves, {} links ({:.1f} per leaf)\n",
                  h.top_elements, h.clusters, h.leaves, h.links,
                  h.leaves ? static_cast<double>(h.links) / static_cast<double>(h.leaves) : 0.0);
-    }
-    if (solver == SolverKind::Hierarchical)
       fmt::print("links and elements: {:.1f} MB, {} rays (final gather included)\n",
                  solution.form_factor_bytes / 1e6, solution.rays);
-    else
+    } else
       fmt::print("form factors: {} entries ({:.1f} MB), {} rays\n", solution.links,
                  solution.form_factor_bytes / 1e6, solution.rays);
     fmt::print("{}: {} iterations, residual {:.3g}{}\n", solver_name(solver),

@@ -360,6 +360,10 @@ std::vector<std::array<Point2, 2>> usable_contacts(
 
 }  // namespace
 
+PatchMesh mesh_outlines(const Scene& scene) {
+  return mesh_scene(scene, {.max_edge = 1e300, .shape_bound = 0.0, .contact_edges = false});
+}
+
 double default_max_edge(const Scene& scene) {
   return scene.bounds().diagonal() / 20.0;
 }

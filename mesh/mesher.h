@@ -46,6 +46,12 @@ struct MeshStats {
   std::vector<std::string> warnings;  // surfaces whose refinement hit its budget
 };
 
+// The polygons' outline triangles alone: no Delaunay refinement, no patch
+// size, no contact edges. The path-traced reference's geometry and the
+// bench's sample points, which must stay on the same triangles (cached
+// references are reused point by point).
+PatchMesh mesh_outlines(const Scene& scene);
+
 // A sensible default: the scene's bounding-box diagonal / 20 (about 48 mm and
 // some 1,500 patches for the Cornell box).
 double default_max_edge(const Scene& scene);

@@ -88,10 +88,8 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
 }
 
 std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std::uint64_t seed) {
-  // The outline triangles of the polygons, sampled by area (without contact
-  // edges: the same points as benches before them, whose references are cached).
-  const mesh::PatchMesh outline =
-      mesh::mesh_scene(scene, {.max_edge = 1e300, .shape_bound = 0.0, .contact_edges = false});
+  // The outline triangles of the polygons, sampled by area.
+  const mesh::PatchMesh outline = mesh::mesh_outlines(scene);
   std::vector<double> cdf;
   double total = 0;
   for (std::uint32_t p = 0; p < outline.patch_count(); ++p) {
@@ -110,6 +108,24 @@ std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std:
   return points;
 }
 
+std::vector<std::int64_t> patches_at(const mesh::PatchMesh& solved,
+                                     const std::vector<SurfacePoint>& points) {
+  std::vector<std::array<Vec3, 3>> triangles(solved.patch_count());
+  std::vector<Vec3> normals(solved.patch_count());
+  for (std::uint32_t p = 0; p < solved.patch_count(); ++p)
+    triangles[p] = solved.triangle({p}), normals[p] = solved.normal({p});
+  const mesh::TriangleLocator locator(std::move(triangles));
+  std::vector<std::int64_t> found;
+  for (const SurfacePoint& point : points)
+    found.push_back(locator
+                        .nearest(point.position,
+                                 [&](std::uint32_t p) {
+                                   return mesh::on_hinted_side(point.normal, normals[p]);
+                                 })
+                        .triangle);
+  return found;
+}
+
 void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,
                    const std::vector<ReferenceEstimate>& reference, BenchResult& result) {
   // Errors are relative to the mean reference radiosity over the points, so
@@ -119,21 +135,10 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
   double sum_sq = 0, worst = 0;
   std::vector<double> errors;
   std::map<std::string, std::pair<double, int>> surfaces;
-  std::vector<std::array<Vec3, 3>> triangles(solved.patch_count());
-  std::vector<Vec3> normals(solved.patch_count());
-  for (std::uint32_t p = 0; p < solved.patch_count(); ++p)
-    triangles[p] = solved.triangle({p}), normals[p] = solved.normal({p});
-  const mesh::TriangleLocator locator(std::move(triangles));
+  const std::vector<std::int64_t> found = patches_at(solved, points);
   for (std::size_t k = 0; k < points.size(); ++k) {
-    // The patch of the point's side that is closest to it.
-    const Vec3 n = points[k].normal;
-    const std::int64_t found =
-        locator
-            .nearest(points[k].position,
-                     [&](std::uint32_t p) { return mesh::on_hinted_side(n, normals[p]); })
-            .triangle;
-    if (found < 0) continue;
-    const mesh::PatchId patch{static_cast<std::uint32_t>(found)};
+    if (found[k] < 0) continue;
+    const mesh::PatchId patch{static_cast<std::uint32_t>(found[k])};
     const double difference =
         std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance());
     const double error = difference / mean;

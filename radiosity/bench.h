@@ -44,8 +44,12 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick);
 // Area-weighted deterministic points (with normals) on the scene's polygons.
 std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std::uint64_t seed);
 
+// For each point the patch of the point's side closest to it (-1: none).
+std::vector<std::int64_t> patches_at(const mesh::PatchMesh& solved,
+                                     const std::vector<SurfacePoint>& points);
+
 // Error of a solved mesh at reference points (each matched to the patch of
-// its surface that contains it).
+// its surface that contains it, patches_at).
 void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,
                    const std::vector<ReferenceEstimate>& reference, BenchResult& result);
 

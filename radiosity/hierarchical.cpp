@@ -22,6 +22,7 @@
 #include "radiosity/sampling.h"
 #include "radiosity/scene_solver.h"
 #include "radiosity/shading.h"
+#include "radiosity/solver.h"
 
 namespace rad {
 
@@ -113,6 +114,12 @@ struct MemberSamples {
   std::array<float, kMaxClusterSamples> weight{};
   int count = 0;
 };
+
+// What an element sends, for the oracle's bounds: the largest channel of
+// its radiosity or emission (before the first sweep only emitters shine).
+double brightness(const Element& e) {
+  return std::max(e.radiosity.max(), e.emission.max());
+}
 
 bool is_cluster_link(const Link& l) {
   return is_cluster(l.receiver) || is_cluster(l.source);
@@ -743,7 +750,7 @@ class Hierarchy {
     if (is_cluster(l.receiver) || is_cluster(l.source)) return choose_cluster_split(l);
     const Element& R = elements_[l.receiver];
     const Element& S = elements_[l.source];
-    const double source = std::max(S.radiosity.max(), S.emission.max());
+    const double source = brightness(S);
     const double unoccluded = R.area * l.form_factor * source;
     double transported = unoccluded * l.visibility;
     bool partial = l.visibility > 0 && l.visibility < 1;
@@ -805,7 +812,7 @@ class Hierarchy {
       power = c.power;
     } else {
       const Element& e = elements_[l.source];
-      brightest = std::max(e.radiosity.max(), e.emission.max());
+      brightest = brightness(e);
       power = brightest * e.area;
     }
     // Partly hidden links to a cluster receiver spread their shadow evenly
@@ -896,7 +903,7 @@ class Hierarchy {
       }
       for (std::uint32_t k = c.begin; k < c.end; ++k) {
         const Element& e = elements_[order_[k]];
-        const double b = std::max(e.radiosity.max(), e.emission.max());
+        const double b = brightness(e);
         c.brightest = std::max(c.brightest, b);
         c.power += e.area * b;
       }
@@ -996,12 +1003,11 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     return it->second;
   };
   const std::vector<std::uint32_t> leaves = h.leaves();
-  for (std::uint32_t leaf : leaves)  // the invariant the full-row solvers check too
-    for (int k = 0; k < 3; ++k)
-      if (!std::isfinite(h.elements()[leaf].radiosity[k]))
-        throw std::logic_error("hierarchical: radiosity of leaf " + std::to_string(leaf) +
-                               " channel " + std::to_string(k) + " is " +
-                               std::to_string(h.elements()[leaf].radiosity[k]));
+  {
+    std::vector<Rgb> leaf_radiosity;
+    for (std::uint32_t leaf : leaves) leaf_radiosity.push_back(h.elements()[leaf].radiosity);
+    check_finite(leaf_radiosity, "hierarchical");
+  }
   for (std::uint32_t leaf : leaves)
     for (const Vec3& corner : h.elements()[leaf].triangle)
       vertex_of(h.elements()[leaf].surface, corner);

@@ -166,9 +166,7 @@ std::vector<ReferenceEstimate> estimate_radiosity(const mesh::Scene& scene,
                                                   const std::vector<SurfacePoint>& points,
                                                   const ReferenceOptions& options,
                                                   const ProgressFn& progress) {
-  // The outline triangles only: no Delaunay refinement, no patch sizes.
-  const mesh::PatchMesh geometry =
-      mesh::mesh_scene(scene, {.max_edge = 1e300, .shape_bound = 0.0, .contact_edges = false});
+  const mesh::PatchMesh geometry = mesh::mesh_outlines(scene);
   const PatchSet patches = PatchSet::from_mesh(geometry);
   const RayCaster rays(patches);
   const PathTracer tracer(patches, rays);

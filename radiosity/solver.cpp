@@ -86,14 +86,6 @@ struct System {
   }
 };
 
-void check_finite(const std::vector<Rgb>& B, const char* solver) {
-  for (std::size_t i = 0; i < B.size(); ++i)
-    for (int k = 0; k < 3; ++k)
-      if (!std::isfinite(B[i][k]))
-        throw std::logic_error(std::string(solver) + ": radiosity of patch " + std::to_string(i) +
-                               " channel " + std::to_string(k) + " is " + std::to_string(B[i][k]));
-}
-
 // The iterations start from the caller's guess (a warm start, for example
 // the previous adaptive pass carried over) or from the emission, the first
 // term of the Neumann series.
@@ -277,6 +269,14 @@ SolveResult direct(const System& s, const SolveOptions& o) {
 }
 
 }  // namespace
+
+void check_finite(const std::vector<Rgb>& B, const char* solver) {
+  for (std::size_t i = 0; i < B.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      if (!std::isfinite(B[i][k]))
+        throw std::logic_error(std::string(solver) + ": radiosity of patch " + std::to_string(i) +
+                               " channel " + std::to_string(k) + " is " + std::to_string(B[i][k]));
+}
 
 double relative_residual(const FormFactorMatrix& F, const std::vector<double>& areas,
                          const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,

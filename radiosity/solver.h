@@ -53,6 +53,11 @@ SolveResult solve_radiosity(const FormFactorMatrix& form_factors, const std::vec
                             const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,
                             const SolveOptions& options, const ProgressFn& progress = {});
 
+// The invariant every solver checks before it returns: no NaN or Inf in B
+// (throws std::logic_error naming the solver, the patch, the channel and
+// the value).
+void check_finite(const std::vector<Rgb>& B, const char* solver);
+
 // The residual as defined in SolveResult, for any radiosity vector.
 double relative_residual(const FormFactorMatrix& form_factors, const std::vector<double>& areas,
                          const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,

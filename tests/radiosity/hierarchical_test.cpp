@@ -9,7 +9,6 @@
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
 #include "mesh/mesher.h"
-#include "mesh/triangle_locator.h"
 #include "radiosity/bench.h"
 #include "radiosity/reference.h"
 #include "radiosity/sampling.h"
@@ -406,19 +405,11 @@ TEST(Hierarchical, PenumbraBehindTheTallBlockIsNotLost) {
   const auto reference = estimate_radiosity(scene, points, {.samples = 4096});
   const mesh::PatchMesh solved =
       solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}}).mesh;
-  const mesh::TriangleLocator locator = [&] {
-    std::vector<std::array<Vec3, 3>> triangles;
-    for (std::uint32_t p = 0; p < solved.patch_count(); ++p)
-      triangles.push_back(solved.triangle({p}));
-    return mesh::TriangleLocator(std::move(triangles));
-  }();
+  const std::vector<std::int64_t> found = patches_at(solved, points);
   double worst = 0, sum_sq = 0;
   for (std::size_t k = 0; k < points.size(); ++k) {
-    const auto found = locator.nearest(points[k].position, [&](std::uint32_t p) {
-      return mesh::on_hinted_side(points[k].normal, solved.normal({p}));
-    });
-    ASSERT_GE(found.triangle, 0);
-    const double value = solved.radiosity({static_cast<std::uint32_t>(found.triangle)}).luminance(),
+    ASSERT_GE(found[k], 0);
+    const double value = solved.radiosity({static_cast<std::uint32_t>(found[k])}).luminance(),
                  expected = reference[k].radiosity.luminance();
     worst = std::max(worst, std::fabs(value - expected) / expected);
     sum_sq += (value - expected) * (value - expected) / (expected * expected);
