@@ -5,6 +5,7 @@
 #include <fmt/core.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -95,7 +96,7 @@ void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o,
 // The reference for a scene is computed once and cached in the output folder.
 std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const BenchArgs& args,
                                                 const std::vector<SurfacePoint>& points,
-                                                double& noise) {
+                                                double& noise, double& local_noise) {
   const std::string key_path = args.out + "/reference_key.txt",
                     csv_path = args.out + "/reference.csv";
   std::string key = fmt::format("scene={} points={} count={} samples={}\n", args.scene,
@@ -134,6 +135,14 @@ std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const 
   }
   sum_sq /= mean > 0 ? mean * mean : 1;
   noise = counted ? std::sqrt(sum_sq / counted) : 0;
+  // And on the scale of the local error (standard error over the larger of
+  // the point's radiosity and the mean).
+  double local_sq = 0;
+  for (const auto& r : reference) {
+    const double scale = std::max(mean, r.radiosity.luminance());
+    if (scale > 0) local_sq += std::pow(r.standard_error.luminance() / scale, 2);
+  }
+  local_noise = counted ? std::sqrt(local_sq / counted) : 0;
   return reference;
 }
 
@@ -364,6 +373,8 @@ int run_reference(const ReferenceArgs& args) {
 }
 
 int run_bench(const BenchArgs& args) {
+  if (args.adaptive_epsilon < 0 || args.adaptive_epsilon >= 1)
+    throw InputError("--adaptive-epsilon", "must be between 0 and 1");
   std::filesystem::create_directories(args.out);
   parallel::ThreadLimit threads(args.threads);
   const mesh::Scene scene = mesh::load_scene(args.scene);
@@ -396,28 +407,37 @@ int run_bench(const BenchArgs& args) {
   }
   const std::vector<SurfacePoint> points =
       args.points.empty() ? bench_points(scene, args.point_count, 1) : read_points(args.points);
-  double noise = 0;
-  const auto reference = cached_reference(scene, args, points, noise);
+  double noise = 0, local_noise = 0;
+  const auto reference = cached_reference(scene, args, points, noise, local_noise);
   std::vector<BenchResult> results;
-  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9} {:>9}\n", "method", "label",
-             "patches", "links", "rays", "time s", "rms err", "max err", "median");
-  for (const BenchCase& c : default_sweep(scene, args.quick)) {
+  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9} {:>9} {:>9}\n", "method", "label",
+             "patches", "links", "rays", "time s", "rms err", "max err", "median", "local");
+  for (const BenchCase& c :
+       default_sweep(scene, {.quick = args.quick, .adaptive_epsilon = args.adaptive_epsilon})) {
     if (!args.methods.empty() &&
         std::find(args.methods.begin(), args.methods.end(), c.method) == args.methods.end())
       continue;
-    results.push_back(run_case(scene, c, points, reference));
+    // A case beyond what the solver allows (the link budget, full rows'
+    // patch limit) is reported and left out; the rest of the curve stands.
+    try {
+      results.push_back(run_case(scene, c, points, reference));
+    } catch (const InputError& e) {
+      fmt::print(stderr, "radiosity: bench: {} {} left out: {}\n", c.method, c.label, e.what());
+      continue;
+    }
     const BenchResult& r = results.back();
-    fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f} {:>9.4f}\n", r.method,
-               r.label, r.patches, r.links, r.rays, r.seconds, r.rms_error, r.max_error,
-               r.median_error);
+    fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.4f}\n",
+               r.method, r.label, r.patches, r.links, r.rays, r.seconds, r.rms_error, r.max_error,
+               r.median_error, r.rms_local_error);
   }
   write_results_csv(results, args.out + "/results.csv");
+  write_points_csv(points, reference, results, args.out + "/points.csv");
   write_error_plot_svg(results, "error against time: " + args.scene, noise,
                        args.out + "/error_time.svg");
   fmt::print(
-      "reference noise (RMS relative standard error): {:.4f}\nwrote {}/results.csv and "
-      "{}/error_time.svg\n",
-      noise, args.out, args.out);
+      "reference noise (RMS relative standard error): {:.4f}, local {:.4f}\nwrote "
+      "{}/results.csv, {}/points.csv and {}/error_time.svg\n",
+      noise, local_noise, args.out, args.out, args.out);
   return 0;
 }
 

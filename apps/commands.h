@@ -78,6 +78,7 @@ struct BenchArgs {
   bool quick = false;
   bool scaling = false;
   int threads = 0;
+  double adaptive_epsilon = 0;  // 0: the hierarchical default
 };
 
 struct RenderArgs {

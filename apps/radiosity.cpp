@@ -196,6 +196,9 @@ int main(int argc, char** argv) {
   bench_cmd->add_flag("--scaling", bench.scaling,
                       "Time each stage with 1, 2, 4, ... threads instead");
   bench_cmd->add_option("--threads", bench.threads, "Most threads to use (default: all cores)");
+  bench_cmd->add_option("--adaptive-epsilon", bench.adaptive_epsilon,
+                        "Oracle tolerance of the hierarchical-adaptive curve (default: the "
+                        "solver's, 3e-6)");
 
   try {
     app.parse(argc, argv);

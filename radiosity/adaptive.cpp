@@ -45,15 +45,24 @@ std::vector<double> lighting_variation(const mesh::PatchMesh& mesh) {
 }
 
 RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<double>& target,
-                               const AdaptiveOptions& options, double min_edge,
-                               std::size_t meshed) {
+                               const AdaptiveOptions& options, double min_edge, std::size_t meshed,
+                               const std::vector<double>& edges) {
   RefinementPlan plan;
-  plan.target = target;
+  plan.target = plan.kept = target;
+  plan.halved = target;
+  // Where the meshed patch is less than half its target (a polygon smaller
+  // than the target) halving the target would change nothing: halve its
+  // edge. Elsewhere halve the target (halving every meshed edge instead
+  // spent the Cornell box's budget on fewer patches: 4.6% RMS against 3.6%
+  // in adaptive_test).
+  for (std::size_t p = 0; p < edges.size() && p < target.size(); ++p)
+    if (edges[p] > 0 && edges[p] < 0.5 * target[p]) plan.halved[p] = edges[p];
+  for (double& h : plan.halved) h *= 0.5;
   const std::vector<double> variation = lighting_variation(solved);
   std::vector<std::uint32_t> candidates;
   for (std::uint32_t p = 0; p < variation.size(); ++p) {
     plan.max_variation = std::max(plan.max_variation, variation[p]);
-    if (variation[p] > options.variation && target[p] * 0.5 >= min_edge) candidates.push_back(p);
+    if (variation[p] > options.variation && plan.halved[p] >= min_edge) candidates.push_back(p);
   }
   // Worst first by variation. (Ordering by the patch's share of the L2
   // error, area * variation^2, was tried: 1.4% instead of 1.0% RMS at 6,000
@@ -74,11 +83,29 @@ RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<
 
 RefinementPlan RefinementPlan::halving(std::size_t k) const {
   RefinementPlan plan = *this;
-  // Undo this plan's halvings, then halve the first k.
-  for (std::size_t i = 0; i < marked; ++i) plan.target[ranked[i]] *= 2;
+  plan.target = kept;
   plan.marked = std::min(k, ranked.size());
-  for (std::size_t i = 0; i < plan.marked; ++i) plan.target[ranked[i]] *= 0.5;
+  for (std::size_t i = 0; i < plan.marked; ++i) plan.target[ranked[i]] = halved[ranked[i]];
   return plan;
+}
+
+std::vector<double> meshed_edges(const mesh::PatchMesh& solved, const mesh::PatchMesh& meshed) {
+  auto longest_edge = [](const std::array<Vec3, 3>& t) {
+    double longest = 0;
+    for (int i = 0; i < 3; ++i) longest = std::max(longest, length(t[(i + 1) % 3] - t[i]));
+    return longest;
+  };
+  std::vector<double> edges(solved.patch_count(), 0.0);
+  if (&solved == &meshed) {
+    for (std::uint32_t p = 0; p < edges.size(); ++p) edges[p] = longest_edge(solved.triangle({p}));
+    return edges;
+  }
+  const SurfaceLocator near_meshed(meshed);
+  for (std::uint32_t p = 0; p < edges.size(); ++p) {
+    const std::int64_t q = near_meshed.patch_near(solved.centroid({p}), solved.surface({p}));
+    if (q >= 0) edges[p] = longest_edge(meshed.triangle({static_cast<std::uint32_t>(q)}));
+  }
+  return edges;
 }
 
 mesh::SizeField size_field(std::shared_ptr<const SurfaceLocator> locator,

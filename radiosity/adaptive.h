@@ -25,6 +25,9 @@ struct AdaptiveOptions {
   // and about twice the error of the patch's value inside it.
   double variation = 0.05;
   std::size_t max_patches = 20000;  // no pass is planned beyond this
+  // > 0: nor beyond this many times the first pass's patches (a budget for
+  // scenes whose polygons alone make more patches than a fixed one allows).
+  double max_growth_over_start = 0;
   int max_passes = 8;
   // Another pass re-meshes and recomputes every row: it is only run when
   // the plan grows the mesh by at least this fraction.
@@ -56,6 +59,7 @@ struct RefinementPlan {
   std::vector<std::uint32_t> ranked;  // patches over the variation, worst first
   std::size_t marked = 0;             // the first `marked` of them are halved in target
   double max_variation = 0;
+  std::vector<double> kept, halved;  // per patch: its target unmarked, and marked
   // The plan with only the first k of `ranked` halved (k <= ranked.size()),
   // for when the mesh came out larger than predicted.
   RefinementPlan halving(std::size_t k) const;
@@ -65,9 +69,11 @@ struct RefinementPlan {
 // within max_patches and max_growth times the current count, and the target
 // above min_edge. `meshed`: the patches of the mesh that was solved, where
 // the solved mesh is finer (hierarchical leaves); 0: the solved mesh's.
+// `edges` (meshed_edges; empty: none): a marked patch meshed at under half
+// its target gets half its meshed edge instead.
 RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<double>& target,
                                const AdaptiveOptions& options, double min_edge,
-                               std::size_t meshed = 0);
+                               std::size_t meshed = 0, const std::vector<double>& edges = {});
 
 // The patch of a solved mesh nearest to a point, among those of one surface
 // (a nearest-triangle grid per surface, so a query never lands on the other
@@ -82,6 +88,13 @@ class SurfaceLocator {
   std::vector<mesh::TriangleLocator> locators_;
   std::vector<std::vector<std::uint32_t>> patches_;
 };
+
+// Per patch of `solved`: the longest edge of the patch of `meshed` (same
+// surface) nearest to its centroid; the patch's own where the two are one
+// mesh. A plan halves what was meshed, not the target it was meshed for:
+// polygons smaller than the target (corridor.mgf's) were meshed finer than
+// asked, and halving their target changed nothing (passes of 0.5% growth).
+std::vector<double> meshed_edges(const mesh::PatchMesh& solved, const mesh::PatchMesh& meshed);
 
 // The size field of a plan: at a point, the target of the solved mesh's
 // patch of the same surface nearest to it.

@@ -20,11 +20,12 @@
 
 namespace rad {
 
-std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
+std::vector<BenchCase> default_sweep(const mesh::Scene& scene, const SweepOptions& sweep) {
+  const bool quick = sweep.quick;
   const double diagonal = scene.bounds().diagonal();
   std::vector<BenchCase> cases;
   const std::vector<double> divisions =
-      quick ? std::vector<double>{6, 10} : std::vector<double>{6, 9, 13, 20, 28};
+      quick ? std::vector<double>{6, 10} : std::vector<double>{6, 9, 13, 20, 28, 40};
   auto add = [&](const std::string& method, double division, FormFactorOptions ff,
                  SolverKind solver) {
     SceneSolveOptions o;
@@ -72,13 +73,21 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick) {
     cases.push_back(
         {"hierarchical-receivers", "top=diag/" + std::to_string(static_cast<int>(division)), o});
   }
-  // Adaptive meshing of the hierarchical solver's top elements.
-  for (std::size_t budget :
-       quick ? std::vector<std::size_t>{1500} : std::vector<std::size_t>{1500, 3000, 6000, 12000}) {
+  // Adaptive meshing of the hierarchical solver's top elements, from its
+  // uniform top mesh: budgets as multiples of that mesh, since scenes of
+  // many polygons (corridor.mgf: 10,898 top elements) start beyond any
+  // fixed budget that suits the Cornell box (413).
+  for (int growth : quick ? std::vector<int>{2} : std::vector<int>{2, 4, 8}) {
     SceneSolveOptions o;
     o.solve.solver = SolverKind::Hierarchical;
-    o.adaptive = {.enabled = true, .max_patches = budget};
-    cases.push_back({"hierarchical-adaptive", "max=" + std::to_string(budget), o});
+    if (sweep.adaptive_epsilon > 0) {
+      o.hierarchical.epsilon = sweep.adaptive_epsilon;
+      o.hierarchical.min_area = std::min(2e-5, sweep.adaptive_epsilon);  // as the ε curve's
+    }
+    o.adaptive = {.enabled = true,
+                  .max_patches = std::size_t{5'000'000},
+                  .max_growth_over_start = static_cast<double>(growth)};
+    cases.push_back({"hierarchical-adaptive", "max=" + std::to_string(growth) + "x", o});
   }
   if (!quick) {
     for (SolverKind s : {SolverKind::BlockGaussSeidel, SolverKind::Jacobi, SolverKind::Southwell})
@@ -132,17 +141,23 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
   // that dark points (blocked corners) do not dominate with huge ratios.
   double mean = 0;
   for (const auto& r : reference) mean += r.radiosity.luminance() / reference.size();
-  double sum_sq = 0, worst = 0;
+  double sum_sq = 0, worst = 0, local_sq = 0;
   std::vector<double> errors;
   std::map<std::string, std::pair<double, int>> surfaces;
   const std::vector<std::int64_t> found = patches_at(solved, points);
+  result.point_surfaces.assign(points.size(), "");
+  result.point_values.assign(points.size(), std::nan(""));
   for (std::size_t k = 0; k < points.size(); ++k) {
     if (found[k] < 0) continue;
     const mesh::PatchId patch{static_cast<std::uint32_t>(found[k])};
+    result.point_surfaces[k] = solved.surface_names[solved.surface(patch)];
+    result.point_values[k] = solved.radiosity(patch).luminance();
     const double difference =
         std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance());
     const double error = difference / mean;
+    const double local = difference / std::max(mean, reference[k].radiosity.luminance());
     sum_sq += error * error;
+    local_sq += local * local;
     worst = std::max(worst, error);
     errors.push_back(difference);
     auto& s = surfaces[solved.surface_names[solved.surface(patch)]];
@@ -151,6 +166,7 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
   }
   result.rms_error = points.empty() ? 0 : std::sqrt(sum_sq / points.size());
   result.max_error = worst;
+  result.rms_local_error = points.empty() ? 0 : std::sqrt(local_sq / points.size());
   // The median absolute error over the median reference luminance.
   auto median = [](std::vector<double> v) {
     if (v.empty()) return 0.0;
@@ -189,7 +205,8 @@ void write_results_csv(const std::vector<BenchResult>& results, const std::strin
   std::ofstream& out = file.stream(std::ios::out);
   out << "method,label,patches,links,form_factor_bytes,rays,iterations,residual,mesh_s,form_"
          "factors_s,solve_s,"
-         "total_s,rms_rel_error,max_rel_error,surface_rms_rel_error,median_rel_error\n";
+         "total_s,rms_rel_error,max_rel_error,surface_rms_rel_error,median_rel_error,rms_local_"
+         "error\n";
   for (const BenchResult& r : results) {
     auto stage = [&](const char* s) {
       return r.stage_seconds.contains(s) ? r.stage_seconds.at(s) : 0.0;
@@ -203,7 +220,31 @@ void write_results_csv(const std::vector<BenchResult>& results, const std::strin
       out << (first ? "" : ";") << name << '=' << e;
       first = false;
     }
-    out << "\"," << r.median_error << '\n';
+    out << "\"," << r.median_error << ',' << r.rms_local_error << '\n';
+  }
+  file.commit();
+}
+
+void write_points_csv(const std::vector<SurfacePoint>& points,
+                      const std::vector<ReferenceEstimate>& reference,
+                      const std::vector<BenchResult>& results, const std::string& path) {
+  mesh::AtomicFile file(path);
+  std::ofstream& out = file.stream(std::ios::out);
+  out.precision(7);
+  out << "x,y,z,nx,ny,nz,surface,reference,reference_stderr";
+  for (const BenchResult& r : results) out << ',' << r.method << ':' << r.label;
+  out << '\n';
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    const SurfacePoint& p = points[k];
+    std::string surface;
+    for (const BenchResult& r : results)
+      if (surface.empty() && k < r.point_surfaces.size()) surface = r.point_surfaces[k];
+    out << p.position.x << ',' << p.position.y << ',' << p.position.z << ',' << p.normal.x << ','
+        << p.normal.y << ',' << p.normal.z << ',' << surface << ','
+        << reference[k].radiosity.luminance() << ',' << reference[k].standard_error.luminance();
+    for (const BenchResult& r : results)
+      out << ',' << (k < r.point_values.size() ? r.point_values[k] : std::nan(""));
+    out << '\n';
   }
   file.commit();
 }

@@ -34,12 +34,28 @@ struct BenchResult {
   // a few points cannot set (on corridor.mgf three ceiling points beside
   // its lamps, 14-50 times the mean, set the RMS and the mean itself).
   double rms_error = 0, max_error = 0, median_error = 0;
+  // RMS of |patch - reference| / max(reference, mean): relative to the
+  // point's own radiosity where that is above the mean, so that a lamp's
+  // hot spot (corridor.mgf: points at 14-50 times the mean) counts as much
+  // as any other point 10% off, not as 14-50 of them.
+  double rms_local_error = 0;
   std::map<std::string, double> surface_rms_error;
+  // Per reference point: the surface and luminance of the patch it was
+  // matched to (empty name and NaN where none was found).
+  std::vector<std::string> point_surfaces;
+  std::vector<double> point_values;
+};
+
+struct SweepOptions {
+  bool quick = false;  // fewer points per curve
+  // The hierarchical + adaptive curve's oracle tolerance (0: the solver's
+  // default), for scenes whose default takes more memory than a pass may.
+  double adaptive_epsilon = 0;
 };
 
 // The default sweep for a scene: mesh sizes for each form-factor method and
 // the solvers at the default size.
-std::vector<BenchCase> default_sweep(const mesh::Scene& scene, bool quick);
+std::vector<BenchCase> default_sweep(const mesh::Scene& scene, const SweepOptions& options = {});
 
 // Area-weighted deterministic points (with normals) on the scene's polygons.
 std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std::uint64_t seed);
@@ -58,6 +74,12 @@ BenchResult run_case(const mesh::Scene& scene, const BenchCase& c,
                      const std::vector<ReferenceEstimate>& reference);
 
 void write_results_csv(const std::vector<BenchResult>& results, const std::string& path);
+
+// Per point: position, the reference luminance and its standard error, and
+// each case's patch luminance there (a column per case): where the error is.
+void write_points_csv(const std::vector<SurfacePoint>& points,
+                      const std::vector<ReferenceEstimate>& reference,
+                      const std::vector<BenchResult>& results, const std::string& path);
 // Log-log error (RMS relative) against time, one curve per method.
 void write_error_plot_svg(const std::vector<BenchResult>& results, const std::string& title,
                           double noise_floor, const std::string& path);

@@ -99,9 +99,21 @@ void solve_pass(SceneSolution& solution, const SceneSolveOptions& options,
 // previous pass planned and starts its solve from the previous solution.
 SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& options,
                              const ProgressFn& progress) {
-  const AdaptiveOptions& a = options.adaptive;
-  const double diagonal = scene.bounds().diagonal();
-  const double start_edge = a.start_edge > 0 ? a.start_edge : diagonal / 10;
+  AdaptiveOptions a = options.adaptive;
+  const bool hierarchical = options.solve.solver == SolverKind::Hierarchical;
+  // Both solvers start from diagonal / 10. (The hierarchical solver's own
+  // top mesh, diagonal / 6, was tried: on the Cornell bench 1.35% RMS in
+  // 5.5 s at twice its 413 top elements, against 1.40% in 5.2 s from
+  // 1,117; adaptive_test's hierarchical run then gained nothing on its
+  // start.)
+  mesh::MeshOptions start = options.mesh;
+  start.max_edge = a.start_edge > 0 ? a.start_edge : scene.bounds().diagonal() / 10;
+  // Contact edges at the spacing of the default full-row mesh, whatever
+  // the start: at start edge / 8 most of corridor.mgf's lamp outlines were
+  // dropped (docs/performance.md, contact edges).
+  if (start.contact_spacing <= 0)
+    start.contact_spacing = std::min(start.max_edge, mesh::default_max_edge(scene)) / 8;
+  const double start_edge = start.max_edge;
   const double min_edge = a.min_edge > 0 ? a.min_edge : start_edge / 32;
   SceneSolution solution;
   mesh::SizeField field;
@@ -114,7 +126,7 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
     Stopwatch pass_clock;
     SceneSolution next;
     SceneSolveOptions o = options;
-    o.mesh.max_edge = start_edge;
+    o.mesh = start;
     o.mesh.min_size = min_edge;
     // A halved patch becomes about four, not exactly: where the mesh comes
     // out over the budget, halve fewer patches (worst first) and mesh again.
@@ -130,6 +142,10 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
     }
     next.stage_seconds["mesh"] = pass_clock.seconds();
     meshed = next.mesh.patch_count();
+    if (pass == 0 && a.max_growth_over_start > 0)
+      a.max_patches =
+          std::min(a.max_patches,
+                   static_cast<std::size_t>(a.max_growth_over_start * static_cast<double>(meshed)));
     // The hierarchical solver needs no start: its sweeps are cheap next to
     // its links (0.02 of 0.6 s on the Cornell box).
     if (pass > 0 && o.solve.solver != SolverKind::Hierarchical)
@@ -145,13 +161,14 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
       for (std::uint32_t p = 0; p < target.size(); ++p)
         target[p] = field(solution.mesh.centroid({p}), solution.mesh.surface({p}));
     for (double& t : target) t = t > 0 ? std::min(t, start_edge) : start_edge;
-    plan = plan_refinement(solution.mesh, target, a, min_edge, meshed);
+    plan = plan_refinement(
+        solution.mesh, target, a, min_edge, meshed,
+        meshed_edges(solution.mesh, hierarchical ? solution.top_mesh : solution.mesh));
     const double expected_growth = 3.0 * static_cast<double>(plan.marked) *
                                    static_cast<double>(meshed) /
                                    static_cast<double>(solution.mesh.patch_count());
     const bool last =
         pass + 1 >= a.max_passes || expected_growth < a.min_growth * static_cast<double>(meshed);
-    const bool hierarchical = o.solve.solver == SolverKind::Hierarchical;
     solution.adaptive_passes.push_back({.patches = meshed,
                                         .leaves = hierarchical ? solution.hierarchical.leaves : 0,
                                         .marked = last ? 0 : plan.marked,

@@ -1,6 +1,7 @@
 // The command line as a user meets it: help, errors, outputs, report.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -151,6 +152,37 @@ TEST(Cli, MeshWithTheHierarchicalSolverReportsTopElementsAndLeaves) {
   EXPECT_GE(passes.back()["leaves"].get<int>(), passes.back()["patches"].get<int>());
   EXPECT_EQ(report["hierarchical"]["top_elements"].get<int>(), passes.back()["patches"].get<int>());
   EXPECT_EQ(report["hierarchical"]["leaves"].get<int>(), passes.back()["leaves"].get<int>());
+}
+
+// The bench writes its curves and, per reference point, each case's value
+// beside the reference's (where the error of a curve comes from).
+TEST(Cli, BenchWritesResultsAndPerPointValues) {
+  test::TempDir dir;
+  const auto r = run_cli(
+      "bench cornell --quick --methods hierarchical --points 12 "
+      "--reference-samples 64 --out " +
+      dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream results(dir.file("results.csv")), points(dir.file("points.csv"));
+  ASSERT_TRUE(results && points);
+  std::string header, line;
+  std::getline(points, header);
+  EXPECT_EQ(header.rfind("x,y,z,nx,ny,nz,surface,reference,reference_stderr,hierarchical:eps=", 0),
+            0u)
+      << header;
+  int rows = 0, lines_in_results = 0;
+  while (std::getline(points, line)) {
+    ++rows;
+    // 9 leading columns and one value per case (two quick hierarchical ones).
+    EXPECT_EQ(std::count(line.begin(), line.end(), ','), 10) << line;
+    EXPECT_EQ(line.find("nan"), std::string::npos) << line;
+  }
+  EXPECT_EQ(rows, 12);
+  while (std::getline(results, line)) ++lines_in_results;
+  EXPECT_EQ(lines_in_results, 3);
+  const auto bad = run_cli("bench cornell --adaptive-epsilon 2 --out " + dir.file("x"));
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.output.find("--adaptive-epsilon"), std::string::npos) << bad.output;
 }
 
 TEST(Cli, SceneWithoutEmittersSolvesToZeroWithAWarning) {

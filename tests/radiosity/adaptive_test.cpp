@@ -132,6 +132,41 @@ TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
   EXPECT_LT(adaptive, 0.75 * start) << adaptive << " against " << start;
 }
 
+TEST_P(AdaptiveWith, RefinesPolygonsSmallerThanItsStartEdge) {
+  // A floor of 20 x 20 tiles, each smaller than the start edge, under a
+  // small lamp: the start mesh is the tiles themselves. A pass that halved
+  // the tiles' target (the start edge) instead of their size asked for
+  // nothing finer than they were, and the mesh grew by under 1%
+  // (corridor.mgf's 10,898 top elements grew to 10,956 that way).
+  mesh::Scene scene;
+  scene.source = "tiles under a lamp";
+  // A checkerboard of two greys: tiles of one material sharing an edge
+  // would be one surface, meshed as a whole.
+  const std::uint32_t greys[2] = {test::add_material(scene, {{0.5, 0.5, 0.5}}, {}, "a"),
+                                  test::add_material(scene, {{0.4, 0.4, 0.4}}, {}, "b")};
+  const auto lamp = test::add_material(scene, {}, {{10, 10, 10}}, "lamp");
+  constexpr int kTiles = 20;
+  for (int i = 0; i < kTiles; ++i)
+    for (int j = 0; j < kTiles; ++j) {
+      const double x0 = static_cast<double>(i) / kTiles, x1 = static_cast<double>(i + 1) / kTiles;
+      const double y0 = static_cast<double>(j) / kTiles, y1 = static_cast<double>(j + 1) / kTiles;
+      test::add_polygon(scene, {{x0, y0, 0}, {x1, y0, 0}, {x1, y1, 0}, {x0, y1, 0}},
+                        greys[(i + j) % 2], "floor");
+    }
+  test::add_polygon(
+      scene, {{0.45, 0.45, 0.15}, {0.45, 0.55, 0.15}, {0.55, 0.55, 0.15}, {0.55, 0.45, 0.15}}, lamp,
+      "lamp");
+  const SceneSolution s =
+      solve_scene(scene, {.solve = {.solver = GetParam()},
+                          .hierarchical = {.epsilon = 1e-4, .min_area = 1e-4},
+                          .adaptive = {.enabled = true, .max_patches = 6000, .max_passes = 2}});
+  ASSERT_EQ(s.adaptive_passes.size(), 2u);
+  const std::size_t start = s.adaptive_passes[0].patches, next = s.adaptive_passes[1].patches;
+  EXPECT_GE(start, 2u * kTiles * kTiles);
+  EXPECT_GT(static_cast<double>(next), 1.5 * static_cast<double>(start))
+      << next << " patches after " << start;
+}
+
 TEST(Adaptive, ClosedFurnaceIsEvenSoNothingIsRefined) {
   const SceneSolution s =
       solve_scene(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
