@@ -139,7 +139,7 @@ std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const 
   // the point's radiosity and the mean).
   double local_sq = 0;
   for (const auto& r : reference) {
-    const double scale = std::max(mean, r.radiosity.luminance());
+    const double scale = local_error_scale(mean, r.radiosity.luminance());
     if (scale > 0) local_sq += std::pow(r.standard_error.luminance() / scale, 2);
   }
   local_noise = counted ? std::sqrt(local_sq / counted) : 0;

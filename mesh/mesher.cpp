@@ -368,6 +368,10 @@ double default_max_edge(const Scene& scene) {
   return scene.bounds().diagonal() / 20.0;
 }
 
+double refined_contact_spacing(const Scene& scene, double max_edge) {
+  return std::min(max_edge, default_max_edge(scene)) / 8;
+}
+
 std::vector<std::uint32_t> polygon_surfaces(const Scene& scene) {
   return group_surfaces(scene);
 }

@@ -52,6 +52,12 @@ struct MeshStats {
 // references are reused point by point).
 PatchMesh mesh_outlines(const Scene& scene);
 
+// The contact spacing for a mesh that is refined later (the hierarchical
+// solver's top elements, the adaptive loop's passes): that of the default
+// full-row mesh where `max_edge` is coarser, so that small outlines the
+// finer patches need (corridor.mgf's lamps) are kept.
+double refined_contact_spacing(const Scene& scene, double max_edge);
+
 // A sensible default: the scene's bounding-box diagonal / 20 (about 48 mm and
 // some 1,500 patches for the Cornell box).
 double default_max_edge(const Scene& scene);

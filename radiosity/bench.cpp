@@ -23,6 +23,12 @@ namespace rad {
 std::vector<BenchCase> default_sweep(const mesh::Scene& scene, const SweepOptions& sweep) {
   const bool quick = sweep.quick;
   const double diagonal = scene.bounds().diagonal();
+  // The hierarchical curves' tolerance, with elements split no finer than
+  // it (and than 2e-5 of the area).
+  auto set_epsilon = [](HierarchicalOptions& h, double eps) {
+    h.epsilon = eps;
+    h.min_area = std::min(2e-5, eps);
+  };
   std::vector<BenchCase> cases;
   const std::vector<double> divisions =
       quick ? std::vector<double>{6, 10} : std::vector<double>{6, 9, 13, 20, 28, 40};
@@ -49,8 +55,7 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, const SweepOption
                           : std::vector<double>{1e-4, 3e-5, 1e-5, 3e-6, 1e-6}) {
     SceneSolveOptions o;
     o.solve.solver = SolverKind::Hierarchical;
-    o.hierarchical.epsilon = eps;
-    o.hierarchical.min_area = std::min(2e-5, eps);
+    set_epsilon(o.hierarchical, eps);
     char label[32];
     std::snprintf(label, sizeof label, "eps=%.0e", eps);
     cases.push_back({"hierarchical", label, o});
@@ -73,17 +78,14 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, const SweepOption
     cases.push_back(
         {"hierarchical-receivers", "top=diag/" + std::to_string(static_cast<int>(division)), o});
   }
-  // Adaptive meshing of the hierarchical solver's top elements, from its
-  // uniform top mesh: budgets as multiples of that mesh, since scenes of
-  // many polygons (corridor.mgf: 10,898 top elements) start beyond any
-  // fixed budget that suits the Cornell box (413).
+  // Adaptive meshing of the hierarchical solver's top elements: budgets as
+  // multiples of the loop's start mesh (diagonal / 10), since scenes of many
+  // polygons (corridor.mgf: 11,361 top elements) start beyond any fixed
+  // budget that suits the Cornell box (1,117).
   for (int growth : quick ? std::vector<int>{2} : std::vector<int>{2, 4, 8}) {
     SceneSolveOptions o;
     o.solve.solver = SolverKind::Hierarchical;
-    if (sweep.adaptive_epsilon > 0) {
-      o.hierarchical.epsilon = sweep.adaptive_epsilon;
-      o.hierarchical.min_area = std::min(2e-5, sweep.adaptive_epsilon);  // as the ε curve's
-    }
+    if (sweep.adaptive_epsilon > 0) set_epsilon(o.hierarchical, sweep.adaptive_epsilon);
     o.adaptive = {.enabled = true,
                   .max_patches = std::size_t{5'000'000},
                   .max_growth_over_start = static_cast<double>(growth)};
@@ -135,6 +137,10 @@ std::vector<std::int64_t> patches_at(const mesh::PatchMesh& solved,
   return found;
 }
 
+double local_error_scale(double mean, double reference) {
+  return std::max(mean, reference);
+}
+
 void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,
                    const std::vector<ReferenceEstimate>& reference, BenchResult& result) {
   // Errors are relative to the mean reference radiosity over the points, so
@@ -150,17 +156,18 @@ void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint
   for (std::size_t k = 0; k < points.size(); ++k) {
     if (found[k] < 0) continue;
     const mesh::PatchId patch{static_cast<std::uint32_t>(found[k])};
-    result.point_surfaces[k] = solved.surface_names[solved.surface(patch)];
-    result.point_values[k] = solved.radiosity(patch).luminance();
-    const double difference =
-        std::fabs(solved.radiosity(patch).luminance() - reference[k].radiosity.luminance());
+    const std::string& surface = solved.surface_names[solved.surface(patch)];
+    const double value = solved.radiosity(patch).luminance();
+    result.point_surfaces[k] = surface;
+    result.point_values[k] = value;
+    const double difference = std::fabs(value - reference[k].radiosity.luminance());
     const double error = difference / mean;
-    const double local = difference / std::max(mean, reference[k].radiosity.luminance());
+    const double local = difference / local_error_scale(mean, reference[k].radiosity.luminance());
     sum_sq += error * error;
     local_sq += local * local;
     worst = std::max(worst, error);
     errors.push_back(difference);
-    auto& s = surfaces[solved.surface_names[solved.surface(patch)]];
+    auto& s = surfaces[surface];
     s.first += error * error;
     ++s.second;
   }

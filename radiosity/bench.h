@@ -64,6 +64,10 @@ std::vector<SurfacePoint> bench_points(const mesh::Scene& scene, int count, std:
 std::vector<std::int64_t> patches_at(const mesh::PatchMesh& solved,
                                      const std::vector<SurfacePoint>& points);
 
+// What a point's local error is relative to (BenchResult::rms_local_error):
+// its reference radiosity where that is above the mean, else the mean.
+double local_error_scale(double mean, double reference);
+
 // Error of a solved mesh at reference points (each matched to the patch of
 // its surface that contains it, patches_at).
 void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,

@@ -936,7 +936,7 @@ mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalO
                                    mesh::MeshOptions base) {
   base.max_edge = options.top_edge > 0 ? options.top_edge : default_top_edge(scene);
   if (base.contact_spacing <= 0)
-    base.contact_spacing = std::min(base.max_edge, mesh::default_max_edge(scene)) / 8;
+    base.contact_spacing = mesh::refined_contact_spacing(scene, base.max_edge);
   return base;
 }
 

@@ -112,7 +112,7 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
   // the start: at start edge / 8 most of corridor.mgf's lamp outlines were
   // dropped (docs/performance.md, contact edges).
   if (start.contact_spacing <= 0)
-    start.contact_spacing = std::min(start.max_edge, mesh::default_max_edge(scene)) / 8;
+    start.contact_spacing = mesh::refined_contact_spacing(scene, start.max_edge);
   const double start_edge = start.max_edge;
   const double min_edge = a.min_edge > 0 ? a.min_edge : start_edge / 32;
   SceneSolution solution;
