@@ -175,6 +175,8 @@ int run_solve(const SolveArgs& args) {
     if (args.max_passes < 1 || args.max_passes > 20)
       throw InputError("--max-passes", "must be between 1 and 20");
     if (args.min_edge < 0) throw InputError("--min-edge", "must be positive");
+    if (!(args.leaf_growth >= 1) || args.leaf_growth > 64)
+      throw InputError("--leaf-growth", "must be between 1 and 64");
   }
   parallel::ThreadLimit threads(args.threads);
   ProgressBar bar(!args.out.quiet);
@@ -202,7 +204,11 @@ int run_solve(const SolveArgs& args) {
          .adaptive = {.enabled = args.adaptive,
                       .variation = args.variation,
                       .max_patches = args.max_patches,
+                      .max_growth_over_start = solver == SolverKind::Hierarchical && !args.remesh
+                                                   ? args.leaf_growth
+                                                   : 0.0,
                       .max_passes = args.max_passes,
+                      .remesh_hierarchical = args.remesh,
                       .start_edge = args.max_edge,
                       .min_edge = args.min_edge}},
         [&](std::string_view stage, double f) { bar.update(stage, f); });
@@ -263,13 +269,15 @@ int run_solve(const SolveArgs& args) {
   if (!args.out.quiet) {
     for (std::size_t k = 0; k < solution.adaptive_passes.size(); ++k) {
       const AdaptivePass& pass = solution.adaptive_passes[k];
-      const std::string leaves =
-          pass.leaves > 0 ? fmt::format(" ({} leaves)", pass.leaves) : std::string();
-      fmt::print(
-          "pass {}: {:>6} patches{}, {:>5} marked, max variation {:.3f}, min angle {:.1f} deg, "
-          "{:.2f}s\n",
-          k + 1, pass.patches, leaves, pass.marked, pass.max_variation, pass.min_angle_degrees,
-          pass.seconds);
+      // Variation passes refine the leaves over fixed top elements.
+      const std::string what =
+          solver == SolverKind::Hierarchical && !args.remesh
+              ? fmt::format("{:>7} leaves", pass.leaves)
+              : fmt::format("{:>6} patches", pass.patches) +
+                    (pass.leaves > 0 ? fmt::format(" ({} leaves)", pass.leaves) : "");
+      fmt::print("pass {}: {}, {:>5} marked, max variation {:.3f}, min angle {:.1f} deg, {:.2f}s\n",
+                 k + 1, what, pass.marked, pass.max_variation, pass.min_angle_degrees,
+                 pass.seconds);
     }
     if (!solution.adaptive_passes.empty() &&
         solution.adaptive_passes.back().max_variation > args.variation)
@@ -279,7 +287,7 @@ int run_solve(const SolveArgs& args) {
           args.variation);
     const auto& st = report["stages"];
     auto stage = [&](const char* name) { return st.contains(name) ? st[name].get<double>() : 0.0; };
-    if (solver == SolverKind::Hierarchical && !args.adaptive)
+    if (solver == SolverKind::Hierarchical && !(args.adaptive && args.remesh))
       fmt::print(
           "{}: {} patches on {} surfaces (the leaves, as conforming triangles; {} contact edges)\n",
           args.scene, solution.mesh.patch_count(), solution.mesh_stats.surfaces,

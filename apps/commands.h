@@ -59,6 +59,8 @@ struct SolveArgs {
   std::size_t max_patches = AdaptiveOptions{}.max_patches;
   int max_passes = AdaptiveOptions{}.max_passes;
   double min_edge = 0;
+  double leaf_growth = HierarchicalOptions{}.max_leaf_growth;
+  bool remesh = false;
   OutputArgs out;
 };
 

@@ -107,21 +107,30 @@ int main(int argc, char** argv) {
                     "Adaptive: refine patches whose luminance differs from a neighbour's by more "
                     "than this fraction of the mean")
         ->capture_default_str();
-    cmd->add_option("--max-patches", a.max_patches, "Adaptive: patch budget")
+    cmd->add_option("--max-patches", a.max_patches,
+                    "Adaptive: patch budget (full rows, and --remesh's top elements)")
         ->capture_default_str();
+    cmd->add_option("--leaf-growth", a.leaf_growth,
+                    "Adaptive, hierarchical: leaves at most this many times the uniform solve's")
+        ->capture_default_str();
+    cmd->add_flag("--remesh", a.remesh,
+                  "Adaptive, hierarchical: re-mesh the top elements each pass (a new hierarchy "
+                  "per pass) instead of refining the hierarchy's own leaves");
     cmd->add_option("--max-passes", a.max_passes, "Adaptive: mesh-solve passes at most")
         ->capture_default_str();
     cmd->add_option("--min-edge", a.min_edge,
                     "Adaptive: smallest target edge (default: start edge / 32)");
   };
   solve_cmd->add_flag("--adaptive", solve.adaptive,
-                      "Refine the mesh where the lighting varies (--max-edge is the start)");
+                      "Refine where the lighting varies: full rows re-mesh (--max-edge is the "
+                      "start); hierarchical refines its leaves' links (variation passes)");
   add_adaptive_options(solve_cmd, solve);
   add_output_options(solve_cmd, solve.out, false);
 
   SolveArgs adaptive_mesh;
   adaptive_mesh.adaptive = true;
   adaptive_mesh.solver = "gauss-seidel";  // the mesh's own patches, solved with full rows
+  adaptive_mesh.remesh = true;            // a meshing command: the top elements are its mesh
   auto* mesh_cmd = app.add_subcommand(
       "mesh", "Adaptive meshing: mesh, solve, refine where the lighting varies, repeat");
   mesh_cmd->add_option("scene", adaptive_mesh.scene, "'cornell', an OBJ or an MGF file")
@@ -190,7 +199,7 @@ int main(int argc, char** argv) {
   bench_cmd
       ->add_option("--methods", bench.methods,
                    "Only these curves (raytrace, analytic, hemicube-64, hierarchical, adaptive, "
-                   "hierarchical-adaptive, hierarchical-receivers, "
+                   "hierarchical-adaptive, hierarchical-remesh, hierarchical-receivers, "
                    "raytrace+<solver>)")
       ->delimiter(',');
   bench_cmd->add_flag("--scaling", bench.scaling,

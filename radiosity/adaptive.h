@@ -37,6 +37,10 @@ struct AdaptiveOptions {
   // 1.7% instead of 1.0% RMS error at 6,000 patches: the smooth gradients
   // of the big walls matter more than the shadow edges.)
   double max_growth = 4.0;
+  // With the hierarchical solver: re-mesh its top elements each pass (the
+  // loop above) instead of the variation passes inside the hierarchy
+  // (HierarchicalOptions::variation_passes), which keep its links.
+  bool remesh_hierarchical = false;
   double start_edge = 0;  // first pass's edge (<= 0: scene diagonal / 10)
   double min_edge = 0;    // never below (<= 0: start_edge / 32)
 };

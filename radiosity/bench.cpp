@@ -78,19 +78,24 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, const SweepOption
     cases.push_back(
         {"hierarchical-receivers", "top=diag/" + std::to_string(static_cast<int>(division)), o});
   }
-  // Adaptive meshing of the hierarchical solver's top elements: budgets as
-  // multiples of the loop's start mesh (diagonal / 10), since scenes of many
-  // polygons (corridor.mgf: 11,361 top elements) start beyond any fixed
-  // budget that suits the Cornell box (1,117).
-  for (int growth : quick ? std::vector<int>{2} : std::vector<int>{2, 4, 8}) {
-    SceneSolveOptions o;
-    o.solve.solver = SolverKind::Hierarchical;
-    if (sweep.adaptive_epsilon > 0) set_epsilon(o.hierarchical, sweep.adaptive_epsilon);
-    o.adaptive = {.enabled = true,
-                  .max_patches = std::size_t{5'000'000},
-                  .max_growth_over_start = static_cast<double>(growth)};
-    cases.push_back({"hierarchical-adaptive", "max=" + std::to_string(growth) + "x", o});
-  }
+  // The hierarchical solver with variation passes (leaf budgets as
+  // multiples of its uniform solve's leaves), and with its top elements
+  // re-meshed each pass instead (budgets as multiples of the loop's start
+  // mesh, diagonal / 10: scenes of many polygons, corridor.mgf's 11,361 top
+  // elements, start beyond any fixed budget that suits the Cornell box's
+  // 1,117).
+  for (const bool remesh : {false, true})
+    for (int growth : quick ? std::vector<int>{2} : std::vector<int>{2, 4, 8}) {
+      SceneSolveOptions o;
+      o.solve.solver = SolverKind::Hierarchical;
+      if (sweep.adaptive_epsilon > 0) set_epsilon(o.hierarchical, sweep.adaptive_epsilon);
+      o.adaptive = {.enabled = true,
+                    .max_patches = std::size_t{5'000'000},
+                    .max_growth_over_start = static_cast<double>(growth),
+                    .remesh_hierarchical = remesh};
+      cases.push_back({remesh ? "hierarchical-remesh" : "hierarchical-adaptive",
+                       "max=" + std::to_string(growth) + "x", o});
+    }
   if (!quick) {
     for (SolverKind s : {SolverKind::BlockGaussSeidel, SolverKind::Jacobi, SolverKind::Southwell})
       add("raytrace+" + solver_name(s), 20, {}, s);

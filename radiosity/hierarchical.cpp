@@ -15,8 +15,10 @@
 #include "mesh/input_error.h"
 #include "mesh/mesher.h"
 #include "parallel/threading.h"
+#include "radiosity/adaptive.h"
 #include "radiosity/form_factor.h"
 #include "radiosity/huge_pages.h"
+#include "radiosity/leaf_mesh.h"
 #include "radiosity/patch_set.h"
 #include "radiosity/ray_caster.h"
 #include "radiosity/sampling.h"
@@ -37,6 +39,10 @@ struct Element {
   Rgb rho, emission;
   Rgb radiosity;  // at this level (area mean of its leaves after pull)
   Rgb gathered;   // sum over its links of F B this sweep (before reflection)
+  // Variation-driven refinement (HierarchicalOptions::variation_passes):
+  // the oracle's thresholds are divided by this, the largest emphasis of
+  // any leaf under the element (children inherit their parent's).
+  float focus = 1;
 };
 
 // Clusters (Smits, Arvo & Greenberg 1994; Sillion 1995): a bounding-volume
@@ -93,6 +99,9 @@ constexpr std::uint64_t kHiddenCheckStream = 0x27d4eb2fULL;
 // Links that, unoccluded, add less than this share of a leaf's radiosity
 // keep their own visibility (the noise of their few rays is a fraction of it).
 constexpr double kFinalGatherShare = 0.01;
+// Variation passes divide a marked leaf's thresholds by 4 (about a level
+// of subdivision under BF refinement), down to a 1024th at most.
+constexpr float kEmphasis = 4, kMaxFocus = 1024;
 
 struct Link {
   std::uint32_t receiver, source;
@@ -469,6 +478,16 @@ class Hierarchy {
     return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
   }
 
+  // The oracle's thresholds, and the smallest element's area, divided by
+  // `factor` more for every link that reaches this leaf: those of the leaf
+  // and of its ancestors, which cover it. The next refine() splits them
+  // down to it and leaves its neighbours' links as they are.
+  void emphasize(std::uint32_t leaf, float factor) {
+    const float f = std::min(kMaxFocus, elements_[leaf].focus * factor);
+    for (std::int32_t e = static_cast<std::int32_t>(leaf); e >= 0; e = elements_[e].parent)
+      elements_[e].focus = std::max(elements_[e].focus, f);
+  }
+
   std::vector<std::uint32_t> leaves() const {
     std::vector<std::uint32_t> out;
     for (std::uint32_t i = 0; i < elements_.size(); ++i)
@@ -760,8 +779,9 @@ class Hierarchy {
     // box's red wall behind the tall block came out 20% too dark). Where it
     // could carry ten times the threshold it is tested again with more
     // rays and refined if any gets through.
+    const double epsilon = options_.epsilon / R.focus;
     if (l.visibility == 0 && l.samples != kConfirmedHidden &&
-        unoccluded > kHiddenCheckPower * options_.epsilon * emitted_) {
+        unoccluded > kHiddenCheckPower * epsilon * emitted_) {
       SampleStream rng(options_.seed ^ kHiddenCheckStream, l.receiver, l.source + 1);
       const double v = visible_fraction(R, S, kHiddenCheckRays, rng);
       recheck_rays_ += kHiddenCheckRays;
@@ -770,14 +790,14 @@ class Hierarchy {
       else
         l.samples = kConfirmedHidden;  // not looked at again in later passes
     }
-    const double threshold = options_.epsilon * emitted_ * (partial ? 0.1 : 1.0);
+    const double threshold = epsilon * emitted_ * (partial ? 0.1 : 1.0);
     // BFA: the power the link carries bounds the error of the total. It
     // does not bound what a coarse link hands each leaf under its receiver
     // (the receiver's mean factor): near creases single leaves err by 25% in
     // the furnace, and a per-link test on the factor's variation made that
     // worse, as many links just under any per-link threshold add up.
     if (!(transported > threshold)) return 0;
-    const double min_area = options_.min_area * total_area_;
+    const double min_area = options_.min_area * total_area_ / R.focus;
     const bool can_r = R.area > min_area, can_s = S.area > min_area;
     if (!can_r && !can_s) return 0;
     if (can_r && (!can_s || R.area >= S.area)) return 1;
@@ -818,7 +838,8 @@ class Hierarchy {
     // Partly hidden links to a cluster receiver spread their shadow evenly
     // over its members: refine them ten times further, as between elements.
     const bool partial = receiver_cluster && l.visibility > 0 && l.visibility < 1;
-    const double threshold = options_.epsilon * emitted_ * (partial ? 0.1 : 1.0);
+    const double focus = receiver_cluster ? 1.0 : elements_[l.receiver].focus;
+    const double threshold = options_.epsilon / focus * emitted_ * (partial ? 0.1 : 1.0);
     const double area_r = area_of(l.receiver);
     // Near pairs (the sampled factor noisy, the kernel's 1/r^2 unbounded)
     // open unless the source is too dim to matter at any distance: R gets
@@ -958,21 +979,78 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   double residual = 0;
   int passes = 0;
   double refine_seconds = 0, sweep_seconds = 0;
-  for (int pass = 0; pass < options.refine_passes; ++pass) {
-    ++passes;
-    Stopwatch clock;
-    const std::size_t refined = h.refine();
-    refine_seconds += clock.seconds();
-    clock.restart();
-    for (int it = 0; it < 500; ++it) {
-      residual = h.sweep();
-      ++iterations;
-      if (residual < options.tolerance) break;
+  // Refine-solve passes (each refinement decides with the radiosities of
+  // the last solve) until the oracle splits no more links.
+  auto refine_and_solve = [&](double progress_from, double progress_to) {
+    for (int pass = 0; pass < options.refine_passes; ++pass) {
+      ++passes;
+      Stopwatch clock;
+      const std::size_t refined = h.refine();
+      refine_seconds += clock.seconds();
+      clock.restart();
+      for (int it = 0; it < 500; ++it) {
+        residual = h.sweep();
+        ++iterations;
+        if (residual < options.tolerance) break;
+      }
+      sweep_seconds += clock.seconds();
+      if (progress)
+        progress("hierarchical", progress_from + (progress_to - progress_from) * (pass + 1) /
+                                                     options.refine_passes);
+      if (refined == 0 && pass > 0) break;
     }
-    sweep_seconds += clock.seconds();
-    if (progress) progress("hierarchical", static_cast<double>(pass + 1) / options.refine_passes);
-    if (refined == 0 && pass > 0) break;
+  };
+  auto as_leaves = [&](const std::vector<std::uint32_t>& ids) {
+    std::vector<Leaf> out;
+    out.reserve(ids.size());
+    for (std::uint32_t id : ids) {
+      const auto& e = h.elements()[id];
+      out.push_back({e.triangle, e.centroid, e.surface, e.rho, e.emission, e.radiosity});
+    }
+    return out;
+  };
+  const int solves = 1 + std::max(0, options.variation_passes);
+  Stopwatch pass_clock;
+  refine_and_solve(0, 1.0 / solves);
+
+  // Variation passes: where the solved leaves' radiosity jumps between
+  // neighbours (shadow edges, the light's surroundings, and the blotches
+  // of links ending at coarse levels), the links that reach the worst
+  // leaves are refined further; everything else keeps its links.
+  std::vector<AdaptivePass> variation_passes;
+  const std::size_t first_leaves = h.leaves().size();
+  const auto leaf_budget =
+      static_cast<std::size_t>(options.max_leaf_growth * static_cast<double>(first_leaves));
+  for (int pass = 0; pass < solves && options.variation_passes > 0; ++pass) {
+    const std::vector<std::uint32_t> ids = h.leaves();
+    std::vector<std::uint32_t> leaf_of_patch;
+    const mesh::PatchMesh solved =
+        conforming_leaf_mesh(as_leaves(ids), top.origin, top.scale, {}, &leaf_of_patch);
+    const std::vector<double> patch_variation = lighting_variation(solved);
+    std::vector<double> variation(ids.size(), 0.0);
+    for (std::size_t p = 0; p < patch_variation.size(); ++p)
+      variation[leaf_of_patch[p]] = std::max(variation[leaf_of_patch[p]], patch_variation[p]);
+    std::vector<std::uint32_t> ranked;
+    for (std::uint32_t k = 0; k < ids.size(); ++k)
+      if (variation[k] > options.variation) ranked.push_back(k);
+    std::stable_sort(ranked.begin(), ranked.end(),
+                     [&](std::uint32_t a, std::uint32_t b) { return variation[a] > variation[b]; });
+    // A marked leaf is expected to become about four.
+    std::size_t marked = 0;
+    if (pass + 1 < solves && leaf_budget > ids.size())
+      marked = std::min(ranked.size(), (leaf_budget - ids.size()) / 3);
+    variation_passes.push_back({.patches = h.top_count(),
+                                .leaves = ids.size(),
+                                .marked = marked,
+                                .max_variation = ranked.empty() ? 0.0 : variation[ranked.front()],
+                                .seconds = pass_clock.seconds()});
+    pass_clock.restart();
+    if (marked == 0) break;
+    for (std::size_t k = 0; k < marked; ++k) h.emphasize(ids[ranked[k]], kEmphasis);
+    refine_and_solve(static_cast<double>(pass + 1) / solves,
+                     static_cast<double>(pass + 2) / solves);
   }
+
   double gather_seconds = 0;
   std::uint64_t gathered_links = 0;
   if (options.final_gather) {
@@ -981,72 +1059,15 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     gather_seconds = clock.seconds();
   }
 
-  // The leaves as a patch mesh; vertices shared within a surface where they
-  // coincide. A leaf next to finer leaves has their corners on its edges
-  // (T-junctions, where smooth shading would crack): such a leaf is split
-  // into a fan around its centroid through those points, so the exported
-  // mesh is conforming. They lie at dyadic points of the edge (the
-  // neighbours halved it), found by looking up midpoints recursively.
-  mesh::PatchMesh out;
-  out.surface_names = top_mesh.surface_names;
-  using Key = std::pair<std::uint32_t, std::array<long long, 3>>;
-  std::map<Key, mesh::VertexId> vertex_ids;
-  const double grid = 1e-9 * top.scale;
-  auto key_of = [&](std::uint32_t surface, Vec3 local) {
-    return Key{
-        surface,
-        {std::llround(local.x / grid), std::llround(local.y / grid), std::llround(local.z / grid)}};
-  };
-  auto vertex_of = [&](std::uint32_t surface, Vec3 local) {
-    auto [it, inserted] = vertex_ids.try_emplace(key_of(surface, local), mesh::VertexId{});
-    if (inserted) it->second = out.add_vertex(local + top.origin);
-    return it->second;
-  };
   const std::vector<std::uint32_t> leaves = h.leaves();
+  std::vector<Leaf> leaf_records = as_leaves(leaves);
   {
     std::vector<Rgb> leaf_radiosity;
-    for (std::uint32_t leaf : leaves) leaf_radiosity.push_back(h.elements()[leaf].radiosity);
+    for (const Leaf& leaf : leaf_records) leaf_radiosity.push_back(leaf.radiosity);
     check_finite(leaf_radiosity, "hierarchical");
   }
-  for (std::uint32_t leaf : leaves)
-    for (const Vec3& corner : h.elements()[leaf].triangle)
-      vertex_of(h.elements()[leaf].surface, corner);
-  std::function<void(std::uint32_t, Vec3, Vec3, std::vector<Vec3>&)> edge_points =
-      [&](std::uint32_t surface, Vec3 a, Vec3 b, std::vector<Vec3>& points) {
-        const Vec3 m = (a + b) * 0.5;
-        const Key mid = key_of(surface, m);
-        // An edge shorter than the key's grid has its midpoint at an end's
-        // key (office2.mgf: the recursion never ended).
-        if (mid == key_of(surface, a) || mid == key_of(surface, b) || !vertex_ids.contains(mid))
-          return;
-        edge_points(surface, a, m, points);
-        points.push_back(m);
-        edge_points(surface, m, b, points);
-      };
-  for (std::uint32_t leaf : leaves) {
-    const Element& e = h.elements()[leaf];
-    const mesh::PatchAttributes attributes{e.surface, e.rho, e.emission};
-    std::vector<Vec3> outline;
-    for (int k = 0; k < 3; ++k) {
-      outline.push_back(e.triangle[k]);
-      edge_points(e.surface, e.triangle[k], e.triangle[(k + 1) % 3], outline);
-    }
-    // Corners that share a vertex key (a sliver thinner than the grid)
-    // make no patch: OpenMesh refuses a face with a repeated vertex.
-    auto add = [&](mesh::VertexId a, mesh::VertexId b, mesh::VertexId c) {
-      if (a == b || b == c || c == a) return;
-      out.set_radiosity(out.add_patch(a, b, c, attributes), e.radiosity);
-    };
-    if (outline.size() == 3) {
-      add(vertex_of(e.surface, e.triangle[0]), vertex_of(e.surface, e.triangle[1]),
-          vertex_of(e.surface, e.triangle[2]));
-      continue;
-    }
-    const mesh::VertexId center = vertex_of(e.surface, e.centroid);
-    for (std::size_t k = 0; k < outline.size(); ++k)
-      add(vertex_of(e.surface, outline[k]), vertex_of(e.surface, outline[(k + 1) % outline.size()]),
-          center);
-  }
+  mesh::PatchMesh out =
+      conforming_leaf_mesh(leaf_records, top.origin, top.scale, top_mesh.surface_names);
   average_vertex_radiosity(out);
   if (stats) {
     stats->top_elements = h.top_count();
@@ -1064,6 +1085,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->sweep_seconds = sweep_seconds;
     stats->gather_seconds = gather_seconds;
     stats->gathered_links = gathered_links;
+    stats->variation_passes = std::move(variation_passes);
   }
   return out;
 }

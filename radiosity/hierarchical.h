@@ -12,6 +12,7 @@
 #include "mesh/mesher.h"
 #include "mesh/patch_mesh.h"
 #include "mesh/scene.h"
+#include "radiosity/adaptive.h"
 #include "radiosity/progress.h"
 
 namespace rad {
@@ -44,6 +45,17 @@ struct HierarchicalOptions {
   // source's factor evaluated over the leaf (smooth where links end at
   // coarse levels).
   bool final_gather = true;
+  // Variation passes (a posteriori refinement inside the hierarchy, what
+  // `solve --adaptive` runs with this solver): after the solve, the leaves
+  // whose radiosity differs from a neighbour's by more than `variation` of
+  // the mean (as AdaptiveOptions::variation), worst first, get the oracle's
+  // thresholds and smallest area divided by 4 for the links that reach
+  // them, while the leaves are predicted to stay within max_leaf_growth
+  // times the first solve's; then refine and solve again. Links elsewhere
+  // are kept, so a pass costs what it refines, not a new solve.
+  int variation_passes = 0;
+  double variation = 0.05;
+  double max_leaf_growth = 2;
   double tolerance = 1e-5;  // of the gather iterations (relative change of power)
   // Refinement stops with an error (InputError naming --epsilon) before its
   // links and their scratch would pass this many bytes; 0: half of the
@@ -62,6 +74,9 @@ struct HierarchicalStats {
   double refine_seconds = 0, sweep_seconds = 0;
   double gather_seconds = 0;         // the final gather
   std::uint64_t gathered_links = 0;  // coarse element links evaluated again per leaf
+  // Per solve with variation passes: top elements (as patches), leaves,
+  // leaves marked after it, their largest variation, seconds.
+  std::vector<AdaptivePass> variation_passes;
 };
 
 // The top elements' edge when HierarchicalOptions::top_edge is unset: the

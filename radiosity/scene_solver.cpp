@@ -95,12 +95,45 @@ void solve_pass(SceneSolution& solution, const SceneSolveOptions& options,
   copy_hierarchical_stats(solution, h);
 }
 
+// The hierarchical solver's uniform solve over its top mesh, with
+// `adaptive` the variation passes inside the hierarchy.
+SceneSolution solve_hierarchical_scene(const mesh::Scene& scene, const SceneSolveOptions& options,
+                                       const ProgressFn& progress, bool adaptive) {
+  SceneSolution solution;
+  Stopwatch clock;
+  HierarchicalOptions h = hierarchical_options(options);
+  if (adaptive) {
+    const AdaptiveOptions& a = options.adaptive;
+    h.variation_passes = std::max(0, a.max_passes - 1);
+    h.variation = a.variation;
+    if (a.max_growth_over_start > 0) h.max_leaf_growth = a.max_growth_over_start;
+  }
+  solution.top_mesh =
+      mesh::mesh_scene(scene, top_mesh_options(scene, h, options.mesh), &solution.mesh_stats);
+  solution.mesh = solve_hierarchical(solution.top_mesh, h, &solution.hierarchical, progress);
+  solution.mesh_stats.patches = solution.mesh.patch_count();
+  solution.mesh_stats.vertices = solution.mesh.vertex_count();
+  solution.mesh_stats.surfaces = solution.mesh.surface_count();
+  copy_hierarchical_stats(solution, h);
+  const HierarchicalStats& st = solution.hierarchical;
+  solution.stage_seconds["mesh"] =
+      std::max(0.0, clock.seconds() - st.refine_seconds - st.sweep_seconds - st.gather_seconds);
+  if (adaptive) {
+    solution.adaptive_passes = st.variation_passes;
+    for (AdaptivePass& pass : solution.adaptive_passes)
+      pass.min_angle_degrees = solution.mesh_stats.min_angle_degrees;
+  }
+  return solution;
+}
+
 // The adaptive loop (adaptive.h): each pass meshes with the size field the
 // previous pass planned and starts its solve from the previous solution.
 SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& options,
                              const ProgressFn& progress) {
   AdaptiveOptions a = options.adaptive;
   const bool hierarchical = options.solve.solver == SolverKind::Hierarchical;
+  if (hierarchical && !a.remesh_hierarchical)
+    return solve_hierarchical_scene(scene, options, progress, true);
   // Both solvers start from diagonal / 10. (The hierarchical solver's own
   // top mesh, diagonal / 6, was tried: on the Cornell bench 1.35% RMS in
   // 5.5 s at twice its 413 top elements, against 1.40% in 5.2 s from
@@ -190,20 +223,8 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
   SceneSolution solution;
   Stopwatch clock;
   if (options.adaptive.enabled) return solve_adaptive(scene, options, progress);
-  if (options.solve.solver == SolverKind::Hierarchical) {
-    const HierarchicalOptions h = hierarchical_options(options);
-    solution.top_mesh =
-        mesh::mesh_scene(scene, top_mesh_options(scene, h, options.mesh), &solution.mesh_stats);
-    solution.mesh = solve_hierarchical(solution.top_mesh, h, &solution.hierarchical, progress);
-    solution.mesh_stats.patches = solution.mesh.patch_count();
-    solution.mesh_stats.vertices = solution.mesh.vertex_count();
-    solution.mesh_stats.surfaces = solution.mesh.surface_count();
-    copy_hierarchical_stats(solution, h);
-    const HierarchicalStats& st = solution.hierarchical;
-    solution.stage_seconds["mesh"] =
-        std::max(0.0, clock.seconds() - st.refine_seconds - st.sweep_seconds - st.gather_seconds);
-    return solution;
-  }
+  if (options.solve.solver == SolverKind::Hierarchical)
+    return solve_hierarchical_scene(scene, options, progress, false);
   if (progress) progress("mesh", 0.0);
   solution.mesh = mesh::mesh_scene(scene, options.mesh, &solution.mesh_stats);
   if (progress) progress("mesh", 1.0);

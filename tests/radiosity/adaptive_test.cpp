@@ -39,53 +39,95 @@ double footprint_distance(double x, double z, const double quad[4][2]) {
   return inside ? -d : d;
 }
 
-SceneSolution adaptive_cornell(std::size_t max_patches, double variation = 0.05,
-                               SolverKind solver = SolverKind::GaussSeidel, unsigned seed = 1) {
-  return solve_scene(
-      mesh::cornell_box(),
-      {.form_factors = {.seed = seed},
-       .solve = {.solver = solver},
-       .hierarchical = {.epsilon = 2e-5, .min_area = 2e-5},
-       .adaptive = {
-           .enabled = true, .variation = variation, .max_patches = max_patches, .max_passes = 4}});
+// Full rows; the hierarchical solver with variation passes (its leaves
+// refined where the lighting varies, its links kept); and the hierarchical
+// solver over the adaptive mesh as its top elements, re-meshed each pass.
+enum class Mode { FullRows, Hierarchical, HierarchicalRemesh };
+
+SolverKind solver_of(Mode mode) {
+  return mode == Mode::FullRows ? SolverKind::GaussSeidel : SolverKind::Hierarchical;
 }
 
-// Full rows, and the hierarchical solver over the adaptive mesh as its top
-// elements (its leaves are the solved mesh).
-class AdaptiveWith : public ::testing::TestWithParam<SolverKind> {};
+SceneSolution adaptive_cornell(std::size_t max_patches, double variation = 0.05,
+                               Mode mode = Mode::FullRows, unsigned seed = 1, int max_passes = 4) {
+  return solve_scene(mesh::cornell_box(),
+                     {.form_factors = {.seed = seed},
+                      .solve = {.solver = solver_of(mode)},
+                      .hierarchical = {.epsilon = 2e-5, .min_area = 2e-5},
+                      .adaptive = {.enabled = true,
+                                   .variation = variation,
+                                   .max_patches = max_patches,
+                                   .max_passes = max_passes,
+                                   .remesh_hierarchical = mode == Mode::HierarchicalRemesh}});
+}
+
+class AdaptiveWith : public ::testing::TestWithParam<Mode> {};
 INSTANTIATE_TEST_SUITE_P(Solvers, AdaptiveWith,
-                         ::testing::Values(SolverKind::GaussSeidel, SolverKind::Hierarchical),
+                         ::testing::Values(Mode::FullRows, Mode::Hierarchical,
+                                           Mode::HierarchicalRemesh),
                          [](const auto& info) {
-                           return solver_name(info.param) == "hierarchical"
-                                      ? std::string("Hierarchical")
-                                      : std::string("FullRows");
+                           switch (info.param) {
+                             case Mode::FullRows:
+                               return std::string("FullRows");
+                             case Mode::Hierarchical:
+                               return std::string("Hierarchical");
+                             default:
+                               return std::string("HierarchicalRemesh");
+                           }
                          });
+
+// Patches (or leaves) of the floor within 40 mm outside a block's base
+// (contact shadows, penumbrae), and of the middle of the back wall.
+struct ShadowAndWall {
+  double shadow_area = 0, wall_area = 0;
+  int shadow_count = 0, wall_count = 0;
+};
+ShadowAndWall shadow_and_wall(const mesh::PatchMesh& m) {
+  ShadowAndWall out;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const std::string& name = m.surface_names[m.surface({p})];
+    const Vec3 c = m.centroid({p});
+    if (name == "floor") {
+      const double d = std::min(footprint_distance(c.x, c.z, kShortBlock),
+                                footprint_distance(c.x, c.z, kTallBlock));
+      if (d > 0 && d < 40) out.shadow_area += m.area({p}), ++out.shadow_count;
+    }
+    if (name == "back" && c.x > 180 && c.x < 380 && c.y > 300 && c.y < 450)
+      out.wall_area += m.area({p}), ++out.wall_count;
+  }
+  return out;
+}
 
 TEST_P(AdaptiveWith, ShadowsGetSmallerPatchesThanTheMiddleOfTheBackWall) {
   // A variation bound of 20% leaves the smooth gradients alone.
   const SceneSolution s = adaptive_cornell(4000, 0.2, GetParam());
   ASSERT_GE(s.adaptive_passes.size(), 2u);
+  if (GetParam() == Mode::Hierarchical) {
+    // The oracle alone already splits the penumbrae finer than the wall:
+    // what the variation passes add is what counts. From the uniform
+    // solve (one pass) the shadows gain several times the leaves the
+    // middle of the back wall gains.
+    const ShadowAndWall before =
+        shadow_and_wall(adaptive_cornell(4000, 0.2, GetParam(), 1, 1).mesh);
+    const ShadowAndWall after = shadow_and_wall(s.mesh);
+    ASSERT_GT(before.shadow_count, 0);
+    ASSERT_GT(before.wall_count, 0);
+    const double shadow_growth = static_cast<double>(after.shadow_count) / before.shadow_count;
+    const double wall_growth = static_cast<double>(after.wall_count) / before.wall_count;
+    EXPECT_GT(shadow_growth, 1.5);
+    EXPECT_GT(shadow_growth, 2 * wall_growth)
+        << "shadow leaves " << before.shadow_count << " -> " << after.shadow_count << ", back wall "
+        << before.wall_count << " -> " << after.wall_count;
+    return;
+  }
   // What adaptive meshing made: the hierarchical solver's top elements
   // (its leaves refine them again where power flows).
   const mesh::PatchMesh& m = s.top_mesh.patch_count() > 0 ? s.top_mesh : s.mesh;
   ASSERT_EQ(m.patch_count(), s.adaptive_passes.back().patches);
-  double shadow_area = 0, wall_area = 0;
-  int shadow_count = 0, wall_count = 0;
-  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-    const std::string& name = m.surface_names[m.surface({p})];
-    const Vec3 c = m.centroid({p});
-    if (name == "floor") {
-      // Outside a block, within 40 mm of its base: contact shadows, penumbrae.
-      const double d = std::min(footprint_distance(c.x, c.z, kShortBlock),
-                                footprint_distance(c.x, c.z, kTallBlock));
-      if (d > 0 && d < 40) shadow_area += m.area({p}), ++shadow_count;
-    }
-    if (name == "back" && c.x > 180 && c.x < 380 && c.y > 300 && c.y < 450)
-      wall_area += m.area({p}), ++wall_count;
-  }
-  ASSERT_GT(shadow_count, 0);
-  ASSERT_GT(wall_count, 0);
-  const double shadow_mean = shadow_area / shadow_count, wall_mean = wall_area / wall_count;
+  const ShadowAndWall c = shadow_and_wall(m);
+  ASSERT_GT(c.shadow_count, 0);
+  ASSERT_GT(c.wall_count, 0);
+  const double shadow_mean = c.shadow_area / c.shadow_count, wall_mean = c.wall_area / c.wall_count;
   EXPECT_LT(shadow_mean, 0.5 * wall_mean) << shadow_mean << " mm^2 against " << wall_mean;
 }
 
@@ -112,11 +154,16 @@ TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
   for (unsigned seed : seeds) {
     BenchResult uniform, refined;
     measure_error(
-        solve_scene(scene,
-                    {.mesh = {.max_edge = start_edge},
-                     .form_factors = {.seed = seed},
-                     .solve = {.solver = GetParam()},
-                     .hierarchical = {.epsilon = 2e-5, .min_area = 2e-5, .top_edge = start_edge}})
+        solve_scene(
+            scene,
+            {.mesh = {.max_edge = start_edge},
+             .form_factors = {.seed = seed},
+             .solve = {.solver = solver_of(GetParam())},
+             // The variation passes start from the solver's own
+             // uniform solve; re-meshing, from diagonal / 10.
+             .hierarchical = {.epsilon = 2e-5,
+                              .min_area = 2e-5,
+                              .top_edge = GetParam() == Mode::Hierarchical ? 0 : start_edge}})
             .mesh,
         points, reference, uniform);
     const SceneSolution s = adaptive_cornell(5000, 0.05, GetParam(), seed);
@@ -128,8 +175,12 @@ TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
     adaptive += refined.rms_error / seeds.size();
   }
   // The reference's own noise at 2,048 paths is about 0.7% RMS of the mean.
-  // Measured means: full rows 3.55% against 6.90%, hierarchical 3.16% against 5.01%.
-  EXPECT_LT(adaptive, 0.75 * start) << adaptive << " against " << start;
+  // Measured means: full rows 3.55% against 6.90%, re-meshed hierarchical
+  // 3.07% against 5.01%; the variation passes 3.22% against 3.80% (from
+  // the solver's own uniform solve, which they keep within twice its
+  // leaves; every seed gains 13-19%).
+  const double gain = GetParam() == Mode::Hierarchical ? 0.9 : 0.75;
+  EXPECT_LT(adaptive, gain * start) << adaptive << " against " << start;
 }
 
 TEST_P(AdaptiveWith, RefinesPolygonsSmallerThanItsStartEdge) {
@@ -157,13 +208,23 @@ TEST_P(AdaptiveWith, RefinesPolygonsSmallerThanItsStartEdge) {
       scene, {{0.45, 0.45, 0.15}, {0.45, 0.55, 0.15}, {0.55, 0.55, 0.15}, {0.55, 0.45, 0.15}}, lamp,
       "lamp");
   const SceneSolution s =
-      solve_scene(scene, {.solve = {.solver = GetParam()},
+      solve_scene(scene, {.solve = {.solver = solver_of(GetParam())},
                           .hierarchical = {.epsilon = 1e-4, .min_area = 1e-4},
-                          .adaptive = {.enabled = true, .max_patches = 6000, .max_passes = 2}});
+                          .adaptive = {.enabled = true,
+                                       .max_patches = 6000,
+                                       .max_passes = 2,
+                                       .remesh_hierarchical = GetParam() != Mode::Hierarchical}});
   ASSERT_EQ(s.adaptive_passes.size(), 2u);
-  const std::size_t start = s.adaptive_passes[0].patches, next = s.adaptive_passes[1].patches;
+  // The variation passes refine leaves, not the top elements.
+  const auto count = [](const AdaptivePass& pass) {
+    return GetParam() == Mode::Hierarchical ? pass.leaves : pass.patches;
+  };
+  const std::size_t start = count(s.adaptive_passes[0]), next = count(s.adaptive_passes[1]);
   EXPECT_GE(start, 2u * kTiles * kTiles);
-  EXPECT_GT(static_cast<double>(next), 1.5 * static_cast<double>(start))
+  // The variation passes keep within twice the first solve's leaves
+  // (measured: 1,636 -> 2,398); re-meshing may grow the patches fourfold.
+  const double growth = GetParam() == Mode::Hierarchical ? 1.3 : 1.5;
+  EXPECT_GT(static_cast<double>(next), growth * static_cast<double>(start))
       << next << " patches after " << start;
 }
 
@@ -177,6 +238,34 @@ TEST(Adaptive, ClosedFurnaceIsEvenSoNothingIsRefined) {
   EXPECT_EQ(s.adaptive_passes.front().marked, 0u);
   for (std::uint32_t p = 0; p < s.mesh.patch_count(); ++p)
     EXPECT_NEAR(s.mesh.radiosity({p})[0], 2.0, 0.01);
+}
+
+TEST(Adaptive, HierarchicalFurnaceHoldsThroughVariationPasses) {
+  // B = E / (1 - rho) = 2 everywhere. The uniform solve's leaves at the
+  // creases differ from their neighbours by up to 19% before the final
+  // gather (hierarchical_test's furnace), so a pass does run; refining
+  // their links must keep the bounds of the uniform solve.
+  const SceneSolution s =
+      solve_scene(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
+                  {.solve = {.solver = SolverKind::Hierarchical},
+                   .hierarchical = {.epsilon = 1e-4, .min_area = 1e-5, .tolerance = 1e-8},
+                   .adaptive = {.enabled = true, .variation = 0.02}});
+  ASSERT_GE(s.adaptive_passes.size(), 2u);
+  EXPECT_GT(s.adaptive_passes.front().marked, 0u);
+  EXPECT_GT(s.hierarchical.leaves, s.adaptive_passes.front().leaves);
+  double worst = 0, mean = 0, area = 0;
+  for (std::uint32_t p = 0; p < s.mesh.patch_count(); ++p) {
+    worst = std::max(worst, std::fabs(s.mesh.radiosity({p})[0] - 2.0) / 2.0);
+    mean += s.mesh.radiosity({p})[0] * s.mesh.area({p});
+    area += s.mesh.area({p});
+  }
+  mean /= area;
+  std::printf(
+      "[ measured ] furnace with variation passes: %zu -> %zu leaves, mean %.5f, worst "
+      "leaf error %.2e\n",
+      s.adaptive_passes.front().leaves, s.hierarchical.leaves, mean, worst);
+  EXPECT_NEAR(mean, 2.0, 0.005 * 2.0);
+  EXPECT_LT(worst, 0.15);
 }
 
 TEST(Adaptive, PlanKeepsToTheBudgetWorstFirst) {

@@ -1,0 +1,72 @@
+#include "radiosity/leaf_mesh.h"
+
+#include <cmath>
+#include <functional>
+#include <map>
+
+namespace rad {
+
+mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
+                                     std::vector<std::string> surface_names,
+                                     std::vector<std::uint32_t>* leaf_of_patch) {
+  mesh::PatchMesh out;
+  out.surface_names = std::move(surface_names);
+  if (leaf_of_patch) leaf_of_patch->clear();
+  using Key = std::pair<std::uint32_t, std::array<long long, 3>>;
+  std::map<Key, mesh::VertexId> vertex_ids;
+  const double grid = 1e-9 * scale;
+  auto key_of = [&](std::uint32_t surface, Vec3 local) {
+    return Key{
+        surface,
+        {std::llround(local.x / grid), std::llround(local.y / grid), std::llround(local.z / grid)}};
+  };
+  auto vertex_of = [&](std::uint32_t surface, Vec3 local) {
+    auto [it, inserted] = vertex_ids.try_emplace(key_of(surface, local), mesh::VertexId{});
+    if (inserted) it->second = out.add_vertex(local + origin);
+    return it->second;
+  };
+  for (const Leaf& leaf : leaves)
+    for (const Vec3& corner : leaf.triangle) vertex_of(leaf.surface, corner);
+  // The finer neighbours' corners on an edge lie at its dyadic points (the
+  // neighbours halved it): found by looking up midpoints recursively.
+  std::function<void(std::uint32_t, Vec3, Vec3, std::vector<Vec3>&)> edge_points =
+      [&](std::uint32_t surface, Vec3 a, Vec3 b, std::vector<Vec3>& points) {
+        const Vec3 m = (a + b) * 0.5;
+        const Key mid = key_of(surface, m);
+        // An edge shorter than the key's grid has its midpoint at an end's
+        // key (office2.mgf: the recursion never ended).
+        if (mid == key_of(surface, a) || mid == key_of(surface, b) || !vertex_ids.contains(mid))
+          return;
+        edge_points(surface, a, m, points);
+        points.push_back(m);
+        edge_points(surface, m, b, points);
+      };
+  for (std::uint32_t index = 0; index < leaves.size(); ++index) {
+    const Leaf& e = leaves[index];
+    const mesh::PatchAttributes attributes{e.surface, e.rho, e.emission};
+    std::vector<Vec3> outline;
+    for (int k = 0; k < 3; ++k) {
+      outline.push_back(e.triangle[k]);
+      edge_points(e.surface, e.triangle[k], e.triangle[(k + 1) % 3], outline);
+    }
+    // Corners that share a vertex key (a sliver thinner than the grid)
+    // make no patch: OpenMesh refuses a face with a repeated vertex.
+    auto add = [&](mesh::VertexId a, mesh::VertexId b, mesh::VertexId c) {
+      if (a == b || b == c || c == a) return;
+      out.set_radiosity(out.add_patch(a, b, c, attributes), e.radiosity);
+      if (leaf_of_patch) leaf_of_patch->push_back(index);
+    };
+    if (outline.size() == 3) {
+      add(vertex_of(e.surface, e.triangle[0]), vertex_of(e.surface, e.triangle[1]),
+          vertex_of(e.surface, e.triangle[2]));
+      continue;
+    }
+    const mesh::VertexId center = vertex_of(e.surface, e.centroid);
+    for (std::size_t k = 0; k < outline.size(); ++k)
+      add(vertex_of(e.surface, outline[k]), vertex_of(e.surface, outline[(k + 1) % outline.size()]),
+          center);
+  }
+  return out;
+}
+
+}  // namespace rad

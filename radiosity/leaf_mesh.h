@@ -1,0 +1,32 @@
+// The hierarchical solver's leaves as a patch mesh. Leaves of a quadtree
+// over triangles meet finer neighbours at T-junctions (their corners on a
+// coarser leaf's edge), where smooth shading would crack; such a leaf is
+// split into a fan around its centroid through those points, so the mesh is
+// conforming within each surface.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "mesh/geometry.h"
+#include "mesh/patch_mesh.h"
+
+namespace rad {
+
+struct Leaf {
+  std::array<Vec3, 3> triangle;  // in a frame at `origin` (the ray caster's)
+  Vec3 centroid;
+  std::uint32_t surface = 0;
+  Rgb rho, emission, radiosity;
+};
+
+// Vertices shared within a surface where they coincide (to 1e-9 of
+// `scale`). `leaf_of_patch` (if given): per patch, the index of its leaf.
+// Vertex radiosity is left unset (average_vertex_radiosity).
+mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
+                                     std::vector<std::string> surface_names,
+                                     std::vector<std::uint32_t>* leaf_of_patch = nullptr);
+
+}  // namespace rad
