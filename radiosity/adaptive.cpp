@@ -59,16 +59,12 @@ RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<
     if (edges[p] > 0 && edges[p] < 0.5 * target[p]) plan.halved[p] = edges[p];
   for (double& h : plan.halved) h *= 0.5;
   const std::vector<double> variation = lighting_variation(solved);
-  std::vector<std::uint32_t> candidates;
-  for (std::uint32_t p = 0; p < variation.size(); ++p) {
-    plan.max_variation = std::max(plan.max_variation, variation[p]);
-    if (variation[p] > options.variation && plan.halved[p] >= min_edge) candidates.push_back(p);
-  }
+  for (double v : variation) plan.max_variation = std::max(plan.max_variation, v);
   // Worst first by variation. (Ordering by the patch's share of the L2
   // error, area * variation^2, was tried: 1.4% instead of 1.0% RMS at 6,000
   // patches on the Cornell box, since shadow edges then stay coarse.)
-  std::stable_sort(candidates.begin(), candidates.end(),
-                   [&](std::uint32_t a, std::uint32_t b) { return variation[a] > variation[b]; });
+  std::vector<std::uint32_t> candidates = worst_first(
+      variation, options.variation, [&](std::uint32_t p) { return plan.halved[p] >= min_edge; });
   // The budget counts meshed patches; where the solved mesh is finer (the
   // hierarchical solver's leaves), a halved solved patch covers a
   // proportionally smaller part of a meshed one.
@@ -79,6 +75,16 @@ RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<
   const double room = std::max(0.0, limit - meshed_count) * solved_count / meshed_count;
   plan.ranked = std::move(candidates);
   return plan.halving(std::min(plan.ranked.size(), static_cast<std::size_t>(room / 3)));
+}
+
+std::vector<std::uint32_t> worst_first(const std::vector<double>& variation, double threshold,
+                                       const std::function<bool(std::uint32_t)>& eligible) {
+  std::vector<std::uint32_t> out;
+  for (std::uint32_t k = 0; k < variation.size(); ++k)
+    if (variation[k] > threshold && (!eligible || eligible(k))) out.push_back(k);
+  std::stable_sort(out.begin(), out.end(),
+                   [&](std::uint32_t a, std::uint32_t b) { return variation[a] > variation[b]; });
+  return out;
 }
 
 RefinementPlan RefinementPlan::halving(std::size_t k) const {

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -57,6 +58,11 @@ struct AdaptivePass {
 // Per patch: the largest luminance difference to a patch sharing a corner,
 // over the area-weighted mean luminance of the mesh (0 for a black scene).
 std::vector<double> lighting_variation(const mesh::PatchMesh& mesh);
+
+// The indices whose variation is over `threshold` (and that `eligible`
+// accepts, where given), worst first; ties in index order.
+std::vector<std::uint32_t> worst_first(const std::vector<double>& variation, double threshold,
+                                       const std::function<bool(std::uint32_t)>& eligible = {});
 
 struct RefinementPlan {
   std::vector<double> target;         // next target edge per patch of the solved mesh

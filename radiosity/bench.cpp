@@ -93,8 +93,11 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, const SweepOption
                     .max_patches = std::size_t{5'000'000},
                     .max_growth_over_start = static_cast<double>(growth),
                     .remesh_hierarchical = remesh};
+      char eps[32] = "";
+      if (sweep.adaptive_epsilon > 0)
+        std::snprintf(eps, sizeof eps, " eps=%.0e", sweep.adaptive_epsilon);
       cases.push_back({remesh ? "hierarchical-remesh" : "hierarchical-adaptive",
-                       "max=" + std::to_string(growth) + "x", o});
+                       "max=" + std::to_string(growth) + "x" + eps, o});
     }
   if (!quick) {
     for (SolverKind s : {SolverKind::BlockGaussSeidel, SolverKind::Jacobi, SolverKind::Southwell})

@@ -1030,11 +1030,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     std::vector<double> variation(ids.size(), 0.0);
     for (std::size_t p = 0; p < patch_variation.size(); ++p)
       variation[leaf_of_patch[p]] = std::max(variation[leaf_of_patch[p]], patch_variation[p]);
-    std::vector<std::uint32_t> ranked;
-    for (std::uint32_t k = 0; k < ids.size(); ++k)
-      if (variation[k] > options.variation) ranked.push_back(k);
-    std::stable_sort(ranked.begin(), ranked.end(),
-                     [&](std::uint32_t a, std::uint32_t b) { return variation[a] > variation[b]; });
+    const std::vector<std::uint32_t> ranked = worst_first(variation, options.variation);
     // A marked leaf is expected to become about four.
     std::size_t marked = 0;
     if (pass + 1 < solves && leaf_budget > ids.size())
@@ -1042,7 +1038,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     variation_passes.push_back({.patches = h.top_count(),
                                 .leaves = ids.size(),
                                 .marked = marked,
-                                .max_variation = ranked.empty() ? 0.0 : variation[ranked.front()],
+                                .max_variation = variation.empty() ? 0.0 : std::ranges::max(variation),
                                 .seconds = pass_clock.seconds()});
     pass_clock.restart();
     if (marked == 0) break;
