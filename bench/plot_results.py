@@ -9,7 +9,11 @@ column = 'rms_local_error' if len(sys.argv) > 4 and sys.argv[4] == 'local' else 
 curves = {}
 for r in rows:
     if r.get(column):
-        curves.setdefault(r['method'], []).append((float(r['total_s']), float(r[column]), r['label']))
+        # A curve per method, and per tolerance where its labels name one
+        # beside the budget (`bench --adaptive-epsilon`).
+        extra = [w for w in r['label'].split() if w.startswith('eps=')]
+        key = r['method'] + (' ' + extra[0] if extra and ' ' in r['label'] else '')
+        curves.setdefault(key, []).append((float(r['total_s']), float(r[column]), r['label']))
 W, H, L, B = 720, 480, 70, 50
 ts = [p[0] for c in curves.values() for p in c]; es = [p[1] for c in curves.values() for p in c]
 t0, t1 = math.log10(min(ts)) - 0.1, math.log10(max(ts)) + 0.1

@@ -83,21 +83,25 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, const SweepOption
   // re-meshed each pass instead (budgets as multiples of the loop's start
   // mesh, diagonal / 10: scenes of many polygons, corridor.mgf's 11,361 top
   // elements, start beyond any fixed budget that suits the Cornell box's
-  // 1,117).
+  // 1,117). The passes also at 1.5x: a pass costs what it refines, so
+  // small budgets are the cheap end of their curve.
   for (const bool remesh : {false, true})
-    for (int growth : quick ? std::vector<int>{2} : std::vector<int>{2, 4, 8}) {
+    for (double growth : quick    ? std::vector<double>{2}
+                         : remesh ? std::vector<double>{2, 4, 8}
+                                  : std::vector<double>{1.5, 2, 4, 8}) {
       SceneSolveOptions o;
       o.solve.solver = SolverKind::Hierarchical;
       if (sweep.adaptive_epsilon > 0) set_epsilon(o.hierarchical, sweep.adaptive_epsilon);
       o.adaptive = {.enabled = true,
                     .max_patches = std::size_t{5'000'000},
-                    .max_growth_over_start = static_cast<double>(growth),
+                    .max_growth_over_start = growth,
                     .remesh_hierarchical = remesh};
-      char eps[32] = "";
+      char label[64];
+      std::snprintf(label, sizeof label, "max=%gx", growth);
       if (sweep.adaptive_epsilon > 0)
-        std::snprintf(eps, sizeof eps, " eps=%.0e", sweep.adaptive_epsilon);
-      cases.push_back({remesh ? "hierarchical-remesh" : "hierarchical-adaptive",
-                       "max=" + std::to_string(growth) + "x" + eps, o});
+        std::snprintf(label + std::strlen(label), sizeof label - std::strlen(label), " eps=%.0e",
+                      sweep.adaptive_epsilon);
+      cases.push_back({remesh ? "hierarchical-remesh" : "hierarchical-adaptive", label, o});
     }
   if (!quick) {
     for (SolverKind s : {SolverKind::BlockGaussSeidel, SolverKind::Jacobi, SolverKind::Southwell})

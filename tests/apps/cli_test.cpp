@@ -15,9 +15,10 @@ using test::run_cli;
 TEST(Cli, HelpDescribesEveryOption) {
   const auto r = run_cli("solve --help");
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* option : {"--max-edge", "--solver", "--tolerance", "--threads", "--seed",
-                             "--report", "--image", "--off", "--ascii", "--camera", "--shading",
-                             "--quiet", "--no-contact-edges", "--no-final-gather"})
+  for (const char* option :
+       {"--max-edge", "--solver", "--tolerance", "--threads", "--seed", "--report", "--image",
+        "--off", "--ascii", "--camera", "--shading", "--quiet", "--no-contact-edges",
+        "--no-final-gather", "--adaptive", "--leaf-growth", "--remesh"})
     EXPECT_NE(r.output.find(option), std::string::npos) << option;
   EXPECT_EQ(run_cli("--help").exit_code, 0);
   EXPECT_EQ(run_cli("render --help").exit_code, 0);
@@ -91,6 +92,8 @@ TEST(Cli, BadInputsGiveOneLineErrorsAndNoFiles) {
        "--adaptive --solver gauss-seidel --max-patches 50000", "--max-patches"},
       {"budget", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --max-patches 0",
        "--max-patches"},
+      {"leaf-growth", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --leaf-growth 0.5",
+       "--leaf-growth"},
   };
   for (const BadCase& c : cases) {
     test::TempDir dir;
@@ -152,6 +155,30 @@ TEST(Cli, MeshWithTheHierarchicalSolverReportsTopElementsAndLeaves) {
   EXPECT_GE(passes.back()["leaves"].get<int>(), passes.back()["patches"].get<int>());
   EXPECT_EQ(report["hierarchical"]["top_elements"].get<int>(), passes.back()["patches"].get<int>());
   EXPECT_EQ(report["hierarchical"]["leaves"].get<int>(), passes.back()["leaves"].get<int>());
+}
+
+// With the hierarchical solver `solve --adaptive` refines the hierarchy's
+// leaves over fixed top elements, within --leaf-growth of the uniform solve.
+TEST(Cli, SolveAdaptiveRefinesTheHierarchysLeaves) {
+  test::TempDir dir;
+  const auto r = run_cli(
+      "solve cornell --adaptive --epsilon 2e-5 --min-area 2e-5 --max-passes 3 --leaf-growth 1.5 "
+      "-o " +
+      dir.file("m.ply") + " --report " + dir.file("m.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("leaves,"), std::string::npos) << r.output;
+  std::ifstream in(dir.file("m.json"));
+  const nlohmann::json report = nlohmann::json::parse(in);
+  const auto& passes = report["adaptive_passes"];
+  ASSERT_GE(passes.size(), 2u);
+  const int top = report["hierarchical"]["top_elements"].get<int>();
+  const int first = passes.front()["leaves"].get<int>(), last = passes.back()["leaves"].get<int>();
+  for (const auto& pass : passes) EXPECT_EQ(pass["patches"].get<int>(), top);
+  EXPECT_GT(passes.front()["marked"].get<int>(), 0);
+  EXPECT_GT(last, first);
+  // About four leaves per marked leaf are counted against the budget.
+  EXPECT_LT(last, 2 * first) << first << " -> " << last;
+  EXPECT_EQ(report["hierarchical"]["leaves"].get<int>(), last);
 }
 
 // The bench writes its curves and, per reference point, each case's value
