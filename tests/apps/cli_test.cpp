@@ -12,6 +12,11 @@ namespace {
 
 using test::run_cli;
 
+nlohmann::json read_report(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
 TEST(Cli, HelpDescribesEveryOption) {
   const auto r = run_cli("solve --help");
   EXPECT_EQ(r.exit_code, 0);
@@ -40,8 +45,7 @@ TEST(Cli, SolveWritesEveryOutputAndAReport) {
   EXPECT_NE(r.output.find("hierarchy: "), std::string::npos) << r.output;
   EXPECT_NE(r.output.find(", links "), std::string::npos) << r.output;
   EXPECT_EQ(dir.entries(), 4u);
-  std::ifstream in(dir.file("r.json"));
-  const nlohmann::json report = nlohmann::json::parse(in);
+  const nlohmann::json report = read_report(dir.file("r.json"));
   for (const char* key : {"patches", "links", "rays", "iterations", "residual", "threads",
                           "peak_memory_bytes", "stages"})
     EXPECT_TRUE(report.contains(key)) << key;
@@ -58,8 +62,7 @@ TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {
   auto report_of = [&](const std::string& args) {
     const auto r = run_cli("solve cornell -q --report " + dir.file("r.json") + " " + args);
     EXPECT_EQ(r.exit_code, 0) << r.output;
-    std::ifstream in(dir.file("r.json"));
-    return nlohmann::json::parse(in);
+    return read_report(dir.file("r.json"));
   };
   EXPECT_GE(report_of("--max-edge 120")["contact_edges"].get<int>(), 8);
   EXPECT_EQ(report_of("--max-edge 120 --no-contact-edges")["contact_edges"].get<int>(), 0);
@@ -125,8 +128,7 @@ TEST(Cli, MeshRefinesAdaptivelyAndReportsEachPass) {
   EXPECT_NE(r.output.find("pass 2:"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("marked"), std::string::npos) << r.output;
   EXPECT_EQ(dir.entries(), 2u);
-  std::ifstream in(dir.file("m.json"));
-  const nlohmann::json report = nlohmann::json::parse(in);
+  const nlohmann::json report = read_report(dir.file("m.json"));
   ASSERT_GE(report["adaptive_passes"].size(), 2u);
   const auto& passes = report["adaptive_passes"];
   EXPECT_GT(passes[1]["patches"].get<int>(), passes[0]["patches"].get<int>());
@@ -146,8 +148,7 @@ TEST(Cli, MeshWithTheHierarchicalSolverReportsTopElementsAndLeaves) {
               dir.file("m.ply") + " --report " + dir.file("m.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("leaves)"), std::string::npos) << r.output;
-  std::ifstream in(dir.file("m.json"));
-  const nlohmann::json report = nlohmann::json::parse(in);
+  const nlohmann::json report = read_report(dir.file("m.json"));
   const auto& passes = report["adaptive_passes"];
   ASSERT_GE(passes.size(), 2u);
   EXPECT_LE(passes.back()["patches"].get<int>(), 2000);
@@ -167,8 +168,7 @@ TEST(Cli, SolveAdaptiveRefinesTheHierarchysLeaves) {
       dir.file("m.ply") + " --report " + dir.file("m.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("leaves,"), std::string::npos) << r.output;
-  std::ifstream in(dir.file("m.json"));
-  const nlohmann::json report = nlohmann::json::parse(in);
+  const nlohmann::json report = read_report(dir.file("m.json"));
   const auto& passes = report["adaptive_passes"];
   ASSERT_GE(passes.size(), 2u);
   const int top = report["hierarchical"]["top_elements"].get<int>();
