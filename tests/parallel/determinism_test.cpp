@@ -2,6 +2,8 @@
 // bitwise-identical PLY and PNG output with 1, 2 or 16 threads, repeatedly.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cctype>
 #include <fstream>
 #include <sstream>
 
@@ -43,14 +45,17 @@ TEST_P(ThreadCountIndependence, SolveAndRenderAreBitwiseIdentical) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Solvers, ThreadCountIndependence,
-                         ::testing::Values("gauss-seidel", "block-gauss-seidel", "jacobi",
-                                           "hierarchical"),
-                         [](const auto& info) {
-                           std::string n = info.param;
-                           n.erase(std::remove(n.begin(), n.end(), '-'), n.end());
-                           return n;
-                         });
+INSTANTIATE_TEST_SUITE_P(
+    Solvers, ThreadCountIndependence,
+    ::testing::Values("gauss-seidel", "block-gauss-seidel", "jacobi", "hierarchical",
+                      // Variation passes: the marking and the refinement
+                      // they drive, too.
+                      "hierarchical --adaptive --max-passes 2 --epsilon 1e-4 --min-area 1e-4"),
+    [](const auto& info) {
+      std::string n = info.param;
+      n.erase(std::remove_if(n.begin(), n.end(), [](char c) { return !std::isalnum(c); }), n.end());
+      return n;
+    });
 
 }  // namespace
 }  // namespace rad

@@ -53,6 +53,22 @@ TEST(Hierarchical, AnalyticParallelSquares) {
   EXPECT_NEAR(means.at("bottom")[0], 0.5 * 0.19982, 0.01 * 0.5 * 0.19982);
 }
 
+// The variation passes refine the links that reach the leaves where the
+// light from the square emitter falls off, and keep its analytic mean.
+TEST(Hierarchical, VariationPassesKeepTheAnalyticMean) {
+  mesh::Scene s = test::parallel_squares(1.0);
+  s.materials[0].emission = {};
+  s.materials.push_back({"lamp", {{0, 0, 0}}, {{1, 1, 1}}, "test", 0});
+  s.polygons[1].material = 1;
+  HierarchicalStats stats;
+  const auto means = test::surface_means(solve_hierarchical(
+      s, {.epsilon = 1e-4, .min_area = 1e-4, .variation_passes = 2, .variation = 0.02}, &stats));
+  ASSERT_GE(stats.variation_passes.size(), 2u);
+  EXPECT_GT(stats.variation_passes.front().marked, 0u);
+  EXPECT_GT(stats.leaves, stats.variation_passes.front().leaves);
+  EXPECT_NEAR(means.at("bottom")[0], 0.5 * 0.19982, 0.01 * 0.5 * 0.19982);
+}
+
 // Point (x, y) below the unit square at height c: the four rectangles the
 // point splits it into, each by Howell's corner form.
 double point_below_unit_square_factor(double x, double y, double c) {
