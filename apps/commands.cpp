@@ -178,6 +178,12 @@ int run_solve(const SolveArgs& args) {
     if (!(args.leaf_growth >= 1) || args.leaf_growth > 64)
       throw InputError("--leaf-growth", "must be between 1 and 64");
   }
+  if (args.adaptive && solver == SolverKind::Hierarchical && !args.remesh)
+    for (const std::string& name : args.unused_adaptive_options)
+      fmt::print(stderr,
+                 "radiosity: warning: {} is for full rows and --remesh; the hierarchical "
+                 "variation passes are bounded by --leaf-growth\n",
+                 name);
   parallel::ThreadLimit threads(args.threads);
   ProgressBar bar(!args.out.quiet);
   nlohmann::json report;

@@ -61,6 +61,8 @@ struct SolveArgs {
   double min_edge = 0;
   double leaf_growth = HierarchicalOptions{}.max_leaf_growth;
   bool remesh = false;
+  // Options given on the command line that the chosen loop does not use.
+  std::vector<std::string> unused_adaptive_options;
   OutputArgs out;
 };
 

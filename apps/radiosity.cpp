@@ -220,6 +220,10 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "radiosity: error: {} (see 'radiosity --help')\n", e.what());
     return 2;
   }
+  // The hierarchical variation passes have no patch budget or edge: say
+  // so rather than ignore what the user asked for.
+  for (const char* name : {"--max-patches", "--min-edge"})
+    if (solve_cmd->count(name) > 0) solve.unused_adaptive_options.push_back(name);
   try {
     if (*solve_cmd) return run_solve(solve);
     if (*mesh_cmd) return run_solve(adaptive_mesh);

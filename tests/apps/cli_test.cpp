@@ -164,10 +164,12 @@ TEST(Cli, SolveAdaptiveRefinesTheHierarchysLeaves) {
   test::TempDir dir;
   const auto r = run_cli(
       "solve cornell --adaptive --epsilon 2e-5 --min-area 2e-5 --max-passes 3 --leaf-growth 1.5 "
-      "-o " +
+      "--max-patches 900 -o " +
       dir.file("m.ply") + " --report " + dir.file("m.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("leaves,"), std::string::npos) << r.output;
+  // A patch budget is for full rows and --remesh: said, not silently ignored.
+  EXPECT_NE(r.output.find("warning: --max-patches"), std::string::npos) << r.output;
   const nlohmann::json report = read_report(dir.file("m.json"));
   const auto& passes = report["adaptive_passes"];
   ASSERT_GE(passes.size(), 2u);
