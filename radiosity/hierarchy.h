@@ -1,0 +1,315 @@
+// The hierarchical solver's internals, shared by radiosity/hierarchical.cpp
+// (the solve, its variation passes, the output) and the files that implement
+// the Hierarchy: hierarchy_refine.cpp (the oracle and the links' refinement),
+// hierarchy_transport.cpp (clusters, link factors and visibility) and
+// hierarchy_gather.cpp (sweeps, push-pull, the final gather). Not included
+// anywhere else.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "mesh/geometry.h"
+#include "radiosity/hierarchical.h"
+#include "radiosity/huge_pages.h"
+#include "radiosity/patch_set.h"
+#include "radiosity/ray_caster.h"
+#include "radiosity/sampling.h"
+
+namespace rad::hierarchy_detail {
+
+struct Element {
+  std::array<Vec3, 3> triangle;  // local coordinates of the ray caster's frame
+  Vec3 normal, centroid;
+  double area = 0;
+  std::uint32_t surface = 0;
+  std::int32_t parent = -1, first_child = -1;  // four children, contiguous
+  Rgb rho, emission;
+  Rgb radiosity;  // at this level (area mean of its leaves after pull)
+  Rgb gathered;   // sum over its links of F B this sweep (before reflection)
+  // Variation-driven refinement (HierarchicalOptions::variation_passes):
+  // the oracle's thresholds are divided by this, the largest emphasis of
+  // any leaf under the element (children inherit their parent's).
+  float focus = 1;
+};
+
+// Clusters (Smits, Arvo & Greenberg 1994; Sillion 1995): a bounding-volume
+// hierarchy over the top elements, so that the first links join groups of
+// polygons rather than every pair of them. Links from a cluster sample its
+// members (MemberSamples). With HierarchicalOptions::cluster_receivers a
+// cluster whose members lie in one plane also receives (they all see a
+// source alike: the same normal, so the area mean factor the link samples
+// is each member's far-field factor); links to any other cluster are
+// opened (choose_cluster_split).
+struct Cluster {
+  Vec3 center;
+  double radius = 0;  // of the bounding sphere around the box
+  double area = 0;
+  std::uint32_t begin = 0, end = 0;  // its top elements: order_[begin, end)
+  std::int32_t first_child = -1;     // two sub-clusters; -1: its children are the elements
+  std::int32_t second_child = -1;
+  double brightest = 0;  // largest channel of any member's radiosity or emission
+  double power = 0;      // sum of the members' areas times that channel
+  std::int32_t parent = -1;
+  bool planar = false;  // members in one plane, facing the same way
+  Vec3 normal;          // of that plane, where planar
+  double offset = 0;    // dot(normal, x) on that plane
+  Rgb gathered;         // as a receiver: sum over its links of F B this sweep
+};
+
+// Link ends: an element index, or a cluster index with this bit set.
+constexpr std::uint32_t kClusterBit = 0x80000000u;
+inline bool is_cluster(std::uint32_t node) {
+  return (node & kClusterBit) != 0;
+}
+
+using PairList = HugeVector<std::pair<std::uint32_t, std::uint32_t>>;
+
+constexpr std::uint32_t kNoSamples = 0xffffffffu;
+// An element link (no member samples) whose rays and second look all hit.
+constexpr std::uint32_t kConfirmedHidden = 0xfffffffeu;
+constexpr int kMaxClusterSamples = 8;
+// The final gather's rays per partly visible element link and leaf, and
+// its random stream (apart from the links' own). With 16 the penumbrae
+// were mottled leaf by leaf (a visible fraction's noise sqrt(v(1-v)/n)
+// is 12% there); 64 cost the Cornell box 8% more time.
+constexpr int kFinalGatherRays = 64;
+constexpr std::uint64_t kFinalGatherStream = 0x5bd1e995ULL;
+// The second look at links whose rays all hit: its rays, its random
+// stream, and the unoccluded power, in refinement thresholds, that earns
+// it. Looking at every link that could be refined as partial (0.1 of the
+// threshold) cost corridor.mgf 35% more time and made cube.mgf brighter
+// than its reference at points on its objects (0.83% -> 1.04% RMS; not
+// understood); at 10 both are as before and the Cornell box keeps the fix.
+constexpr int kHiddenCheckRays = 16;
+constexpr double kHiddenCheckPower = 10;
+constexpr std::uint64_t kHiddenCheckStream = 0x27d4eb2fULL;
+// Links that, unoccluded, add less than this share of a leaf's radiosity
+// keep their own visibility (the noise of their few rays is a fraction of it).
+constexpr double kFinalGatherShare = 0.01;
+// Variation passes divide a marked leaf's thresholds by 4 (about a level
+// of subdivision under BF refinement), down to a 1024th at most.
+constexpr float kEmphasis = 4, kMaxFocus = 1024;
+
+struct Link {
+  std::uint32_t receiver, source;
+  // Between elements the unoccluded factor, so that a link whose few rays
+  // all hit still shows what it could carry; with a cluster end the
+  // sampled estimate, visibility included. factor() is what it carries.
+  float form_factor;
+  float visibility;  // fraction of unblocked rays
+  // From a source cluster: its sampled members (MemberSamples) or
+  // kNoSamples; between elements kNoSamples or kConfirmedHidden.
+  std::uint32_t samples = kNoSamples;
+};
+
+// The Monte Carlo terms of a cluster-source link: F_RS B_S is estimated as
+// sum_k weight_k B(member_k), each member's own radiosity, so a bright
+// member is not averaged with dark ones and a member facing away weighs 0.
+struct MemberSamples {
+  std::array<std::uint32_t, kMaxClusterSamples> member{};
+  std::array<float, kMaxClusterSamples> weight{};
+  int count = 0;
+};
+
+// What an element sends, for the oracle's bounds: the largest channel of
+// its radiosity or emission (before the first sweep only emitters shine).
+inline double brightness(const Element& e) {
+  return std::max(e.radiosity.max(), e.emission.max());
+}
+
+inline bool is_cluster_link(const Link& l) {
+  return is_cluster(l.receiver) || is_cluster(l.source);
+}
+inline double factor(const Link& l) {
+  return is_cluster_link(l) ? l.form_factor : static_cast<double>(l.form_factor) * l.visibility;
+}
+
+class Hierarchy {
+ public:
+  Hierarchy(const PatchSet& top, const RayCaster& rays, const HierarchicalOptions& o);
+
+  std::size_t top_count() const { return top_count_; }
+  const HugeVector<Element>& elements() const { return elements_; }
+  std::size_t link_count() const { return links_.size(); }
+  std::uint64_t rays() const { return rays_cast_ + recheck_rays_.load(); }
+
+  std::size_t cluster_count() const { return clusters_.size(); }
+
+  // Initial links. With clusters, one self-link of the root cluster, which
+  // the first refinement opens level by level where the oracle asks;
+  // without, every pair of top elements that face each other (quadratic in
+  // the number of input polygons).
+  void link_top_level();
+
+  // One refinement pass over all links with the current radiosities, in
+  // rounds: decide every link's split in parallel, subdivide serially (in
+  // link order, so element numbering is deterministic), create the child
+  // links in parallel. Links that are kept stay where they are (no copy of
+  // the whole set per round). Returns the number of links refined.
+  std::size_t refine();
+
+  // Cluttered scenes (many small polygons filling a volume, such as
+  // classroom.mgf's 208,826 triangles) open far more source clusters per
+  // receiver than surfaces do; stop with a clear error before memory runs
+  // out rather than be killed.
+  void check_link_budget(std::size_t deciding, std::size_t new_pairs) const;
+
+  // Links grouped by receiver for the parallel gather (a stable counting
+  // sort: within a receiver, the order they were made in, a function of the
+  // input alone), and each receiver's first link in receiver_start_.
+  void group_by_receiver();
+
+  // Gather over links, then push-pull; Jacobi over elements. Returns the
+  // relative change of reflected power.
+  double sweep();
+
+  // What the clusters gathered, reaching each top element through its
+  // ancestors (parents come first: built depth first). Empty without
+  // cluster receivers, where no cluster gathers.
+  std::vector<Rgb> cluster_light_of_top_elements() const;
+
+  // Largest channel of what R reflects of S's radiosity per unit factor.
+  static double reflected_max(const Element& R, const Element& S);
+
+  static bool partly_visible(const Link& l);
+
+  // The final gather's sample points q_i = centroid + (corner_i - centroid)
+  // / 2 (off the corners, which creases share with sources), and the
+  // weights of the linear function through them at x, mu_i = 2 lambda_i -
+  // 1/3 from x's barycentrics lambda (1 at q_i, 0 at the other two).
+  static std::array<Vec3, 3> inner_points(const std::array<Vec3, 3>& t);
+  static std::array<double, 3> inner_weights(const std::array<Vec3, 3>& t, Vec3 normal, Vec3 x);
+
+  // Final gather (Lischinski, Tampieri & Greenberg 1993; Smits 1994): once
+  // the sources' radiosities have converged, each leaf gathers again. The
+  // solve hands every leaf under a link the receiver's mean factor,
+  // piecewise constant at whatever level the oracle stopped (blotches where
+  // neighbouring leaves hang from links at different levels). Here each
+  // inner element's unoccluded links are evaluated at three inner points,
+  // scaled to the link's mean (the linear interpolant's mean is the mean
+  // of the three, so no link gains or loses power), and each leaf adds the
+  // interpolants of its ancestors at its centroid (which is their mean over
+  // the leaf). Measured on the Cornell box against the exact per-leaf
+  // quadrature of every ancestor link: 3.07% against 3.09% RMS, 0.1 s
+  // against 3.8 s. Partly visible links bright enough to show their noise
+  // are gathered per leaf with the leaf's own rays. Returns the number of
+  // links evaluated at inner points.
+  std::uint64_t final_gather();
+
+  // The oracle's thresholds, and the smallest element's area, divided by
+  // `factor` more for every link that reaches this leaf: those of the leaf
+  // and of its ancestors, which cover it. The next refine() splits them
+  // down to it and leaves its neighbours' links as they are.
+  void emphasize(std::uint32_t leaf, float factor);
+
+  std::vector<std::uint32_t> leaves() const;
+
+ private:
+  // Lengths below this are zero at the scene's scale (the same snap as the
+  // facing test's), and unit normals this close are one direction.
+  double length_tolerance() const { return 1e-9 * std::sqrt(total_area_); }
+  static bool same_normal(Vec3 a, Vec3 b) { return dot(a, b) > 1 - 1e-9; }
+
+  bool facing(std::uint32_t a, std::uint32_t b) const;
+
+  // Median split of order_[begin, end) along the longest axis of the
+  // centroids' box, down to at most four elements per cluster; or at
+  // `split` where that lies inside the range.
+  std::uint32_t build_cluster(std::uint32_t begin, std::uint32_t end, std::uint32_t split = 0);
+
+  // What a link end opens into: an element's four children (subdividing it
+  // on first use), a cluster's two sub-clusters or its elements.
+  std::vector<std::uint32_t> children_of(std::uint32_t node);
+  bool pair_may_exchange(std::uint32_t r, std::uint32_t s) const;
+
+  double area_of(std::uint32_t node) const;
+  Vec3 center_of(std::uint32_t node) const;
+  double radius_of(std::uint32_t node) const;
+  // A point on the node's surfaces and the normal there; a cluster's member
+  // is drawn by area from stratum `stratum` of `strata` equal parts of the
+  // members' area (in cluster order, so spatially coherent): samples spread
+  // over the whole cluster, and a shadow on part of it is seldom missed.
+  Vec3 surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal, std::uint32_t& element,
+                     int stratum, int strata) const;
+
+  // Rays (samples) per link; a cluster receiver spreads what its samples
+  // saw over all its members: twice the samples there, so a partial shadow
+  // is seldom missed (and the link then refined as partly visible).
+  int cluster_link_rays(bool to_cluster) const;
+
+  // Links for the pairs, in parallel; each a function of its pair only.
+  HugeVector<Link> make_links(const PairList& pairs);
+
+  // A link with a cluster end: Monte Carlo estimate of the area-to-area
+  // factor over the members, F_RS = A_S E[cos_r cos_s V / (pi r^2)] with one
+  // point uniform (by area) on each end, at most 1. It needs no isotropic
+  // cluster model (a wall's cluster facing the receiver would be four times
+  // too dark as A / 4), and members facing away contribute nothing. Only
+  // used for ends far apart for their size: choose_split opens near ones.
+  Link make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const;
+
+  // F B of a link: the source element's radiosity, or a source cluster's
+  // sampled members' (none where no sample saw the receiver: F = 0).
+  Rgb transfer(const Link& l) const;
+
+  // Lambert's formula (exact inner integral) averaged by quadrature over
+  // the smaller of the two, and reciprocity A_R F_RS = A_S F_SR: a fixed
+  // rule over a large receiver misses how its factor peaks next to a small
+  // nearby source (measured: leaf errors of 25-50% in the furnace).
+  static double unoccluded_factor(const Element& R, const Element& S);
+
+  Link make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const;
+
+  // Fraction of n rays between stratified points of the two that no
+  // surface blocks; the source's strata in another order (5 is prime to the
+  // grid sizes used), so the pairs do not join like parts of the two ends.
+  double visible_fraction(const Element& R, const Element& S, int n, SampleStream& rng) const;
+
+  // 0: keep; 1: split the receiver; 2: split the source; 3: open a
+  // cluster's self-link.
+  int choose_split(Link& l) const;
+
+  // Links with a cluster end open a cluster, never an element: elements are
+  // only subdivided for element-to-element links, where the factor is
+  // computed exactly. A cluster receives only where it is planar and
+  // options_.cluster_receivers asks for it: a cluster facing every way
+  // would hand the same light to all its members (measured: Cornell box
+  // surfaces 10-16% off the full solve), and a planar one spreads its
+  // samples' visibility over all members (measured: a floor point under a
+  // block lit, 50% off, on an adaptive Cornell mesh); other cluster
+  // receivers always open. Near pairs open, the larger end first, unless
+  // the source is too dim for any factor to matter; far ones by BF
+  // refinement as for elements.
+  int choose_cluster_split(const Link& l) const;
+
+  void subdivide(std::uint32_t e);
+
+  // Push the gathered radiosity of the ancestors down, set leaves to
+  // E + gathered, pull area-weighted means up (HSA91, section 4).
+  Rgb push_pull(std::uint32_t e, Rgb down, double& change, double& power);
+
+  // Each cluster's brightest member, for the BF bound of links from it.
+  // Children come after their parent (built depth first): one backward pass.
+  void update_brightest();
+
+  const RayCaster& rays_;
+  HierarchicalOptions options_;
+  std::vector<Cluster> clusters_;
+  std::vector<std::uint32_t> order_;   // top elements in cluster order
+  std::vector<double> area_prefix_;    // prefix sums of their areas
+  HugeVector<MemberSamples> samples_;  // of the cluster-source links
+  HugeVector<Element> elements_;
+  HugeVector<Link> links_;
+  HugeVector<Link> spare_links_;
+  std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
+  std::size_t top_count_ = 0;
+  double total_area_ = 0, emitted_ = 0;
+  std::uint64_t rays_cast_ = 0;
+  mutable std::atomic<std::uint64_t> recheck_rays_{0};  // counted by choose_split's threads
+};
+
+}  // namespace rad::hierarchy_detail

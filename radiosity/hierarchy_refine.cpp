@@ -1,0 +1,314 @@
+// Hierarchy: construction, the initial links, and the refinement oracle
+// (Hanrahan, Salzman & Aupperle 1991, BF refinement) that splits them.
+#include "radiosity/hierarchy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include <unistd.h>
+
+#include "mesh/input_error.h"
+#include "parallel/threading.h"
+#include "radiosity/form_factor.h"
+
+namespace rad::hierarchy_detail {
+
+Hierarchy::Hierarchy(const PatchSet& top, const RayCaster& rays, const HierarchicalOptions& o)
+    : rays_(rays), options_(o) {
+  for (std::size_t i = 0; i < top.size(); ++i) {
+    // A flat top element has no normal and divides by its zero area.
+    const Vec3 n = top.normals[i];
+    if (!(top.areas[i] > 0) || !std::isfinite(n.x + n.y + n.z)) continue;
+    Element e;
+    e.triangle = top.triangles[i];
+    e.normal = top.normals[i];
+    e.centroid = top.centroids[i];
+    e.area = top.areas[i];
+    e.surface = top.surface[i];
+    e.rho = top.reflectance[i];
+    e.emission = top.emission[i];
+    e.radiosity = e.emission;
+    elements_.push_back(e);
+    total_area_ += e.area;
+    emitted_ += e.area * e.emission.max();
+  }
+  top_count_ = elements_.size();
+}
+
+void Hierarchy::link_top_level() {
+  if (options_.clusters && top_count_ > 1) {
+    order_.resize(top_count_);
+    for (std::uint32_t i = 0; i < top_count_; ++i) order_[i] = i;
+    // Emitters and reflectors in separate subtrees under the root: a
+    // cluster's members are sampled by area, and a small lamp among walls
+    // would seldom be drawn. (While clusters still sent their area-mean
+    // radiosity, that mixing made the Cornell floor 14% too dark.)
+    const auto emitters_end =
+        std::stable_partition(order_.begin(), order_.end(),
+                              [&](std::uint32_t i) { return elements_[i].emission.max() > 0; });
+    build_cluster(0, static_cast<std::uint32_t>(top_count_),
+                  static_cast<std::uint32_t>(emitters_end - order_.begin()));
+    update_brightest();
+    area_prefix_.assign(top_count_ + 1, 0.0);
+    for (std::size_t k = 0; k < top_count_; ++k)
+      area_prefix_[k + 1] = area_prefix_[k] + elements_[order_[k]].area;
+    links_ = {{kClusterBit, kClusterBit, 0.0f, 1.0f, kNoSamples}};
+    return;
+  }
+  PairList pairs;
+  for (std::uint32_t i = 0; i < top_count_; ++i)
+    for (std::uint32_t j = 0; j < top_count_; ++j)
+      if (i != j && facing(i, j)) pairs.push_back({i, j});
+  links_ = make_links(pairs);
+}
+
+std::size_t Hierarchy::refine() {
+  HugeVector<Link> current;
+  std::size_t refined = 0;
+  bool first_round = true;
+  HugeVector<std::int8_t> split;
+  PairList pairs;
+  while (first_round || !current.empty()) {
+    HugeVector<Link>& deciding = first_round ? links_ : current;
+    split.assign(deciding.size(), 0);
+    parallel::for_each_index(deciding.size(), 256, [&](std::size_t k) {
+      split[k] = static_cast<std::int8_t>(choose_split(deciding[k]));
+    });
+    pairs.clear();
+    std::size_t kept = first_round ? 0 : links_.size();
+    for (std::size_t k = 0; k < deciding.size(); ++k) {
+      const Link l = deciding[k];
+      if (split[k] == 0) {
+        if (first_round)
+          links_[kept++] = l;
+        else
+          links_.push_back(l);
+        continue;
+      }
+      ++refined;
+      if (split[k] == 3) {  // a cluster's self-link: every ordered pair of its children
+        const std::vector<std::uint32_t> children = children_of(l.receiver);
+        for (std::uint32_t a : children)
+          for (std::uint32_t b : children)
+            if (a != b ? pair_may_exchange(a, b) : is_cluster(a)) pairs.push_back({a, b});
+        continue;
+      }
+      const std::uint32_t parent = split[k] == 1 ? l.receiver : l.source;
+      for (std::uint32_t child : children_of(parent)) {
+        const std::uint32_t r = split[k] == 1 ? child : l.receiver,
+                            s = split[k] == 1 ? l.source : child;
+        if (pair_may_exchange(r, s)) pairs.push_back({r, s});
+      }
+    }
+    if (first_round) links_.resize(kept);
+    first_round = false;
+    check_link_budget(current.capacity(), pairs.size());
+    current = make_links(pairs);
+  }
+  group_by_receiver();
+  // Drop the member samples of refined links once they are most of them.
+  std::size_t live = 0;
+  for (const Link& l : links_) live += is_cluster(l.source) && l.samples != kNoSamples ? 1 : 0;
+  if (2 * live < samples_.size()) {
+    HugeVector<MemberSamples> compact;
+    compact.reserve(live);
+    for (Link& l : links_) {
+      if (!is_cluster(l.source) || l.samples == kNoSamples) continue;
+      compact.push_back(samples_[l.samples]);
+      l.samples = static_cast<std::uint32_t>(compact.size() - 1);
+    }
+    samples_.swap(compact);
+  }
+  return refined;
+}
+
+void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs) const {
+  const std::size_t budget = options_.max_link_bytes > 0
+                                 ? options_.max_link_bytes
+                                 : static_cast<std::size_t>(sysconf(_SC_PHYS_PAGES)) *
+                                       static_cast<std::size_t>(sysconf(_SC_PAGESIZE)) * 2 / 5;
+  // What is allocated (kept links, the counting sort's spare, the links
+  // of this round, member samples) and what the new pairs will take
+  // (their links, slots and samples, the pairs themselves), with room for
+  // the arrays' doubling growth.
+  const std::size_t bytes =
+      (links_.capacity() + spare_links_.capacity() + deciding) * sizeof(Link) +
+      samples_.capacity() * sizeof(MemberSamples) +
+      2 * new_pairs *
+          (sizeof(Link) + sizeof(std::pair<std::uint32_t, std::uint32_t>) + sizeof(std::uint32_t) +
+           sizeof(MemberSamples));
+  if (bytes > budget)
+    throw InputError("--epsilon", "the hierarchy needs more than " + std::to_string(budget >> 20) +
+                                      " MB of links (" + std::to_string(links_.size() + new_pairs) +
+                                      " and growing; " + std::to_string(top_count_) +
+                                      " top elements): raise --epsilon, or a coarser --max-edge");
+}
+
+void Hierarchy::group_by_receiver() {
+  const std::size_t n = elements_.size(), receivers = n + clusters_.size();
+  auto slot = [n](std::uint32_t r) { return is_cluster(r) ? n + (r & ~kClusterBit) : r; };
+  receiver_start_.assign(receivers + 1, 0);
+  for (const Link& l : links_) ++receiver_start_[slot(l.receiver) + 1];
+  for (std::size_t i = 0; i < receivers; ++i) receiver_start_[i + 1] += receiver_start_[i];
+  HugeVector<Link>& grouped = spare_links_;  // keeps its pages between passes
+  grouped.resize(links_.size());
+  std::vector<std::size_t> next(receiver_start_.begin(), receiver_start_.end() - 1);
+  for (const Link& l : links_) grouped[next[slot(l.receiver)]++] = l;
+  links_.swap(grouped);
+}
+
+void Hierarchy::emphasize(std::uint32_t leaf, float factor) {
+  const float f = std::min(kMaxFocus, elements_[leaf].focus * factor);
+  for (std::int32_t e = static_cast<std::int32_t>(leaf); e >= 0; e = elements_[e].parent)
+    elements_[e].focus = std::max(elements_[e].focus, f);
+}
+
+bool Hierarchy::facing(std::uint32_t a, std::uint32_t b) const {
+  const double tol = length_tolerance();
+  const Element& p = elements_[a];
+  const Element& q = elements_[b];
+  return partly_in_front(p.normal, p.triangle[0], q.triangle, tol) &&
+         partly_in_front(q.normal, q.triangle[0], p.triangle, tol);
+}
+
+std::vector<std::uint32_t> Hierarchy::children_of(std::uint32_t node) {
+  std::vector<std::uint32_t> out;
+  if (!is_cluster(node)) {
+    subdivide(node);
+    for (int c = 0; c < 4; ++c)
+      out.push_back(static_cast<std::uint32_t>(elements_[node].first_child + c));
+    return out;
+  }
+  const Cluster& c = clusters_[node & ~kClusterBit];
+  if (c.first_child >= 0) {
+    out.push_back(static_cast<std::uint32_t>(c.first_child) | kClusterBit);
+    out.push_back(static_cast<std::uint32_t>(c.second_child) | kClusterBit);
+  } else {
+    for (std::uint32_t k = c.begin; k < c.end; ++k) out.push_back(order_[k]);
+  }
+  return out;
+}
+
+bool Hierarchy::pair_may_exchange(std::uint32_t r, std::uint32_t s) const {
+  if (is_cluster(r) && is_cluster(s)) {
+    const Cluster& a = clusters_[r & ~kClusterBit];
+    const Cluster& b = clusters_[s & ~kClusterBit];
+    // Two pieces of one plane see nothing of each other.
+    return !(a.planar && b.planar && same_normal(a.normal, b.normal) &&
+             std::fabs(a.offset - b.offset) < length_tolerance());
+  }
+  if (is_cluster(r) || is_cluster(s)) return true;  // culled by the link's factor instead
+  return r != s && facing(r, s);
+}
+
+int Hierarchy::choose_split(Link& l) const {
+  if (is_cluster(l.receiver) || is_cluster(l.source)) return choose_cluster_split(l);
+  const Element& R = elements_[l.receiver];
+  const Element& S = elements_[l.source];
+  const double source = brightness(S);
+  const double unoccluded = R.area * l.form_factor * source;
+  double transported = unoccluded * l.visibility;
+  bool partial = l.visibility > 0 && l.visibility < 1;
+  // A link whose few rays all hit may still be partly visible (a
+  // penumbra the rays missed): it would carry nothing and never be
+  // refined, and its receiver's leaves would all be dark (the Cornell
+  // box's red wall behind the tall block came out 20% too dark). Where it
+  // could carry ten times the threshold it is tested again with more
+  // rays and refined if any gets through.
+  const double epsilon = options_.epsilon / R.focus;
+  if (l.visibility == 0 && l.samples != kConfirmedHidden &&
+      unoccluded > kHiddenCheckPower * epsilon * emitted_) {
+    SampleStream rng(options_.seed ^ kHiddenCheckStream, l.receiver, l.source + 1);
+    const double v = visible_fraction(R, S, kHiddenCheckRays, rng);
+    recheck_rays_ += kHiddenCheckRays;
+    if (v > 0)
+      partial = true, transported = unoccluded * v;
+    else
+      l.samples = kConfirmedHidden;  // not looked at again in later passes
+  }
+  const double threshold = epsilon * emitted_ * (partial ? 0.1 : 1.0);
+  // BFA: the power the link carries bounds the error of the total. It
+  // does not bound what a coarse link hands each leaf under its receiver
+  // (the receiver's mean factor): near creases single leaves err by 25% in
+  // the furnace, and a per-link test on the factor's variation made that
+  // worse, as many links just under any per-link threshold add up.
+  if (!(transported > threshold)) return 0;
+  const double min_area = options_.min_area * total_area_ / R.focus;
+  const bool can_r = R.area > min_area, can_s = S.area > min_area;
+  if (!can_r && !can_s) return 0;
+  if (can_r && (!can_s || R.area >= S.area)) return 1;
+  return 2;
+}
+
+int Hierarchy::choose_cluster_split(const Link& l) const {
+  if (l.receiver == l.source) return 3;
+  const bool receiver_cluster = is_cluster(l.receiver), source_cluster = is_cluster(l.source);
+  if (receiver_cluster &&
+      !(options_.cluster_receivers && clusters_[l.receiver & ~kClusterBit].planar))
+    return 1;
+  const double rr = radius_of(l.receiver), rs = radius_of(l.source);
+  // The end to open: a cluster (elements are split only between elements).
+  const int open = !source_cluster ? 1 : (!receiver_cluster || rs >= rr ? 2 : 1);
+  const double distance = length(center_of(l.source) - center_of(l.receiver));
+  double brightest, power;
+  if (source_cluster) {
+    const Cluster& c = clusters_[l.source & ~kClusterBit];
+    brightest = c.brightest;
+    power = c.power;
+  } else {
+    const Element& e = elements_[l.source];
+    brightest = brightness(e);
+    power = brightest * e.area;
+  }
+  // Partly hidden links to a cluster receiver spread their shadow evenly
+  // over its members: refine them ten times further, as between elements.
+  const bool partial = receiver_cluster && l.visibility > 0 && l.visibility < 1;
+  const double focus = receiver_cluster ? 1.0 : elements_[l.receiver].focus;
+  const double threshold = options_.epsilon / focus * emitted_ * (partial ? 0.1 : 1.0);
+  const double area_r = area_of(l.receiver);
+  // Near pairs (the sampled factor noisy, the kernel's 1/r^2 unbounded)
+  // open unless the source is too dim to matter at any distance: R gets
+  // at most A_R B_max, and at most all that leaves S, P_S (reciprocity,
+  // A_R F_RS = sum A_k F_kR <= sum A_k); the estimate is clamped alike.
+  // (Reflectors are dark in the first pass; their near links stay until
+  // a later pass decides them with their radiosity.) Corridor.mgf at the
+  // default epsilon: 7.0 M -> 5.4 M links, 10.3 s -> 6.9 s, the floor and
+  // walls unchanged; adaptive Cornell meshes: the same error over seeds.
+  if (distance < 2 * (rr + rs)) return std::min(area_r * brightest, power) > threshold ? open : 0;
+  // A bound, not the sampled estimate: deciding on the estimate keeps
+  // the links whose few samples came out low and refines the high ones,
+  // a bias toward dark (measured: furnace 1% low). The kernel is at
+  // most 1 / (pi d^2) with d the gap between the bounding spheres, so
+  // F_RS B_S is at most B_max (F <= 1) and at most the source's power
+  // P_S = sum A_k B_k over pi gap^2: a cluster holding one bright spot
+  // (corridor.mgf's ceiling above its lamps) is bounded by its power,
+  // not by its area at the spot's radiosity (corridor.mgf at the default
+  // epsilon: 8.5 M links -> 7.0 M, the same floor).
+  const double gap = distance - rr - rs;
+  const double transported = area_r * std::min(brightest, power / (std::numbers::pi * gap * gap));
+  return transported > threshold ? open : 0;
+}
+
+void Hierarchy::subdivide(std::uint32_t e) {
+  if (elements_[e].first_child >= 0) return;
+  const Element parent = elements_[e];
+  const auto& t = parent.triangle;
+  const Vec3 m01 = (t[0] + t[1]) * 0.5, m12 = (t[1] + t[2]) * 0.5, m20 = (t[2] + t[0]) * 0.5;
+  const std::array<std::array<Vec3, 3>, 4> children = {
+      {{t[0], m01, m20}, {m01, t[1], m12}, {m20, m12, t[2]}, {m12, m20, m01}}};
+  elements_[e].first_child = static_cast<std::int32_t>(elements_.size());
+  for (const auto& tri : children) {
+    Element c = parent;
+    c.triangle = tri;
+    c.centroid = (tri[0] + tri[1] + tri[2]) / 3.0;
+    c.area = parent.area / 4;
+    c.parent = static_cast<std::int32_t>(e);
+    c.first_child = -1;
+    c.gathered = {};
+    elements_.push_back(c);
+  }
+}
+
+}  // namespace rad::hierarchy_detail

@@ -1,0 +1,236 @@
+// Hierarchy: the clusters above the top elements (Smits 1994, Sillion
+// 1995), and each link's form factor, visibility and transfer.
+#include "radiosity/hierarchy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "parallel/threading.h"
+#include "radiosity/form_factor.h"
+
+namespace rad::hierarchy_detail {
+
+std::uint32_t Hierarchy::build_cluster(std::uint32_t begin, std::uint32_t end,
+                                       std::uint32_t split) {
+  const std::uint32_t index = static_cast<std::uint32_t>(clusters_.size());
+  clusters_.emplace_back();
+  Box3 box, centroids;
+  double area = 0;
+  for (std::uint32_t k = begin; k < end; ++k) {
+    const Element& e = elements_[order_[k]];
+    for (const Vec3& v : e.triangle) box.extend(v);
+    centroids.extend(e.centroid);
+    area += e.area;
+  }
+  Cluster c;
+  c.center = box.center();
+  c.radius = 0.5 * box.diagonal();
+  c.area = area;
+  c.begin = begin;
+  c.end = end;
+  const Element& first = elements_[order_[begin]];
+  c.normal = first.normal;
+  c.offset = dot(first.normal, first.centroid);
+  c.planar = true;
+  for (std::uint32_t k = begin; k < end && c.planar; ++k) {
+    const Element& e = elements_[order_[k]];
+    c.planar = same_normal(e.normal, c.normal);
+    for (const Vec3& v : e.triangle)
+      c.planar = c.planar && std::fabs(dot(c.normal, v) - c.offset) < length_tolerance();
+  }
+  clusters_[index] = c;
+  std::uint32_t middle = split;
+  if (!(split > begin && split < end)) {
+    if (end - begin <= 4) return index;  // a leaf cluster: its children are the elements
+    const Vec3 extent = centroids.hi - centroids.lo;
+    const int axis =
+        extent.x >= extent.y && extent.x >= extent.z ? 0 : (extent.y >= extent.z ? 1 : 2);
+    middle = begin + (end - begin) / 2;
+    // Ties broken by index: the tree is a function of the input alone.
+    std::nth_element(order_.begin() + begin, order_.begin() + middle, order_.begin() + end,
+                     [&](std::uint32_t a, std::uint32_t b) {
+                       const double ca = elements_[a].centroid[axis],
+                                    cb = elements_[b].centroid[axis];
+                       return ca != cb ? ca < cb : a < b;
+                     });
+  }
+  const std::uint32_t left = build_cluster(begin, middle);
+  const std::uint32_t right = build_cluster(middle, end);
+  clusters_[index].first_child = static_cast<std::int32_t>(left);
+  clusters_[index].second_child = static_cast<std::int32_t>(right);
+  clusters_[left].parent = clusters_[right].parent = static_cast<std::int32_t>(index);
+  return index;
+}
+
+double Hierarchy::area_of(std::uint32_t node) const {
+  return is_cluster(node) ? clusters_[node & ~kClusterBit].area : elements_[node].area;
+}
+
+Vec3 Hierarchy::center_of(std::uint32_t node) const {
+  return is_cluster(node) ? clusters_[node & ~kClusterBit].center : elements_[node].centroid;
+}
+
+double Hierarchy::radius_of(std::uint32_t node) const {
+  if (is_cluster(node)) return clusters_[node & ~kClusterBit].radius;
+  const Element& e = elements_[node];
+  double r = 0;
+  for (const Vec3& v : e.triangle) r = std::max(r, length(v - e.centroid));
+  return r;
+}
+
+Vec3 Hierarchy::surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal,
+                              std::uint32_t& element, int stratum, int strata) const {
+  element = node;
+  if (is_cluster(node)) {
+    const Cluster& c = clusters_[node & ~kClusterBit];
+    const double t = (stratum + rng.next()) / strata;
+    const double u = area_prefix_[c.begin] + t * (area_prefix_[c.end] - area_prefix_[c.begin]);
+    const auto k =
+        std::upper_bound(area_prefix_.begin() + c.begin + 1, area_prefix_.begin() + c.end, u) -
+        area_prefix_.begin() - 1;
+    element = order_[static_cast<std::size_t>(k)];
+  }
+  const Element& e = elements_[element];
+  normal = e.normal;
+  const double a = rng.next(), b = rng.next();
+  return sample_triangle(e.triangle, a, b);
+}
+
+int Hierarchy::cluster_link_rays(bool to_cluster) const {
+  return to_cluster ? kMaxClusterSamples
+                    : std::clamp(options_.visibility_rays, 1, kMaxClusterSamples);
+}
+
+HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
+  HugeVector<Link> links(pairs.size());
+  // Member samples only for the pairs from a source cluster, in pair order.
+  HugeVector<std::uint32_t> slot(pairs.size(), kNoSamples);
+  std::size_t from_clusters = 0, to_clusters = 0;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (is_cluster(pairs[k].second)) slot[k] = static_cast<std::uint32_t>(from_clusters++);
+    if (is_cluster(pairs[k].first)) ++to_clusters;
+  }
+  // Written in place at the end of samples_ (a slot whose samples all
+  // missed stays unused until the next compaction).
+  const std::size_t base = samples_.size();
+  samples_.resize(base + from_clusters);
+  parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) {
+    MemberSamples scratch;
+    const bool sampled = slot[k] != kNoSamples;
+    MemberSamples& members = sampled ? samples_[base + slot[k]] : scratch;
+    links[k] = make_link(pairs[k].first, pairs[k].second, members);
+    if (sampled && members.count > 0) links[k].samples = static_cast<std::uint32_t>(base + slot[k]);
+  });
+  const std::uint64_t rays = static_cast<std::uint64_t>(cluster_link_rays(false)),
+                      receiver_rays = static_cast<std::uint64_t>(cluster_link_rays(true));
+  rays_cast_ += (pairs.size() - to_clusters) * rays + to_clusters * receiver_rays;
+  return links;
+}
+
+Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
+  SampleStream rng(options_.seed, r, static_cast<std::uint64_t>(s) + 1);
+  const int n = cluster_link_rays(is_cluster(r));
+  double sum = 0;
+  int facing_pairs = 0, open = 0;
+  for (int k = 0; k < n; ++k) {
+    Vec3 na, nb;
+    std::uint32_t member = 0;
+    // The source's strata in another order (5 is prime to 4 and 8), so
+    // the pairs do not join like parts of the two ends.
+    const Vec3 a = surface_point(r, rng, na, member, k, n);
+    const Vec3 b = surface_point(s, rng, nb, member, (5 * k + 3) % n, n);
+    const Vec3 d = b - a;
+    const double r2 = dot(d, d);
+    if (!(r2 > 0)) continue;
+    const double inv = 1 / std::sqrt(r2);
+    const double cos_a = dot(na, d) * inv, cos_b = -dot(nb, d) * inv;
+    if (cos_a <= 0 || cos_b <= 0) continue;
+    ++facing_pairs;
+    if (rays_.occluded(a + na * rays_.offset(), b + nb * rays_.offset())) continue;
+    ++open;
+    const double term = cos_a * cos_b / (std::numbers::pi * r2);
+    sum += term;
+    if (is_cluster(s)) {
+      members.member[members.count] = member;
+      members.weight[members.count] = static_cast<float>(area_of(s) * term / n);
+      ++members.count;
+    }
+  }
+  // At most 1 and at most A_S / A_R (reciprocity): scale the member
+  // weights alike.
+  const double f = area_of(s) * sum / n, f_max = std::min(1.0, area_of(s) / area_of(r)),
+               scale = f > f_max ? f_max / f : 1.0;
+  for (int k = 0; k < members.count; ++k) members.weight[k] *= static_cast<float>(scale);
+  const float v = facing_pairs > 0 ? static_cast<float>(open) / facing_pairs : 0.0f;
+  return {r, s, static_cast<float>(f * scale), v};
+}
+
+Rgb Hierarchy::transfer(const Link& l) const {
+  Rgb t;
+  if (is_cluster(l.source) && l.samples == kNoSamples) return t;
+  if (!is_cluster(l.source)) {
+    const Rgb& b = elements_[l.source].radiosity;
+    const double f = factor(l);
+    for (int c = 0; c < 3; ++c) t[c] = f * b[c];
+    return t;
+  }
+  const MemberSamples& m = samples_[l.samples];
+  for (int k = 0; k < m.count; ++k) {
+    const Rgb& b = elements_[m.member[k]].radiosity;
+    for (int c = 0; c < 3; ++c) t[c] += m.weight[k] * b[c];
+  }
+  return t;
+}
+
+double Hierarchy::unoccluded_factor(const Element& R, const Element& S) {
+  return S.area < R.area
+             ? S.area / R.area * receiver_mean_form_factor(S.triangle, S.normal, R.triangle)
+             : receiver_mean_form_factor(R.triangle, R.normal, S.triangle);
+}
+
+Link Hierarchy::make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
+  if (is_cluster(r) || is_cluster(s)) return make_cluster_link(r, s, members);
+  const Element& R = elements_[r];
+  const Element& S = elements_[s];
+  const double f = unoccluded_factor(R, S);
+  SampleStream rng(options_.seed, r, s + 1);
+  const float v = static_cast<float>(visible_fraction(R, S, options_.visibility_rays, rng));
+  return {r, s, static_cast<float>(f), v};
+}
+
+double Hierarchy::visible_fraction(const Element& R, const Element& S, int n,
+                                   SampleStream& rng) const {
+  n = std::max(1, n);
+  int open = 0;
+  for (int k = 0; k < n; ++k) {
+    const auto u = stratified_2d(k, n, rng), w = stratified_2d((5 * k + 3) % n, n, rng);
+    const Vec3 a = sample_triangle(R.triangle, u[0], u[1]) + R.normal * rays_.offset();
+    const Vec3 b = sample_triangle(S.triangle, w[0], w[1]) + S.normal * rays_.offset();
+    open += rays_.occluded(a, b) ? 0 : 1;
+  }
+  return static_cast<double>(open) / n;
+}
+
+void Hierarchy::update_brightest() {
+  for (std::size_t i = clusters_.size(); i-- > 0;) {
+    Cluster& c = clusters_[i];
+    c.brightest = c.power = 0;
+    if (c.first_child >= 0) {
+      for (std::int32_t child : {c.first_child, c.second_child}) {
+        const Cluster& sub = clusters_[static_cast<std::size_t>(child)];
+        c.brightest = std::max(c.brightest, sub.brightest);
+        c.power += sub.power;
+      }
+      continue;
+    }
+    for (std::uint32_t k = c.begin; k < c.end; ++k) {
+      const Element& e = elements_[order_[k]];
+      const double b = brightness(e);
+      c.brightest = std::max(c.brightest, b);
+      c.power += e.area * b;
+    }
+  }
+}
+
+}  // namespace rad::hierarchy_detail
