@@ -178,7 +178,10 @@ int run_solve(const SolveArgs& args) {
     if (!(args.leaf_growth >= 1) || args.leaf_growth > 64)
       throw InputError("--leaf-growth", "must be between 1 and 64");
   }
-  if (args.adaptive && solver == SolverKind::Hierarchical && !args.remesh)
+  // The hierarchical solver's --adaptive: its variation passes, not the
+  // re-meshing loop.
+  const bool variation_passes = args.adaptive && solver == SolverKind::Hierarchical && !args.remesh;
+  if (variation_passes)
     for (const std::string& name : args.unused_adaptive_options)
       fmt::print(stderr,
                  "radiosity: warning: {} is for full rows and --remesh; the hierarchical "
@@ -210,9 +213,7 @@ int run_solve(const SolveArgs& args) {
          .adaptive = {.enabled = args.adaptive,
                       .variation = args.variation,
                       .max_patches = args.max_patches,
-                      .max_growth_over_start = solver == SolverKind::Hierarchical && !args.remesh
-                                                   ? args.leaf_growth
-                                                   : 0.0,
+                      .max_growth_over_start = variation_passes ? args.leaf_growth : 0.0,
                       .max_passes = args.max_passes,
                       .remesh_hierarchical = args.remesh,
                       .start_edge = args.max_edge,
@@ -277,10 +278,9 @@ int run_solve(const SolveArgs& args) {
       const AdaptivePass& pass = solution.adaptive_passes[k];
       // Variation passes refine the leaves over fixed top elements.
       const std::string what =
-          solver == SolverKind::Hierarchical && !args.remesh
-              ? fmt::format("{:>7} leaves", pass.leaves)
-              : fmt::format("{:>6} patches", pass.patches) +
-                    (pass.leaves > 0 ? fmt::format(" ({} leaves)", pass.leaves) : "");
+          variation_passes ? fmt::format("{:>7} leaves", pass.leaves)
+                           : fmt::format("{:>6} patches", pass.patches) +
+                                 (pass.leaves > 0 ? fmt::format(" ({} leaves)", pass.leaves) : "");
       fmt::print("pass {}: {}, {:>5} marked, max variation {:.3f}, min angle {:.1f} deg, {:.2f}s\n",
                  k + 1, what, pass.marked, pass.max_variation, pass.min_angle_degrees,
                  pass.seconds);

@@ -48,8 +48,7 @@ RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<
                                const AdaptiveOptions& options, double min_edge, std::size_t meshed,
                                const std::vector<double>& edges) {
   RefinementPlan plan;
-  plan.target = plan.kept = target;
-  plan.halved = target;
+  plan.kept = plan.halved = target;  // halving() below sets the plan's target from these
   // Where the meshed patch is less than half its target (a polygon smaller
   // than the target) halving the target would change nothing: halve its
   // edge. Elsewhere halve the target (halving every meshed edge instead
@@ -95,21 +94,21 @@ RefinementPlan RefinementPlan::halving(std::size_t k) const {
   return plan;
 }
 
-std::vector<double> meshed_edges(const mesh::PatchMesh& solved, const mesh::PatchMesh& meshed) {
+std::vector<double> meshed_edges(const mesh::PatchMesh& solved, const mesh::PatchMesh* meshed) {
   auto longest_edge = [](const std::array<Vec3, 3>& t) {
     double longest = 0;
     for (int i = 0; i < 3; ++i) longest = std::max(longest, length(t[(i + 1) % 3] - t[i]));
     return longest;
   };
   std::vector<double> edges(solved.patch_count(), 0.0);
-  if (&solved == &meshed) {
+  if (!meshed) {
     for (std::uint32_t p = 0; p < edges.size(); ++p) edges[p] = longest_edge(solved.triangle({p}));
     return edges;
   }
-  const SurfaceLocator near_meshed(meshed);
+  const SurfaceLocator near_meshed(*meshed);
   for (std::uint32_t p = 0; p < edges.size(); ++p) {
     const std::int64_t q = near_meshed.patch_near(solved.centroid({p}), solved.surface({p}));
-    if (q >= 0) edges[p] = longest_edge(meshed.triangle({static_cast<std::uint32_t>(q)}));
+    if (q >= 0) edges[p] = longest_edge(meshed->triangle({static_cast<std::uint32_t>(q)}));
   }
   return edges;
 }

@@ -100,11 +100,12 @@ class SurfaceLocator {
 };
 
 // Per patch of `solved`: the longest edge of the patch of `meshed` (same
-// surface) nearest to its centroid; the patch's own where the two are one
-// mesh. A plan halves what was meshed, not the target it was meshed for:
-// polygons smaller than the target (corridor.mgf's) were meshed finer than
-// asked, and halving their target changed nothing (passes of 0.5% growth).
-std::vector<double> meshed_edges(const mesh::PatchMesh& solved, const mesh::PatchMesh& meshed);
+// surface) nearest to its centroid; without `meshed` (the solved mesh is
+// the meshed one), the patch's own. A plan halves what was meshed, not the target it was meshed
+// for: polygons smaller than the target (corridor.mgf's) were meshed finer than asked, and halving
+// their target changed nothing (passes of 0.5% growth).
+std::vector<double> meshed_edges(const mesh::PatchMesh& solved,
+                                 const mesh::PatchMesh* meshed = nullptr);
 
 // The size field of a plan: at a point, the target of the solved mesh's
 // patch of the same surface nearest to it.

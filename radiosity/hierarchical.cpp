@@ -90,11 +90,12 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   // of links ending at coarse levels), the links that reach the worst
   // leaves are refined further; everything else keeps its links.
   std::vector<AdaptivePass> variation_passes;
-  const std::size_t first_leaves = h.leaves().size();
-  const auto leaf_budget =
-      static_cast<std::size_t>(options.max_leaf_growth * static_cast<double>(first_leaves));
+  std::size_t leaf_budget = 0;  // max_leaf_growth times the uniform solve's leaves
   for (int pass = 0; pass < solves && options.variation_passes > 0; ++pass) {
     const std::vector<std::uint32_t> ids = h.leaves();
+    if (pass == 0)
+      leaf_budget =
+          static_cast<std::size_t>(options.max_leaf_growth * static_cast<double>(ids.size()));
     std::vector<std::uint32_t> leaf_of_patch;
     const mesh::PatchMesh solved =
         conforming_leaf_mesh(as_leaves(ids), top.origin, top.scale, {}, &leaf_of_patch);

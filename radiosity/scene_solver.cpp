@@ -194,9 +194,9 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
       for (std::uint32_t p = 0; p < target.size(); ++p)
         target[p] = field(solution.mesh.centroid({p}), solution.mesh.surface({p}));
     for (double& t : target) t = t > 0 ? std::min(t, start_edge) : start_edge;
-    plan = plan_refinement(
-        solution.mesh, target, a, min_edge, meshed,
-        meshed_edges(solution.mesh, hierarchical ? solution.top_mesh : solution.mesh));
+    plan =
+        plan_refinement(solution.mesh, target, a, min_edge, meshed,
+                        meshed_edges(solution.mesh, hierarchical ? &solution.top_mesh : nullptr));
     const double expected_growth = 3.0 * static_cast<double>(plan.marked) *
                                    static_cast<double>(meshed) /
                                    static_cast<double>(solution.mesh.patch_count());
