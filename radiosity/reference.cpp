@@ -54,15 +54,6 @@ std::vector<SurfacePoint> read_points(const std::string& path) {
 
 namespace {
 
-// Orthonormal basis around n (Duff et al. 2017).
-void basis(Vec3 n, Vec3& t, Vec3& b) {
-  const double sign = std::copysign(1.0, n.z);
-  const double a = -1.0 / (sign + n.z);
-  const double c = n.x * n.y * a;
-  t = {1 + sign * n.x * n.x * a, sign * c, -sign * n.x};
-  b = {c, sign + n.y * n.y * a, -n.y};
-}
-
 struct Emitters {
   std::vector<std::uint32_t> patch;
   std::vector<double> cdf;  // by emitted power A E (summed channels)
@@ -118,11 +109,7 @@ class PathTracer {
       // Continue by a cosine-weighted direction: the estimator of
       // rho int B cos/pi dw is rho B(y) with this pdf.
       const double r1 = rng.next(), r2 = rng.next();
-      const double radius = std::sqrt(r1), phi = 2 * std::numbers::pi * r2;
-      Vec3 t, b;
-      basis(n, t, b);
-      const Vec3 dir = t * (radius * std::cos(phi)) + b * (radius * std::sin(phi)) +
-                       n * std::sqrt(std::max(0.0, 1 - r1));
+      const Vec3 dir = cosine_direction(n, r1, r2);
       const RayHit hit = rays_.intersect(lifted, dir);
       if (!hit.hit) break;
       if (dot(patches_.normals[hit.patch], dir) >= 0) break;  // back faces absorb

@@ -3,9 +3,11 @@
 // are identical for any thread count.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <numbers>
 
 #include "mesh/geometry.h"
 
@@ -40,6 +42,26 @@ inline Vec3 sample_triangle(const std::array<Vec3, 3>& t, double u1, double u2) 
   const double s = std::sqrt(u1);
   const double b0 = 1.0 - s, b1 = u2 * s;
   return t[0] * b0 + t[1] * b1 + t[2] * (1.0 - b0 - b1);
+}
+
+// Orthonormal basis (t, b) around a unit n (Duff et al. 2017, branchless).
+inline void orthonormal_basis(Vec3 n, Vec3& t, Vec3& b) {
+  const double sign = std::copysign(1.0, n.z);
+  const double a = -1.0 / (sign + n.z);
+  const double c = n.x * n.y * a;
+  t = {1 + sign * n.x * n.x * a, sign * c, -sign * n.x};
+  b = {c, sign + n.y * n.y * a, -n.y};
+}
+
+// Cosine-weighted direction about a unit n from (u1, u2) in the unit square
+// (Malley's method: a uniform point on the disk lifted to the hemisphere,
+// pdf cos / pi); stratified squares give stratified directions.
+inline Vec3 cosine_direction(Vec3 n, double u1, double u2) {
+  const double radius = std::sqrt(u1), phi = 2 * std::numbers::pi * u2;
+  Vec3 t, b;
+  orthonormal_basis(n, t, b);
+  return t * (radius * std::cos(phi)) + b * (radius * std::sin(phi)) +
+         n * std::sqrt(std::max(0.0, 1 - u1));
 }
 
 // Sample k of n (n a square number or not) jittered in its stratum of a
