@@ -58,6 +58,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
       ++passes;
       Stopwatch clock;
       const std::size_t refined = h.refine();
+      if (refined == 0 || pass + 1 == options.refine_passes) h.draw_carried_visibility();
       refine_seconds += clock.seconds();
       clock.restart();
       for (int it = 0; it < 500; ++it) {

@@ -87,6 +87,7 @@ constexpr std::uint64_t kFinalGatherStream = 0x5bd1e995ULL;
 constexpr int kHiddenCheckRays = 16;
 constexpr double kHiddenCheckPower = 10;
 constexpr std::uint64_t kHiddenCheckStream = 0x27d4eb2fULL;
+constexpr std::uint64_t kCarriedStream = 0x165667b1ULL;
 // Links that, unoccluded, add less than this share of a leaf's radiosity
 // keep their own visibility (the noise of their few rays is a fraction of it).
 constexpr double kFinalGatherShare = 0.01;
@@ -94,13 +95,29 @@ constexpr double kFinalGatherShare = 0.01;
 // of subdivision under BF refinement), down to a 1024th at most.
 constexpr float kEmphasis = 4, kMaxFocus = 1024;
 
+// Unblocked rays of a link's visibility rays, as counts (exact fractions).
+struct Visibility {
+  std::uint8_t open = 0, rays = 0;
+  double fraction() const { return rays > 0 ? static_cast<double>(open) / rays : 0.0; }
+  bool partial() const { return open > 0 && open < rays; }
+  bool drawn() const { return rays > 0; }
+};
+
 struct Link {
   std::uint32_t receiver, source;
   // Between elements the unoccluded factor, so that a link whose few rays
   // all hit still shows what it could carry; with a cluster end the
   // sampled estimate, visibility included. factor() is what it carries.
   float form_factor;
-  float visibility;  // fraction of unblocked rays
+  // `seen`: the rays every decision reads (the oracle, the second look,
+  // the final gather's choice of links to gather again). `carried`:
+  // independent rays, drawn once the links are final, for the element
+  // links whose fate a decision on `seen` could have changed; factor()
+  // transports them. A link is kept when its rays came out all open or
+  // all blocked and refined when they came out partial, so the kept links'
+  // own rays are a biased sample of their visibility (Monte Carlo
+  // selection): the Cornell box came out 0.2-0.8% dark on every surface.
+  Visibility seen, carried;
   // From a source cluster: its sampled members (MemberSamples) or
   // kNoSamples; between elements kNoSamples or kConfirmedHidden.
   std::uint32_t samples = kNoSamples;
@@ -125,7 +142,8 @@ inline bool is_cluster_link(const Link& l) {
   return is_cluster(l.receiver) || is_cluster(l.source);
 }
 inline double factor(const Link& l) {
-  return is_cluster_link(l) ? l.form_factor : static_cast<double>(l.form_factor) * l.visibility;
+  if (is_cluster_link(l)) return l.form_factor;
+  return static_cast<double>(l.form_factor) * (l.carried.drawn() ? l.carried : l.seen).fraction();
 }
 
 class Hierarchy {
@@ -157,6 +175,11 @@ class Hierarchy {
   // receiver than surfaces do; stop with a clear error before memory runs
   // out rather than be killed.
   void check_link_budget(std::size_t deciding, std::size_t new_pairs) const;
+
+  // Independent visibility (Link::carried) for the element links whose
+  // fate a decision on their own rays could have changed: once the links
+  // are final for a solve, before its sweeps. Links drawn before keep it.
+  void draw_carried_visibility();
 
   // Links grouped by receiver for the parallel gather (a stable counting
   // sort: within a receiver, the order they were made in, a function of the
@@ -264,10 +287,10 @@ class Hierarchy {
 
   Link make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const;
 
-  // Fraction of n rays between stratified points of the two that no
-  // surface blocks; the source's strata in another order (5 is prime to the
-  // grid sizes used), so the pairs do not join like parts of the two ends.
-  double visible_fraction(const Element& R, const Element& S, int n, SampleStream& rng) const;
+  // Of n rays between stratified points of the two, those no surface
+  // blocks; the source's strata in another order (5 is prime to the grid
+  // sizes used), so the pairs do not join like parts of the two ends.
+  Visibility visible_rays(const Element& R, const Element& S, int n, SampleStream& rng) const;
 
   // 0: keep; 1: split the receiver; 2: split the source; 3: open a
   // cluster's self-link.

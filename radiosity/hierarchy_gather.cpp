@@ -58,7 +58,7 @@ double Hierarchy::reflected_max(const Element& R, const Element& S) {
 }
 
 bool Hierarchy::partly_visible(const Link& l) {
-  return !is_cluster(l.source) && l.visibility > 0 && l.visibility < 1;
+  return !is_cluster(l.source) && l.seen.partial();
 }
 
 std::array<Vec3, 3> Hierarchy::inner_points(const std::array<Vec3, 3>& t) {
@@ -132,7 +132,7 @@ std::uint64_t Hierarchy::final_gather() {
         }
         const double unoccluded = unoccluded_factor(L, S);
         SampleStream rng(options_.seed ^ kFinalGatherStream, leaf[k], l.source + 1);
-        const double f = unoccluded * visible_fraction(L, S, kFinalGatherRays, rng);
+        const double f = unoccluded * visible_rays(L, S, kFinalGatherRays, rng).fraction();
         rays += kFinalGatherRays;
         for (int ch = 0; ch < 3; ++ch) g[ch] += f * S.radiosity[ch];
       }

@@ -54,7 +54,7 @@ void Hierarchy::link_top_level() {
     area_prefix_.assign(top_count_ + 1, 0.0);
     for (std::size_t k = 0; k < top_count_; ++k)
       area_prefix_[k + 1] = area_prefix_[k] + elements_[order_[k]].area;
-    links_ = {{kClusterBit, kClusterBit, 0.0f, 1.0f, kNoSamples}};
+    links_ = {{kClusterBit, kClusterBit, 0.0f, {1, 1}, {}, kNoSamples}};
     return;
   }
   PairList pairs;
@@ -122,6 +122,20 @@ std::size_t Hierarchy::refine() {
     samples_.swap(compact);
   }
   return refined;
+}
+
+void Hierarchy::draw_carried_visibility() {
+  // Each link's draw is a function of its ends alone; the sum of the
+  // counts is exact in double.
+  rays_cast_ +=
+      static_cast<std::uint64_t>(parallel::ordered_sum(links_.size(), 256, [&](std::size_t k) {
+        Link& l = links_[k];
+        if (is_cluster_link(l) || l.carried.drawn()) return 0.0;
+        SampleStream rng(options_.seed ^ kCarriedStream, l.receiver, l.source + 1);
+        l.carried =
+            visible_rays(elements_[l.receiver], elements_[l.source], options_.visibility_rays, rng);
+        return static_cast<double>(l.carried.rays);
+      }));
 }
 
 void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs) const {
@@ -209,8 +223,8 @@ int Hierarchy::choose_split(Link& l) const {
   const Element& S = elements_[l.source];
   const double source = brightness(S);
   const double unoccluded = R.area * l.form_factor * source;
-  double transported = unoccluded * l.visibility;
-  bool partial = l.visibility > 0 && l.visibility < 1;
+  double transported = unoccluded * l.seen.fraction();
+  bool partial = l.seen.partial();
   // A link whose few rays all hit may still be partly visible (a
   // penumbra the rays missed): it would carry nothing and never be
   // refined, and its receiver's leaves would all be dark (the Cornell
@@ -218,10 +232,10 @@ int Hierarchy::choose_split(Link& l) const {
   // could carry ten times the threshold it is tested again with more
   // rays and refined if any gets through.
   const double epsilon = options_.epsilon / R.focus;
-  if (l.visibility == 0 && l.samples != kConfirmedHidden &&
+  if (l.seen.open == 0 && l.samples != kConfirmedHidden &&
       unoccluded > kHiddenCheckPower * epsilon * emitted_) {
     SampleStream rng(options_.seed ^ kHiddenCheckStream, l.receiver, l.source + 1);
-    const double v = visible_fraction(R, S, kHiddenCheckRays, rng);
+    const double v = visible_rays(R, S, kHiddenCheckRays, rng).fraction();
     recheck_rays_ += kHiddenCheckRays;
     if (v > 0)
       partial = true, transported = unoccluded * v;
@@ -264,7 +278,7 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   }
   // Partly hidden links to a cluster receiver spread their shadow evenly
   // over its members: refine them ten times further, as between elements.
-  const bool partial = receiver_cluster && l.visibility > 0 && l.visibility < 1;
+  const bool partial = receiver_cluster && l.seen.partial();
   const double focus = receiver_cluster ? 1.0 : elements_[l.receiver].focus;
   const double threshold = options_.epsilon / focus * emitted_ * (partial ? 0.1 : 1.0);
   const double area_r = area_of(l.receiver);

@@ -162,8 +162,10 @@ Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSample
   const double f = area_of(s) * sum / n, f_max = std::min(1.0, area_of(s) / area_of(r)),
                scale = f > f_max ? f_max / f : 1.0;
   for (int k = 0; k < members.count; ++k) members.weight[k] *= static_cast<float>(scale);
-  const float v = facing_pairs > 0 ? static_cast<float>(open) / facing_pairs : 0.0f;
-  return {r, s, static_cast<float>(f * scale), v};
+  return {r,
+          s,
+          static_cast<float>(f * scale),
+          {static_cast<std::uint8_t>(open), static_cast<std::uint8_t>(facing_pairs)}};
 }
 
 Rgb Hierarchy::transfer(const Link& l) const {
@@ -195,13 +197,12 @@ Link Hierarchy::make_link(std::uint32_t r, std::uint32_t s, MemberSamples& membe
   const Element& S = elements_[s];
   const double f = unoccluded_factor(R, S);
   SampleStream rng(options_.seed, r, s + 1);
-  const float v = static_cast<float>(visible_fraction(R, S, options_.visibility_rays, rng));
-  return {r, s, static_cast<float>(f), v};
+  return {r, s, static_cast<float>(f), visible_rays(R, S, options_.visibility_rays, rng)};
 }
 
-double Hierarchy::visible_fraction(const Element& R, const Element& S, int n,
+Visibility Hierarchy::visible_rays(const Element& R, const Element& S, int n,
                                    SampleStream& rng) const {
-  n = std::max(1, n);
+  n = std::clamp(n, 1, 255);
   int open = 0;
   for (int k = 0; k < n; ++k) {
     const auto u = stratified_2d(k, n, rng), w = stratified_2d((5 * k + 3) % n, n, rng);
@@ -209,7 +210,7 @@ double Hierarchy::visible_fraction(const Element& R, const Element& S, int n,
     const Vec3 b = sample_triangle(S.triangle, w[0], w[1]) + S.normal * rays_.offset();
     open += rays_.occluded(a, b) ? 0 : 1;
   }
-  return static_cast<double>(open) / n;
+  return {static_cast<std::uint8_t>(open), static_cast<std::uint8_t>(n)};
 }
 
 void Hierarchy::update_brightest() {
