@@ -7,6 +7,7 @@
 
 #include "mesh/input_error.h"
 #include "parallel/threading.h"
+#include "radiosity/coverage.h"
 #include "radiosity/sampling.h"
 
 namespace rad {
@@ -299,6 +300,11 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
   std::vector<std::vector<Entry>> rows(n);
   std::vector<std::uint64_t> row_rays(n, 0);
   std::vector<std::uint8_t> clamped(n, 0);
+  std::vector<double> enclosed_deviation(n, -1.0);  // -1: not enclosed
+  const std::vector<float> covered =
+      options.normalize_enclosed
+          ? covered_fractions(patches, rays, {.rays = options.coverage_rays, .seed = options.seed})
+          : std::vector<float>(n, 0.0f);
   ProgressCounter counter(progress, "form factors", n);
 
   parallel::for_chunks(n, 8, [&](std::size_t begin, std::size_t end) {
@@ -317,14 +323,17 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
           row_rays[i] = hemicube_row(ctx, i, rows[i], dense, touched);
           break;
       }
-      // A patch cannot send more than all of its light: sampling noise can
-      // push a row's sum above 1, and with rho near 1 that would make the
+      // An enclosed receiver's row sums to 1 (coverage.h). Elsewhere a patch
+      // cannot send more than all of its light: sampling noise can push a
+      // row's sum above 1, and with rho near 1 that would make the
       // iteration diverge. Such rows are scaled back to 1.
       double sum = 0.0;
       for (const Entry& e : rows[i]) sum += e.value;
-      if (sum > 1.0) {
+      const bool enclosed = covered[i] == 1.0f && sum > 0.0;
+      if (enclosed) enclosed_deviation[i] = std::fabs(sum - 1.0);
+      if (enclosed || sum > 1.0) {
         for (Entry& e : rows[i]) e.value = static_cast<float>(e.value / sum);
-        clamped[i] = 1;
+        clamped[i] = enclosed ? 0 : 1;
       }
       counter.add(1);
     }
@@ -350,6 +359,11 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
     stats->rays = total_rays;
     stats->entries = matrix.entries();
     stats->clamped_rows = static_cast<std::size_t>(std::count(clamped.begin(), clamped.end(), 1));
+    for (double d : enclosed_deviation) {
+      if (d < 0) continue;
+      ++stats->enclosed_rows;
+      stats->enclosed_deviation = std::max(stats->enclosed_deviation, d);
+    }
   }
   return matrix;
 }

@@ -66,13 +66,19 @@ struct FormFactorOptions {
   // at `samples` jittered pairs of points and one shadow ray: unbiased, with
   // a relative spread of about the patch size over the distance.
   double near_distance = 3.0;
+  // Rows of enclosed receivers (coverage.h: none of `coverage_rays` rays
+  // escapes or meets a back face) are scaled to sum to exactly 1.
+  bool normalize_enclosed = true;
+  int coverage_rays = 256;
   std::uint64_t seed = 1;
 };
 
 struct FormFactorStats {
   std::uint64_t rays = 0;
   std::size_t entries = 0;
-  std::size_t clamped_rows = 0;  // rows whose sampled sum exceeded 1, scaled back to 1
+  std::size_t clamped_rows = 0;   // rows whose sampled sum exceeded 1, scaled back to 1
+  std::size_t enclosed_rows = 0;  // normalised to 1
+  double enclosed_deviation = 0;  // largest |row sum - 1| of those before normalising
 };
 
 // F_ij = (1/A_i) int_{A_i} int_{A_j} cos phi_i cos phi_j V / (pi r^2) dA_j dA_i.
@@ -88,6 +94,9 @@ struct FormFactorStats {
 // points, Dunavant 1985) instead of jittered points, the inner integral by
 // Lambert's formula for every pair, visibility by one ray per point. No
 // randomness where nothing occludes: the analytic cases come out to 1e-5.
+//
+// Every method's rows of enclosed receivers are then normalised to 1, and
+// rows over 1 elsewhere scaled back to 1.
 //
 // Hemicube (Cohen & Greenberg 1985; the seed's slides): five faces of a unit
 // hemicube around the patch centroid, one ray per pixel finds the nearest

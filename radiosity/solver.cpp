@@ -51,10 +51,46 @@ struct System {
   const std::vector<Rgb>& E;
   double emitted_power = 0;  // sum_i A_i E_i over channels
 
+  // Per patch: K 1 = rho_i sum_j F_ij, what a constant 1 gathers, and
+  // d = 1 - K 1, its residual (ambient_correction).
+  std::vector<Rgb> gathered_one, constant_residual;
+
   System(const FormFactorMatrix& F_, const std::vector<double>& A_, const std::vector<Rgb>& rho_,
          const std::vector<Rgb>& E_)
-      : F(F_), A(A_), rho(rho_), E(E_) {
-    for (std::size_t i = 0; i < A.size(); ++i) emitted_power += A[i] * E[i].sum();
+      : F(F_), A(A_), rho(rho_), E(E_), gathered_one(A_.size()), constant_residual(A_.size()) {
+    for (std::size_t i = 0; i < A.size(); ++i) {
+      emitted_power += A[i] * E[i].sum();
+      const double row = F.row_sum(i);
+      for (int k = 0; k < 3; ++k) {
+        gathered_one[i][k] = rho[i][k] * row;
+        constant_residual[i][k] = 1 - gathered_one[i][k];
+      }
+    }
+  }
+
+  // E + K B - B per patch, in parallel.
+  std::vector<Rgb> residuals(const std::vector<Rgb>& B) const {
+    std::vector<Rgb> r(B.size());
+    parallel::for_each_index(B.size(), 256, [&](std::size_t i) {
+      const Rgb u = update(i, B);
+      for (int k = 0; k < 3; ++k) r[i][k] = u[k] - B[i][k];
+    });
+    return r;
+  }
+
+  // B + c for the ambient c of its residual r; returns the relative
+  // residual of the result, r - c d (exact: no further gather).
+  double ambient_step(std::vector<Rgb>& B, std::vector<Rgb>& r) const {
+    const Rgb c = ambient_correction(A, r, constant_residual);
+    double unbalanced = 0;
+    for (std::size_t i = 0; i < B.size(); ++i) {
+      for (int k = 0; k < 3; ++k) {
+        B[i][k] += c[k];
+        r[i][k] -= c[k] * constant_residual[i][k];
+      }
+      unbalanced += power_difference(i, r[i], Rgb{});
+    }
+    return emitted_power > 0 ? unbalanced / emitted_power : 0.0;
   }
 
   // Power of the difference between two radiosities of patch i (all
@@ -93,11 +129,14 @@ std::vector<Rgb> initial_guess(const System& s, const SolveOptions& o) {
   return o.initial.size() == s.E.size() ? o.initial : s.E;
 }
 
-// After a sweep: the sweep's change is a cheap proxy for the residual;
-// confirm with the true residual. Returns true when converged.
-bool converged_after_sweep(const System& s, const SolveOptions& o, double change, SolveResult& r) {
-  if (s.emitted_power > 0 && change / s.emitted_power >= o.tolerance) return false;
-  r.residual = s.residual(r.radiosity);
+// After a Gauss-Seidel sweep: the true residual (a parallel gather, about
+// a sweep's cost on two cores), the ambient step, and the test on the
+// corrected residual. Returns true when converged. (The sweep's change
+// alone was the cheaper proxy before the ambient step; without the step,
+// the furnace at rho = 0.999 took 4,951 sweeps, with it 3.)
+bool converged_after_ambient_step(const System& s, const SolveOptions& o, SolveResult& r) {
+  std::vector<Rgb> residual = s.residuals(r.radiosity);
+  r.residual = s.ambient_step(r.radiosity, residual);
   r.converged = r.residual < o.tolerance;
   return r.converged;
 }
@@ -108,14 +147,9 @@ SolveResult gauss_seidel(const System& s, const SolveOptions& o) {
   r.radiosity = initial_guess(s, o);
   std::vector<Rgb>& B = r.radiosity;
   while (r.iterations < o.max_iterations) {
-    double change = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const Rgb u = s.update(i, B);
-      change += s.power_difference(i, u, B[i]);
-      B[i] = u;
-    }
+    for (std::size_t i = 0; i < n; ++i) B[i] = s.update(i, B);
     ++r.iterations;
-    if (converged_after_sweep(s, o, change, r)) return r;
+    if (converged_after_ambient_step(s, o, r)) return r;
   }
   r.residual = s.residual(B);
   return r;
@@ -143,24 +177,15 @@ SolveResult block_gauss_seidel(const System& s, const SolveOptions& o) {
   r.radiosity = initial_guess(s, o);
   std::vector<Rgb>& B = r.radiosity;
   std::vector<Rgb> updated(o.block_size);
-  std::vector<double> row_change(o.block_size);
   while (r.iterations < o.max_iterations) {
-    double change = 0.0;
     for (std::size_t b = 0; b < blocks.block_count(); ++b) {
       const std::uint32_t* rows = blocks.block_begin(b);
       const std::size_t count = static_cast<std::size_t>(blocks.block_end(b) - rows);
-      parallel::for_each_index(count, 8, [&](std::size_t k) {
-        const std::size_t i = rows[k];
-        updated[k] = s.update(i, B);
-        row_change[k] = s.power_difference(i, updated[k], B[i]);
-      });
-      for (std::size_t k = 0; k < count; ++k) {
-        B[rows[k]] = updated[k];
-        change += row_change[k];
-      }
+      parallel::for_each_index(count, 8, [&](std::size_t k) { updated[k] = s.update(rows[k], B); });
+      for (std::size_t k = 0; k < count; ++k) B[rows[k]] = updated[k];
     }
     ++r.iterations;
-    if (converged_after_sweep(s, o, change, r)) return r;
+    if (converged_after_ambient_step(s, o, r)) return r;
   }
   r.residual = s.residual(B);
   return r;
@@ -171,12 +196,21 @@ SolveResult jacobi(const System& s, const SolveOptions& o) {
   SolveResult r;
   r.radiosity = initial_guess(s, o);
   std::vector<Rgb> next(n);
+  std::vector<Rgb> residual(n);
   while (r.iterations < o.max_iterations) {
     parallel::for_each_index(n, 256, [&](std::size_t i) { next[i] = s.update(i, r.radiosity); });
-    // next - B is exactly the residual of B.
-    const double unbalanced = parallel::ordered_sum(
-        n, 256, [&](std::size_t i) { return s.power_difference(i, next[i], r.radiosity[i]); });
-    r.radiosity.swap(next);
+    // next - B is exactly the residual of B. The ambient step moves B by c,
+    // which moves next = E + K B by c K 1: no further gather.
+    for (std::size_t i = 0; i < n; ++i)
+      for (int k = 0; k < 3; ++k) residual[i][k] = next[i][k] - r.radiosity[i][k];
+    std::vector<Rgb>& B = r.radiosity;
+    B.swap(next);
+    const Rgb c = ambient_correction(s.A, residual, s.constant_residual);
+    double unbalanced = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      unbalanced += s.power_difference(i, residual[i], Rgb{});
+      for (int k = 0; k < 3; ++k) B[i][k] += c[k] * s.gathered_one[i][k];
+    }
     ++r.iterations;
     if (s.emitted_power <= 0 || unbalanced / s.emitted_power < o.tolerance) break;
   }
@@ -230,6 +264,19 @@ SolveResult southwell(const System& s, const SolveOptions& o) {
       patch_power[i] = power(i);
     }
     ++r.iterations;
+    // Every n shots, the ambient step on the unshot radiosity: B + c K 1
+    // has the residual R F (unshot - c d), so the invariant holds with the
+    // unshot radiosity less c d.
+    if (r.iterations % static_cast<long long>(n) == 0) {
+      const Rgb c = ambient_correction(s.A, unshot, s.constant_residual);
+      for (std::size_t i = 0; i < n; ++i) {
+        for (int k = 0; k < 3; ++k) {
+          r.radiosity[i][k] += c[k] * s.gathered_one[i][k];
+          unshot[i][k] -= c[k] * s.constant_residual[i][k];
+        }
+        patch_power[i] = power(i);
+      }
+    }
     // Re-summed, not updated incrementally: no drift; the O(n) is the same
     // as the search for the next shooter.
     unshot_power = 0;
@@ -269,6 +316,20 @@ SolveResult direct(const System& s, const SolveOptions& o) {
 }
 
 }  // namespace
+
+Rgb ambient_correction(const std::vector<double>& areas, const std::vector<Rgb>& residual,
+                       const std::vector<Rgb>& constant_residual) {
+  Rgb c;
+  for (int k = 0; k < 3; ++k) {
+    double rd = 0, dd = 0;
+    for (std::size_t i = 0; i < areas.size(); ++i) {
+      rd += areas[i] * residual[i][k] * constant_residual[i][k];
+      dd += areas[i] * constant_residual[i][k] * constant_residual[i][k];
+    }
+    c[k] = dd > 0 ? rd / dd : 0.0;
+  }
+  return c;
+}
 
 void check_finite(const std::vector<Rgb>& B, const char* solver) {
   for (std::size_t i = 0; i < B.size(); ++i)

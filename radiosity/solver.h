@@ -53,6 +53,17 @@ SolveResult solve_radiosity(const FormFactorMatrix& form_factors, const std::vec
                             const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,
                             const SolveOptions& options, const ProgressFn& progress = {});
 
+// The ambient step (the ambient term of Cohen, Chen, Wallace & Greenberg
+// 1988, used as a one-dimensional coarse-grid correction): where B has the
+// residual r = E + K B - B (K = R F), B + c has the residual r - c d with
+// d = (I - K) 1, the residual of the constant 1 (d_i = 1 - rho_i sum_j
+// F_ij). Returns c per channel minimising sum_i A_i (r_i - c d_i)^2, so the
+// step never increases that norm. In an enclosure the error's constant
+// mode shrinks only by rho per Jacobi sweep (1 / (1 - rho) sweeps: 10^4 at
+// rho = 0.999); this removes it at once.
+Rgb ambient_correction(const std::vector<double>& areas, const std::vector<Rgb>& residual,
+                       const std::vector<Rgb>& constant_residual);
+
 // The invariant every solver checks before it returns: no NaN or Inf in B
 // (throws std::logic_error naming the solver, the patch, the channel and
 // the value).
