@@ -301,10 +301,10 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
   std::vector<std::uint64_t> row_rays(n, 0);
   std::vector<std::uint8_t> clamped(n, 0);
   std::vector<double> enclosed_deviation(n, -1.0);  // -1: not enclosed
-  const std::vector<float> covered =
+  const std::vector<std::uint8_t> enclosed_row =
       options.normalize_enclosed
-          ? covered_fractions(patches, rays, {.rays = options.coverage_rays, .seed = options.seed})
-          : std::vector<float>(n, 0.0f);
+          ? enclosed_patches(patches, rays, {.rays = options.coverage_rays, .seed = options.seed})
+          : std::vector<std::uint8_t>(n, 0);
   ProgressCounter counter(progress, "form factors", n);
 
   parallel::for_chunks(n, 8, [&](std::size_t begin, std::size_t end) {
@@ -329,7 +329,7 @@ FormFactorMatrix compute_form_factors(const PatchSet& patches, const RayCaster& 
       // iteration diverge. Such rows are scaled back to 1.
       double sum = 0.0;
       for (const Entry& e : rows[i]) sum += e.value;
-      const bool enclosed = covered[i] == 1.0f && sum > 0.0;
+      const bool enclosed = enclosed_row[i] && sum > 0.0;
       if (enclosed) enclosed_deviation[i] = std::fabs(sum - 1.0);
       if (enclosed || sum > 1.0) {
         for (Entry& e : rows[i]) e.value = static_cast<float>(e.value / sum);

@@ -66,8 +66,9 @@ struct FormFactorOptions {
   // at `samples` jittered pairs of points and one shadow ray: unbiased, with
   // a relative spread of about the patch size over the distance.
   double near_distance = 3.0;
-  // Rows of enclosed receivers (coverage.h: none of `coverage_rays` rays
-  // escapes or meets a back face) are scaled to sum to exactly 1.
+  // Rows of enclosed receivers (coverage.h: no ray of their surface's
+  // patches, `coverage_rays` each, escapes or meets a back face) are
+  // scaled to sum to exactly 1.
   bool normalize_enclosed = true;
   int coverage_rays = 256;
   std::uint64_t seed = 1;

@@ -45,6 +45,10 @@ struct HierarchicalOptions {
   // source's factor evaluated over the leaf (smooth where links end at
   // coarse levels).
   bool final_gather = true;
+  // Leaves under enclosed top elements (coverage.h) gather with their
+  // factors normalised to 1, and the oracle weighs sources there against
+  // the radiosity their receiver already sees.
+  bool normalize_enclosed = true;
   // Variation passes (a posteriori refinement inside the hierarchy, what
   // `solve --adaptive` runs with this solver): after the solve, the leaves
   // whose radiosity differs from a neighbour's by more than `variation` of

@@ -21,6 +21,47 @@
 
 namespace rad::hierarchy_detail {
 
+// What a receiver gathers over links: sum F B and sum F, and for the
+// normalisation of enclosed leaves (normalised_light) sum v B and sum v,
+// with v the variance of each link's factor estimate.
+struct Incoming {
+  Rgb light, noisy_light;
+  double factor = 0, noise = 0;
+  // One contribution: F B, F and the variance of F.
+  void add(Rgb fb, double f, double variance) {
+    light = light + fb;
+    factor += f;
+    noise += variance;
+    if (f > 0 && variance > 0) noisy_light = noisy_light + fb * (variance / f);
+  }
+  Incoming& operator+=(const Incoming& o) {
+    light = light + o.light;
+    noisy_light = noisy_light + o.noisy_light;
+    factor += o.factor;
+    noise += o.noise;
+    return *this;
+  }
+};
+
+// An enclosed leaf's light with its factors summing to 1 (coverage.h).
+// They sum to F = 1 + D instead; the best guess of the error sum_l dF_l B_l
+// given sum_l dF_l = D spreads D over the links by the variance of their
+// estimates (the conditional mean of independent errors), so it is taken
+// out at the variance-weighted mean radiosity of the sources, not at all
+// of them in proportion: a lamp's exact link keeps its light while a noisy
+// cluster estimate of the walls takes the correction (proportional
+// scaling made cube.mgf's surfaces 1.5-2x worse). Where no estimate is
+// noisy, proportional. Not applied where F is off by more than half and
+// by more than three standard deviations of its estimate (a leaf partly
+// hidden under its enclosed top element: normalising would light what is
+// dark); the first solve's cluster links alone err that much (the
+// furnace's leaves came out with F from 0.36 to 1.79).
+Rgb normalised_light(const Incoming& in);
+constexpr double kMaxNormalisation = 0.5;
+inline bool normalisable(const Incoming& in) {
+  return in.factor > 0 && std::fabs(in.factor - 1) <= kMaxNormalisation + 3 * std::sqrt(in.noise);
+}
+
 struct Element {
   std::array<Vec3, 3> triangle;  // local coordinates of the ray caster's frame
   Vec3 normal, centroid;
@@ -28,12 +69,25 @@ struct Element {
   std::uint32_t surface = 0;
   std::int32_t parent = -1, first_child = -1;  // four children, contiguous
   Rgb rho, emission;
-  Rgb radiosity;  // at this level (area mean of its leaves after pull)
-  Rgb gathered;   // sum over its links of F B this sweep (before reflection)
+  Rgb radiosity;      // at this level (area mean of its leaves after pull)
+  Incoming gathered;  // over its own links this sweep (before reflection)
   // Variation-driven refinement (HierarchicalOptions::variation_passes):
   // the oracle's thresholds are divided by this, the largest emphasis of
   // any leaf under the element (children inherit their parent's).
   float focus = 1;
+  // Under a top element that is enclosed (coverage.h): what its leaves
+  // gather is normalised to a total factor of 1 (normalised_light), and
+  // the oracle weighs a source against the radiosity the receiver already
+  // sees (Hierarchy::source_weight).
+  std::uint8_t enclosed = 0;
+  // From the last sweep: the factors of its own and its ancestors' links
+  // (and clusters'), their noise, and the mean radiosity they bring,
+  // gathered / factor. Before the first, the scene's mean emission: what a
+  // receiver sees in a uniformly emitting enclosure (the furnace), and
+  // next to nothing in a room lit by small lamps, where the first pass is
+  // then plain BF.
+  double total_factor = 0, factor_noise = 0;
+  Rgb incoming;
 };
 
 // Clusters (Smits, Arvo & Greenberg 1994; Sillion 1995): a bounding-volume
@@ -52,12 +106,13 @@ struct Cluster {
   std::int32_t first_child = -1;     // two sub-clusters; -1: its children are the elements
   std::int32_t second_child = -1;
   double brightest = 0;  // largest channel of any member's radiosity or emission
+  double darkest = 0;    // smallest channel of any member's (the larger of the two)
   double power = 0;      // sum of the members' areas times that channel
   std::int32_t parent = -1;
   bool planar = false;  // members in one plane, facing the same way
   Vec3 normal;          // of that plane, where planar
   double offset = 0;    // dot(normal, x) on that plane
-  Rgb gathered;         // as a receiver: sum over its links of F B this sweep
+  Incoming gathered;    // as a receiver: over its links this sweep
 };
 
 // Link ends: an element index, or a cluster index with this bit set.
@@ -193,7 +248,7 @@ class Hierarchy {
   // What the clusters gathered, reaching each top element through its
   // ancestors (parents come first: built depth first). Empty without
   // cluster receivers, where no cluster gathers.
-  std::vector<Rgb> cluster_light_of_top_elements() const;
+  std::vector<Incoming> cluster_light_of_top_elements() const;
 
   // Largest channel of what R reflects of S's radiosity per unit factor.
   static double reflected_max(const Element& R, const Element& S);
@@ -222,6 +277,12 @@ class Hierarchy {
   // are gathered per leaf with the leaf's own rays. Returns the number of
   // links evaluated at inner points.
   std::uint64_t final_gather();
+  // Its steps: each inner element's links at its three inner points (the
+  // number of links so evaluated), and one leaf's gather over its own and
+  // its ancestors' links (the rays it casts added to `rays`).
+  std::uint64_t corner_interpolants(std::vector<std::array<Incoming, 3>>& corner) const;
+  Incoming gather_leaf(std::uint32_t leaf, const std::vector<std::array<Incoming, 3>>& corner,
+                       const std::vector<Incoming>& top_down, std::uint64_t& rays) const;
 
   // The oracle's thresholds, and the smallest element's area, divided by
   // `factor` more for every link that reaches this leaf: those of the leaf
@@ -278,6 +339,10 @@ class Hierarchy {
   // F B of a link: the source element's radiosity, or a source cluster's
   // sampled members' (none where no sample saw the receiver: F = 0).
   Rgb transfer(const Link& l) const;
+  // transfer() with the F it applies and the variance of F's estimate:
+  // the binomial variance of the visibility between elements, the sample
+  // variance of a cluster's Monte Carlo estimate.
+  Incoming carried(const Link& l) const;
 
   // Lambert's formula (exact inner integral) averaged by quadrature over
   // the smaller of the two, and reciprocity A_R F_RS = A_S F_SR: a fixed
@@ -312,8 +377,27 @@ class Hierarchy {
   void subdivide(std::uint32_t e);
 
   // Push the gathered radiosity of the ancestors down, set leaves to
-  // E + gathered, pull area-weighted means up (HSA91, section 4).
-  Rgb push_pull(std::uint32_t e, Rgb down, double& change, double& power);
+  // E + gathered, pull area-weighted means up (HSA91, section 4). An
+  // enclosed leaf's light is normalised (normalised_light). `down`: what
+  // the ancestors' links gathered.
+  Rgb push_pull(std::uint32_t e, const Incoming& down, double& change, double& power);
+  // The light a leaf reflects: normalised where enclosed.
+  static Rgb leaf_light(const Element& leaf, const Incoming& in);
+
+  // The ambient step (solver.h) on the leaves after a sweep, from their
+  // change, then the parents' means again.
+  void ambient_step();
+
+  // What the oracle weighs a source by: its brightest channel, or for an
+  // enclosed receiver the largest of min(b, |b - H|) over the channels,
+  // with H the radiosity the receiver already sees. With each leaf's
+  // factors normalised, a link's error at a leaf is dF (B_S - c) for any
+  // constant c (the dF add up to 0), so a source as bright as its
+  // surroundings needs no refinement: the uniformly lit furnace keeps
+  // its top elements whatever rho (at rho = 0.999 BF refinement ran out of
+  // memory at 187 M links). For a cluster, over its members' range.
+  static double source_weight(const Element& R, const Element& S);
+  static double source_weight(const Element& R, double brightest, double darkest);
 
   // Each cluster's brightest member, for the BF bound of links from it.
   // Children come after their parent (built depth first): one backward pass.
@@ -329,6 +413,9 @@ class Hierarchy {
   HugeVector<Link> links_;
   HugeVector<Link> spare_links_;
   std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
+  // Per receiver, the sums of its links' factors and of their variance.
+  std::vector<double> receiver_factor_, receiver_noise_;
+  std::vector<Rgb> previous_;  // leaves' radiosity before a sweep
   std::size_t top_count_ = 0;
   double total_area_ = 0, emitted_ = 0;
   std::uint64_t rays_cast_ = 0;

@@ -1,5 +1,5 @@
-// Hierarchy: gathering over the links, push-pull between levels, and the
-// final per-leaf gather.
+// Hierarchy: gathering over the links, push-pull between levels, the
+// ambient step, and the final per-leaf gather.
 #include "radiosity/hierarchy.h"
 
 #include <algorithm>
@@ -8,42 +8,103 @@
 
 #include "parallel/threading.h"
 #include "radiosity/form_factor.h"
+#include "radiosity/solver.h"
 
 namespace rad::hierarchy_detail {
+
+Rgb normalised_light(const Incoming& in) {
+  // The mean radiosity the error is taken out at: of the noisy estimates
+  // by their variance, else of all sources.
+  const Rgb mean = in.noise > 0 ? in.noisy_light * (1 / in.noise) : in.light * (1 / in.factor);
+  Rgb out;
+  for (int c = 0; c < 3; ++c) out[c] = std::max(0.0, in.light[c] - (in.factor - 1) * mean[c]);
+  return out;
+}
+
+Rgb Hierarchy::leaf_light(const Element& leaf, const Incoming& in) {
+  return leaf.enclosed && normalisable(in) ? normalised_light(in) : in.light;
+}
 
 double Hierarchy::sweep() {
   // Receivers: the elements, then the (planar) clusters, grouped by
   // group_by_receiver.
   const std::vector<std::size_t>& start = receiver_start_;
   const std::size_t n = elements_.size();
+  // The factors and their noise are fixed between refinements
+  // (group_by_receiver); the noisy light only matters where normalised.
   parallel::for_each_index(n + clusters_.size(), 64, [&](std::size_t i) {
-    Rgb g;
-    for (std::size_t k = start[i]; k < start[i + 1]; ++k) g = g + transfer(links_[k]);
+    Incoming g{.factor = receiver_factor_[i], .noise = receiver_noise_[i]};
+    if (i >= n || elements_[i].enclosed) {
+      for (std::size_t k = start[i]; k < start[i + 1]; ++k) {
+        const Incoming c = carried(links_[k]);
+        g.light = g.light + c.light;
+        g.noisy_light = g.noisy_light + c.noisy_light;
+      }
+    } else {
+      for (std::size_t k = start[i]; k < start[i + 1]; ++k) g.light = g.light + transfer(links_[k]);
+    }
     if (i < n)
       elements_[i].gathered = g;
     else
       clusters_[i - n].gathered = g;
   });
-  const std::vector<Rgb> top_down = cluster_light_of_top_elements();
+  const std::vector<Incoming> top_down = cluster_light_of_top_elements();
+  previous_.resize(n);
+  for (std::size_t e = 0; e < n; ++e) previous_[e] = elements_[e].radiosity;
   double change = 0, power = 0;
   // In cluster order where there are clusters, so that the sums of change
   // and power are added in a fixed order either way.
   for (std::uint32_t k = 0; k < top_count_; ++k) {
     const std::uint32_t e = order_.empty() ? k : order_[k];
-    push_pull(e, top_down.empty() ? Rgb{} : top_down[e], change, power);
+    push_pull(e, top_down.empty() ? Incoming{} : top_down[e], change, power);
   }
+  ambient_step();
   update_brightest();
   return emitted_ > 0 ? change / std::max(power, emitted_) : 0;
 }
 
-std::vector<Rgb> Hierarchy::cluster_light_of_top_elements() const {
+void Hierarchy::ambient_step() {
+  // Per leaf: the change (the residual of the radiosity before the sweep),
+  // and what a radiosity of 1 everywhere would gather, K 1 = rho times
+  // the total factor (1 where normalised).
+  const std::vector<std::uint32_t> leaf = leaves();
+  std::vector<double> areas(leaf.size());
+  std::vector<Rgb> residual(leaf.size()), constant_residual(leaf.size()), gathered_one(leaf.size());
+  for (std::size_t k = 0; k < leaf.size(); ++k) {
+    const Element& L = elements_[leaf[k]];
+    const bool normalised =
+        L.enclosed && normalisable({.factor = L.total_factor, .noise = L.factor_noise});
+    const double total = normalised ? 1.0 : L.total_factor;
+    areas[k] = L.area;
+    for (int c = 0; c < 3; ++c) {
+      residual[k][c] = L.radiosity[c] - previous_[leaf[k]][c];
+      gathered_one[k][c] = L.rho[c] * total;
+      constant_residual[k][c] = 1 - gathered_one[k][c];
+    }
+  }
+  // The radiosity before the sweep moves by c, the swept one by c K 1.
+  const Rgb c = ambient_correction(areas, residual, constant_residual);
+  for (std::size_t k = 0; k < leaf.size(); ++k)
+    for (int ch = 0; ch < 3; ++ch) elements_[leaf[k]].radiosity[ch] += c[ch] * gathered_one[k][ch];
+  // Parents after their children (children are made after their parent).
+  for (std::size_t e = elements_.size(); e-- > 0;) {
+    Element& el = elements_[e];
+    if (el.first_child < 0) continue;
+    Rgb mean;
+    for (int q = 0; q < 4; ++q)
+      mean = mean + elements_[static_cast<std::size_t>(el.first_child + q)].radiosity * 0.25;
+    el.radiosity = mean;
+  }
+}
+
+std::vector<Incoming> Hierarchy::cluster_light_of_top_elements() const {
   if (!options_.cluster_receivers || clusters_.empty()) return {};
-  std::vector<Rgb> down(clusters_.size());
-  for (std::size_t c = 0; c < clusters_.size(); ++c)
-    down[c] =
-        clusters_[c].gathered +
-        (clusters_[c].parent >= 0 ? down[static_cast<std::size_t>(clusters_[c].parent)] : Rgb{});
-  std::vector<Rgb> top_down(top_count_);
+  std::vector<Incoming> down(clusters_.size());
+  for (std::size_t c = 0; c < clusters_.size(); ++c) {
+    down[c] = clusters_[c].gathered;
+    if (clusters_[c].parent >= 0) down[c] += down[static_cast<std::size_t>(clusters_[c].parent)];
+  }
+  std::vector<Incoming> top_down(top_count_);
   for (std::size_t c = 0; c < clusters_.size(); ++c)
     if (clusters_[c].first_child < 0)
       for (std::uint32_t k = clusters_[c].begin; k < clusters_[c].end; ++k)
@@ -74,89 +135,114 @@ std::array<double, 3> Hierarchy::inner_weights(const std::array<Vec3, 3>& t, Vec
   return {2 * l0 - 1.0 / 3, 2 * l1 - 1.0 / 3, 2 * l2 - 1.0 / 3};
 }
 
-std::uint64_t Hierarchy::final_gather() {
-  const std::vector<Rgb> top_down = cluster_light_of_top_elements();
+std::uint64_t Hierarchy::corner_interpolants(std::vector<std::array<Incoming, 3>>& corner) const {
   const std::size_t n = elements_.size();
   const std::vector<std::size_t>& start = receiver_start_;
-  std::vector<std::array<Rgb, 3>> corner(n);
+  corner.assign(n, {});
   std::vector<std::uint64_t> evaluated(n, 0);
   parallel::for_each_index(n, 16, [&](std::size_t e) {
     const Element& R = elements_[e];
     if (R.first_child < 0) return;
     const std::array<Vec3, 3> q = inner_points(R.triangle);
-    std::array<Rgb, 3> g{};
+    std::array<Incoming, 3>& g = corner[e];
     for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
       const Link& l = links_[i];
       if (partly_visible(l)) continue;  // gathered per leaf with its own rays
+      const Incoming whole = carried(l);
       if (is_cluster(l.source)) {
-        const Rgb t = transfer(l);
-        for (auto& gk : g) gk = gk + t;
+        for (auto& gk : g) gk += whole;
         continue;
       }
-      if (factor(l) <= 0) continue;  // hidden: transfers nothing
+      if (whole.factor <= 0) continue;  // hidden: transfers nothing
       const Element& S = elements_[l.source];
       std::array<double, 3> c;
       for (int k = 0; k < 3; ++k) c[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
       const double mean = (c[0] + c[1] + c[2]) / 3;
       ++evaluated[e];
-      for (int k = 0; k < 3; ++k) {
-        const double f = mean > 0 ? c[k] * factor(l) / mean : factor(l);
-        for (int ch = 0; ch < 3; ++ch) g[k][ch] += f * S.radiosity[ch];
-      }
+      // The interpolant's own uncertainty: about its spread over the
+      // element (that of a uniform variable over it, spread^2 / 12).
+      std::array<double, 3> f;
+      for (int k = 0; k < 3; ++k) f[k] = mean > 0 ? c[k] * whole.factor / mean : whole.factor;
+      const double spread = std::ranges::max(f) - std::ranges::min(f);
+      for (int k = 0; k < 3; ++k)
+        g[k].add(S.radiosity * f[k], f[k], whole.noise + spread * spread / 12);
     }
-    corner[e] = g;
   });
+  return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
+}
+
+Incoming Hierarchy::gather_leaf(std::uint32_t leaf,
+                                const std::vector<std::array<Incoming, 3>>& corner,
+                                const std::vector<Incoming>& top_down, std::uint64_t& rays) const {
+  const std::vector<std::size_t>& start = receiver_start_;
+  const Element& L = elements_[leaf];
+  Incoming g;
+  // Partly visible links of the leaf and its ancestors, with the leaf's
+  // own stratified rays: a link's few rays spread one visibility over its
+  // receiver (jagged, noisy penumbrae).
+  auto gather_partial = [&](std::uint32_t e, bool own) {
+    for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
+      const Link& l = links_[i];
+      if (!partly_visible(l)) {
+        if (own) g += carried(l);
+        continue;
+      }
+      const Element& S = elements_[l.source];
+      // The link's own unoccluded factor (its receiver's mean) decides,
+      // as the leaf's would cost a quadrature for every faint link.
+      if (!(l.form_factor * reflected_max(L, S) > kFinalGatherShare * L.radiosity.max())) {
+        g += carried(l);  // too faint for its noise to show
+        continue;
+      }
+      const double unoccluded = unoccluded_factor(L, S);
+      SampleStream rng(options_.seed ^ kFinalGatherStream, leaf, l.source + 1);
+      const double p = visible_rays(L, S, kFinalGatherRays, rng).fraction();
+      rays += kFinalGatherRays;
+      const double f = unoccluded * p;
+      g.add(S.radiosity * f, f, unoccluded * unoccluded * p * (1 - p) / kFinalGatherRays);
+    }
+  };
+  gather_partial(leaf, true);
+  std::uint32_t top = leaf;
+  for (std::int32_t e = L.parent; e >= 0; e = elements_[e].parent) {
+    top = static_cast<std::uint32_t>(e);
+    gather_partial(top, false);
+    const Element& A = elements_[top];
+    const std::array<double, 3> w = inner_weights(A.triangle, A.normal, L.centroid);
+    const auto& q = corner[top];
+    auto at = [&](auto field) {
+      return std::max(0.0, w[0] * field(q[0]) + w[1] * field(q[1]) + w[2] * field(q[2]));
+    };
+    Incoming here;
+    for (int ch = 0; ch < 3; ++ch) {
+      here.light[ch] = at([ch](const Incoming& c) { return c.light[ch]; });
+      here.noisy_light[ch] = at([ch](const Incoming& c) { return c.noisy_light[ch]; });
+    }
+    here.factor = at([](const Incoming& c) { return c.factor; });
+    here.noise = at([](const Incoming& c) { return c.noise; });
+    g += here;
+  }
+  if (!top_down.empty()) g += top_down[top];
+  return g;
+}
+
+std::uint64_t Hierarchy::final_gather() {
+  const std::vector<Incoming> top_down = cluster_light_of_top_elements();
+  std::vector<std::array<Incoming, 3>> corner;
+  const std::uint64_t evaluated = corner_interpolants(corner);
   const std::vector<std::uint32_t> leaf = leaves();
   std::vector<Rgb> radiosity(leaf.size());
   std::vector<std::uint64_t> leaf_rays(leaf.size(), 0);
   parallel::for_each_index(leaf.size(), 64, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
-    Rgb g;
-    std::uint64_t rays = 0;
-    // Partly visible links of the leaf and its ancestors, with the leaf's
-    // own stratified rays: a link's few rays spread one visibility over
-    // its receiver (jagged, noisy penumbrae).
-    auto gather_partial = [&](std::uint32_t e, bool own) {
-      for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
-        const Link& l = links_[i];
-        if (!partly_visible(l)) {
-          if (own) g = g + transfer(l);
-          continue;
-        }
-        const Element& S = elements_[l.source];
-        // The link's own unoccluded factor (its receiver's mean) decides,
-        // as the leaf's would cost a quadrature for every faint link.
-        if (!(l.form_factor * reflected_max(L, S) > kFinalGatherShare * L.radiosity.max())) {
-          g = g + transfer(l);  // too faint for its noise to show
-          continue;
-        }
-        const double unoccluded = unoccluded_factor(L, S);
-        SampleStream rng(options_.seed ^ kFinalGatherStream, leaf[k], l.source + 1);
-        const double f = unoccluded * visible_rays(L, S, kFinalGatherRays, rng).fraction();
-        rays += kFinalGatherRays;
-        for (int ch = 0; ch < 3; ++ch) g[ch] += f * S.radiosity[ch];
-      }
-    };
-    gather_partial(leaf[k], true);
-    std::uint32_t top = leaf[k];
-    for (std::int32_t e = L.parent; e >= 0; e = elements_[e].parent) {
-      top = static_cast<std::uint32_t>(e);
-      gather_partial(top, false);
-      const Element& A = elements_[top];
-      const std::array<double, 3> w = inner_weights(A.triangle, A.normal, L.centroid);
-      for (int ch = 0; ch < 3; ++ch)
-        g[ch] += std::max(
-            0.0, w[0] * corner[top][0][ch] + w[1] * corner[top][1][ch] + w[2] * corner[top][2][ch]);
-    }
-    if (!top_down.empty()) g = g + top_down[top];
-    for (int c = 0; c < 3; ++c) radiosity[k][c] = L.emission[c] + L.rho[c] * g[c];
-    leaf_rays[k] = rays;
+    const Rgb light = leaf_light(L, gather_leaf(leaf[k], corner, top_down, leaf_rays[k]));
+    for (int c = 0; c < 3; ++c) radiosity[k][c] = L.emission[c] + L.rho[c] * light[c];
   });
   for (std::size_t k = 0; k < leaf.size(); ++k) {
     elements_[leaf[k]].radiosity = radiosity[k];
     rays_cast_ += leaf_rays[k];
   }
-  return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
+  return evaluated;
 }
 
 std::vector<std::uint32_t> Hierarchy::leaves() const {
@@ -166,12 +252,17 @@ std::vector<std::uint32_t> Hierarchy::leaves() const {
   return out;
 }
 
-Rgb Hierarchy::push_pull(std::uint32_t e, Rgb down, double& change, double& power) {
+Rgb Hierarchy::push_pull(std::uint32_t e, const Incoming& down, double& change, double& power) {
   Element& el = elements_[e];
-  const Rgb here = down + el.gathered;
+  Incoming here = down;
+  here += el.gathered;
+  el.total_factor = here.factor;
+  el.factor_noise = here.noise;
+  el.incoming = here.factor > 0 ? here.light * (1 / here.factor) : Rgb{};
   Rgb up;
   if (el.first_child < 0) {
-    for (int c = 0; c < 3; ++c) up[c] = el.emission[c] + el.rho[c] * here[c];
+    const Rgb light = leaf_light(el, here);
+    for (int c = 0; c < 3; ++c) up[c] = el.emission[c] + el.rho[c] * light[c];
   } else {
     for (int c = 0; c < 4; ++c) {
       const Rgb child =

@@ -11,12 +11,16 @@
 
 #include "mesh/input_error.h"
 #include "parallel/threading.h"
+#include "radiosity/coverage.h"
 #include "radiosity/form_factor.h"
 
 namespace rad::hierarchy_detail {
 
 Hierarchy::Hierarchy(const PatchSet& top, const RayCaster& rays, const HierarchicalOptions& o)
     : rays_(rays), options_(o) {
+  const std::vector<std::uint8_t> enclosed = o.normalize_enclosed
+                                                 ? enclosed_patches(top, rays, {.seed = o.seed})
+                                                 : std::vector<std::uint8_t>(top.size(), 0);
   for (std::size_t i = 0; i < top.size(); ++i) {
     // A flat top element has no normal and divides by its zero area.
     const Vec3 n = top.normals[i];
@@ -30,11 +34,15 @@ Hierarchy::Hierarchy(const PatchSet& top, const RayCaster& rays, const Hierarchi
     e.rho = top.reflectance[i];
     e.emission = top.emission[i];
     e.radiosity = e.emission;
+    e.enclosed = enclosed[i];
     elements_.push_back(e);
     total_area_ += e.area;
     emitted_ += e.area * e.emission.max();
   }
   top_count_ = elements_.size();
+  Rgb mean_emission;
+  for (const Element& e : elements_) mean_emission = mean_emission + e.emission * e.area;
+  for (Element& e : elements_) e.incoming = mean_emission * (total_area_ > 0 ? 1 / total_area_ : 0);
 }
 
 void Hierarchy::link_top_level() {
@@ -171,6 +179,34 @@ void Hierarchy::group_by_receiver() {
   std::vector<std::size_t> next(receiver_start_.begin(), receiver_start_.end() - 1);
   for (const Link& l : links_) grouped[next[slot(l.receiver)]++] = l;
   links_.swap(grouped);
+  receiver_factor_.assign(receivers, 0.0);
+  receiver_noise_.assign(receivers, 0.0);
+  parallel::for_each_index(receivers, 64, [&](std::size_t i) {
+    for (std::size_t k = receiver_start_[i]; k < receiver_start_[i + 1]; ++k) {
+      const Incoming c = carried(links_[k]);
+      receiver_factor_[i] += c.factor;
+      receiver_noise_[i] += c.noise;
+    }
+  });
+}
+
+double Hierarchy::source_weight(const Element& R, double brightest, double darkest) {
+  if (!R.enclosed) return brightest;
+  // Over the channels and over the sources' range [darkest, brightest].
+  double w = 0;
+  for (int c = 0; c < 3; ++c)
+    w = std::max(w, std::max(brightest - R.incoming[c], R.incoming[c] - darkest));
+  return std::min(brightest, std::max(0.0, w));
+}
+
+double Hierarchy::source_weight(const Element& R, const Element& S) {
+  if (!R.enclosed) return brightness(S);
+  double w = 0;
+  for (int c = 0; c < 3; ++c) {
+    const double b = std::max(S.radiosity[c], S.emission[c]);
+    w = std::max(w, std::min(b, std::fabs(b - R.incoming[c])));
+  }
+  return w;
 }
 
 void Hierarchy::emphasize(std::uint32_t leaf, float factor) {
@@ -221,7 +257,7 @@ int Hierarchy::choose_split(Link& l) const {
   if (is_cluster(l.receiver) || is_cluster(l.source)) return choose_cluster_split(l);
   const Element& R = elements_[l.receiver];
   const Element& S = elements_[l.source];
-  const double source = brightness(S);
+  const double source = source_weight(R, S);
   const double unoccluded = R.area * l.form_factor * source;
   double transported = unoccluded * l.seen.fraction();
   bool partial = l.seen.partial();
@@ -269,7 +305,8 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   double brightest, power;
   if (source_cluster) {
     const Cluster& c = clusters_[l.source & ~kClusterBit];
-    brightest = c.brightest;
+    brightest = receiver_cluster ? c.brightest
+                                 : source_weight(elements_[l.receiver], c.brightest, c.darkest);
     power = c.power;
   } else {
     const Element& e = elements_[l.source];

@@ -185,6 +185,34 @@ Rgb Hierarchy::transfer(const Link& l) const {
   return t;
 }
 
+Incoming Hierarchy::carried(const Link& l) const {
+  Incoming in;
+  if (is_cluster(l.source)) {
+    if (l.samples == kNoSamples) return in;
+    // F = mean of n samples X_j (X = n w at a sample that saw the
+    // receiver, 0 elsewhere); its variance, sum_j (X_j - F)^2 / (n (n - 1)).
+    const MemberSamples& m = samples_[l.samples];
+    const double n = cluster_link_rays(is_cluster(l.receiver));
+    double f = 0;
+    for (int k = 0; k < m.count; ++k) f += m.weight[k];
+    double spread = (n - m.count) * f * f;
+    for (int k = 0; k < m.count; ++k) spread += (n * m.weight[k] - f) * (n * m.weight[k] - f);
+    in.add(transfer(l), f, n > 1 ? spread / (n * (n - 1)) : f * f);
+    return in;
+  }
+  const double f = factor(l);
+  double variance;
+  if (is_cluster(l.receiver)) {
+    variance = f * f / cluster_link_rays(true);  // sampled with the visibility
+  } else {
+    const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
+    const double p = v.fraction(), u = l.form_factor;
+    variance = v.rays > 0 ? u * u * p * (1 - p) / v.rays : 0.0;
+  }
+  in.add(elements_[l.source].radiosity * f, f, variance);
+  return in;
+}
+
 double Hierarchy::unoccluded_factor(const Element& R, const Element& S) {
   return S.area < R.area
              ? S.area / R.area * receiver_mean_form_factor(S.triangle, S.normal, R.triangle)
@@ -217,10 +245,12 @@ void Hierarchy::update_brightest() {
   for (std::size_t i = clusters_.size(); i-- > 0;) {
     Cluster& c = clusters_[i];
     c.brightest = c.power = 0;
+    c.darkest = INFINITY;
     if (c.first_child >= 0) {
       for (std::int32_t child : {c.first_child, c.second_child}) {
         const Cluster& sub = clusters_[static_cast<std::size_t>(child)];
         c.brightest = std::max(c.brightest, sub.brightest);
+        c.darkest = std::min(c.darkest, sub.darkest);
         c.power += sub.power;
       }
       continue;
@@ -229,6 +259,8 @@ void Hierarchy::update_brightest() {
       const Element& e = elements_[order_[k]];
       const double b = brightness(e);
       c.brightest = std::max(c.brightest, b);
+      for (int ch = 0; ch < 3; ++ch)
+        c.darkest = std::min(c.darkest, std::max(e.radiosity[ch], e.emission[ch]));
       c.power += e.area * b;
     }
   }
