@@ -4,5 +4,17 @@ add_library(radiosity STATIC
   hierarchy_transport.cpp hierarchy_gather.cpp leaf_mesh.cpp adaptive.cpp coverage.cpp)
 add_library(rad::radiosity ALIAS radiosity)
 target_include_directories(radiosity PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(radiosity PUBLIC rad::mesh rad::parallel
-  PRIVATE embree Eigen3::Eigen PkgConfig::OIIO)
+target_link_libraries(radiosity PUBLIC rad::mesh rad::parallel ${CMAKE_DL_LIBS}
+  PRIVATE embree Eigen3::Eigen)
+
+# OpenImageIO behind a module that image_io.cpp loads on demand (image_codec.h):
+# linked into the program, its ~250 libraries cost every run 0.4 s.
+add_library(radiosity_oiio MODULE image_codec_oiio.cpp)
+target_include_directories(radiosity_oiio PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(radiosity_oiio PRIVATE PkgConfig::OIIO)
+set_target_properties(radiosity_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin
+  CXX_VISIBILITY_PRESET hidden)
+target_compile_definitions(radiosity PRIVATE
+  RADIOSITY_CODEC_NAME="$<TARGET_FILE_NAME:radiosity_oiio>"
+  RADIOSITY_CODEC_DIR="${PROJECT_BINARY_DIR}/bin")
+add_dependencies(radiosity radiosity_oiio)

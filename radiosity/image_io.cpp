@@ -1,58 +1,98 @@
 #include "radiosity/image_io.h"
 
-#include <OpenImageIO/imageio.h>
+#include <dlfcn.h>
+#include <unistd.h>
 
-#include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
+#include <mutex>
+#include <stdexcept>
 
 #include "mesh/atomic_file.h"
 #include "mesh/display.h"
 #include "mesh/input_error.h"
+#include "radiosity/image_codec.h"
 
 namespace rad {
+
+namespace {
+
+struct Codec {
+  RadImageWriteFn write = nullptr;
+  RadImageReadFn read = nullptr;
+};
+
+// The module beside the running program, else where the build put it.
+std::vector<std::filesystem::path> codec_candidates() {
+  std::vector<std::filesystem::path> out;
+  std::array<char, 4096> self{};
+  const ssize_t n = readlink("/proc/self/exe", self.data(), self.size() - 1);
+  if (n > 0)
+    out.push_back(
+        std::filesystem::path(std::string(self.data(), static_cast<std::size_t>(n))).parent_path() /
+        RADIOSITY_CODEC_NAME);
+  out.push_back(std::filesystem::path(RADIOSITY_CODEC_DIR) / RADIOSITY_CODEC_NAME);
+  return out;
+}
+
+const Codec& codec() {
+  static Codec codec;
+  static std::string failure;
+  static std::once_flag once;
+  std::call_once(once, [] {
+    for (const auto& path : codec_candidates()) {
+      void* handle = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
+      if (!handle) {
+        if (failure.empty()) failure = dlerror();
+        continue;
+      }
+      codec.write = reinterpret_cast<RadImageWriteFn>(dlsym(handle, "rad_image_write"));
+      codec.read = reinterpret_cast<RadImageReadFn>(dlsym(handle, "rad_image_read"));
+      if (codec.write && codec.read) return;
+      failure = path.string() + ": not the image codec module";
+    }
+  });
+  if (!codec.write || !codec.read)
+    throw std::runtime_error(
+        "cannot load the OpenImageIO codec module (" RADIOSITY_CODEC_NAME "): " + failure);
+  return codec;
+}
+
+}  // namespace
 
 void write_image(const Image& image, const std::string& path, double exposure) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (ext != ".png" && ext != ".exr")
     throw InputError(path, "unknown image format '" + ext + "' (expected .png or .exr)");
+  const Codec& c = codec();
   mesh::AtomicFile file(path);
-  auto out = OIIO::ImageOutput::create(path);
-  if (!out) throw InputError(path, "OpenImageIO cannot write this format: " + OIIO::geterror());
+  std::vector<unsigned char> bytes;
   if (ext == ".png") {
-    OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-    std::vector<unsigned char> bytes(image.pixels.size());
+    bytes.resize(image.pixels.size());
     for (std::size_t i = 0; i < bytes.size(); ++i)
       bytes[i] = static_cast<unsigned char>(
           std::lround(255.0 * mesh::srgb_encode(image.pixels[i] * exposure)));
-    if (!out->open(file.temp_path(), spec) ||
-        !out->write_image(OIIO::TypeDesc::UINT8, bytes.data()) || !out->close())
-      throw InputError(path, "cannot write image: " + out->geterror());
-  } else {
-    OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::FLOAT);
-    spec.attribute("compression", "zip");
-    if (!out->open(file.temp_path(), spec) ||
-        !out->write_image(OIIO::TypeDesc::FLOAT, image.pixels.data()) || !out->close())
-      throw InputError(path, "cannot write image: " + out->geterror());
   }
+  std::array<char, 1024> error{};
+  if (c.write(file.temp_path().c_str(), path.c_str(), image.width, image.height,
+              bytes.empty() ? nullptr : bytes.data(), bytes.empty() ? image.pixels.data() : nullptr,
+              error.data(), error.size()) != 0)
+    throw InputError(path, error.data());
   file.commit();
 }
 
 Image read_image(const std::string& path) {
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) throw InputError(path, "cannot read image: " + OIIO::geterror());
-  const OIIO::ImageSpec& spec = in->spec();
+  const Codec& c = codec();
+  std::array<char, 1024> error{};
   Image image;
-  image.width = spec.width;
-  image.height = spec.height;
-  std::vector<float> all(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
-  in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data());
-  in->close();
-  image.pixels.resize(3 * static_cast<std::size_t>(spec.width) * spec.height);
-  for (std::size_t i = 0; i < static_cast<std::size_t>(spec.width) * spec.height; ++i)
-    for (int k = 0; k < 3; ++k)
-      image.pixels[3 * i + k] = all[i * spec.nchannels + std::min(k, spec.nchannels - 1)];
+  if (c.read(path.c_str(), &image.width, &image.height, nullptr, error.data(), error.size()) != 0)
+    throw InputError(path, error.data());
+  image.pixels.resize(3 * static_cast<std::size_t>(image.width) * image.height);
+  if (c.read(path.c_str(), &image.width, &image.height, image.pixels.data(), error.data(),
+             error.size()) != 0)
+    throw InputError(path, error.data());
   return image;
 }
 
