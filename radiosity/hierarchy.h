@@ -146,6 +146,7 @@ constexpr std::uint64_t kCarriedStream = 0x165667b1ULL;
 // Links that, unoccluded, add less than this share of a leaf's radiosity
 // keep their own visibility (the noise of their few rays is a fraction of it).
 constexpr double kFinalGatherShare = 0.01;
+constexpr double kNearLink = 1.5;
 // Variation passes divide a marked leaf's thresholds by 4 (about a level
 // of subdivision under BF refinement), down to a 1024th at most.
 constexpr float kEmphasis = 4, kMaxFocus = 1024;
@@ -254,6 +255,9 @@ class Hierarchy {
   static double reflected_max(const Element& R, const Element& S);
 
   static bool partly_visible(const Link& l);
+  // An element link from an inner element to a source within kNearLink
+  // times their radii: the final gather evaluates it per leaf.
+  bool near_link(const Link& l) const;
 
   // The final gather's sample points q_i = centroid + (corner_i - centroid)
   // / 2 (off the corners, which creases share with sources), and the

@@ -122,6 +122,15 @@ bool Hierarchy::partly_visible(const Link& l) {
   return !is_cluster(l.source) && l.seen.partial();
 }
 
+bool Hierarchy::near_link(const Link& l) const {
+  if (is_cluster_link(l)) return false;
+  const Element& R = elements_[l.receiver];
+  const Element& S = elements_[l.source];
+  const double reach = kNearLink * (radius_of(l.receiver) + radius_of(l.source));
+  const Vec3 d = S.centroid - R.centroid;
+  return R.first_child >= 0 && dot(d, d) < reach * reach;
+}
+
 std::array<Vec3, 3> Hierarchy::inner_points(const std::array<Vec3, 3>& t) {
   const Vec3 c = (t[0] + t[1] + t[2]) / 3.0;
   return {c + (t[0] - c) * 0.5, c + (t[1] - c) * 0.5, c + (t[2] - c) * 0.5};
@@ -147,7 +156,8 @@ std::uint64_t Hierarchy::corner_interpolants(std::vector<std::array<Incoming, 3>
     std::array<Incoming, 3>& g = corner[e];
     for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
       const Link& l = links_[i];
-      if (partly_visible(l)) continue;  // gathered per leaf with its own rays
+      // Gathered per leaf: with its own rays, or its own factor.
+      if (partly_visible(l) || near_link(l)) continue;
       const Incoming whole = carried(l);
       if (is_cluster(l.source)) {
         for (auto& gk : g) gk += whole;
@@ -184,7 +194,16 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf,
     for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
       const Link& l = links_[i];
       if (!partly_visible(l)) {
-        if (own) g += carried(l);
+        if (own) {
+          g += carried(l);
+        } else if (near_link(l)) {
+          // The factor of a near source over the leaf itself: next to a
+          // crease it bends too sharply for the ancestor's interpolant.
+          const Element& S = elements_[l.source];
+          const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
+          const double u = unoccluded_factor(L, S), p = v.fraction();
+          g.add(S.radiosity * (u * p), u * p, u * u * p * (1 - p) / std::max(1, int{v.rays}));
+        }
         continue;
       }
       const Element& S = elements_[l.source];

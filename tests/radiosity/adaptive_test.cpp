@@ -175,11 +175,12 @@ TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
     adaptive += refined.rms_error / seeds.size();
   }
   // The reference's own noise at 2,048 paths is about 0.7% RMS of the mean.
-  // Measured means: full rows 3.55% against 6.90%, re-meshed hierarchical
-  // 3.07% against 5.01%; the variation passes 3.22% against 3.80% (from
+  // Measured means: full rows 3.52% against 6.89%, re-meshed hierarchical
+  // 3.87% against 5.20%; the variation passes 3.21% against 3.54% (from
   // the solver's own uniform solve, which they keep within twice its
-  // leaves; every seed gains 13-19%).
-  const double gain = GetParam() == Mode::Hierarchical ? 0.9 : 0.75;
+  // leaves; every seed gains 7.5-12%; 3.22% against 3.80% before the
+  // links carried independent visibility, which improved the start).
+  const double gain = GetParam() == Mode::Hierarchical ? 0.93 : 0.75;
   EXPECT_LT(adaptive, gain * start) << adaptive << " against " << start;
 }
 
@@ -240,32 +241,21 @@ TEST(Adaptive, ClosedFurnaceIsEvenSoNothingIsRefined) {
     EXPECT_NEAR(s.mesh.radiosity({p})[0], 2.0, 0.01);
 }
 
-TEST(Adaptive, HierarchicalFurnaceHoldsThroughVariationPasses) {
-  // B = E / (1 - rho) = 2 everywhere. The uniform solve's leaves at the
-  // creases differ from their neighbours by up to 19% before the final
-  // gather (hierarchical_test's furnace), so a pass does run; refining
-  // their links must keep the bounds of the uniform solve.
+TEST(Adaptive, HierarchicalFurnaceNeedsNoVariationPass) {
+  // B = E / (1 - rho) = 2 everywhere, and the enclosed leaves' factors are
+  // normalised (coverage.h): the uniform solve is exact, no leaf differs
+  // from its neighbours, and no pass runs. (Before the normalisation the
+  // creases' leaves differed by up to 19% and a pass doubled the leaves.)
   const SceneSolution s =
       solve_scene(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
                   {.solve = {.solver = SolverKind::Hierarchical},
                    .hierarchical = {.epsilon = 1e-4, .min_area = 1e-5, .tolerance = 1e-8},
                    .adaptive = {.enabled = true, .variation = 0.02}});
-  ASSERT_GE(s.adaptive_passes.size(), 2u);
-  EXPECT_GT(s.adaptive_passes.front().marked, 0u);
-  EXPECT_GT(s.hierarchical.leaves, s.adaptive_passes.front().leaves);
-  double worst = 0, mean = 0, area = 0;
-  for (std::uint32_t p = 0; p < s.mesh.patch_count(); ++p) {
-    worst = std::max(worst, std::fabs(s.mesh.radiosity({p})[0] - 2.0) / 2.0);
-    mean += s.mesh.radiosity({p})[0] * s.mesh.area({p});
-    area += s.mesh.area({p});
-  }
-  mean /= area;
-  std::printf(
-      "[ measured ] furnace with variation passes: %zu -> %zu leaves, mean %.5f, worst "
-      "leaf error %.2e\n",
-      s.adaptive_passes.front().leaves, s.hierarchical.leaves, mean, worst);
-  EXPECT_NEAR(mean, 2.0, 0.005 * 2.0);
-  EXPECT_LT(worst, 0.15);
+  ASSERT_EQ(s.adaptive_passes.size(), 1u);
+  EXPECT_EQ(s.adaptive_passes.front().marked, 0u);
+  EXPECT_EQ(s.hierarchical.leaves, s.adaptive_passes.front().leaves);
+  for (std::uint32_t p = 0; p < s.mesh.patch_count(); ++p)
+    EXPECT_NEAR(s.mesh.radiosity({p})[0], 2.0, 1e-6 * 2.0);
 }
 
 TEST(Adaptive, PlanKeepsToTheBudgetWorstFirst) {

@@ -197,7 +197,8 @@ TEST(FormFactors, CoaxialDisks) {
 
 TEST(FormFactors, HemicubeIsCloseButAliases) {
   const FormFactorOptions hemicube{.method = FormFactorMethod::Hemicube,
-                                   .hemicube_resolution = 128};
+                                   .hemicube_resolution = 128,
+                                   .normalize_enclosed = false};
   const test::Solved cube =
       test::form_factors_of(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {}), 0.25, hemicube);
   double worst = 0;
@@ -231,8 +232,18 @@ TEST(FormFactors, ReciprocityWithinSamplingError) {
 }
 
 TEST(FormFactors, ClosedCubeRowsSumToOne) {
-  const test::Solved s = test::form_factors_of(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {}), 0.25);
+  // As estimated: within 1% (the far pairs' sampling noise).
+  const test::Solved s = test::form_factors_of(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {}), 0.25,
+                                               {.normalize_enclosed = false});
   for (std::size_t i = 0; i < s.patches.size(); ++i) EXPECT_NEAR(s.F.row_sum(i), 1.0, 0.01) << i;
+  EXPECT_EQ(s.stats.enclosed_rows, 0u);
+  // Every receiver enclosed (coverage.h), so normalised to 1 (to the
+  // float entries' rounding), and the deviation before is reported.
+  const test::Solved n = test::form_factors_of(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {}), 0.25);
+  EXPECT_EQ(n.stats.enclosed_rows, n.patches.size());
+  EXPECT_GT(n.stats.enclosed_deviation, 1e-5);
+  EXPECT_LT(n.stats.enclosed_deviation, 0.01);
+  for (std::size_t i = 0; i < n.patches.size(); ++i) EXPECT_NEAR(n.F.row_sum(i), 1.0, 1e-6) << i;
   // No patch sees itself or its own (coplanar) face.
   for (std::size_t i = 0; i < s.patches.size(); ++i)
     for (std::size_t e = s.F.row_start[i]; e < s.F.row_start[i + 1]; ++e)

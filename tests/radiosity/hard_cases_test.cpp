@@ -5,8 +5,11 @@
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <string>
 
 #include "mesh/cornell.h"
+#include "radiosity/coverage.h"
+#include "radiosity/ray_caster.h"
 #include "radiosity/scene_solver.h"
 #include "radiosity/solver.h"
 #include "support/test_scenes.h"
@@ -54,11 +57,120 @@ TEST_P(HighAlbedoFurnace, ConvergesToEOverOneMinusRho) {
 }
 INSTANTIATE_TEST_SUITE_P(Albedo, HighAlbedoFurnace, ::testing::Values(0.99, 0.999));
 
+// The furnace through the default pipeline (solve_scene with the default
+// options but the solver): every exported face and vertex within 0.1% of
+// E / (1 - rho). A row-sum error e becomes e / (1 - rho) in B, 1000 e at
+// rho = 0.999, so this holds only because enclosed receivers' factors are
+// normalised (coverage.h) and the iterations take the ambient step.
+struct FurnaceCase {
+  SolverKind solver;
+  double rho;
+};
+class DefaultFurnace : public ::testing::TestWithParam<FurnaceCase> {};
+
+void expect_uniform(const mesh::PatchMesh& m, double expected, double tolerance,
+                    const std::string& what) {
+  double worst_face = 0, worst_vertex = 0;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p)
+    for (int k = 0; k < 3; ++k)
+      worst_face = std::max(worst_face, std::fabs(m.radiosity({p})[k] / expected - 1));
+  for (std::uint32_t v = 0; v < m.vertex_count(); ++v)
+    for (int k = 0; k < 3; ++k)
+      worst_vertex = std::max(worst_vertex, std::fabs(m.vertex_radiosity({v})[k] / expected - 1));
+  std::printf("[ measured ] %s: %zu faces, worst face %.2e, worst vertex %.2e\n", what.c_str(),
+              m.patch_count(), worst_face, worst_vertex);
+  EXPECT_LT(worst_face, tolerance) << what;
+  EXPECT_LT(worst_vertex, tolerance) << what;
+}
+
+TEST_P(DefaultFurnace, EveryFaceAndVertexWithinATenthOfAPercent) {
+  const auto [solver, rho] = GetParam();
+  const SceneSolution s = solve_scene(test::closed_cube(1.0, {{rho, rho, rho}}, {{1, 1, 1}}),
+                                      {.solve = {.solver = solver}});
+  expect_uniform(s.mesh, 1 / (1 - rho), 1e-3, solver_name(solver) + " rho " + std::to_string(rho));
+  // A uniformly lit enclosure needs nothing below the top elements.
+  if (solver == SolverKind::Hierarchical) {
+    EXPECT_LE(s.hierarchical.leaves, 10000u);
+    EXPECT_EQ(s.hierarchical.leaves, s.hierarchical.top_elements);
+  }
+}
+INSTANTIATE_TEST_SUITE_P(Solvers, DefaultFurnace,
+                         ::testing::Values(FurnaceCase{SolverKind::Hierarchical, 0.9},
+                                           FurnaceCase{SolverKind::Hierarchical, 0.99},
+                                           FurnaceCase{SolverKind::Hierarchical, 0.999},
+                                           FurnaceCase{SolverKind::GaussSeidel, 0.9},
+                                           FurnaceCase{SolverKind::GaussSeidel, 0.99},
+                                           FurnaceCase{SolverKind::GaussSeidel, 0.999},
+                                           FurnaceCase{SolverKind::BlockGaussSeidel, 0.999},
+                                           FurnaceCase{SolverKind::Jacobi, 0.999},
+                                           FurnaceCase{SolverKind::Southwell, 0.999}));
+
+// A closed box with an occluder floating inside it (a closed block, all
+// of it emitting and reflecting alike): still B = E / (1 - rho) on every
+// face of both, shadows and all.
+TEST(HardCases, FurnaceWithAnInnerOccluder) {
+  const double rho = 0.9;
+  mesh::Scene scene = test::closed_cube(1.0, {{rho, rho, rho}}, {{1, 1, 1}});
+  test::add_block(scene, {0.3, 0.35, 0.2}, {0.6, 0.65, 0.55}, 0);
+  for (SolverKind solver : {SolverKind::Hierarchical, SolverKind::GaussSeidel}) {
+    const SceneSolution s = solve_scene(scene, {.solve = {.solver = solver}});
+    expect_uniform(s.mesh, 1 / (1 - rho), 1e-3, "occluder, " + solver_name(solver));
+  }
+}
+
+// An open scene's factors add up to the fraction of each receiver's
+// hemisphere that meets geometry, here estimated independently by 2,048
+// cosine rays per patch (coverage.h, on the solved mesh). The open box
+// (no top) emits E = 1 everywhere and reflects rho = 1e-3, so that
+// B = E + rho F_total (E + O(rho)) and F_total = (B - 1) / rho to 0.1%.
+// Its bottom's mean covered fraction is 1 - 0.19982 (parallel squares),
+// each side's 1 - 0.20004 (perpendicular squares).
+TEST(HardCases, OpenBoxFactorsAddUpToTheCoveredFraction) {
+  const double rho = 1e-3;
+  for (SolverKind solver : {SolverKind::Hierarchical, SolverKind::GaussSeidel}) {
+    const SceneSolution s = solve_scene(
+        test::open_box(1.0, {{rho, rho, rho}}, {{1, 1, 1}}),
+        {.solve = {.solver = solver, .tolerance = 1e-10}, .hierarchical = {.tolerance = 1e-10}});
+    const PatchSet patches = PatchSet::from_mesh(s.mesh);
+    const RayCaster rays(patches);
+    const int n = 2048;
+    const std::vector<Coverage> covered = coverage(patches, rays, {.rays = n, .seed = 99});
+    double worst = 0, sum_sq = 0, bottom = 0, bottom_area = 0, noise_sq = 0;
+    for (std::uint32_t p = 0; p < patches.size(); ++p) {
+      const double total = (s.mesh.radiosity({p})[0] - 1) / rho;
+      const double c = covered[p].covered_fraction();
+      // Binomial standard error (stratification only lowers it).
+      const double sigma = std::sqrt(std::max(c * (1 - c), 1.0 / n) / n);
+      // The rays' noise, and what the factors themselves may err by on
+      // one patch, 4% of F (the largest measured beyond 4 sigma: 2.1% at
+      // a leaf next to the bottom crease, 0.6% with full rows).
+      EXPECT_LT(std::fabs(total - c), 4 * sigma + 0.04) << solver_name(solver) << " patch " << p;
+      worst = std::max(worst, std::fabs(total - c) - 4 * sigma);
+      sum_sq += (total - c) * (total - c) * patches.areas[p];
+      noise_sq += sigma * sigma * patches.areas[p];
+      if (s.mesh.surface_names[patches.surface[p]] == "z0")
+        bottom += total * patches.areas[p], bottom_area += patches.areas[p];
+    }
+    double area = 0;
+    for (double a : patches.areas) area += a;
+    std::printf(
+        "[ measured ] open box, %s: %zu patches, total factor against covered fraction RMS %.2e "
+        "(rays' noise %.2e), worst %.3f beyond 4 sigma; bottom mean %.5f against %.5f\n",
+        solver_name(solver).c_str(), patches.size(), std::sqrt(sum_sq / area),
+        std::sqrt(noise_sq / area), worst, bottom / bottom_area, 1 - 0.19982);
+    // The factors' own RMS error (the rays' noise taken out) within 1%.
+    EXPECT_LT(sum_sq / area - noise_sq / area, 1e-4) << solver_name(solver);
+    EXPECT_NEAR(bottom / bottom_area, 1 - 0.19982, 2e-3) << solver_name(solver);
+  }
+}
+
 TEST(HardCases, SampledRowsNeverSendMoreThanEverything) {
-  // The default sampled method on the same closed cube: rows are noisy but
-  // never above 1, so even rho = 0.999 converges, to a finite answer.
+  // The default sampled method on the same closed cube, its rows as
+  // estimated (not normalised): noisy but never above 1, so even
+  // rho = 0.999 converges, to a finite answer.
   const test::Solved s =
-      test::form_factors_of(test::closed_cube(1.0, {{0.999, 0.999, 0.999}}, {{1, 1, 1}}), 0.34);
+      test::form_factors_of(test::closed_cube(1.0, {{0.999, 0.999, 0.999}}, {{1, 1, 1}}), 0.34,
+                            {.normalize_enclosed = false});
   for (std::size_t i = 0; i < s.patches.size(); ++i) EXPECT_LE(s.F.row_sum(i), 1.0 + 1e-6);
   const SolveResult r =
       solve_radiosity(s.F, s.patches.areas, s.patches.reflectance, s.patches.emission, {});

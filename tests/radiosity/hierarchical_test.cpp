@@ -18,16 +18,18 @@
 namespace rad {
 namespace {
 
-// The closed furnace: B = 2 everywhere. The BFA oracle bounds the power
+// The closed furnace: B = 2 everywhere. Here the factors as the links
+// estimate them, without the enclosed leaves' normalisation (which makes
+// the furnace exact: hard_cases_test): the BFA oracle bounds the power
 // error, so the area-weighted mean holds to 0.5%; a single leaf may err
 // more at the cube's creases (measured 8.5% and 11% with the final gather,
 // 25% and 33% without it).
-TEST(Hierarchical, ClosedFurnace) {
+TEST(Hierarchical, ClosedFurnaceWithTheLinksOwnFactors) {
   for (double eps : {1e-4, 1e-5}) {
     HierarchicalStats stats;
-    const mesh::PatchMesh m =
-        solve_hierarchical(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
-                           {.epsilon = eps, .min_area = 1e-5, .tolerance = 1e-8}, &stats);
+    const mesh::PatchMesh m = solve_hierarchical(
+        test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
+        {.epsilon = eps, .min_area = 1e-5, .normalize_enclosed = false, .tolerance = 1e-8}, &stats);
     double worst = 0, mean = 0, area = 0;
     for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
       worst = std::max(worst, std::fabs(m.radiosity({p})[0] - 2.0) / 2.0);
@@ -192,6 +194,7 @@ TEST(Hierarchical, ClusterReceiversKeepLinksPerLeafFalling) {
 
 // The same receivers keep the furnace and the full solve's surface means.
 TEST(Hierarchical, ClusterReceiversKeepTheFurnaceAndTheFullSolve) {
+  // The links' own factors, without the enclosed leaves' normalisation.
   HierarchicalStats stats;
   const mesh::PatchMesh furnace =
       solve_hierarchical(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
@@ -199,6 +202,7 @@ TEST(Hierarchical, ClusterReceiversKeepTheFurnaceAndTheFullSolve) {
                           .min_area = 2e-5,
                           .top_edge = 0.1,
                           .cluster_receivers = true,
+                          .normalize_enclosed = false,
                           .tolerance = 1e-8},
                          &stats);
   double mean = 0, area = 0;

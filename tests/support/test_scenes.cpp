@@ -68,6 +68,31 @@ mesh::Scene closed_cube(double a, Rgb reflectance, Rgb emission) {
   return s;
 }
 
+mesh::Scene open_box(double a, Rgb reflectance, Rgb emission) {
+  mesh::Scene s = closed_cube(a, reflectance, emission);
+  s.source = "open_box";
+  s.polygons.erase(s.polygons.begin() + 1);  // z1, the top
+  return s;
+}
+
+void add_block(mesh::Scene& s, Vec3 lo, Vec3 hi, std::uint32_t m, bool bottom,
+               const std::string& group) {
+  // Outward faces (counter-clockwise seen from outside).
+  add_polygon(s, {{lo.x, lo.y, hi.z}, {hi.x, lo.y, hi.z}, {hi.x, hi.y, hi.z}, {lo.x, hi.y, hi.z}},
+              m, group);
+  if (bottom)
+    add_polygon(s, {{lo.x, lo.y, lo.z}, {lo.x, hi.y, lo.z}, {hi.x, hi.y, lo.z}, {hi.x, lo.y, lo.z}},
+                m, group);
+  add_polygon(s, {{lo.x, lo.y, lo.z}, {hi.x, lo.y, lo.z}, {hi.x, lo.y, hi.z}, {lo.x, lo.y, hi.z}},
+              m, group);
+  add_polygon(s, {{lo.x, hi.y, lo.z}, {lo.x, hi.y, hi.z}, {hi.x, hi.y, hi.z}, {hi.x, hi.y, lo.z}},
+              m, group);
+  add_polygon(s, {{lo.x, lo.y, lo.z}, {lo.x, lo.y, hi.z}, {lo.x, hi.y, hi.z}, {lo.x, hi.y, lo.z}},
+              m, group);
+  add_polygon(s, {{hi.x, lo.y, lo.z}, {hi.x, hi.y, lo.z}, {hi.x, hi.y, hi.z}, {hi.x, lo.y, hi.z}},
+              m, group);
+}
+
 Solved form_factors_of(const mesh::Scene& scene, double max_edge, FormFactorOptions options) {
   Solved s;
   s.mesh = mesh::mesh_scene(scene, {.max_edge = max_edge});

@@ -26,6 +26,12 @@ mesh::Scene perpendicular_squares();
 // Closed cube of side `size`, each face a separate polygon facing inward,
 // all with the given reflectance and emission.
 mesh::Scene closed_cube(double size, Rgb reflectance, Rgb emission);
+// The same without its top face (z = size): an open box.
+mesh::Scene open_box(double size, Rgb reflectance, Rgb emission);
+// Adds the axis-aligned box [lo, hi] as six quads facing outward (a
+// block), with `material`; without its bottom face (z = lo.z) where asked.
+void add_block(mesh::Scene& scene, Vec3 lo, Vec3 hi, std::uint32_t material, bool bottom = true,
+               const std::string& group = "block");
 
 struct Solved {
   mesh::PatchMesh mesh;
