@@ -358,6 +358,25 @@ std::vector<std::array<Point2, 2>> usable_contacts(
   return taken;
 }
 
+// Whether [p, q] is a piece of one of the contact segments (its ends on
+// the segment: refinement splits constraints at midpoints, which stay on
+// them to rounding).
+bool on_contact(const Point2& p, const Point2& q,
+                const std::vector<std::array<Point2, 2>>& contacts) {
+  for (const auto& [a, b] : contacts) {
+    const double length = std::hypot(b.x() - a.x(), b.y() - a.y());
+    if (length <= 0) continue;
+    auto on = [&](const Point2& x) {
+      const double along =
+          ((x.x() - a.x()) * (b.x() - a.x()) + (x.y() - a.y()) * (b.y() - a.y())) / length;
+      return point_segment_distance(x, a, b) <= 1e-6 * length + 0.5 && along >= -0.5 &&
+             along <= length + 0.5;
+    };
+    if (on(p) && on(q)) return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 PatchMesh mesh_outlines(const Scene& scene) {
@@ -437,7 +456,9 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     // take the same contacts).
     const double spacing = static_cast<float>(
         (options.contact_spacing > 0 ? options.contact_spacing : max_edge / 8) / frame.unit);
-    for (const auto& [p, q] : usable_contacts(candidates, outlines, inside_surface, spacing)) {
+    const std::vector<std::array<Point2, 2>> taken =
+        usable_contacts(candidates, outlines, inside_surface, spacing);
+    for (const auto& [p, q] : taken) {
       cdt.insert_constraint(p, q);
       ++contact_edges;
     }
@@ -523,7 +544,16 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
       // give) has no normal: a patch of it would put NaN into the solve.
       const Vec3 pa = mesh.position(a), pb = mesh.position(b), pc = mesh.position(c);
       if (!(length(cross(pb - pa, pc - pa)) > 0)) continue;
-      const PatchId patch = mesh.add_patch(a, b, c, attributes);
+      // Edge a-b is CGAL's edge 2 (opposite vertex 2), b-c edge 0, c-a edge 1:
+      // the pieces of contact constraints are the patch's discontinuities.
+      std::uint8_t discontinuities = 0;
+      for (int k = 0; k < 3; ++k) {
+        const int edge = (k + 2) % 3;
+        if (f->is_constrained(edge) &&
+            on_contact(f->vertex(k)->point(), f->vertex((k + 1) % 3)->point(), taken))
+          discontinuities |= static_cast<std::uint8_t>(1 << k);
+      }
+      const PatchId patch = mesh.add_patch(a, b, c, attributes, discontinuities);
       const auto t = mesh.triangle(patch);
       min_angle = std::min(min_angle, triangle_min_angle_degrees(t[0], t[1], t[2]));
     }

@@ -3,6 +3,7 @@
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
 #include <algorithm>
+#include <map>
 
 namespace rad::mesh {
 
@@ -32,6 +33,7 @@ struct PatchMesh::Impl {
   OpenMesh::FPropHandleT<std::uint32_t> surface;
   OpenMesh::FPropHandleT<OpenMesh::Vec3d> reflectance, emission, radiosity, normal;
   OpenMesh::FPropHandleT<double> area;
+  OpenMesh::FPropHandleT<std::uint8_t> discontinuities;
   OpenMesh::VPropHandleT<OpenMesh::Vec3d> vertex_radiosity;
   std::uint32_t max_surface = 0;
   bool any_patch = false;
@@ -43,6 +45,7 @@ struct PatchMesh::Impl {
     mesh.add_property(radiosity, "f:radiosity");
     mesh.add_property(normal, "f:normal");
     mesh.add_property(area, "f:area");
+    mesh.add_property(discontinuities, "f:discontinuities");
     mesh.add_property(vertex_radiosity, "v:radiosity");
     mesh.property(surface).set_persistent(true);
     mesh.property(radiosity).set_persistent(true);
@@ -67,17 +70,25 @@ VertexId PatchMesh::add_vertex(Vec3 position) {
   return {static_cast<std::uint32_t>(v.idx())};
 }
 
-PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c,
-                             const PatchAttributes& attributes) {
+PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes,
+                             std::uint8_t discontinuities) {
   TriMesh& m = impl_->mesh;
   auto face = m.add_face(Impl::vh(a), Impl::vh(b), Impl::vh(c));
+  VertexId first = a;
   if (!face.is_valid()) {
     // Complex edge or vertex for the half-edge structure: keep the patch
     // with its own copies of the corners.
     const VertexId a2 = add_vertex(position(a)), b2 = add_vertex(position(b)),
                    c2 = add_vertex(position(c));
     face = m.add_face(Impl::vh(a2), Impl::vh(b2), Impl::vh(c2));
+    first = a2;
   }
+  // In corners() order, which OpenMesh may start at another corner.
+  const auto order = corners({static_cast<std::uint32_t>(face.idx())});
+  const int shift = order[0] == first ? 0 : (order[1] == first ? 1 : 2);
+  const std::uint8_t bits = discontinuities & 7;
+  m.property(impl_->discontinuities, face) =
+      static_cast<std::uint8_t>(((bits >> ((3 - shift) % 3)) | (bits << shift)) & 7);
   const auto t = triangle({static_cast<std::uint32_t>(face.idx())});
   const Vec3 n = cross(t[1] - t[0], t[2] - t[0]);
   m.property(impl_->surface, face) = attributes.surface;
@@ -147,6 +158,10 @@ void PatchMesh::set_vertex_radiosity(VertexId v, Rgb value) {
   impl_->mesh.property(impl_->vertex_radiosity, Impl::vh(v)) = rgb_to_om(value);
 }
 
+std::uint8_t PatchMesh::discontinuities(PatchId p) const {
+  return impl_->mesh.property(impl_->discontinuities, Impl::fh(p));
+}
+
 std::vector<PatchId> PatchMesh::patches_around(VertexId vertex) const {
   std::vector<PatchId> out;
   for (auto f : impl_->mesh.vf_range(Impl::vh(vertex)))
@@ -159,6 +174,66 @@ std::size_t PatchMesh::boundary_edge_count() const {
   for (auto e : impl_->mesh.edges())
     if (impl_->mesh.is_boundary(e)) ++count;
   return count;
+}
+
+PatchMesh split_at_discontinuities(const PatchMesh& in) {
+  const std::size_t patches = in.patch_count();
+  // Per patch corner, the group of patches it shares its vertex with.
+  std::vector<std::array<std::uint32_t, 3>> group(patches);
+  std::vector<std::uint32_t> parent;
+  auto find = [&](std::uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (std::uint32_t v = 0; v < in.vertex_count(); ++v) {
+    const std::vector<PatchId> ring = in.patches_around({v});
+    parent.resize(ring.size());
+    for (std::uint32_t k = 0; k < ring.size(); ++k) parent[k] = k;
+    // Two patches of the ring joined by an edge v-w that neither marks.
+    auto edge_flags = [&](PatchId p, VertexId w, bool& has, bool& cut) {
+      const auto c = in.corners(p);
+      const std::uint8_t bits = in.discontinuities(p);
+      for (int k = 0; k < 3; ++k) {
+        const VertexId a = c[k], b = c[(k + 1) % 3];
+        if ((a.index == v && b == w) || (b.index == v && a == w)) {
+          has = true;
+          cut = cut || ((bits >> k) & 1);
+        }
+      }
+    };
+    for (std::uint32_t i = 0; i < ring.size(); ++i)
+      for (VertexId w : in.corners(ring[i])) {
+        if (w.index == v) continue;
+        for (std::uint32_t j = i + 1; j < ring.size(); ++j) {
+          bool has_i = false, has_j = false, cut = false;
+          edge_flags(ring[i], w, has_i, cut);
+          edge_flags(ring[j], w, has_j, cut);
+          if (has_i && has_j && !cut) parent[find(i)] = find(j);
+        }
+      }
+    for (std::uint32_t k = 0; k < ring.size(); ++k) {
+      const auto c = in.corners(ring[k]);
+      for (int q = 0; q < 3; ++q)
+        if (c[q].index == v) group[ring[k].index][q] = find(k);
+    }
+  }
+  PatchMesh out;
+  out.surface_names = in.surface_names;
+  std::map<std::pair<std::uint32_t, std::uint32_t>, VertexId> copies;
+  for (std::uint32_t p = 0; p < patches; ++p) {
+    const auto c = in.corners({p});
+    std::array<VertexId, 3> v;
+    for (int q = 0; q < 3; ++q) {
+      auto [it, added] = copies.try_emplace({c[q].index, group[p][q]}, VertexId{});
+      if (added) it->second = out.add_vertex(in.position(c[q]));
+      v[q] = it->second;
+    }
+    const PatchId id =
+        out.add_patch(v[0], v[1], v[2], {in.surface({p}), in.reflectance({p}), in.emission({p})},
+                      in.discontinuities({p}));
+    out.set_radiosity(id, in.radiosity({p}));
+  }
+  return out;
 }
 
 }  // namespace rad::mesh

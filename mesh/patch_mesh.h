@@ -38,8 +38,10 @@ class PatchMesh {
   VertexId add_vertex(Vec3 position);
   // Counter-clockwise seen from the front. Where OpenMesh cannot add the face
   // to the manifold (a non-manifold configuration) the corners are
-  // duplicated, so no patch is ever lost.
-  PatchId add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes);
+  // duplicated, so no patch is ever lost. `discontinuities`: bit 0 for the
+  // edge a-b, 1 for b-c, 2 for c-a (see discontinuities()).
+  PatchId add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes,
+                    std::uint8_t discontinuities = 0);
 
   std::size_t patch_count() const;
   std::size_t vertex_count() const;
@@ -62,6 +64,12 @@ class PatchMesh {
   Rgb vertex_radiosity(VertexId vertex) const;
   void set_vertex_radiosity(VertexId vertex, Rgb value);
 
+  // The patch's edges where the radiosity jumps by construction (a contact
+  // edge: another surface touches this one there, lit on one side and
+  // hidden on the other): bit k for the edge from corners()[k] to
+  // corners()[k + 1]. Smooth shading must not average across them.
+  std::uint8_t discontinuities(PatchId patch) const;
+
   // Patches that use the vertex (one ring).
   std::vector<PatchId> patches_around(VertexId vertex) const;
   // Edges with a patch on one side only (the outline of each surface).
@@ -73,5 +81,13 @@ class PatchMesh {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The same patches (same ids, attributes and radiosity), with each vertex
+// on a discontinuity edge split into one per side: the patches around a
+// vertex are grouped by the edges at the vertex that are not
+// discontinuities, and each group gets its own copy. (A contact edge's
+// end inside a surface cuts the ring once and stays one vertex.) Vertex
+// radiosity is left unset.
+PatchMesh split_at_discontinuities(const PatchMesh& mesh);
 
 }  // namespace rad::mesh

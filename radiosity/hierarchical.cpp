@@ -78,7 +78,8 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     out.reserve(ids.size());
     for (std::uint32_t id : ids) {
       const auto& e = h.elements()[id];
-      out.push_back({e.triangle, e.centroid, e.surface, e.rho, e.emission, e.radiosity});
+      out.push_back(
+          {e.triangle, e.centroid, e.surface, e.rho, e.emission, e.radiosity, e.discontinuities});
     }
     return out;
   };

@@ -80,6 +80,9 @@ struct Element {
   // the oracle weighs a source against the radiosity the receiver already
   // sees (Hierarchy::source_weight).
   std::uint8_t enclosed = 0;
+  // Which of its edges lie on the top element's discontinuities (bit k:
+  // triangle[k] to triangle[k + 1]; PatchMesh::discontinuities).
+  std::uint8_t discontinuities = 0;
   // From the last sweep: the factors of its own and its ancestors' links
   // (and clusters'), their noise, and the mean radiosity they bring,
   // gathered / factor. Before the first, the scene's mean emission: what a

@@ -35,6 +35,7 @@ Hierarchy::Hierarchy(const PatchSet& top, const RayCaster& rays, const Hierarchi
     e.emission = top.emission[i];
     e.radiosity = e.emission;
     e.enclosed = enclosed[i];
+    e.discontinuities = top.discontinuities[i];
     elements_.push_back(e);
     total_area_ += e.area;
     emitted_ += e.area * e.emission.max();
@@ -349,10 +350,19 @@ void Hierarchy::subdivide(std::uint32_t e) {
   const Vec3 m01 = (t[0] + t[1]) * 0.5, m12 = (t[1] + t[2]) * 0.5, m20 = (t[2] + t[0]) * 0.5;
   const std::array<std::array<Vec3, 3>, 4> children = {
       {{t[0], m01, m20}, {m01, t[1], m12}, {m20, m12, t[2]}, {m12, m20, m01}}};
+  // The children's edges on the parent's edges: t0-m01 and m20-t0 of the
+  // first, m01-t1 and t1-m12 of the second, m12-t2 and t2-m20 of the
+  // third; the middle child's are all inside.
+  const std::uint8_t d = parent.discontinuities;
+  const std::array<std::uint8_t, 4> child_discontinuities = {static_cast<std::uint8_t>(d & 5),
+                                                             static_cast<std::uint8_t>(d & 3),
+                                                             static_cast<std::uint8_t>(d & 6), 0};
   elements_[e].first_child = static_cast<std::int32_t>(elements_.size());
-  for (const auto& tri : children) {
+  for (std::size_t k = 0; k < children.size(); ++k) {
+    const auto& tri = children[k];
     Element c = parent;
     c.triangle = tri;
+    c.discontinuities = child_discontinuities[k];
     c.centroid = (tri[0] + tri[1] + tri[2]) / 3.0;
     c.area = parent.area / 4;
     c.parent = static_cast<std::int32_t>(e);

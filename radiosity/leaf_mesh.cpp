@@ -44,27 +44,30 @@ mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origi
   for (std::uint32_t index = 0; index < leaves.size(); ++index) {
     const Leaf& e = leaves[index];
     const mesh::PatchAttributes attributes{e.surface, e.rho, e.emission};
+    // The outline's points, and for each the leaf edge that starts there.
     std::vector<Vec3> outline;
+    std::vector<int> on_edge;
     for (int k = 0; k < 3; ++k) {
       outline.push_back(e.triangle[k]);
       edge_points(e.surface, e.triangle[k], e.triangle[(k + 1) % 3], outline);
+      on_edge.resize(outline.size(), k);
     }
     // Corners that share a vertex key (a sliver thinner than the grid)
     // make no patch: OpenMesh refuses a face with a repeated vertex.
-    auto add = [&](mesh::VertexId a, mesh::VertexId b, mesh::VertexId c) {
+    auto add = [&](mesh::VertexId a, mesh::VertexId b, mesh::VertexId c, std::uint8_t marks) {
       if (a == b || b == c || c == a) return;
-      out.set_radiosity(out.add_patch(a, b, c, attributes), e.radiosity);
+      out.set_radiosity(out.add_patch(a, b, c, attributes, marks), e.radiosity);
       if (leaf_of_patch) leaf_of_patch->push_back(index);
     };
     if (outline.size() == 3) {
       add(vertex_of(e.surface, e.triangle[0]), vertex_of(e.surface, e.triangle[1]),
-          vertex_of(e.surface, e.triangle[2]));
+          vertex_of(e.surface, e.triangle[2]), e.discontinuities);
       continue;
     }
     const mesh::VertexId center = vertex_of(e.surface, e.centroid);
     for (std::size_t k = 0; k < outline.size(); ++k)
       add(vertex_of(e.surface, outline[k]), vertex_of(e.surface, outline[(k + 1) % outline.size()]),
-          center);
+          center, static_cast<std::uint8_t>((e.discontinuities >> on_edge[k]) & 1));
   }
   return out;
 }

@@ -20,11 +20,13 @@ struct Leaf {
   Vec3 centroid;
   std::uint32_t surface = 0;
   Rgb rho, emission, radiosity;
+  std::uint8_t discontinuities = 0;  // bit k: edge triangle[k] to triangle[k + 1]
 };
 
 // Vertices shared within a surface where they coincide (to 1e-9 of
 // `scale`). `leaf_of_patch` (if given): per patch, the index of its leaf.
-// Vertex radiosity is left unset (average_vertex_radiosity).
+// The leaves' discontinuities mark the patches' edges on them (a fan's
+// spokes are inside its leaf). Vertex radiosity is left unset.
 mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch = nullptr);

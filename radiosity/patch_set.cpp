@@ -21,6 +21,7 @@ PatchSet PatchSet::from_mesh(const mesh::PatchMesh& mesh) {
   set.reflectance.resize(n);
   set.emission.resize(n);
   set.surface.resize(n);
+  set.discontinuities.resize(n);
   for (std::uint32_t i = 0; i < n; ++i) {
     const mesh::PatchId p{i};
     auto t = mesh.triangle(p);
@@ -32,6 +33,7 @@ PatchSet PatchSet::from_mesh(const mesh::PatchMesh& mesh) {
     set.reflectance[i] = mesh.reflectance(p);
     set.emission[i] = mesh.emission(p);
     set.surface[i] = mesh.surface(p);
+    set.discontinuities[i] = mesh.discontinuities(p);
   }
   return set;
 }

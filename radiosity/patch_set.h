@@ -20,6 +20,7 @@ struct PatchSet {
   std::vector<double> areas;
   std::vector<Rgb> reflectance, emission;
   std::vector<std::uint32_t> surface;
+  std::vector<std::uint8_t> discontinuities;  // PatchMesh::discontinuities
 
   std::size_t size() const { return areas.size(); }
   static PatchSet from_mesh(const mesh::PatchMesh& mesh);

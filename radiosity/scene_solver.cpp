@@ -216,10 +216,8 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
   return solution;
 }
 
-}  // namespace
-
-SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& options,
-                          const ProgressFn& progress) {
+SceneSolution solve_unshaded(const mesh::Scene& scene, const SceneSolveOptions& options,
+                             const ProgressFn& progress) {
   SceneSolution solution;
   Stopwatch clock;
   if (options.adaptive.enabled) return solve_adaptive(scene, options, progress);
@@ -230,6 +228,23 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
   if (progress) progress("mesh", 1.0);
   solution.stage_seconds["mesh"] = clock.seconds();
   solve_full_rows(solution, options, progress);
+  return solution;
+}
+
+}  // namespace
+
+SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& options,
+                          const ProgressFn& progress) {
+  SceneSolution solution = solve_unshaded(scene, options, progress);
+  // What a user sees: smooth shading that stops at the contact edges.
+  // The passes above plan on the unsplit meshes, where a jump across a
+  // contact edge still marks the patches next to it (the remesh loop's
+  // error against the Cornell reference rose from 3.87% to 4.0-4.3% on
+  // two seeds with the split ones).
+  Stopwatch clock;
+  solution.mesh = mesh::split_at_discontinuities(solution.mesh);
+  average_vertex_radiosity(solution.mesh);
+  solution.stage_seconds["solve"] += clock.seconds();
   return solution;
 }
 

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -101,6 +102,88 @@ TEST(Mesher, FloorIsMeshedAlongTheBlocksFootprints) {
   EXPECT_EQ(without.contact_edges, 0u);
   // The surfaces keep their area: the footprints are constraints, not holes.
   EXPECT_NEAR(total_area(meshed), total_area(plain), 1e-6 * total_area(plain));
+}
+
+// The footprints' and the lamp's outline pieces are the patches' marked
+// discontinuities, and nothing else is: every marked edge lies on a
+// footprint (floor) or the lamp's outline (ceiling), and the marked floor
+// edges add up to the footprints' perimeter (the blocks' bottom edges
+// fall wholly inside the floor).
+TEST(Mesher, ContactEdgesAreMarkedAsDiscontinuities) {
+  const Scene scene = cornell_box();
+  MeshStats stats;
+  const PatchMesh m = mesh_scene(scene, {.max_edge = 40}, &stats);
+  std::vector<std::array<Vec3, 2>> outline;  // footprints (y = 0) and the lamp (y = 548.7)
+  double footprint_length = 0;
+  for (const Polygon& p : scene.polygons) {
+    const bool block = p.group.find("block") != std::string::npos, lamp = p.group == "light";
+    for (std::size_t k = 0; k < p.vertices.size() && (block || lamp); ++k) {
+      const Vec3 a = p.vertices[k], b = p.vertices[(k + 1) % p.vertices.size()];
+      if (lamp || (a.y == 0 && b.y == 0)) outline.push_back({a, b});
+      if (block && a.y == 0 && b.y == 0) footprint_length += length(b - a);
+    }
+  }
+  auto on_outline = [&](Vec3 x) {
+    for (const auto& [a, b] : outline) {
+      const Vec3 d = b - a;
+      const double t = std::clamp(dot(x - a, d) / dot(d, d), 0.0, 1.0);
+      const Vec3 q = a + d * t;
+      if (std::hypot(x.x - q.x, x.z - q.z) < 1e-6) return true;
+    }
+    return false;
+  };
+  double marked_floor = 0;
+  std::size_t marked = 0;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const auto c = m.corners({p});
+    for (int k = 0; k < 3; ++k) {
+      if (!((m.discontinuities({p}) >> k) & 1)) continue;
+      ++marked;
+      const Vec3 a = m.position(c[k]), b = m.position(c[(k + 1) % 3]);
+      EXPECT_TRUE(on_outline(a) && on_outline(b) && on_outline((a + b) * 0.5));
+      if (m.surface_names[m.surface({p})] == "floor") marked_floor += length(b - a);
+    }
+  }
+  EXPECT_GT(marked, 0u);
+  // Each contact piece is marked by the patch on either side.
+  EXPECT_NEAR(marked_floor, 2 * footprint_length, 1e-6 * footprint_length);
+}
+
+// A square of four triangles around its centre, one spoke (centre to a
+// corner) marked: the corner, on the square's outline, gets one vertex per
+// side; the centre, whose ring one cut cannot divide, stays one.
+TEST(Mesher, SplitAtDiscontinuitiesKeepsTheRingsACutDoesNotDivide) {
+  PatchMesh m;
+  const VertexId a = m.add_vertex({0, 0, 0}), b = m.add_vertex({1, 0, 0}),
+                 c = m.add_vertex({1, 1, 0}), d = m.add_vertex({0, 1, 0}),
+                 o = m.add_vertex({0.5, 0.5, 0});
+  const PatchAttributes attributes{0, {{0.5, 0.5, 0.5}}, {}};
+  m.add_patch(a, b, o, attributes, 0b100);  // edge o-a marked
+  m.add_patch(b, c, o, attributes);
+  m.add_patch(c, d, o, attributes);
+  m.add_patch(d, a, o, attributes, 0b010);  // edge a-o marked
+  for (std::uint32_t p = 0; p < 4; ++p) m.set_radiosity({p}, {{1.0 + p, 0, 0}});
+  const PatchMesh split = split_at_discontinuities(m);
+  EXPECT_EQ(split.patch_count(), 4u);
+  EXPECT_EQ(split.vertex_count(), 6u);  // a twice
+  for (std::uint32_t p = 0; p < 4; ++p) {
+    EXPECT_EQ(split.radiosity({p})[0], 1.0 + p);
+    EXPECT_EQ(split.discontinuities({p}), m.discontinuities({p}));
+  }
+  // The two patches on either side of the cut no longer share a.
+  const auto first = split.corners({0}), last = split.corners({3});
+  std::set<std::uint32_t> shared;
+  for (VertexId v : first)
+    for (VertexId w : last)
+      if (v == w) shared.insert(v.index);
+  EXPECT_EQ(shared.size(), 1u);  // only the centre
+  // Marking all four spokes divides the centre too: four copies of it.
+  PatchMesh star;
+  for (int k = 0; k < 5; ++k) star.add_vertex(m.position({static_cast<std::uint32_t>(k)}));
+  for (int k = 0; k < 4; ++k)
+    star.add_patch({static_cast<std::uint32_t>(k)}, {static_cast<std::uint32_t>((k + 1) % 4)}, {4},
+                   attributes, 0b110);
+  EXPECT_EQ(split_at_discontinuities(star).vertex_count(), 4u * 2 + 4u);
 }
 
 // Boxes standing on a floor whose footprints cross each other and the

@@ -164,6 +164,40 @@ TEST(HardCases, OpenBoxFactorsAddUpToTheCoveredFraction) {
   }
 }
 
+// A block standing on the furnace's floor (no bottom face): the floor
+// under it sees only the block's back faces and keeps B = E; everywhere
+// else B = E / (1 - rho). Smooth shading must keep both sides of the
+// footprint's outline apart: every vertex of a patch has its patch's
+// value (vertices averaged across the outline would come out near 5.5).
+TEST(HardCases, FurnaceWithABlockStandingOnItsFloor) {
+  const double rho = 0.9;
+  mesh::Scene scene = test::closed_cube(1.0, {{rho, rho, rho}}, {{1, 1, 1}});
+  test::add_block(scene, {0.3, 0.35, 0.0}, {0.6, 0.65, 0.4}, 0, false);
+  for (SolverKind solver : {SolverKind::Hierarchical, SolverKind::GaussSeidel}) {
+    const SceneSolution s = solve_scene(scene, {.solve = {.solver = solver}});
+    const mesh::PatchMesh& m = s.mesh;
+    double worst_face = 0, worst_vertex = 0;
+    std::size_t under = 0;
+    for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+      const Vec3 c = m.centroid({p});
+      const bool footprint = m.surface_names[m.surface({p})] == "z0" && c.x > 0.3 && c.x < 0.6 &&
+                             c.y > 0.35 && c.y < 0.65;
+      const double expected = footprint ? 1.0 : 1 / (1 - rho);
+      under += footprint ? 1 : 0;
+      worst_face = std::max(worst_face, std::fabs(m.radiosity({p})[0] / expected - 1));
+      for (mesh::VertexId v : m.corners({p}))
+        worst_vertex = std::max(worst_vertex, std::fabs(m.vertex_radiosity(v)[0] / expected - 1));
+    }
+    std::printf(
+        "[ measured ] block on the floor, %s: %zu patches under it, worst face %.2e, "
+        "worst vertex %.2e\n",
+        solver_name(solver).c_str(), under, worst_face, worst_vertex);
+    EXPECT_GT(under, 0u);
+    EXPECT_LT(worst_face, 1e-3) << solver_name(solver);
+    EXPECT_LT(worst_vertex, 1e-3) << solver_name(solver);
+  }
+}
+
 TEST(HardCases, SampledRowsNeverSendMoreThanEverything) {
   // The default sampled method on the same closed cube, its rows as
   // estimated (not normalised): noisy but never above 1, so even
