@@ -424,8 +424,11 @@ int run_bench(const BenchArgs& args) {
   double noise = 0, local_noise = 0;
   const auto reference = cached_reference(scene, args, points, noise, local_noise);
   std::vector<BenchResult> results;
-  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9} {:>9} {:>9}\n", "method", "label",
-             "patches", "links", "rays", "time s", "rms err", "max err", "median", "local");
+  // Errors of the smooth shading (what the PLY and the image show), then
+  // of the patch values.
+  fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9}\n", "method",
+             "label", "patches", "links", "rays", "time s", "rms err", "max err", "local",
+             "flat rms", "flat loc");
   for (const BenchCase& c :
        default_sweep(scene, {.quick = args.quick, .adaptive_epsilon = args.adaptive_epsilon})) {
     if (!args.methods.empty() &&
@@ -440,9 +443,10 @@ int run_bench(const BenchArgs& args) {
       continue;
     }
     const BenchResult& r = results.back();
-    fmt::print("{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.4f}\n",
-               r.method, r.label, r.patches, r.links, r.rays, r.seconds, r.rms_error, r.max_error,
-               r.median_error, r.rms_local_error);
+    fmt::print(
+        "{:<28} {:>9} {:>8} {:>11} {:>10} {:>8.2f} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.4f}\n",
+        r.method, r.label, r.patches, r.links, r.rays, r.seconds, r.smooth.rms, r.smooth.max,
+        r.smooth.rms_local, r.flat.rms, r.flat.rms_local);
   }
   write_results_csv(results, args.out + "/results.csv");
   write_points_csv(points, reference, results, args.out + "/points.csv");

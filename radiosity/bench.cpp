@@ -153,51 +153,87 @@ double local_error_scale(double mean, double reference) {
   return std::max(mean, reference);
 }
 
-void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,
-                   const std::vector<ReferenceEstimate>& reference, BenchResult& result) {
-  // Errors are relative to the mean reference radiosity over the points, so
-  // that dark points (blocked corners) do not dominate with huge ratios.
+namespace {
+
+// The smooth radiosity's luminance at x on a patch: the vertices' values
+// by x's barycentrics (clamped into the triangle).
+double smooth_luminance(const mesh::PatchMesh& m, mesh::PatchId patch, Vec3 x) {
+  const auto t = m.triangle(patch);
+  const auto c = m.corners(patch);
+  const Vec3 n = cross(t[1] - t[0], t[2] - t[0]);
+  const double twice = dot(n, n);
+  std::array<double, 3> w;
+  for (int k = 0; k < 3; ++k)
+    w[k] = twice > 0
+               ? std::max(0.0, dot(cross(t[(k + 2) % 3] - t[(k + 1) % 3], x - t[(k + 1) % 3]), n) /
+                                   twice)
+               : 1.0 / 3;
+  const double sum = w[0] + w[1] + w[2];
+  double value = 0;
+  for (int k = 0; k < 3; ++k)
+    value += (sum > 0 ? w[k] / sum : 1.0 / 3) * m.vertex_radiosity(c[k]).luminance();
+  return value;
+}
+
+// The errors of per-point values against the reference (NaN: no patch).
+PointErrors point_errors(std::vector<double> values, const std::vector<std::string>& surfaces,
+                         const std::vector<ReferenceEstimate>& reference) {
+  // Relative to the mean reference radiosity over the points, so that dark
+  // points (blocked corners) do not dominate with huge ratios.
   double mean = 0;
   for (const auto& r : reference) mean += r.radiosity.luminance() / reference.size();
-  double sum_sq = 0, worst = 0, local_sq = 0;
-  std::vector<double> errors;
-  std::map<std::string, std::pair<double, int>> surfaces;
-  const std::vector<std::int64_t> found = patches_at(solved, points);
-  result.point_surfaces.assign(points.size(), "");
-  result.point_values.assign(points.size(), std::nan(""));
-  for (std::size_t k = 0; k < points.size(); ++k) {
-    if (found[k] < 0) continue;
-    const mesh::PatchId patch{static_cast<std::uint32_t>(found[k])};
-    const std::string& surface = solved.surface_names[solved.surface(patch)];
-    const double value = solved.radiosity(patch).luminance();
-    result.point_surfaces[k] = surface;
-    result.point_values[k] = value;
-    const double difference = std::fabs(value - reference[k].radiosity.luminance());
+  PointErrors e;
+  double sum_sq = 0, local_sq = 0;
+  std::vector<double> differences;
+  std::map<std::string, std::pair<double, int>> by_surface;
+  for (std::size_t k = 0; k < values.size(); ++k) {
+    if (std::isnan(values[k])) continue;
+    const double truth = reference[k].radiosity.luminance();
+    const double difference = std::fabs(values[k] - truth);
     const double error = difference / mean;
-    const double local = difference / local_error_scale(mean, reference[k].radiosity.luminance());
+    const double local = difference / local_error_scale(mean, truth);
     sum_sq += error * error;
     local_sq += local * local;
-    worst = std::max(worst, error);
-    errors.push_back(difference);
-    auto& s = surfaces[surface];
+    e.max = std::max(e.max, error);
+    differences.push_back(difference);
+    auto& s = by_surface[surfaces[k]];
     s.first += error * error;
     ++s.second;
   }
-  result.rms_error = points.empty() ? 0 : std::sqrt(sum_sq / points.size());
-  result.max_error = worst;
-  result.rms_local_error = points.empty() ? 0 : std::sqrt(local_sq / points.size());
+  const double n = static_cast<double>(values.size());
+  e.rms = values.empty() ? 0 : std::sqrt(sum_sq / n);
+  e.rms_local = values.empty() ? 0 : std::sqrt(local_sq / n);
   // The median absolute error over the median reference luminance.
   auto median = [](std::vector<double> v) {
     if (v.empty()) return 0.0;
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     return v[v.size() / 2];
   };
-  std::vector<double> values;
-  for (const auto& r : reference) values.push_back(r.radiosity.luminance());
-  const double typical = median(values);
-  result.median_error = typical > 0 ? median(errors) / typical : 0.0;
-  for (const auto& [name, s] : surfaces)
-    result.surface_rms_error[name] = std::sqrt(s.first / s.second);
+  std::vector<double> truths;
+  for (const auto& r : reference) truths.push_back(r.radiosity.luminance());
+  const double typical = median(truths);
+  e.median = typical > 0 ? median(differences) / typical : 0.0;
+  for (const auto& [name, s] : by_surface) e.surface_rms[name] = std::sqrt(s.first / s.second);
+  e.values = std::move(values);
+  return e;
+}
+
+}  // namespace
+
+void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,
+                   const std::vector<ReferenceEstimate>& reference, BenchResult& result) {
+  const std::vector<std::int64_t> found = patches_at(solved, points);
+  std::vector<double> flat(points.size(), std::nan("")), smooth(points.size(), std::nan(""));
+  result.point_surfaces.assign(points.size(), "");
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    if (found[k] < 0) continue;
+    const mesh::PatchId patch{static_cast<std::uint32_t>(found[k])};
+    result.point_surfaces[k] = solved.surface_names[solved.surface(patch)];
+    flat[k] = solved.radiosity(patch).luminance();
+    smooth[k] = smooth_luminance(solved, patch, reference[k].position);
+  }
+  result.flat = point_errors(std::move(flat), result.point_surfaces, reference);
+  result.smooth = point_errors(std::move(smooth), result.point_surfaces, reference);
 }
 
 BenchResult run_case(const mesh::Scene& scene, const BenchCase& c,
@@ -222,10 +258,24 @@ BenchResult run_case(const mesh::Scene& scene, const BenchCase& c,
 void write_results_csv(const std::vector<BenchResult>& results, const std::string& path) {
   mesh::AtomicFile file(path);
   std::ofstream& out = file.stream(std::ios::out);
-  out << "method,label,patches,links,form_factor_bytes,rays,iterations,residual,mesh_s,form_"
-         "factors_s,solve_s,"
-         "total_s,rms_rel_error,max_rel_error,surface_rms_rel_error,median_rel_error,rms_local_"
-         "error\n";
+  // The unprefixed errors are the patch values' (as in earlier runs), the
+  // smooth_ ones the interpolated vertex radiosity's (what users see).
+  const char* errors =
+      "rms_rel_error,max_rel_error,surface_rms_rel_error,median_rel_error,rms_local_error";
+  out << "method,label,patches,links,form_factor_bytes,rays,iterations,residual,mesh_s,"
+         "form_factors_s,solve_s,total_s,"
+      << errors
+      << ",smooth_rms_rel_error,smooth_max_rel_error,smooth_surface_rms_rel_error,"
+         "smooth_median_rel_error,smooth_rms_local_error\n";
+  auto write_errors = [&](const PointErrors& e) {
+    out << e.rms << ',' << e.max << ",\"";
+    bool first = true;
+    for (const auto& [name, rms] : e.surface_rms) {
+      out << (first ? "" : ";") << name << '=' << rms;
+      first = false;
+    }
+    out << "\"," << e.median << ',' << e.rms_local;
+  };
   for (const BenchResult& r : results) {
     auto stage = [&](const char* s) {
       return r.stage_seconds.contains(s) ? r.stage_seconds.at(s) : 0.0;
@@ -233,13 +283,11 @@ void write_results_csv(const std::vector<BenchResult>& results, const std::strin
     out << r.method << ',' << r.label << ',' << r.patches << ',' << r.links << ','
         << r.form_factor_bytes << ',' << r.rays << ',' << r.iterations << ',' << r.residual << ','
         << stage("mesh") << ',' << stage("form_factors") << ',' << stage("solve") << ','
-        << r.seconds << ',' << r.rms_error << ',' << r.max_error << ",\"";
-    bool first = true;
-    for (const auto& [name, e] : r.surface_rms_error) {
-      out << (first ? "" : ";") << name << '=' << e;
-      first = false;
-    }
-    out << "\"," << r.median_error << ',' << r.rms_local_error << '\n';
+        << r.seconds << ',';
+    write_errors(r.flat);
+    out << ',';
+    write_errors(r.smooth);
+    out << '\n';
   }
   file.commit();
 }
@@ -250,8 +298,10 @@ void write_points_csv(const std::vector<SurfacePoint>& points,
   mesh::AtomicFile file(path);
   std::ofstream& out = file.stream(std::ios::out);
   out.precision(7);
+  // Per case its patch value, then its smooth value (":smooth").
   out << "x,y,z,nx,ny,nz,surface,reference,reference_stderr";
-  for (const BenchResult& r : results) out << ',' << r.method << ':' << r.label;
+  for (const BenchResult& r : results)
+    out << ',' << r.method << ':' << r.label << ',' << r.method << ':' << r.label << ":smooth";
   out << '\n';
   for (std::size_t k = 0; k < points.size(); ++k) {
     const SurfacePoint& p = points[k];
@@ -261,8 +311,10 @@ void write_points_csv(const std::vector<SurfacePoint>& points,
     out << p.position.x << ',' << p.position.y << ',' << p.position.z << ',' << p.normal.x << ','
         << p.normal.y << ',' << p.normal.z << ',' << surface << ','
         << reference[k].radiosity.luminance() << ',' << reference[k].standard_error.luminance();
-    for (const BenchResult& r : results)
-      out << ',' << (k < r.point_values.size() ? r.point_values[k] : std::nan(""));
+    auto value = [&](const PointErrors& e) {
+      return k < e.values.size() ? e.values[k] : std::nan("");
+    };
+    for (const BenchResult& r : results) out << ',' << value(r.flat) << ',' << value(r.smooth);
     out << '\n';
   }
   file.commit();
@@ -272,9 +324,9 @@ void write_error_plot_svg(const std::vector<BenchResult>& results, const std::st
                           double noise_floor, const std::string& path) {
   double t_lo = INFINITY, t_hi = 0, e_lo = INFINITY, e_hi = 0;
   for (const BenchResult& r : results) {
-    if (r.seconds <= 0 || r.rms_error <= 0) continue;
+    if (r.seconds <= 0 || r.smooth.rms <= 0) continue;
     t_lo = std::min(t_lo, r.seconds), t_hi = std::max(t_hi, r.seconds);
-    e_lo = std::min(e_lo, r.rms_error), e_hi = std::max(e_hi, r.rms_error);
+    e_lo = std::min(e_lo, r.smooth.rms), e_hi = std::max(e_hi, r.smooth.rms);
   }
   if (noise_floor > 0) e_lo = std::min(e_lo, noise_floor);
   if (!(t_hi > 0)) t_lo = 0.01, t_hi = 1, e_lo = 0.001, e_hi = 1;
@@ -308,7 +360,7 @@ void write_error_plot_svg(const std::vector<BenchResult>& results, const std::st
   out << "<text x='" << (L + W - R) / 2 - 60 << "' y='" << H - 15
       << "'>time (s, mesh + form factors + solve)</text>\n";
   out << "<text x='16' y='" << (T + H - B) / 2 + 60 << "' transform='rotate(-90 16 "
-      << (T + H - B) / 2 + 60 << ")'>RMS relative error</text>\n";
+      << (T + H - B) / 2 + 60 << ")'>RMS relative error (smooth shading)</text>\n";
   if (noise_floor > 0)
     out << "<line x1='" << L << "' y1='" << Y(noise_floor) << "' x2='" << W - R << "' y2='"
         << Y(noise_floor) << "' stroke='#999' stroke-dasharray='4 3'/><text x='" << W - R + 8
@@ -321,13 +373,13 @@ void write_error_plot_svg(const std::vector<BenchResult>& results, const std::st
     const char* colour = colours[m % 7];
     std::vector<const BenchResult*> curve;
     for (const BenchResult& r : results)
-      if (r.method == methods[m] && r.seconds > 0 && r.rms_error > 0) curve.push_back(&r);
+      if (r.method == methods[m] && r.seconds > 0 && r.smooth.rms > 0) curve.push_back(&r);
     std::sort(curve.begin(), curve.end(), [](auto* a, auto* b) { return a->seconds < b->seconds; });
     out << "<polyline fill='none' stroke='" << colour << "' stroke-width='2' points='";
-    for (const BenchResult* r : curve) out << X(r->seconds) << ',' << Y(r->rms_error) << ' ';
+    for (const BenchResult* r : curve) out << X(r->seconds) << ',' << Y(r->smooth.rms) << ' ';
     out << "'/>\n";
     for (const BenchResult* r : curve)
-      out << "<circle cx='" << X(r->seconds) << "' cy='" << Y(r->rms_error) << "' r='3.5' fill='"
+      out << "<circle cx='" << X(r->seconds) << "' cy='" << Y(r->smooth.rms) << "' r='3.5' fill='"
           << colour << "'/>\n";
     out << "<text x='" << W - R + 8 << "' y='" << T + 20 + 18 * m << "' fill='" << colour << "'>"
         << methods[m] << "</text>\n";

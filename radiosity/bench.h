@@ -20,6 +20,21 @@ struct BenchCase {
   SceneSolveOptions options;
 };
 
+// Error of one shading (luminance) at the reference points, relative to
+// the mean reference luminance: RMS over the points and the largest; the
+// median absolute error relative to the median reference, which a few
+// points cannot set (on corridor.mgf three ceiling points beside its
+// lamps, 14-50 times the mean, set the RMS and the mean itself); and the
+// local RMS error, of |value - reference| / max(reference, mean): relative
+// to the point's own radiosity where that is above the mean, so that a
+// lamp's hot spot counts as much as any other point 10% off, not as 14-50
+// of them.
+struct PointErrors {
+  double rms = 0, max = 0, median = 0, rms_local = 0;
+  std::map<std::string, double> surface_rms;
+  std::vector<double> values;  // per point (NaN where no patch was found)
+};
+
 struct BenchResult {
   std::string method, label;
   std::size_t patches = 0, links = 0, form_factor_bytes = 0;
@@ -28,22 +43,11 @@ struct BenchResult {
   double residual = 0;
   std::map<std::string, double> stage_seconds;
   double seconds = 0;  // mesh + form factors + solve
-  // Error of the patch value (luminance) at the reference points, relative
-  // to the mean reference luminance: RMS over the points and the largest;
-  // and the median absolute error relative to the median reference, which
-  // a few points cannot set (on corridor.mgf three ceiling points beside
-  // its lamps, 14-50 times the mean, set the RMS and the mean itself).
-  double rms_error = 0, max_error = 0, median_error = 0;
-  // RMS of |patch - reference| / max(reference, mean): relative to the
-  // point's own radiosity where that is above the mean, so that a lamp's
-  // hot spot (corridor.mgf: points at 14-50 times the mean) counts as much
-  // as any other point 10% off, not as 14-50 of them.
-  double rms_local_error = 0;
-  std::map<std::string, double> surface_rms_error;
-  // Per reference point: the surface and luminance of the patch it was
-  // matched to (empty name and NaN where none was found).
-  std::vector<std::string> point_surfaces;
-  std::vector<double> point_values;
+  // What users see: the smooth vertex radiosity interpolated across the
+  // patch at each point (the PLY's vertex colours, the rendered image);
+  // and the patch's own value.
+  PointErrors smooth, flat;
+  std::vector<std::string> point_surfaces;  // of the patch each point was matched to
 };
 
 struct SweepOptions {
@@ -69,7 +73,7 @@ std::vector<std::int64_t> patches_at(const mesh::PatchMesh& solved,
 double local_error_scale(double mean, double reference);
 
 // Error of a solved mesh at reference points (each matched to the patch of
-// its surface that contains it, patches_at).
+// its surface that contains it, patches_at), smooth and flat.
 void measure_error(const mesh::PatchMesh& solved, const std::vector<SurfacePoint>& points,
                    const std::vector<ReferenceEstimate>& reference, BenchResult& result);
 

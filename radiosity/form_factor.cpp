@@ -1,6 +1,7 @@
 #include "radiosity/form_factor.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <numbers>
@@ -138,7 +139,10 @@ double receiver_mean_form_factor(const std::array<Vec3, 3>& receiver, Vec3 recei
 
 namespace {
 
-// FormFactorMethod::Raytrace, see compute_form_factors.
+// FormFactorMethod::Raytrace, see compute_form_factors. The shadow rays
+// go to Embree in packets: a near pair's few together, the far pairs' one
+// each gathered over consecutive pairs (their entries are written when the
+// packet returns, so the row keeps its order).
 std::uint64_t raytrace_row(const RowContext& ctx, std::size_t i, std::vector<Entry>& row) {
   const PatchSet& patches = ctx.patches;
   const int samples = std::max(1, ctx.options.samples);
@@ -151,6 +155,21 @@ std::uint64_t raytrace_row(const RowContext& ctx, std::size_t i, std::vector<Ent
   }
   std::uint64_t cast = 0;
   const Vec3 ci = patches.centroids[i], ni = patches.normals[i];
+  constexpr int kPacket = 8;
+  std::array<Vec3, kPacket> far_from, far_to;
+  std::array<std::size_t, kPacket> far_slot;
+  std::array<std::uint8_t, kPacket> far_open;
+  int pending = 0;
+  auto flush = [&] {
+    ctx.rays.open_segments(far_from.data(), far_to.data(), pending, far_open.data());
+    for (int k = 0; k < pending; ++k)
+      if (!far_open[k]) row[far_slot[k]].value = 0;
+    cast += static_cast<std::uint64_t>(pending);
+    pending = 0;
+  };
+  std::vector<Vec3> near_from(samples), near_to(samples);
+  std::vector<double> near_factor(samples);
+  std::vector<std::uint8_t> near_open(samples);
   for (std::size_t j = 0; j < patches.size(); ++j) {
     if (!may_exchange(ctx, i, j)) continue;
     SampleStream pair_rng(ctx.options.seed, i, j + 1);
@@ -158,46 +177,58 @@ std::uint64_t raytrace_row(const RowContext& ctx, std::size_t i, std::vector<Ent
     const Vec3 separation = patches.centroids[j] - ci;
     const double near2 = ctx.options.near_distance * ctx.options.near_distance *
                          (patches.areas[i] + patches.areas[j]);
-    double estimate = 0.0;
     if (dot(separation, separation) < near2) {
       // Near: the analytic inner integral at the same jittered points as the
       // far pairs use, so that each point's factors over all j stay
       // consistent (row sums of a closed scene within 1%; quadrature points
       // here and jittered ones there measured up to 3%).
-      double sum = 0.0;
+      int rays = 0;
       for (int k = 0; k < samples; ++k) {
         const double f = point_triangle_form_factor(points[k], ni, patches.triangles[j]);
         if (f <= 0.0) continue;
-        const Vec3 target =
+        near_from[rays] = lifted[k];
+        near_to[rays] =
             sample_triangle(patches.triangles[j], pair_rng.next(), pair_rng.next()) + nj * ctx.lift;
-        ++cast;
-        if (!ctx.rays.occluded(lifted[k], target)) sum += f;
+        near_factor[rays++] = f;
       }
-      estimate = sum / samples;
-    } else {
-      // The kernel at the receiver's strata paired with strata of j (cheap,
-      // averages the kernel's variation over both patches); visibility from
-      // one of those pairs, chosen per pair so that the strata are used evenly.
-      const int shadow_k = static_cast<int>((j + i) % static_cast<std::size_t>(samples));
-      double kernel_sum = 0.0;
-      Vec3 shadow_target{};
-      for (int k = 0; k < samples; ++k) {
-        const auto u = stratified_2d(k, samples, pair_rng);
-        const Vec3 y = sample_triangle(patches.triangles[j], u[0], u[1]);
-        const Vec3 d = y - points[k];
-        const double r2 = dot(d, d);
-        const double cos_i = dot(ni, d), cos_j = -dot(nj, d);
-        if (cos_i > 0.0 && cos_j > 0.0) kernel_sum += cos_i * cos_j / (r2 * r2);
-        if (k == shadow_k) shadow_target = y + nj * ctx.lift;
-      }
-      if (kernel_sum <= 0.0) continue;
-      ++cast;
-      if (!ctx.rays.occluded(lifted[shadow_k], shadow_target))
-        estimate = kernel_sum * patches.areas[j] / (std::numbers::pi * samples);
+      ctx.rays.open_segments(near_from.data(), near_to.data(), rays, near_open.data());
+      cast += static_cast<std::uint64_t>(rays);
+      double sum = 0.0;
+      for (int k = 0; k < rays; ++k)
+        if (near_open[k]) sum += near_factor[k];
+      const double estimate = sum / samples;
+      if (estimate > 0.0)
+        row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(estimate)});
+      continue;
     }
-    if (estimate > 0.0)
-      row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(estimate)});
+    // Far: the kernel at the receiver's strata paired with strata of j
+    // (cheap, averages the kernel's variation over both patches);
+    // visibility from one of those pairs, chosen per pair so that the
+    // strata are used evenly.
+    const int shadow_k = static_cast<int>((j + i) % static_cast<std::size_t>(samples));
+    double kernel_sum = 0.0;
+    Vec3 shadow_target{};
+    for (int k = 0; k < samples; ++k) {
+      const auto u = stratified_2d(k, samples, pair_rng);
+      const Vec3 y = sample_triangle(patches.triangles[j], u[0], u[1]);
+      const Vec3 d = y - points[k];
+      const double r2 = dot(d, d);
+      const double cos_i = dot(ni, d), cos_j = -dot(nj, d);
+      if (cos_i > 0.0 && cos_j > 0.0) kernel_sum += cos_i * cos_j / (r2 * r2);
+      if (k == shadow_k) shadow_target = y + nj * ctx.lift;
+    }
+    if (kernel_sum <= 0.0) continue;
+    const double estimate = kernel_sum * patches.areas[j] / (std::numbers::pi * samples);
+    if (!(estimate > 0.0)) continue;
+    row.push_back({static_cast<std::uint32_t>(j), static_cast<float>(estimate)});
+    far_from[pending] = lifted[shadow_k];
+    far_to[pending] = shadow_target;
+    far_slot[pending++] = row.size() - 1;
+    if (pending == kPacket) flush();
   }
+  flush();
+  // Far pairs found blocked.
+  std::erase_if(row, [](const Entry& e) { return e.value == 0; });
   return cast;
 }
 

@@ -422,7 +422,8 @@ class Hierarchy {
   std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
   // Per receiver, the sums of its links' factors and of their variance.
   std::vector<double> receiver_factor_, receiver_noise_;
-  std::vector<Rgb> previous_;  // leaves' radiosity before a sweep
+  std::vector<Rgb> previous_;       // leaves' radiosity before a sweep
+  std::vector<std::uint8_t> near_;  // per link, near_link(), during the final gather
   std::size_t top_count_ = 0;
   double total_area_ = 0, emitted_ = 0;
   std::uint64_t rays_cast_ = 0;

@@ -157,7 +157,7 @@ std::uint64_t Hierarchy::corner_interpolants(std::vector<std::array<Incoming, 3>
     for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
       const Link& l = links_[i];
       // Gathered per leaf: with its own rays, or its own factor.
-      if (partly_visible(l) || near_link(l)) continue;
+      if (partly_visible(l) || near_[i]) continue;
       const Incoming whole = carried(l);
       if (is_cluster(l.source)) {
         for (auto& gk : g) gk += whole;
@@ -196,12 +196,14 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf,
       if (!partly_visible(l)) {
         if (own) {
           g += carried(l);
-        } else if (near_link(l)) {
-          // The factor of a near source over the leaf itself: next to a
-          // crease it bends too sharply for the ancestor's interpolant.
+        } else if (near_[i]) {
+          // The factor of a near source at the leaf itself (its centroid):
+          // next to a crease it bends too sharply for the ancestor's
+          // interpolant.
           const Element& S = elements_[l.source];
           const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
-          const double u = unoccluded_factor(L, S), p = v.fraction();
+          const double u = point_triangle_form_factor(L.centroid, L.normal, S.triangle),
+                       p = v.fraction();
           g.add(S.radiosity * (u * p), u * p, u * u * p * (1 - p) / std::max(1, int{v.rays}));
         }
         continue;
@@ -247,6 +249,9 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf,
 
 std::uint64_t Hierarchy::final_gather() {
   const std::vector<Incoming> top_down = cluster_light_of_top_elements();
+  near_.assign(links_.size(), 0);
+  parallel::for_each_index(links_.size(), 1024,
+                           [&](std::size_t i) { near_[i] = near_link(links_[i]) ? 1 : 0; });
   std::vector<std::array<Incoming, 3>> corner;
   const std::uint64_t evaluated = corner_interpolants(corner);
   const std::vector<std::uint32_t> leaf = leaves();
@@ -261,6 +266,7 @@ std::uint64_t Hierarchy::final_gather() {
     elements_[leaf[k]].radiosity = radiosity[k];
     rays_cast_ += leaf_rays[k];
   }
+  std::vector<std::uint8_t>().swap(near_);
   return evaluated;
 }
 

@@ -131,8 +131,12 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
 Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
   SampleStream rng(options_.seed, r, static_cast<std::uint64_t>(s) + 1);
   const int n = cluster_link_rays(is_cluster(r));
-  double sum = 0;
-  int facing_pairs = 0, open = 0;
+  // The pairs that face each other, then their visibility in one packet.
+  std::array<Vec3, kMaxClusterSamples> from, to;
+  std::array<double, kMaxClusterSamples> terms;
+  std::array<std::uint32_t, kMaxClusterSamples> sampled;
+  std::array<std::uint8_t, kMaxClusterSamples> clear;
+  int facing_pairs = 0;
   for (int k = 0; k < n; ++k) {
     Vec3 na, nb;
     std::uint32_t member = 0;
@@ -146,14 +150,20 @@ Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSample
     const double inv = 1 / std::sqrt(r2);
     const double cos_a = dot(na, d) * inv, cos_b = -dot(nb, d) * inv;
     if (cos_a <= 0 || cos_b <= 0) continue;
+    from[facing_pairs] = a + na * rays_.offset();
+    to[facing_pairs] = b + nb * rays_.offset();
+    terms[facing_pairs] = cos_a * cos_b / (std::numbers::pi * r2);
+    sampled[facing_pairs] = member;
     ++facing_pairs;
-    if (rays_.occluded(a + na * rays_.offset(), b + nb * rays_.offset())) continue;
-    ++open;
-    const double term = cos_a * cos_b / (std::numbers::pi * r2);
-    sum += term;
+  }
+  const int open = rays_.open_segments(from.data(), to.data(), facing_pairs, clear.data());
+  double sum = 0;
+  for (int k = 0; k < facing_pairs; ++k) {
+    if (!clear[k]) continue;
+    sum += terms[k];
     if (is_cluster(s)) {
-      members.member[members.count] = member;
-      members.weight[members.count] = static_cast<float>(area_of(s) * term / n);
+      members.member[members.count] = sampled[k];
+      members.weight[members.count] = static_cast<float>(area_of(s) * terms[k] / n);
       ++members.count;
     }
   }
@@ -231,12 +241,19 @@ Link Hierarchy::make_link(std::uint32_t r, std::uint32_t s, MemberSamples& membe
 Visibility Hierarchy::visible_rays(const Element& R, const Element& S, int n,
                                    SampleStream& rng) const {
   n = std::clamp(n, 1, 255);
+  // Packets of eight (RayCaster::open_segments).
+  Vec3 from[8], to[8];
+  const StrataGrid grid(n);
   int open = 0;
-  for (int k = 0; k < n; ++k) {
-    const auto u = stratified_2d(k, n, rng), w = stratified_2d((5 * k + 3) % n, n, rng);
-    const Vec3 a = sample_triangle(R.triangle, u[0], u[1]) + R.normal * rays_.offset();
-    const Vec3 b = sample_triangle(S.triangle, w[0], w[1]) + S.normal * rays_.offset();
-    open += rays_.occluded(a, b) ? 0 : 1;
+  for (int base = 0; base < n; base += 8) {
+    const int count = std::min(8, n - base);
+    for (int q = 0; q < count; ++q) {
+      const int k = base + q;
+      const auto u = grid.sample(k, rng), w = grid.sample((5 * k + 3) % n, rng);
+      from[q] = sample_triangle(R.triangle, u[0], u[1]) + R.normal * rays_.offset();
+      to[q] = sample_triangle(S.triangle, w[0], w[1]) + S.normal * rays_.offset();
+    }
+    open += rays_.open_segments(from, to, count);
   }
   return {static_cast<std::uint8_t>(open), static_cast<std::uint8_t>(n)};
 }

@@ -2,6 +2,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <stdexcept>
 #include <string>
@@ -87,6 +88,39 @@ bool RayCaster::occluded(Vec3 from, Vec3 to) const {
   ray.flags = 0;
   rtcOccluded1(impl_->scene, &context, &ray);
   return ray.tfar < 0.0f;  // Embree sets tfar = -inf on a hit
+}
+
+int RayCaster::open_segments(const Vec3* from, const Vec3* to, int n, std::uint8_t* each) const {
+  int open = 0;
+  for (int base = 0; base < n; base += 8) {
+    alignas(32) int valid[8];
+    alignas(32) RTCRay8 ray{};
+    const int count = std::min(8, n - base);
+    for (int k = 0; k < 8; ++k) {
+      valid[k] = k < count ? -1 : 0;
+      if (k >= count) continue;
+      const Vec3 a = from[base + k], d = to[base + k] - a;
+      ray.org_x[k] = static_cast<float>(a.x);
+      ray.org_y[k] = static_cast<float>(a.y);
+      ray.org_z[k] = static_cast<float>(a.z);
+      ray.dir_x[k] = static_cast<float>(d.x);
+      ray.dir_y[k] = static_cast<float>(d.y);
+      ray.dir_z[k] = static_cast<float>(d.z);
+      ray.tnear[k] = 0.0f;
+      ray.tfar[k] = 1.0f - 1e-5f;  // as occluded(): short of the target
+      ray.mask[k] = 0xffffffffu;
+    }
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    rtcOccluded8(valid, impl_->scene, &context, &ray);
+    for (int k = 0; k < count; ++k) {
+      const bool clear = !(ray.tfar[k] < 0.0f);
+      open += clear ? 1 : 0;
+      if (each) each[base + k] = clear ? 1 : 0;
+    }
+  }
+  return open;
 }
 
 RayHit RayCaster::intersect(Vec3 origin, Vec3 direction, double max_distance) const {

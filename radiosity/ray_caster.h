@@ -26,6 +26,10 @@ class RayCaster {
   // Is the open segment from `from` to `to` (local coordinates) blocked?
   // Endpoints must already be lifted off their surfaces (see offset()).
   bool occluded(Vec3 from, Vec3 to) const;
+  // The same for n segments at once, in packets of eight (coherent rays,
+  // such as a link's between two elements, share the traversal): the
+  // number of them that nothing blocks, and each one's in `open` (if given).
+  int open_segments(const Vec3* from, const Vec3* to, int n, std::uint8_t* open = nullptr) const;
   RayHit intersect(Vec3 origin, Vec3 direction, double max_distance = INFINITY) const;
 
   // Distance to lift a ray endpoint off its surface along the normal: well

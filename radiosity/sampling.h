@@ -64,13 +64,21 @@ inline Vec3 cosine_direction(Vec3 n, double u1, double u2) {
          n * std::sqrt(std::max(0.0, 1 - u1));
 }
 
-// Sample k of n (n a square number or not) jittered in its stratum of a
-// ceil(sqrt(n)) x ceil(sqrt(n)) grid.
-inline std::array<double, 2> stratified_2d(int k, int n, SampleStream& rng) {
+// The ceil(sqrt(n)) x ceil(sqrt(n)) grid of n strata (n a square number or
+// not), and sample k jittered in its stratum.
+struct StrataGrid {
   int side = 1;
-  while (side * side < n) ++side;
-  const int sx = k % side, sy = (k / side) % side;
-  return {(sx + rng.next()) / side, (sy + rng.next()) / side};
+  explicit StrataGrid(int n) {
+    while (side * side < n) ++side;
+  }
+  std::array<double, 2> sample(int k, SampleStream& rng) const {
+    const int sx = k % side, sy = (k / side) % side;
+    const double x = (sx + rng.next()) / side;
+    return {x, (sy + rng.next()) / side};
+  }
+};
+inline std::array<double, 2> stratified_2d(int k, int n, SampleStream& rng) {
+  return StrataGrid(n).sample(k, rng);
 }
 
 }  // namespace rad

@@ -199,16 +199,21 @@ TEST(Cli, BenchWritesResultsAndPerPointValues) {
   EXPECT_EQ(header.rfind("x,y,z,nx,ny,nz,surface,reference,reference_stderr,hierarchical:eps=", 0),
             0u)
       << header;
+  EXPECT_NE(header.find(":smooth"), std::string::npos) << header;
   int rows = 0, lines_in_results = 0;
   while (std::getline(points, line)) {
     ++rows;
-    // 9 leading columns and one value per case (two quick hierarchical ones).
-    EXPECT_EQ(std::count(line.begin(), line.end(), ','), 10) << line;
+    // 9 leading columns and two values per case (flat and smooth; two
+    // quick hierarchical cases).
+    EXPECT_EQ(std::count(line.begin(), line.end(), ','), 12) << line;
     EXPECT_EQ(line.find("nan"), std::string::npos) << line;
   }
   EXPECT_EQ(rows, 12);
+  std::getline(results, header);
+  EXPECT_NE(header.find(",rms_rel_error,"), std::string::npos) << header;
+  EXPECT_NE(header.find(",smooth_rms_rel_error,"), std::string::npos) << header;
   while (std::getline(results, line)) ++lines_in_results;
-  EXPECT_EQ(lines_in_results, 3);
+  EXPECT_EQ(lines_in_results, 2);
   const auto bad = run_cli("bench cornell --adaptive-epsilon 2 --out " + dir.file("x"));
   EXPECT_NE(bad.exit_code, 0);
   EXPECT_NE(bad.output.find("--adaptive-epsilon"), std::string::npos) << bad.output;

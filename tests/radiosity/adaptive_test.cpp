@@ -169,10 +169,10 @@ TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
     const SceneSolution s = adaptive_cornell(5000, 0.05, GetParam(), seed);
     measure_error(s.mesh, points, reference, refined);
     std::printf("[ measured ] seed %u: RMS error %.4f adaptive against %.4f at the start mesh\n",
-                seed, refined.rms_error, uniform.rms_error);
+                seed, refined.flat.rms, uniform.flat.rms);
     EXPECT_LE(s.adaptive_passes.back().patches, 5000u);
-    start += uniform.rms_error / seeds.size();
-    adaptive += refined.rms_error / seeds.size();
+    start += uniform.flat.rms / seeds.size();
+    adaptive += refined.flat.rms / seeds.size();
   }
   // The reference's own noise at 2,048 paths is about 0.7% RMS of the mean.
   // Measured means: full rows 3.52% against 6.89%, re-meshed hierarchical

@@ -396,8 +396,8 @@ TEST(Hierarchical, LampOutlinesOnTheCeilingKeepTheFloorRight) {
   std::printf(
       "[ measured ] floor under the lamps, RMS of the mean: %.4f with the outlines, %.4f with %zu "
       "of %zu contact edges; reference noise %.4f\n",
-      kept.rms_error, lost.rms_error, sparse.contact_edges, full_rows.contact_edges, noise);
-  EXPECT_LT(kept.rms_error, 3 * noise);
+      kept.flat.rms, lost.flat.rms, sparse.contact_edges, full_rows.contact_edges, noise);
+  EXPECT_LT(kept.flat.rms, 3 * noise);
   // The floor's mean against the full-row solve of the default mesh (its
   // own patches keep the outlines).
   const double full = test::surface_means(solve_scene(scene, {}).mesh).at("floor")[0],

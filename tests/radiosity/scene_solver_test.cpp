@@ -3,9 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 
 #include "mesh/cornell.h"
+#include "radiosity/bench.h"
+#include "radiosity/reference.h"
 #include "support/test_scenes.h"
 
 namespace rad {
@@ -54,6 +57,35 @@ TEST(CornellBox, ReportsCountsAndStages) {
   EXPECT_GT(s.rays, 0u);
   for (const char* stage : {"mesh", "form_factors", "solve"})
     EXPECT_TRUE(s.stage_seconds.contains(stage));
+}
+
+// What users see is the smooth vertex radiosity (the PLY's colours, the
+// image). Averaged across the blocks' footprints and the lamp's outline it
+// was twice the patch values' error on the floor and four times on the
+// ceiling (9.5% and 10.6% against 4.0% and 2.7%); split at the contact
+// edges it is below them. The default solve (hierarchical) and its
+// adaptive form, 1,024 bench points against 2,048-path references (point
+// noise about 1.5%).
+TEST(CornellBox, SmoothShadingIsNoWorseThanThePatchValues) {
+  const mesh::Scene scene = mesh::cornell_box();
+  const auto points = bench_points(scene, 1024, 3);
+  const auto reference = estimate_radiosity(scene, points, {.samples = 2048});
+  for (const bool adaptive : {false, true}) {
+    BenchResult r;
+    // What `radiosity solve` runs: the hierarchical solver.
+    measure_error(solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical},
+                                      .adaptive = {.enabled = adaptive}})
+                      .mesh,
+                  points, reference, r);
+    std::printf("[ measured ] %s: smooth RMS %.4f, flat %.4f; floor %.4f against %.4f, ceiling "
+                "%.4f against %.4f\n",
+                adaptive ? "adaptive" : "default", r.smooth.rms, r.flat.rms,
+                r.smooth.surface_rms.at("floor"), r.flat.surface_rms.at("floor"),
+                r.smooth.surface_rms.at("ceiling"), r.flat.surface_rms.at("ceiling"));
+    EXPECT_LT(r.smooth.rms, 1.2 * r.flat.rms);
+    for (const char* surface : {"floor", "ceiling"})
+      EXPECT_LT(r.smooth.surface_rms.at(surface), 1.2 * r.flat.surface_rms.at(surface)) << surface;
+  }
 }
 
 }  // namespace
