@@ -246,6 +246,8 @@ int run_solve(const SolveArgs& args) {
   report["iterations"] = solution.solve.iterations;
   report["residual"] = solution.solve.residual;
   report["converged"] = solution.solve.converged;
+  report["normalised"] = {{"receivers", solution.normalised},
+                          {"largest_deviation", solution.normalised_deviation}};
   report["threads"] = parallel::active_threads();
   report["seed"] = args.seed;
   report["exposure"] = exposure;
@@ -318,6 +320,10 @@ int run_solve(const SolveArgs& args) {
     fmt::print("{}: {} iterations, residual {:.3g}{}\n", solver_name(solver),
                solution.solve.iterations, solution.solve.residual,
                solution.solve.converged ? "" : " (NOT converged)");
+    if (solution.normalised > 0)
+      fmt::print("enclosed: {} {} normalised to a total form factor of 1 (off by up to {:.2g})\n",
+                 solution.normalised, solver == SolverKind::Hierarchical ? "leaves" : "rows",
+                 solution.normalised_deviation);
     // The hierarchical solver's transport stage makes its links (the
     // report keeps the stage's one name, "form_factors").
     fmt::print(

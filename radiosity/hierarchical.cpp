@@ -157,6 +157,8 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->sweep_seconds = sweep_seconds;
     stats->gather_seconds = gather_seconds;
     stats->gathered_links = gathered_links;
+    stats->normalised_leaves = h.normalised_leaves();
+    stats->normalised_deviation = h.normalised_deviation();
     stats->variation_passes = std::move(variation_passes);
   }
   return out;

@@ -78,6 +78,10 @@ struct HierarchicalStats {
   double refine_seconds = 0, sweep_seconds = 0;
   double gather_seconds = 0;         // the final gather
   std::uint64_t gathered_links = 0;  // coarse element links evaluated again per leaf
+  // Leaves gathered with their factors normalised (coverage.h), and the
+  // largest |sum of their factors - 1| before.
+  std::size_t normalised_leaves = 0;
+  double normalised_deviation = 0;
   // Per solve with variation passes: top elements (as patches), leaves,
   // leaves marked after it, their largest variation, seconds.
   std::vector<AdaptivePass> variation_passes;

@@ -299,6 +299,11 @@ class Hierarchy {
 
   std::vector<std::uint32_t> leaves() const;
 
+  // The leaves normalised in the last gather (final or sweep), and the
+  // largest deviation of their factors from 1 before.
+  std::size_t normalised_leaves() const { return normalised_leaves_; }
+  double normalised_deviation() const { return normalised_deviation_; }
+
  private:
   // Lengths below this are zero at the scene's scale (the same snap as the
   // facing test's), and unit normals this close are one direction.
@@ -424,6 +429,8 @@ class Hierarchy {
   std::vector<double> receiver_factor_, receiver_noise_;
   std::vector<Rgb> previous_;       // leaves' radiosity before a sweep
   std::vector<std::uint8_t> near_;  // per link, near_link(), during the final gather
+  std::size_t normalised_leaves_ = 0;
+  double normalised_deviation_ = 0;
   std::size_t top_count_ = 0;
   double total_area_ = 0, emitted_ = 0;
   std::uint64_t rays_cast_ = 0;

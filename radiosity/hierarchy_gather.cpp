@@ -68,12 +68,18 @@ void Hierarchy::ambient_step() {
   // and what a radiosity of 1 everywhere would gather, K 1 = rho times
   // the total factor (1 where normalised).
   const std::vector<std::uint32_t> leaf = leaves();
+  normalised_leaves_ = 0;
+  normalised_deviation_ = 0;
   std::vector<double> areas(leaf.size());
   std::vector<Rgb> residual(leaf.size()), constant_residual(leaf.size()), gathered_one(leaf.size());
   for (std::size_t k = 0; k < leaf.size(); ++k) {
     const Element& L = elements_[leaf[k]];
     const bool normalised =
         L.enclosed && normalisable({.factor = L.total_factor, .noise = L.factor_noise});
+    if (normalised) {
+      ++normalised_leaves_;
+      normalised_deviation_ = std::max(normalised_deviation_, std::fabs(L.total_factor - 1));
+    }
     const double total = normalised ? 1.0 : L.total_factor;
     areas[k] = L.area;
     for (int c = 0; c < 3; ++c) {
@@ -257,14 +263,22 @@ std::uint64_t Hierarchy::final_gather() {
   const std::vector<std::uint32_t> leaf = leaves();
   std::vector<Rgb> radiosity(leaf.size());
   std::vector<std::uint64_t> leaf_rays(leaf.size(), 0);
+  std::vector<double> deviation(leaf.size(), -1.0);  // -1: not normalised
   parallel::for_each_index(leaf.size(), 64, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
-    const Rgb light = leaf_light(L, gather_leaf(leaf[k], corner, top_down, leaf_rays[k]));
+    const Incoming in = gather_leaf(leaf[k], corner, top_down, leaf_rays[k]);
+    if (L.enclosed && normalisable(in)) deviation[k] = std::fabs(in.factor - 1);
+    const Rgb light = leaf_light(L, in);
     for (int c = 0; c < 3; ++c) radiosity[k][c] = L.emission[c] + L.rho[c] * light[c];
   });
+  normalised_leaves_ = 0;
+  normalised_deviation_ = 0;
   for (std::size_t k = 0; k < leaf.size(); ++k) {
     elements_[leaf[k]].radiosity = radiosity[k];
     rays_cast_ += leaf_rays[k];
+    if (deviation[k] < 0) continue;
+    ++normalised_leaves_;
+    normalised_deviation_ = std::max(normalised_deviation_, deviation[k]);
   }
   std::vector<std::uint8_t>().swap(near_);
   return evaluated;

@@ -47,6 +47,8 @@ void solve_full_rows(SceneSolution& solution, const SceneSolveOptions& options,
       compute_form_factors(patches, rays, options.form_factors, &ff_stats, progress);
   solution.links = ff_stats.entries;
   solution.rays = ff_stats.rays;
+  solution.normalised = ff_stats.enclosed_rows;
+  solution.normalised_deviation = ff_stats.enclosed_deviation;
   solution.form_factor_bytes = F.memory_bytes();
   solution.stage_seconds["form_factors"] = clock.seconds();
 
@@ -72,6 +74,8 @@ void copy_hierarchical_stats(SceneSolution& solution, const HierarchicalOptions&
   solution.solve.converged = st.residual < h.tolerance;
   solution.stage_seconds["form_factors"] = st.refine_seconds;  // links and their visibility
   solution.stage_seconds["solve"] = st.sweep_seconds + st.gather_seconds;
+  solution.normalised = st.normalised_leaves;
+  solution.normalised_deviation = st.normalised_deviation;
 }
 
 HierarchicalOptions hierarchical_options(const SceneSolveOptions& options) {

@@ -41,6 +41,11 @@ struct SceneSolution {
   SolveResult solve;
   std::map<std::string, double> stage_seconds;  // "mesh", "form_factors", "solve"
   std::vector<AdaptivePass> adaptive_passes;    // one per pass when adaptive
+  // Receivers found enclosed (coverage.h) whose factors were normalised to
+  // 1 (full-row patches, or leaves), and the largest |sum of factors - 1|
+  // among them before.
+  std::size_t normalised = 0;
+  double normalised_deviation = 0;
 };
 
 SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& options,
