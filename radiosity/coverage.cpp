@@ -19,18 +19,26 @@ std::vector<Coverage> coverage(const PatchSet& patches, const RayCaster& rays,
     const Vec3 normal = patches.normals[i];
     Coverage& c = out[i];
     c.rays = static_cast<std::uint32_t>(n);
-    for (int k = 0; k < n; ++k) {
-      // Points and directions in their own strata, paired in another order
-      // (a stride prime to n) so that the two do not join up.
-      const auto p = stratified_2d(k, n, rng), d = stratified_2d((stride * k + 3) % n, n, rng);
-      const Vec3 origin =
-          sample_triangle(patches.triangles[i], p[0], p[1]) + normal * rays.offset();
-      const Vec3 direction = cosine_direction(normal, d[0], d[1]);
-      const RayHit hit = rays.intersect(origin, direction);
-      if (!hit.hit)
-        ++c.escaped;
-      else if (dot(patches.normals[hit.patch], direction) < 0)
-        ++c.front;
+    const StrataGrid grid(n);
+    Vec3 origin[8], direction[8];
+    RayHit hit[8];
+    for (int base = 0; base < n; base += 8) {
+      const int count = std::min(8, n - base);
+      for (int q = 0; q < count; ++q) {
+        // Points and directions in their own strata, paired in another
+        // order (a stride prime to n) so that the two do not join up.
+        const int k = base + q;
+        const auto p = grid.sample(k, rng), d = grid.sample((stride * k + 3) % n, rng);
+        origin[q] = sample_triangle(patches.triangles[i], p[0], p[1]) + normal * rays.offset();
+        direction[q] = cosine_direction(normal, d[0], d[1]);
+      }
+      rays.intersect_many(origin, direction, count, hit);
+      for (int q = 0; q < count; ++q) {
+        if (!hit[q].hit)
+          ++c.escaped;
+        else if (dot(patches.normals[hit[q].patch], direction[q]) < 0)
+          ++c.front;
+      }
     }
   });
   return out;

@@ -123,6 +123,43 @@ int RayCaster::open_segments(const Vec3* from, const Vec3* to, int n, std::uint8
   return open;
 }
 
+void RayCaster::intersect_many(const Vec3* origins, const Vec3* directions, int n,
+                               RayHit* hits) const {
+  for (int base = 0; base < n; base += 8) {
+    alignas(32) int valid[8];
+    alignas(32) RTCRayHit8 rh{};
+    const int count = std::min(8, n - base);
+    for (int k = 0; k < 8; ++k) {
+      valid[k] = k < count ? -1 : 0;
+      rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+      if (k >= count) continue;
+      const Vec3 o = origins[base + k], d = normalize(directions[base + k]);
+      rh.ray.org_x[k] = static_cast<float>(o.x);
+      rh.ray.org_y[k] = static_cast<float>(o.y);
+      rh.ray.org_z[k] = static_cast<float>(o.z);
+      rh.ray.dir_x[k] = static_cast<float>(d.x);
+      rh.ray.dir_y[k] = static_cast<float>(d.y);
+      rh.ray.dir_z[k] = static_cast<float>(d.z);
+      rh.ray.tnear[k] = 0.0f;
+      rh.ray.tfar[k] = INFINITY;
+      rh.ray.mask[k] = 0xffffffffu;
+    }
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    rtcIntersect8(valid, impl_->scene, &context, &rh);
+    for (int k = 0; k < count; ++k) {
+      RayHit& hit = hits[base + k];
+      hit = {};
+      if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+      hit.hit = true;
+      hit.patch = rh.hit.primID[k];
+      hit.distance = rh.ray.tfar[k];
+      hit.u = rh.hit.u[k];
+      hit.v = rh.hit.v[k];
+    }
+  }
+}
+
 RayHit RayCaster::intersect(Vec3 origin, Vec3 direction, double max_distance) const {
   const Vec3 d = normalize(direction);
   RTCIntersectContext context;

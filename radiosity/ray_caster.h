@@ -31,6 +31,8 @@ class RayCaster {
   // number of them that nothing blocks, and each one's in `open` (if given).
   int open_segments(const Vec3* from, const Vec3* to, int n, std::uint8_t* open = nullptr) const;
   RayHit intersect(Vec3 origin, Vec3 direction, double max_distance = INFINITY) const;
+  // The same for n rays at once, in packets of eight, into hits[0, n).
+  void intersect_many(const Vec3* origins, const Vec3* directions, int n, RayHit* hits) const;
 
   // Distance to lift a ray endpoint off its surface along the normal: well
   // above Embree's float error at the scene's scale, well below any
