@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Merge a new bench run (results.csv, points.csv against a new reference) with
 the rows of an older run that were not rerun: their errors are recomputed
-from their per-point values (older points.csv) against the new reference, the
-old hierarchical-adaptive rows (the re-meshing loop) renamed
-hierarchical-remesh. Rows with no per-point values keep their old errors."""
+from their per-point values (older points.csv) against the new reference.
+Rows with no per-point values keep their old errors. Usage:
+merge_results.py NEW_DIR[,NEW_DIR...] OLD_DIR OUT_DIR [--rename-adaptive]
+(--rename-adaptive: the old hierarchical-adaptive rows are the re-meshing
+loop's, as before the variation passes, and become hierarchical-remesh)."""
 import csv, math, sys
 new_dirs, old_dir, out_dir = sys.argv[1].split(','), sys.argv[2], sys.argv[3]
 rows, pts_cols, ref = [], {}, None
@@ -42,7 +44,8 @@ surfaces = [x['surface'] for x in base]
 fields = list(csv.DictReader(open(f'{new_dirs[0]}/results.csv')).fieldnames)
 for r in old:
     key = f"{r['method']}:{r['label']}"
-    method = 'hierarchical-remesh' if r['method'] == 'hierarchical-adaptive' else r['method']
+    rename = '--rename-adaptive' in sys.argv and r['method'] == 'hierarchical-adaptive'
+    method = 'hierarchical-remesh' if rename else r['method']
     if (method, r['label']) in have: continue
     r = dict(r); r['method'] = method
     if key in oldp[0]:
@@ -58,7 +61,8 @@ rows.sort(key=lambda r: order.index(r['method']) if r['method'] in order else le
 with open(f'{out_dir}/results.csv', 'w', newline='') as f:
     w = csv.DictWriter(f, fieldnames=fields, extrasaction='ignore'); w.writeheader(); w.writerows(rows)
 head = [c for c in base[0].keys() if ':' not in c]
-cols = [f"{r['method']}:{r['label']}" for r in rows if f"{r['method']}:{r['label']}" in pts_cols]
+cols = [c for r in rows for c in (f"{r['method']}:{r['label']}", f"{r['method']}:{r['label']}:smooth")
+        if c in pts_cols]
 with open(f'{out_dir}/points.csv', 'w', newline='') as f:
     w = csv.writer(f); w.writerow(head + cols)
     for k, x in enumerate(base): w.writerow([x[c] for c in head] + [pts_cols[c][k] for c in cols])

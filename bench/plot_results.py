@@ -2,18 +2,24 @@
 """Error against time (log-log SVG) from a bench results.csv, one polyline per
 method: the plot `radiosity bench` writes, for results merged from several
 runs (bench/merge_results.py). Usage: plot_results.py results.csv out.svg
-TITLE [local]  (local: the local RMS error instead of the mean-relative one)."""
+TITLE [local]  (local: the local RMS error instead of the mean-relative one).
+The smooth shading's error (smooth_* columns) where a row has it; rows from
+runs before it was scored plot their patch values' error, as curves marked
+'(flat)'."""
 import csv, math, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
 column = 'rms_local_error' if len(sys.argv) > 4 and sys.argv[4] == 'local' else 'rms_rel_error'
 curves = {}
 for r in rows:
-    if r.get(column):
+    smooth = r.get('smooth_' + column)
+    value = smooth or r.get(column)
+    if value:
         # A curve per method, and per tolerance where its labels name one
         # beside the budget (`bench --adaptive-epsilon`).
         extra = [w for w in r['label'].split() if w.startswith('eps=')]
         key = r['method'] + (' ' + extra[0] if extra and ' ' in r['label'] else '')
-        curves.setdefault(key, []).append((float(r['total_s']), float(r[column]), r['label']))
+        key += '' if smooth else ' (flat)'
+        curves.setdefault(key, []).append((float(r['total_s']), float(value), r['label']))
 W, H, L, B = 720, 480, 70, 50
 ts = [p[0] for c in curves.values() for p in c]; es = [p[1] for c in curves.values() for p in c]
 t0, t1 = math.log10(min(ts)) - 0.1, math.log10(max(ts)) + 0.1
@@ -25,7 +31,7 @@ out = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{W}' height='{H}' font-f
        "<rect width='100%' height='100%' fill='white'/>",
        f"<text x='{W/2}' y='16' text-anchor='middle' font-size='13'>{sys.argv[3]}</text>",
        f"<text x='{W/2}' y='{H-10}' text-anchor='middle'>time (s, log)</text>",
-       f"<text x='14' y='{H/2}' transform='rotate(-90 14 {H/2})' text-anchor='middle'>{column.replace('_', ' ')} (log)</text>",
+       f"<text x='14' y='{H/2}' transform='rotate(-90 14 {H/2})' text-anchor='middle'>{column.replace('_', ' ')}, smooth shading (log)</text>",
        f"<rect x='{L}' y='30' width='{W-L-20}' height='{H-B-30}' fill='none' stroke='black'/>"]
 for k in range(math.floor(t0), math.ceil(t1) + 1):
     if t0 <= k <= t1:
