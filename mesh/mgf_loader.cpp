@@ -474,17 +474,23 @@ class MgfReader {
       // An annulus in the plane: a band whose two circles share the centre.
       band(c.p, r1, c.p, r0, c.n, true);
     } else if (e == "torus") {
+      // torus vc rmin rmax: the ring's inner and outer radius (MGF 2.0; as
+      // RenderPark's parser from the MGF distribution reads them), so a
+      // tube of radius (rmax - rmin) / 2 around a circle of radius
+      // (rmin + rmax) / 2. Both negative (or rmin zero): inward normals.
       need(4);
       const Vertex& c = vertex(file, line, w[1]);
       if (length(c.n) == 0) fail(file, line, "torus centre needs a normal");
-      const double R = number(file, line, w[2]), r = number(file, line, w[3]);
-      Vec3 u, v;
-      frame(c.n, u, v);
+      const double rmin = number(file, line, w[2]), rmax = number(file, line, w[3]);
+      if ((rmin < 0 && rmax > 0) || (rmin > 0 && rmax < 0) || !(std::fabs(rmax) > std::fabs(rmin)))
+        fail(file, line, "torus needs |rmax| > |rmin| and radii of one sign");
+      const double R = 0.5 * (std::fabs(rmin) + std::fabs(rmax)),
+                   r = 0.5 * (std::fabs(rmax) - std::fabs(rmin));
       const Vec3 n = normalize(c.n);
       for (int k = 0; k < kSegments; ++k) {
         const double t0 = 2 * kPi * k / kSegments, t1 = 2 * kPi * (k + 1) / kSegments;
-        band(c.p + n * (std::fabs(r) * std::sin(t0)), R + std::fabs(r) * std::cos(t0),
-             c.p + n * (std::fabs(r) * std::sin(t1)), R + std::fabs(r) * std::cos(t1), n, r > 0);
+        band(c.p + n * (r * std::sin(t0)), R + r * std::cos(t0), c.p + n * (r * std::sin(t1)),
+             R + r * std::cos(t1), n, rmax > 0);
       }
     } else if (e == "prism") {
       if (w.size() < 5) fail(file, line, "prism needs at least three vertices and a length");

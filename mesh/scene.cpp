@@ -1,6 +1,8 @@
 #include "mesh/scene.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 
 #include "mesh/cornell.h"
@@ -37,7 +39,28 @@ double polygon_area(const std::vector<Vec3>& vertices) {
 
 namespace {
 
-void check_material(const Material& m) {
+// Reflectances up to this far above 1 are a classic scene's rounding (office1's
+// `rd 1` in a colour of chromaticity 1/3, 1/3 converts to 1.000005):
+// clamped to kClampedReflectance with a warning. Beyond, an error.
+constexpr double kRoundingAboveOne = 1e-3, kClampedReflectance = 0.999;
+
+void check_material(Material& m, std::vector<std::string>& warnings) {
+  double clamped = 0;
+  for (int k = 0; k < 3; ++k) {
+    double& rho = m.reflectance[k];
+    if (rho >= 1.0 && rho <= 1.0 + kRoundingAboveOne) {
+      clamped = std::max(clamped, rho);
+      rho = kClampedReflectance;
+    }
+  }
+  if (clamped > 0) {
+    char value[32];
+    std::snprintf(value, sizeof value, "%.7g", clamped);
+    warnings.push_back(
+        m.source_file + (m.source_line > 0 ? ":" + std::to_string(m.source_line) : "") +
+        ": material '" + m.name + "': reflectance " + value + " clamped to " +
+        std::to_string(kClampedReflectance).substr(0, 5) + " (a reflectance of 1 never converges)");
+  }
   for (int k = 0; k < 3; ++k) {
     const double rho = m.reflectance[k];
     if (!std::isfinite(rho) || rho < 0.0 || rho >= 1.0) {
@@ -57,7 +80,7 @@ void check_material(const Material& m) {
 }  // namespace
 
 void validate_scene(Scene& scene) {
-  for (const Material& m : scene.materials) check_material(m);
+  for (Material& m : scene.materials) check_material(m, scene.warnings);
   std::vector<Polygon> kept;
   kept.reserve(scene.polygons.size());
   Box3 box;

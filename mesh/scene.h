@@ -40,7 +40,8 @@ Vec3 newell_vector(const std::vector<Vec3>& vertices);
 double polygon_area(const std::vector<Vec3>& vertices);
 
 // Checks a freshly loaded scene: finite and representable coordinates,
-// reflectance in [0, 1), non-negative finite emission. Drops degenerate
+// reflectance in [0, 1) (up to 1e-3 above 1, a classic scene's rounding, is
+// clamped to 0.999 with a warning), non-negative finite emission. Drops degenerate
 // (zero-area) polygons with a warning. Throws InputError on anything else,
 // including a scene left with no polygon. Warns when nothing emits.
 void validate_scene(Scene& scene);

@@ -86,7 +86,7 @@ TEST(Cli, BadInputsGiveOneLineErrorsAndNoFiles) {
       {"index", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 9\n", "", "", "scene.obj:4"},
       {"empty", "", "", "", "empty"},
       {"reflectance", "mtllib scene.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nusemtl a\nf 1 2 3\n",
-       "newmtl a\nKd 1 0.5 0.5\nKe 1 1 1\n", "", "scene.mtl:2"},
+       "newmtl a\nKd 1.01 0.5 0.5\nKe 1 1 1\n", "", "scene.mtl:2"},
       {"solver", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--solver magic", "unknown solver"},
       {"extension", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--image out.gif", "out.gif"},
       {"variation", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --variation 0",

@@ -76,6 +76,109 @@ TEST(Mgf, CurvedPrimitivesAreTessellated) {
   EXPECT_GT(dot(newell_vector(p), centroid), 0);
 }
 
+// Each primitive as the MGF 2.0 specification writes its arguments, its
+// area against the closed form (16 segments: the polygons fall short by
+// a few percent) and its faces' orientation, outward or, with the
+// negative radii or length the specification allows, inward.
+struct Primitive {
+  const char* entity;  // the line, after the vertices c (0 0 0, normal +z) and t (0 0 2)
+  double area;
+  double tolerance;
+  // The outward direction at a point of the surface (before the sign).
+  Vec3 (*outward)(Vec3 point);
+  bool inward;
+};
+
+class MgfPrimitive : public ::testing::TestWithParam<Primitive> {};
+
+TEST_P(MgfPrimitive, AreaAndOrientation) {
+  const Primitive& p = GetParam();
+  test::TempDir dir;
+  dir.write("s.mgf", std::string("m w =\n  rd 0.5\n  sides 1\nv c =\n  p 0 0 0\n  n 0 0 1\n") +
+                         "v t =\n  p 0 0 2\nv a =\n  p 0 0 0\nv b =\n  p 0 1 0\nv d =\n  "
+                         "p 1 1 0\nv e =\n  p 1 0 0\n" +
+                         p.entity + "\n");
+  const Scene s = load_scene(dir.file("s.mgf"));
+  EXPECT_NEAR(total_area(s), p.area, p.tolerance * p.area) << p.entity;
+  for (const Polygon& polygon : s.polygons) {
+    Vec3 centroid{};
+    for (Vec3 v : polygon.vertices) centroid += v / static_cast<double>(polygon.vertices.size());
+    const double facing = dot(newell_vector(polygon.vertices), p.outward(centroid));
+    EXPECT_TRUE(p.inward ? facing < 0 : facing > 0) << p.entity;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Spec, MgfPrimitive,
+    ::testing::Values(Primitive{"sph c 1", 4 * M_PI, 0.05, [](Vec3 x) { return x; }, false},
+                      Primitive{"sph c -1", 4 * M_PI, 0.05, [](Vec3 x) { return x; }, true},
+                      // cyl v1 rad v2: the side only, 2 pi r h.
+                      Primitive{"cyl c 1 t", 2 * M_PI * 2, 0.03,
+                                [](Vec3 x) {
+                                  return Vec3{x.x, x.y, 0};
+                                },
+                                false},
+                      Primitive{"cyl c -1 t", 2 * M_PI * 2, 0.03,
+                                [](Vec3 x) {
+                                  return Vec3{x.x, x.y, 0};
+                                },
+                                true},
+                      // cone v1 rad1 v2 rad2: pi (r1 + r2) times the slant height.
+                      Primitive{"cone c 1 t 0.5", M_PI * 1.5 * std::sqrt(4 + 0.25), 0.03,
+                                [](Vec3 x) {
+                                  return Vec3{x.x, x.y, 0.25};
+                                },
+                                false},
+                      Primitive{"cone c -1 t -0.5", M_PI * 1.5 * std::sqrt(4 + 0.25), 0.03,
+                                [](Vec3 x) {
+                                  return Vec3{x.x, x.y, 0.25};
+                                },
+                                true},
+                      // ring vc rmin rmax: pi (rmax^2 - rmin^2), facing vc's normal.
+                      Primitive{"ring c 0.5 1", M_PI * 0.75, 0.03,
+                                [](Vec3) {
+                                  return Vec3{0, 0, 1};
+                                },
+                                false},
+                      // torus vc rmin rmax: tube radius (rmax - rmin) / 2 = 0.15 around
+                      // radius 1.25 (corridor.mgf's torus c 1.1 1.4): 4 pi^2 R r.
+                      Primitive{"torus c 1.1 1.4", 4 * M_PI* M_PI * 1.25 * 0.15, 0.05,
+                                [](Vec3 x) {
+                                  const double rho = std::hypot(x.x, x.y);
+                                  return Vec3{x.x - 1.25 * x.x / rho, x.y - 1.25 * x.y / rho, x.z};
+                                },
+                                false},
+                      Primitive{"torus c -1.1 -1.4", 4 * M_PI* M_PI * 1.25 * 0.15, 0.05,
+                                [](Vec3 x) {
+                                  const double rho = std::hypot(x.x, x.y);
+                                  return Vec3{x.x - 1.25 * x.x / rho, x.y - 1.25 * x.y / rho, x.z};
+                                },
+                                true},
+                      // prism v1 .. vN length: a closed box; the face a b d e looks down
+                      // (-z) and is extruded up (against its normal) for a positive
+                      // length, so every face points out; a negative length, down and in.
+                      Primitive{"prism a b d e 1", 6, 1e-9,
+                                [](Vec3 x) {
+                                  return x - Vec3{0.5, 0.5, 0.5};
+                                },
+                                false},
+                      Primitive{"prism a b d e -1", 6, 1e-9,
+                                [](Vec3 x) {
+                                  return x - Vec3{0.5, 0.5, -0.5};
+                                },
+                                true}));
+
+TEST(Mgf, TorusRadiiOfBothSignsAreAnError) {
+  test::TempDir dir;
+  dir.write("s.mgf", "m w =\n  rd 0.5\nv c =\n  p 0 0 0\n  n 0 0 1\ntorus c -1 2\n");
+  try {
+    load_scene(dir.file("s.mgf"));
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(":6"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Mgf, ErrorsNameFileAndLine) {
   test::TempDir dir;
   dir.write("v.mgf", "v a =\n  p 0 0 0\nf a b c\n");
@@ -101,14 +204,14 @@ TEST(Mgf, ErrorsNameFileAndLine) {
 TEST(Mgf, ReadsTheClassicScenes) {
   const std::string root = std::string(RADIOSITY_SOURCE_DIR) + "/../shared/scenes/mgf/";
   if (!std::filesystem::exists(root + "cube.mgf")) GTEST_SKIP() << "no ../shared/scenes/mgf here";
-  // graz.mgf declares a material with rd 1.0000 (line 802): refused, as any
-  // reflectance of 1 or more is, with the file and line.
-  try {
-    load_scene(root + "office1/graz.mgf");
-    FAIL() << "graz.mgf has rd 1";
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.line(), 802) << e.what();
-  }
+  // graz.mgf declares a material with rd 1.0000 (line 802), 1.00034 in its
+  // colour: a rounding, clamped to 0.999 with a warning naming the line.
+  const Scene graz = load_scene(root + "office1/graz.mgf");
+  bool warned = false;
+  for (const std::string& w : graz.warnings)
+    warned = warned || (w.find("graz.mgf:802") != std::string::npos &&
+                        w.find("clamped") != std::string::npos);
+  EXPECT_TRUE(warned);
   for (const char* name : {"cube.mgf", "corridor.mgf", "office2/office2.mgf", "salon/classroom.mgf",
                            "hospital/hosp.mgf"}) {
     const Scene s = load_scene(root + name);

@@ -105,9 +105,32 @@ TEST(ObjLoader, BadInputsAreErrorsNamingFileAndLine) {
   expect_error(dir.file("scene.xyz"), "unknown scene format");
 }
 
-TEST(ObjLoader, ReflectanceOfOneOrMoreIsRefusedWithMtlLine) {
+// A reflectance at or up to 1e-3 above 1 is a classic scene's rounding
+// (office1's 1.000005): clamped to 0.999, with one warning naming the
+// material and where it is defined. Beyond that, or below 0, an error.
+TEST(ObjLoader, ReflectanceARoundingAboveOneIsClampedWithAWarning) {
   test::TempDir dir;
-  dir.write("room.mtl", "newmtl white\nKe 0 0 0\nKd 0.7 1.0 0.7\n");
+  for (const char* kd : {"1.0", "1.0005"}) {
+    dir.write("room.mtl", std::string("newmtl white\nKe 0 0 0\nKd 0.7 ") + kd + " " + kd + "\n");
+    dir.write("room.obj", quad_obj());
+    const Scene s = load_scene(dir.file("room.obj"));
+    EXPECT_FLOAT_EQ(s.materials[0].reflectance[0], 0.7f);
+    EXPECT_EQ(s.materials[0].reflectance[1], 0.999);
+    EXPECT_EQ(s.materials[0].reflectance[2], 0.999);
+    int warnings = 0;
+    for (const std::string& w : s.warnings)
+      if (w.find("clamped") != std::string::npos) {
+        ++warnings;
+        EXPECT_NE(w.find("room.mtl:3"), std::string::npos) << w;
+        EXPECT_NE(w.find("'white'"), std::string::npos) << w;
+      }
+    EXPECT_EQ(warnings, 1) << kd;
+  }
+}
+
+TEST(ObjLoader, ReflectanceOverOneIsRefusedWithMtlLine) {
+  test::TempDir dir;
+  dir.write("room.mtl", "newmtl white\nKe 0 0 0\nKd 0.7 1.01 0.7\n");
   dir.write("room.obj", quad_obj());
   try {
     load_scene(dir.file("room.obj"));
