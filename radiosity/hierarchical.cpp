@@ -137,6 +137,15 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     std::vector<Rgb> leaf_radiosity;
     for (const Leaf& leaf : leaf_records) leaf_radiosity.push_back(leaf.radiosity);
     check_finite(leaf_radiosity, "hierarchical");
+    // No leaf can exceed E_max / (1 - rho_max) where every leaf gathers at
+    // most all of its hemisphere; a few times that is a solve gone wrong
+    // (the sweeps diverging), not a radiosity.
+    double emission = 0, rho = 0;
+    for (const Leaf& leaf : leaf_records) {
+      emission = std::max(emission, leaf.emission.max());
+      rho = std::max(rho, leaf.rho.max());
+    }
+    check_bounded(leaf_radiosity, 4 * emission / (1 - rho), "hierarchical");
   }
   mesh::PatchMesh out =
       conforming_leaf_mesh(leaf_records, top.origin, top.scale, top_mesh.surface_names);

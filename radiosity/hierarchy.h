@@ -27,18 +27,23 @@ namespace rad::hierarchy_detail {
 struct Incoming {
   Rgb light, noisy_light;
   double factor = 0, noise = 0;
+  double noise_ratio = 0;  // the largest variance / F of one contribution
   // One contribution: F B, F and the variance of F.
   void add(Rgb fb, double f, double variance) {
     light = light + fb;
     factor += f;
     noise += variance;
-    if (f > 0 && variance > 0) noisy_light = noisy_light + fb * (variance / f);
+    if (f > 0 && variance > 0) {
+      noisy_light = noisy_light + fb * (variance / f);
+      noise_ratio = std::max(noise_ratio, variance / f);
+    }
   }
   Incoming& operator+=(const Incoming& o) {
     light = light + o.light;
     noisy_light = noisy_light + o.noisy_light;
     factor += o.factor;
     noise += o.noise;
+    noise_ratio = std::max(noise_ratio, o.noise_ratio);
     return *this;
   }
 };
@@ -51,7 +56,14 @@ struct Incoming {
 // of them in proportion: a lamp's exact link keeps its light while a noisy
 // cluster estimate of the walls takes the correction (proportional
 // scaling made cube.mgf's surfaces 1.5-2x worse). Where no estimate is
-// noisy, proportional. Not applied where F is off by more than half and
+// noisy, proportional. (Taking a D far beyond the noise out in proportion
+// instead, alpha = sum v / (sum v + D^2), made cube.mgf with a one-sided
+// lamp 0.40% -> 1.02% RMS.) Where F > 1 the correction is blended with the
+// proportional one as far as needed to keep every link's coefficient
+// F_l - D w_l non-negative (w_l its variance's share): a negative one made
+// the corrected sweep's operator expand, and corridor.mgf diverged (its
+// residual 0.41 after 526 sweeps). With non-negative coefficients that sum
+// to 1 each leaf gathers a weighted mean. Not applied where F is off by more than half and
 // by more than three standard deviations of its estimate (a leaf partly
 // hidden under its enclosed top element: normalising would light what is
 // dark); the first solve's cluster links alone err that much (the
@@ -244,6 +256,9 @@ class Hierarchy {
   // sort: within a receiver, the order they were made in, a function of the
   // input alone), and each receiver's first link in receiver_start_.
   void group_by_receiver();
+  // Each receiver's sums of its links' factors and variances (what the
+  // sweeps normalise with), after any change of what the links carry.
+  void sum_receiver_factors();
 
   // Gather over links, then push-pull; Jacobi over elements. Returns the
   // relative change of reflected power.
@@ -426,7 +441,7 @@ class Hierarchy {
   HugeVector<Link> spare_links_;
   std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
   // Per receiver, the sums of its links' factors and of their variance.
-  std::vector<double> receiver_factor_, receiver_noise_;
+  std::vector<double> receiver_factor_, receiver_noise_, receiver_noise_ratio_;
   std::vector<Rgb> previous_;       // leaves' radiosity before a sweep
   std::vector<std::uint8_t> near_;  // per link, near_link(), during the final gather
   std::size_t normalised_leaves_ = 0;

@@ -13,11 +13,24 @@
 namespace rad::hierarchy_detail {
 
 Rgb normalised_light(const Incoming& in) {
-  // The mean radiosity the error is taken out at: of the noisy estimates
-  // by their variance, else of all sources.
-  const Rgb mean = in.noise > 0 ? in.noisy_light * (1 / in.noise) : in.light * (1 / in.factor);
+  // The mean radiosity the error D = F - 1 is taken out at: of the noisy
+  // estimates by their variance (weights w_l = v_l / sum v), blended with
+  // the mean of all sources (weights F_l / F) by alpha. A link's
+  // coefficient F_l - D (alpha w_l + (1 - alpha) F_l / F) is >= 0 for all
+  // l when D <= 0, and for D > 0 where (1 - D (1 - alpha) / F) >= D alpha
+  // r / sum v, r the largest v_l / F_l: alpha <= (1 / F) / (D (r / sum v -
+  // 1 / F)).
+  const double d = in.factor - 1;
+  double alpha = in.noise > 0 ? 1.0 : 0.0;
+  if (d > 0 && in.noise > 0) {
+    const double excess = in.noise_ratio / in.noise - 1 / in.factor;
+    if (excess > 0) alpha = std::min(alpha, (1 / in.factor) / (d * excess));
+  }
+  const Rgb proportional = in.light * (1 / in.factor);
+  const Rgb noisy = in.noise > 0 ? in.noisy_light * (1 / in.noise) : proportional;
   Rgb out;
-  for (int c = 0; c < 3; ++c) out[c] = std::max(0.0, in.light[c] - (in.factor - 1) * mean[c]);
+  for (int c = 0; c < 3; ++c)
+    out[c] = std::max(0.0, in.light[c] - d * (alpha * noisy[c] + (1 - alpha) * proportional[c]));
   return out;
 }
 
@@ -33,7 +46,9 @@ double Hierarchy::sweep() {
   // The factors and their noise are fixed between refinements
   // (group_by_receiver); the noisy light only matters where normalised.
   parallel::for_each_index(n + clusters_.size(), 64, [&](std::size_t i) {
-    Incoming g{.factor = receiver_factor_[i], .noise = receiver_noise_[i]};
+    Incoming g{.factor = receiver_factor_[i],
+               .noise = receiver_noise_[i],
+               .noise_ratio = receiver_noise_ratio_[i]};
     if (i >= n || elements_[i].enclosed) {
       for (std::size_t k = start[i]; k < start[i + 1]; ++k) {
         const Incoming c = carried(links_[k]);
@@ -247,6 +262,7 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf,
     }
     here.factor = at([](const Incoming& c) { return c.factor; });
     here.noise = at([](const Incoming& c) { return c.noise; });
+    here.noise_ratio = std::max({q[0].noise_ratio, q[1].noise_ratio, q[2].noise_ratio});
     g += here;
   }
   if (!top_down.empty()) g += top_down[top];

@@ -145,6 +145,7 @@ void Hierarchy::draw_carried_visibility() {
             visible_rays(elements_[l.receiver], elements_[l.source], options_.visibility_rays, rng);
         return static_cast<double>(l.carried.rays);
       }));
+  sum_receiver_factors();  // what the links now carry
 }
 
 void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs) const {
@@ -180,13 +181,20 @@ void Hierarchy::group_by_receiver() {
   std::vector<std::size_t> next(receiver_start_.begin(), receiver_start_.end() - 1);
   for (const Link& l : links_) grouped[next[slot(l.receiver)]++] = l;
   links_.swap(grouped);
+  sum_receiver_factors();
+}
+
+void Hierarchy::sum_receiver_factors() {
+  const std::size_t receivers = receiver_start_.size() - 1;
   receiver_factor_.assign(receivers, 0.0);
   receiver_noise_.assign(receivers, 0.0);
+  receiver_noise_ratio_.assign(receivers, 0.0);
   parallel::for_each_index(receivers, 64, [&](std::size_t i) {
     for (std::size_t k = receiver_start_[i]; k < receiver_start_[i + 1]; ++k) {
       const Incoming c = carried(links_[k]);
       receiver_factor_[i] += c.factor;
       receiver_noise_[i] += c.noise;
+      receiver_noise_ratio_[i] = std::max(receiver_noise_ratio_[i], c.noise_ratio);
     }
   });
 }

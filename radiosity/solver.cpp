@@ -339,6 +339,14 @@ void check_finite(const std::vector<Rgb>& B, const char* solver) {
                                " channel " + std::to_string(k) + " is " + std::to_string(B[i][k]));
 }
 
+void check_bounded(const std::vector<Rgb>& B, double bound, const char* solver) {
+  for (std::size_t i = 0; i < B.size(); ++i)
+    if (B[i].max() > bound)
+      throw std::logic_error(std::string(solver) + ": radiosity of patch " + std::to_string(i) +
+                             " is " + std::to_string(B[i].max()) + ", above the bound " +
+                             std::to_string(bound) + " (the solve diverged)");
+}
+
 double relative_residual(const FormFactorMatrix& F, const std::vector<double>& areas,
                          const std::vector<Rgb>& reflectance, const std::vector<Rgb>& emission,
                          const std::vector<Rgb>& radiosity) {

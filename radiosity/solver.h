@@ -68,6 +68,8 @@ Rgb ambient_correction(const std::vector<double>& areas, const std::vector<Rgb>&
 // (throws std::logic_error naming the solver, the patch, the channel and
 // the value).
 void check_finite(const std::vector<Rgb>& B, const char* solver);
+// The same for values above `bound` (a solve that diverged).
+void check_bounded(const std::vector<Rgb>& B, double bound, const char* solver);
 
 // The residual as defined in SolveResult, for any radiosity vector.
 double relative_residual(const FormFactorMatrix& form_factors, const std::vector<double>& areas,

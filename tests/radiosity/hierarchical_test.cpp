@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 
 #include "mesh/cornell.h"
@@ -443,6 +444,24 @@ TEST(Hierarchical, PenumbraBehindTheTallBlockIsNotLost) {
   // a fifth over 20 mm here), the reference's noise is under 2%.
   EXPECT_LT(rms, 0.08);
   EXPECT_LT(worst, 0.12);
+}
+
+// The default solve of the classic scenes converges: corridor.mgf's
+// sweeps once grew without bound (10^100 after 526 sweeps) when the
+// receivers' factor sums were taken before the links drew their carried
+// visibility, so that the normalisation's noise and light disagreed.
+TEST(Hierarchical, DefaultSolvesOfTheClassicScenesConverge) {
+  const std::string root = std::string(RADIOSITY_SOURCE_DIR) + "/../shared/scenes/mgf/";
+  if (!std::filesystem::exists(root + "corridor.mgf"))
+    GTEST_SKIP() << "no ../shared/scenes/mgf here";
+  for (const char* name : {"corridor.mgf", "cube.mgf"}) {
+    const SceneSolution s =
+        solve_scene(mesh::load_scene(root + name), {.solve = {.solver = SolverKind::Hierarchical}});
+    std::printf("[ measured ] %s: %lld sweeps, residual %.2e, %zu leaves normalised\n", name,
+                s.solve.iterations, s.solve.residual, s.normalised);
+    EXPECT_TRUE(s.solve.converged) << name;
+    EXPECT_GT(s.normalised, 0u) << name;
+  }
 }
 
 }  // namespace
