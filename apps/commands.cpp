@@ -1,6 +1,7 @@
 #include "apps/commands.h"
 
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <fmt/core.h>
 
@@ -24,6 +25,28 @@
 #include "radiosity/shading.h"
 
 namespace rad::app {
+
+std::optional<mesh::CameraSpec> CameraArgs::spec() const {
+  if (values.empty()) return std::nullopt;
+  if (values.size() != 10)
+    throw InputError("--camera",
+                     "expects 10 numbers: eye x y z, target x y z, up x y z, vertical fov");
+  for (std::size_t k = 0; k < 9; ++k)
+    if (!representable_coordinate(values[k]))
+      throw InputError("--camera", "eye, target and up must be finite and within 1e12");
+  const mesh::CameraSpec c{{values[0], values[1], values[2]},
+                           {values[3], values[4], values[5]},
+                           {values[6], values[7], values[8]},
+                           values[9]};
+  if (!(c.vertical_fov_degrees > 0.01 && c.vertical_fov_degrees < 179.99))
+    throw InputError("--camera", "the vertical field of view must be between 0 and 180 degrees");
+  const Vec3 view = c.target - c.eye;
+  if (!(length(view) > 1e-9 * std::max({1.0, length(c.eye), length(c.target)})))
+    throw InputError("--camera", "the target must differ from the eye");
+  if (!(length(cross(normalize(view), normalize(c.up))) > 1e-6))
+    throw InputError("--camera", "the up vector must be nonzero and off the line of sight");
+  return c;
+}
 
 namespace {
 
@@ -49,15 +72,61 @@ void check_extension(const std::string& path, std::initializer_list<const char*>
   throw InputError(path, std::string(option) + " expects a file ending in " + list);
 }
 
-void check_outputs(const OutputArgs& o) {
+// Every output is checked before the first is written, so that a bad one
+// (a missing folder, an input's own path) stops the run with nothing left
+// behind: its folder exists and is writable, it is not a folder, it is
+// none of the inputs, and no two outputs are one file.
+void check_paths(const std::vector<std::pair<std::string, const char*>>& outputs,
+                 const std::vector<std::string>& inputs) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> seen;
+  auto same = [](const fs::path& a, const fs::path& b) {
+    std::error_code error;
+    return fs::weakly_canonical(a, error) == fs::weakly_canonical(b, error) ||
+           (fs::exists(a) && fs::exists(b) && fs::equivalent(a, b, error));
+  };
+  for (const auto& [path, option] : outputs) {
+    if (path.empty()) continue;
+    const fs::path p(path);
+    const fs::path folder = p.has_parent_path() ? p.parent_path() : fs::path(".");
+    std::error_code error;
+    if (!fs::is_directory(folder, error))
+      throw InputError(path,
+                       std::string(option) + ": the folder " + folder.string() + " does not exist");
+    if (access(folder.c_str(), W_OK) != 0)
+      throw InputError(path, std::string(option) + ": the folder is not writable");
+    if (fs::is_directory(p, error)) throw InputError(path, std::string(option) + ": is a folder");
+    for (const std::string& input : inputs)
+      if (!input.empty() && input != "cornell" && same(p, input))
+        throw InputError(path, std::string(option) + ": would overwrite an input");
+    for (const fs::path& other : seen)
+      if (same(p, other)) throw InputError(path, std::string(option) + ": named twice as output");
+    seen.push_back(p);
+  }
+}
+
+void check_outputs(const OutputArgs& o, const std::vector<std::string>& inputs) {
   check_extension(o.ply, {".ply"}, "-o");
   check_extension(o.off, {".off"}, "--off");
   check_extension(o.image, {".png", ".exr"}, "--image");
   check_extension(o.report, {".json"}, "--report");
+  check_paths({{o.ply, "-o"}, {o.off, "--off"}, {o.image, "--image"}, {o.report, "--report"}},
+              inputs);
   parse_shading(o.shading);
   o.camera.spec();
   if (o.width < 1 || o.height < 1 || o.width > 16384 || o.height > 16384)
     throw InputError("--size", "image size must be between 1 and 16384 pixels");
+  if (!(o.exposure >= 0) || !std::isfinite(o.exposure))
+    throw InputError("--exposure", "must be a finite positive number");
+}
+
+// 0: all cores. More than this is a typing error, not a machine (each
+// thread costs a stack and TBB's scratch: 2^31 of them took 8 GB).
+constexpr int kMaxThreads = 1024;
+void check_threads(int threads) {
+  if (threads < 0 || threads > kMaxThreads)
+    throw InputError("--threads",
+                     fmt::format("must be between 1 and {} (0: all cores)", kMaxThreads));
 }
 
 void write_report(const std::string& path, const nlohmann::json& report) {
@@ -149,22 +218,25 @@ std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const 
 }  // namespace
 
 int run_solve(const SolveArgs& args) {
-  check_outputs(args.out);
+  check_outputs(args.out, {args.scene});
   const SolverKind solver = parse_solver(args.solver);
   parse_form_factor_method(args.form_factors);
   if (args.hemicube_resolution < 2 || args.hemicube_resolution > 4096)
     throw InputError("--hemicube-res", "must be between 2 and 4096");
-  if (!(args.tolerance > 0)) throw InputError("--tolerance", "must be positive");
+  if (!(args.tolerance > 0 && args.tolerance < 1))
+    throw InputError("--tolerance", "must be between 0 and 1");
   if (args.samples < 1 || args.samples > 1024)
     throw InputError("--samples", "must be between 1 and 1024");
-  if (args.max_edge < 0) throw InputError("--max-edge", "must be positive");
+  if (!(args.max_edge >= 0) || !std::isfinite(args.max_edge))
+    throw InputError("--max-edge", "must be a finite positive length");
   if (args.block_size < 1 || args.block_size > 65536)
     throw InputError("--block-size", "must be between 1 and 65536");
-  if (!(args.epsilon > 0) || !(args.min_area > 0) || args.min_area >= 1)
+  if (!(args.epsilon > 0 && args.epsilon < 1) || !(args.min_area > 0) || !(args.min_area < 1))
     throw InputError("--epsilon",
                      "--epsilon and --min-area must be positive (and --min-area below 1)");
   if (args.adaptive) {
-    if (!(args.variation > 0)) throw InputError("--variation", "must be positive");
+    if (!(args.variation > 0) || !std::isfinite(args.variation))
+      throw InputError("--variation", "must be a finite positive fraction");
     // Full rows are quadratic in the patches; the hierarchical solver's
     // top elements are bounded by memory only.
     const std::size_t budget = solver == SolverKind::Hierarchical
@@ -174,7 +246,8 @@ int run_solve(const SolveArgs& args) {
       throw InputError("--max-patches", fmt::format("must be between 1 and {}", budget));
     if (args.max_passes < 1 || args.max_passes > 20)
       throw InputError("--max-passes", "must be between 1 and 20");
-    if (args.min_edge < 0) throw InputError("--min-edge", "must be positive");
+    if (!(args.min_edge >= 0) || !std::isfinite(args.min_edge))
+      throw InputError("--min-edge", "must be a finite positive length");
     if (!(args.leaf_growth >= 1) || args.leaf_growth > 64)
       throw InputError("--leaf-growth", "must be between 1 and 64");
   }
@@ -187,6 +260,7 @@ int run_solve(const SolveArgs& args) {
                  "radiosity: warning: {} is for full rows and --remesh; the hierarchical "
                  "variation passes are bounded by --leaf-growth\n",
                  name);
+  check_threads(args.threads);
   parallel::ThreadLimit threads(args.threads);
   ProgressBar bar(!args.out.quiet);
   nlohmann::json report;
@@ -340,7 +414,7 @@ int run_solve(const SolveArgs& args) {
 }
 
 int run_render(const RenderArgs& args) {
-  check_outputs(args.out);
+  check_outputs(args.out, {args.ply});
   if (args.out.image.empty())
     throw InputError("-o", "render needs an output image (-o image.png|image.exr)");
   ProgressBar bar(!args.out.quiet);
@@ -366,7 +440,11 @@ int run_render(const RenderArgs& args) {
 
 int run_reference(const ReferenceArgs& args) {
   check_extension(args.output, {".csv"}, "-o");
-  if (args.samples < 1) throw InputError("--samples", "must be positive");
+  check_paths({{args.output, "-o"}}, {args.scene, args.points});
+  // 2^24 paths a point: about a minute a point on the classic scenes.
+  if (args.samples < 1 || args.samples > (1 << 24))
+    throw InputError("--samples", "must be between 1 and 16777216");
+  check_threads(args.threads);
   parallel::ThreadLimit threads(args.threads);
   ProgressBar bar(!args.quiet);
   Stopwatch clock;
@@ -393,8 +471,13 @@ int run_reference(const ReferenceArgs& args) {
 }
 
 int run_bench(const BenchArgs& args) {
-  if (args.adaptive_epsilon < 0 || args.adaptive_epsilon >= 1)
+  if (!(args.adaptive_epsilon >= 0 && args.adaptive_epsilon < 1))
     throw InputError("--adaptive-epsilon", "must be between 0 and 1");
+  check_threads(args.threads);
+  if (args.point_count < 1 || args.point_count > 1'000'000)
+    throw InputError("--points", "must be between 1 and 1000000");
+  if (args.reference_samples < 1 || args.reference_samples > (1 << 24))
+    throw InputError("--reference-samples", "must be between 1 and 16777216");
   std::filesystem::create_directories(args.out);
   parallel::ThreadLimit threads(args.threads);
   const mesh::Scene scene = mesh::load_scene(args.scene);

@@ -1,5 +1,5 @@
 // The `radiosity` subcommands: their options as structs (filled by the
-// command line in apps/radiosity.cpp) and the functions that run them. The
+// command line in apps/command_line.cpp) and the functions that run them. The
 // only code that prints, besides main's error messages.
 #pragma once
 
@@ -16,16 +16,11 @@ namespace rad::app {
 
 struct CameraArgs {
   std::vector<double> values;  // eye(3) target(3) up(3) fov
-  std::optional<mesh::CameraSpec> spec() const {
-    if (values.empty()) return std::nullopt;
-    if (values.size() != 10)
-      throw InputError("--camera",
-                       "expects 10 numbers: eye x y z, target x y z, up x y z, vertical fov");
-    return mesh::CameraSpec{{values[0], values[1], values[2]},
-                            {values[3], values[4], values[5]},
-                            {values[6], values[7], values[8]},
-                            values[9]};
-  }
+  // Checked before anything reaches Embree (whose assertions abort on
+  // rays from non-finite or 1e300 origins): coordinates within 1e12, a
+  // field of view strictly between 0 and 180 degrees, a target apart from
+  // the eye and an up vector off the line of sight.
+  std::optional<mesh::CameraSpec> spec() const;
 };
 
 struct OutputArgs {

@@ -1,5 +1,6 @@
 // Input errors: bad scenes, files or options. They carry the file and, where
-// there is one, the line, so the command line can print one clear line.
+// there is one, the line, so the command line can print one clear line
+// (control characters in a file name are escaped, so it stays one line).
 #pragma once
 
 #include <stdexcept>
@@ -21,5 +22,14 @@ class InputError : public std::runtime_error {
   int line_;
   std::string message_;
 };
+
+// "FILE:LINE", or "FILE" where the line is unknown (0), as the messages
+// name a place.
+std::string file_and_line(const std::string& file, int line);
+
+// Throws the InputError a bad input file deserves before it is read: that
+// it does not exist or cannot be read, or is not a regular file (a folder,
+// a FIFO or a device such as /dev/zero would block or never end).
+void require_input_file(const std::string& path);
 
 }  // namespace rad

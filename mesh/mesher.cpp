@@ -1,5 +1,8 @@
 #include "mesh/mesher.h"
 
+#include "mesh/box_grid.h"
+#include "mesh/input_error.h"
+
 // Before any CGAL header: CGAL's containers allocate from a monotonic arena
 // (see monotonic_arena.h for why).
 #include "mesh/monotonic_arena.h"
@@ -14,6 +17,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <map>
 #include <numbers>
@@ -152,16 +156,27 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
       edges[{a[0], a[1], a[2], b[0], b[1], b[2]}].push_back(i);
     }
   }
+  auto same_surface = [&](std::uint32_t p, std::uint32_t q) {
+    return scene.polygons[p].material == scene.polygons[q].material &&
+           dot(planes[p].n, planes[q].n) >= 1.0 - 1e-6 &&
+           std::fabs(planes[p].d - planes[q].d) <= 1e-6 * scale;
+  };
+  // Each polygon on an edge joins the first representative it matches, so
+  // the work is (polygons on the edge) x (surfaces through it), not their
+  // square: a file with a million copies of one face stays linear. Past
+  // kMaxSurfacesPerEdge distinct planes (a hostile fan) polygons stay apart.
+  constexpr std::size_t kMaxSurfacesPerEdge = 64;
   DisjointSets sets(count);
+  std::vector<std::uint32_t> representatives;
   for (const auto& [edge, polys] : edges) {
-    for (std::size_t a = 0; a < polys.size(); ++a) {
-      for (std::size_t b = a + 1; b < polys.size(); ++b) {
-        const std::uint32_t p = polys[a], q = polys[b];
-        if (scene.polygons[p].material != scene.polygons[q].material) continue;
-        if (dot(planes[p].n, planes[q].n) < 1.0 - 1e-6) continue;
-        if (std::fabs(planes[p].d - planes[q].d) > 1e-6 * scale) continue;
-        sets.unite(p, q);
-      }
+    representatives.clear();
+    for (const std::uint32_t p : polys) {
+      const auto match = std::find_if(representatives.begin(), representatives.end(),
+                                      [&](std::uint32_t r) { return same_surface(r, p); });
+      if (match != representatives.end())
+        sets.unite(*match, p);
+      else if (representatives.size() < kMaxSurfacesPerEdge)
+        representatives.push_back(p);
     }
   }
   std::vector<std::uint32_t> surface(count);
@@ -340,19 +355,36 @@ bool too_close(const Point2& p, const Point2& q, const Point2& a, const Point2& 
 // along an outline (a wall's foot on the floor's edge) and repeats (an
 // edge of two polygons) fall out by the same test; so do segments too
 // close to another constraint for the patch size (too_close).
+Box2 segment_box(const Point2& a, const Point2& b, double margin) {
+  Box2 box;
+  box.extend(a.x(), a.y());
+  box.extend(b.x(), b.y());
+  return box.grown(margin);
+}
+
 std::vector<std::array<Point2, 2>> usable_contacts(
     const std::vector<std::array<Point2, 2>>& candidates, const std::vector<Polygon2>& outlines,
-    const std::function<bool(double, double)>& inside, double spacing) {
+    const std::function<bool(double, double)>& inside, double spacing, const Box2& bounds) {
   std::vector<std::array<Point2, 2>> taken, fixed;
   for (const Polygon2& o : outlines)
     for (std::size_t k = 0; k < o.points.size(); ++k)
       fixed.push_back({o.points[k], o.points[(k + 1) % o.points.size()]});
+  // Segments that cross, touch or come within `spacing` have boxes within
+  // `spacing` of each other: the grids hand over all of them (the margin
+  // covers rounding on the integer grid), so the answer is the full scan's.
+  BoxGrid2 fixed_grid(bounds, fixed.size()), taken_grid(bounds, candidates.size());
+  for (std::uint32_t k = 0; k < fixed.size(); ++k)
+    fixed_grid.insert(segment_box(fixed[k][0], fixed[k][1], 0), k);
   for (const auto& [p, q] : candidates) {
     if (p == q || !inside(0.5 * (p.x() + q.x()), 0.5 * (p.y() + q.y()))) continue;
     auto interferes = [&](const std::array<Point2, 2>& e) {
       return segments_interfere(p, q, e[0], e[1]) || too_close(p, q, e[0], e[1], spacing);
     };
-    if (std::ranges::any_of(fixed, interferes) || std::ranges::any_of(taken, interferes)) continue;
+    const Box2 near = segment_box(p, q, 1.01 * spacing + 1);
+    if (fixed_grid.any(near, [&](std::uint32_t k) { return interferes(fixed[k]); }) ||
+        taken_grid.any(near, [&](std::uint32_t k) { return interferes(taken[k]); }))
+      continue;
+    taken_grid.insert(segment_box(p, q, 0), static_cast<std::uint32_t>(taken.size()));
     taken.push_back({p, q});
   }
   return taken;
@@ -362,8 +394,9 @@ std::vector<std::array<Point2, 2>> usable_contacts(
 // the segment: refinement splits constraints at midpoints, which stay on
 // them to rounding).
 bool on_contact(const Point2& p, const Point2& q,
-                const std::vector<std::array<Point2, 2>>& contacts) {
-  for (const auto& [a, b] : contacts) {
+                const std::vector<std::array<Point2, 2>>& contacts, const BoxGrid2& grid) {
+  for (const std::uint32_t index : grid.at(p.x(), p.y())) {
+    const auto& [a, b] = contacts[index];
     const double length = std::hypot(b.x() - a.x(), b.y() - a.y());
     if (length <= 0) continue;
     auto on = [&](const Point2& x) {
@@ -395,8 +428,25 @@ std::vector<std::uint32_t> polygon_surfaces(const Scene& scene) {
   return group_surfaces(scene);
 }
 
+double least_patch_count(const Scene& scene, double max_edge) {
+  double area = 0;
+  for (const Polygon& polygon : scene.polygons) area += polygon_area(polygon.vertices);
+  return area / (std::sqrt(3.0) / 4 * max_edge * max_edge);
+}
+
 PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* stats) {
   const double max_edge = options.max_edge > 0 ? options.max_edge : default_max_edge(scene);
+  if (options.max_patches > 0) {
+    const double least = least_patch_count(scene, max_edge);
+    if (least > static_cast<double>(options.max_patches)) {
+      char message[200];
+      std::snprintf(message, sizeof message,
+                    "a longest edge of %.4g makes at least %.3g patches of this scene; at most "
+                    "%zu are allowed (a larger --max-edge)",
+                    max_edge, least, options.max_patches);
+      throw InputError("--max-edge", message);
+    }
+  }
   const std::vector<std::uint32_t> surface_of = group_surfaces(scene);
   const std::uint32_t surface_count =
       surface_of.empty() ? 0 : *std::max_element(surface_of.begin(), surface_of.end()) + 1;
@@ -444,11 +494,22 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
       }
       outlines.push_back(std::move(outline));
     }
-    auto inside_surface = [&](double x, double y) {
-      for (const Polygon2& o : outlines)
-        if (point_in_polygon(o, x, y)) return true;
-      return false;
+    Box2 bounds;
+    for (const Polygon2& o : outlines)
+      for (const Point2& q : o.points) bounds.extend(q.x(), q.y());
+    BoxGrid2 outline_grid(bounds, outlines.size());
+    for (std::uint32_t k = 0; k < outlines.size(); ++k) {
+      Box2 box;
+      for (const Point2& q : outlines[k].points) box.extend(q.x(), q.y());
+      outline_grid.insert(box, k);
+    }
+    // The first polygon (in input order) containing (x, y), or null.
+    auto containing = [&](double x, double y) -> const Polygon2* {
+      for (const std::uint32_t k : outline_grid.at(x, y))
+        if (point_in_polygon(outlines[k], x, y)) return &outlines[k];
+      return nullptr;
     };
+    auto inside_surface = [&](double x, double y) { return containing(x, y) != nullptr; };
     std::vector<std::array<Point2, 2>> candidates;
     for (const auto& [a, b] : contacts[s])
       candidates.push_back({frame.project(a), frame.project(b)});
@@ -457,7 +518,14 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     const double spacing = static_cast<float>(
         (options.contact_spacing > 0 ? options.contact_spacing : max_edge / 8) / frame.unit);
     const std::vector<std::array<Point2, 2>> taken =
-        usable_contacts(candidates, outlines, inside_surface, spacing);
+        usable_contacts(candidates, outlines, inside_surface, spacing, bounds);
+    // Each contact listed where a point on it (to on_contact's tolerance) may lie.
+    BoxGrid2 contact_grid(bounds, taken.size());
+    for (std::uint32_t k = 0; k < taken.size(); ++k) {
+      const auto& [a, b] = taken[k];
+      const double length = std::hypot(b.x() - a.x(), b.y() - a.y());
+      contact_grid.insert(segment_box(a, b, 1e-6 * length + 1), k);
+    }
     for (const auto& [p, q] : taken) {
       cdt.insert_constraint(p, q);
       ++contact_edges;
@@ -505,14 +573,16 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
 
     // Height of a point: from the polygon that contains it (mean value
     // interpolation), zero for exactly planar surfaces.
+    std::map<std::pair<double, double>, double> corner_heights;  // first polygon's, as before
+    if (any_height)
+      for (const Polygon2& o : outlines)
+        for (std::size_t k = 0; k < o.points.size(); ++k)
+          corner_heights.emplace(std::pair{o.points[k].x(), o.points[k].y()}, o.heights[k]);
     auto height_at = [&](const Point2& q) {
       if (!any_height) return 0.0;
-      for (const Polygon2& o : outlines) {
-        for (std::size_t k = 0; k < o.points.size(); ++k)
-          if (o.points[k] == q) return o.heights[k];
-      }
-      for (const Polygon2& o : outlines)
-        if (point_in_polygon(o, q.x(), q.y())) return mean_value_height(o, q.x(), q.y());
+      const auto corner = corner_heights.find({q.x(), q.y()});
+      if (corner != corner_heights.end()) return corner->second;
+      if (const Polygon2* o = containing(q.x(), q.y())) return mean_value_height(*o, q.x(), q.y());
       // On the outline itself (point_in_polygon is half-open): nearest polygon.
       return mean_value_height(outlines.front(), q.x(), q.y());
     };
@@ -550,7 +620,7 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
       for (int k = 0; k < 3; ++k) {
         const int edge = (k + 2) % 3;
         if (f->is_constrained(edge) &&
-            on_contact(f->vertex(k)->point(), f->vertex((k + 1) % 3)->point(), taken))
+            on_contact(f->vertex(k)->point(), f->vertex((k + 1) % 3)->point(), taken, contact_grid))
           discontinuities |= static_cast<std::uint8_t>(1 << k);
       }
       const PatchId patch = mesh.add_patch(a, b, c, attributes, discontinuities);

@@ -34,7 +34,14 @@ struct MeshOptions {
   // hierarchical solver's top elements) pass the spacing of the patches
   // they stand for, or most small outlines (corridor.mgf's lamps) are lost.
   double contact_spacing = 0;
+  // Refuse (InputError naming --max-edge) before meshing when the mesh would
+  // have more patches than this; 0: no limit.
+  std::size_t max_patches = 0;
 };
+
+// A lower bound on the patches of a mesh whose longest edge is `max_edge`:
+// no triangle with edges up to max_edge covers more than sqrt(3)/4 max_edge^2.
+double least_patch_count(const Scene& scene, double max_edge);
 
 struct MeshStats {
   std::size_t surfaces = 0;

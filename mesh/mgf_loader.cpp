@@ -110,6 +110,7 @@ class MgfReader {
     if (depth > 32) throw InputError(path, "includes nested more than 32 deep (a cycle?)");
     const int saved_depth = depth_;
     depth_ = depth;
+    require_input_file(path);
     std::ifstream in(path);
     if (!in) throw InputError(path, "cannot open file");
     std::vector<std::pair<int, std::vector<std::string>>> lines;
@@ -168,6 +169,16 @@ class MgfReader {
     throw InputError(file, line, message);
   }
 
+  // A coordinate (or translation) w[i]: beyond 1e12 single-precision rays
+  // lose the scene, and products of such values overflow.
+  double coordinate(const std::string& file, int line, const std::vector<std::string>& w,
+                    std::size_t i) const {
+    if (i >= w.size()) fail(file, line, "missing a number");
+    const double v = number(file, line, w[i]);
+    if (std::fabs(v) > kMaxCoordinate) fail(file, line, "coordinate " + w[i] + " beyond 1e12");
+    return v;
+  }
+
   double number(const std::string& file, int line, const std::string& s) const {
     char* end = nullptr;
     const double v = std::strtod(s.c_str(), &end);
@@ -186,6 +197,9 @@ class MgfReader {
     auto flush = [&]() {
       std::vector<Transform> next;
       const int copies = array > 0 ? array : 1;
+      // -a counts multiply: a few of them ask for more copies than memory holds.
+      if (result.size() * static_cast<std::size_t>(copies) > kMaxCopies)
+        fail(file, line, "xf arrays make more than " + std::to_string(kMaxCopies) + " copies");
       for (const Transform& r : result) {
         Transform step;  // current^k
         for (int k = 0; k < copies; ++k) {
@@ -208,13 +222,16 @@ class MgfReader {
       };
       Transform t;
       if (op == "-t") {
-        t.m[3] = arg(1), t.m[7] = arg(2), t.m[11] = arg(3);
+        t.m[3] = coordinate(file, line, w, k + 1), t.m[7] = coordinate(file, line, w, k + 2),
+        t.m[11] = coordinate(file, line, w, k + 3);
         k += 3;
       } else if (op == "-rx" || op == "-ry" || op == "-rz") {
         t = rotation(op[2] - 'x', arg(1));
         k += 1;
       } else if (op == "-s") {
         const double s = arg(1);
+        if (!(std::fabs(s) >= 1e-6 && std::fabs(s) <= 1e6))
+          fail(file, line, "xf scale must be between 1e-6 and 1e6 in magnitude");
         for (int i = 0; i < 3; ++i) t.m[5 * i] = s;
         k += 1;
       } else if (op == "-mx" || op == "-my" || op == "-mz") {
@@ -245,6 +262,12 @@ class MgfReader {
       const int line = lines[k].first;
       const std::vector<std::string>& w = lines[k].second;
       const std::string& e = w[0];
+      // Arrays and includes repeat statements: the total is bounded, so that a
+      // small hostile file cannot ask for years of work.
+      if (++statements_ > kMaxStatements)
+        fail(file, line,
+             "the file's arrays and includes expand to more than " +
+                 std::to_string(kMaxStatements) + " statements");
       if (e == "xf") {
         if (w.size() == 1) fail(file, line, "xf end without a matching xf");
         // The block runs to the matching bare xf, or to the end of the file.
@@ -255,8 +278,11 @@ class MgfReader {
           if (ww[0] == "xf") depth += ww.size() == 1 ? -1 : 1;
           if (depth == 0) break;
         }
+        if (++nesting_ > kMaxNesting)
+          fail(file, line, "xf blocks nested more than " + std::to_string(kMaxNesting) + " deep");
         for (const Transform& t : parse_xf(file, line, w, 1))
           process(file, lines, k + 1, j, t.then(xf));
+        --nesting_;
         k = j;
       } else if (e == "i") {
         if (w.size() < 2) fail(file, line, "include needs a file name");
@@ -277,7 +303,8 @@ class MgfReader {
           vertices_[w[1]];
       } else if (e == "p" || e == "n") {
         if (w.size() != 4) fail(file, line, e + " needs three numbers");
-        const Vec3 v{number(file, line, w[1]), number(file, line, w[2]), number(file, line, w[3])};
+        const Vec3 v{coordinate(file, line, w, 1), coordinate(file, line, w, 2),
+                     coordinate(file, line, w, 3)};
         (e == "p" ? vertices_[current_vertex_].p : vertices_[current_vertex_].n) = v;
       } else if (e == "m") {
         if (w.size() >= 3 && w[2] == "=") {
@@ -312,12 +339,14 @@ class MgfReader {
         // saturated colours): moved just inside the triangle, with a warning.
         if (y < 0.01) {
           y = 0.01;
-          degenerate_cxy_ = file + ":" + std::to_string(line);
+          degenerate_cxy_ = file_and_line(file, line);
         }
         colours_[colour_].rgb = xy_to_rgb(x, y);
       } else if (e == "cct") {
         if (w.size() != 2) fail(file, line, "cct needs a temperature");
-        colours_[colour_].rgb = cct_to_rgb(number(file, line, w[1]));
+        const double kelvin = number(file, line, w[1]);
+        if (!(kelvin > 0)) fail(file, line, "cct needs a positive temperature (kelvin)");
+        colours_[colour_].rgb = cct_to_rgb(kelvin);
       } else if (e == "cspec") {
         if (w.size() < 4) fail(file, line, "cspec needs a range and samples");
         const double l0 = number(file, line, w[1]), l1 = number(file, line, w[2]);
@@ -358,8 +387,9 @@ class MgfReader {
       } else if (e == "rs" || e == "ts" || e == "td") {
         specular_warned_ = true;
       } else if (e == "sides") {
-        if (w.size() != 2) fail(file, line, "sides needs 1 or 2");
-        materials_[material_].sides = static_cast<int>(number(file, line, w[1]));
+        const double sides = w.size() == 2 ? number(file, line, w[1]) : 0;
+        if (sides != 1 && sides != 2) fail(file, line, "sides needs 1 or 2");
+        materials_[material_].sides = static_cast<int>(sides);
         material_index_.erase(material_);
       } else if (e == "ir") {
         // Index of refraction: no meaning for a diffuse solver.
@@ -410,6 +440,12 @@ class MgfReader {
     // A mirroring transform reverses the winding.
     if (xf.determinant() < 0) std::reverse(poly.begin(), poly.end());
     const std::uint32_t material = current_material(file, line);
+    // Arrays multiply the faces: bound what a small file can make (each
+    // polygon takes about 200 bytes here and a few kB meshed).
+    if (scene_.polygons.size() >= kMaxPolygons)
+      fail(file, line,
+           "the file's arrays and includes make more than " + std::to_string(kMaxPolygons) +
+               " polygons");
     Polygon p;
     p.vertices = poly;
     p.material = material;
@@ -514,8 +550,16 @@ class MgfReader {
     }
   }
 
+  static constexpr std::size_t kMaxCopies = 1'000'000;
+  static constexpr std::size_t kMaxStatements = 20'000'000;
+  static constexpr std::size_t kMaxPolygons = 5'000'000;
+  static constexpr int kMaxNesting = 64;
+  static constexpr double kMaxCoordinate = 1e12;
+
   Scene& scene_;
   int depth_ = 0;
+  int nesting_ = 0;
+  std::size_t statements_ = 0;
   std::map<std::string, Vertex> vertices_;
   std::string current_vertex_;
   std::map<std::string, MgfMaterial> materials_;

@@ -48,6 +48,30 @@ std::vector<int> scan_obj_lines(const std::string& text, const std::string& path
   return face_lines;
 }
 
+// tinyobjloader reads a colour it cannot parse ('Kd abc', 'Ke nan') as 0:
+// the Kd and Ke statements are checked here first, one or three finite
+// numbers each, with the line of any other.
+void check_mtl_numbers(const std::string& path, const std::string& text) {
+  std::istringstream lines(text);
+  std::string line;
+  for (int number = 1; std::getline(lines, line); ++number) {
+    std::istringstream words(line);
+    std::string key;
+    words >> key;
+    if (key != "Kd" && key != "Ke") continue;
+    std::vector<std::string> values;
+    for (std::string w; words >> w;) values.push_back(w);
+    if (values.size() != 1 && values.size() != 3)
+      throw InputError(path, number, key + " needs one or three numbers");
+    for (const std::string& w : values) {
+      char* end = nullptr;
+      const double v = std::strtod(w.c_str(), &end);
+      if (end == w.c_str() || *end != '\0' || !std::isfinite(v))
+        throw InputError(path, number, key + ": '" + w + "' is not a finite number");
+    }
+  }
+}
+
 // Line of the statement `key` after `newmtl name` in an MTL file (or of the
 // newmtl itself), for error messages about that material.
 int mtl_line(const std::string& mtl_path, const std::string& name, const std::string& key) {
@@ -71,9 +95,7 @@ int mtl_line(const std::string& mtl_path, const std::string& name, const std::st
 }
 
 std::string read_file(const std::string& path) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec))
-    throw InputError(path, "is a directory, not a scene file");
+  require_input_file(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "cannot open file");
   std::ostringstream buffer;
@@ -111,6 +133,9 @@ Scene load_obj(const std::string& path) {
                     std::map<std::string, int>* matMap, std::string* warn,
                     std::string* err) override {
       const std::string full = (dir.empty() ? name : dir + "/" + name);
+      std::error_code ec;
+      if (std::filesystem::exists(full, ec) && !std::filesystem::is_regular_file(full, ec))
+        throw InputError(full, "the material library is not a regular file");
       std::ifstream in(full);
       if (!in) {
         warnings->push_back(obj_path + ": material library '" + full +
@@ -118,7 +143,11 @@ Scene load_obj(const std::string& path) {
         return false;
       }
       *used = full;
-      tinyobj::LoadMtl(matMap, materials, &in, warn, err);
+      std::ostringstream text;
+      text << in.rdbuf();
+      check_mtl_numbers(full, text.str());
+      std::istringstream mtl(text.str());
+      tinyobj::LoadMtl(matMap, materials, &mtl, warn, err);
       return true;
     }
   } material_reader;

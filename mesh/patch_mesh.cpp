@@ -1,6 +1,7 @@
 #include "mesh/patch_mesh.h"
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <OpenMesh/Core/System/omstream.hh>
 
 #include <algorithm>
 #include <map>
@@ -59,7 +60,12 @@ struct PatchMesh::Impl {
   }
 };
 
-PatchMesh::PatchMesh() : impl_(std::make_unique<Impl>()) {}
+PatchMesh::PatchMesh() : impl_(std::make_unique<Impl>()) {
+  // OpenMesh reports a face it cannot add ("complex edge") on its own error
+  // stream; add_patch keeps such a face with copies of its corners.
+  static const bool quiet = (omerr().disable(), true);
+  (void)quiet;
+}
 PatchMesh::~PatchMesh() = default;
 PatchMesh::PatchMesh(PatchMesh&&) noexcept = default;
 PatchMesh& PatchMesh::operator=(PatchMesh&&) noexcept = default;

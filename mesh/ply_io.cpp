@@ -1,5 +1,7 @@
 #include "mesh/ply_io.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -114,16 +116,49 @@ struct PlyProperty {
   bool is_list = false;
   PlyType count_type = PlyType::UInt8;
 };
+std::size_t type_bytes(PlyType type) {
+  switch (type) {
+    case PlyType::Int8:
+    case PlyType::UInt8:
+      return 1;
+    case PlyType::Int16:
+    case PlyType::UInt16:
+      return 2;
+    case PlyType::Int32:
+    case PlyType::UInt32:
+    case PlyType::Float32:
+      return 4;
+    case PlyType::Float64:
+      return 8;
+  }
+  return 1;
+}
+
 struct PlyElement {
   std::string name;
   std::size_t count = 0;
   std::vector<PlyProperty> properties;
+  // The fewest bytes one element takes: a list at least its count; in
+  // ASCII a value at least a digit and a separator.
+  std::size_t min_bytes(bool ascii) const {
+    std::size_t bytes = 0;
+    for (const PlyProperty& p : properties)
+      bytes += ascii ? 2 : type_bytes(p.is_list ? p.count_type : p.type);
+    return std::max<std::size_t>(bytes, 1);
+  }
 };
 
 class PlyValueReader {
  public:
   PlyValueReader(std::istream& in, bool ascii, std::string path)
       : in_(in), ascii_(ascii), path_(std::move(path)) {}
+  // A list's length: a whole number, at most 2^20 (no polygon has more).
+  std::size_t count(PlyType type) {
+    const double v = read(type);
+    if (!(v >= 0 && v <= 1048576) || v != std::floor(v))
+      throw InputError(path_, "PLY list length is negative, fractional or too large");
+    return static_cast<std::size_t>(v);
+  }
   double read(PlyType type) {
     if (ascii_) {
       double v;
@@ -167,6 +202,7 @@ class PlyValueReader {
 }  // namespace
 
 PlyContents read_ply(const std::string& path) {
+  require_input_file(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "cannot open file");
   std::string line;
@@ -197,6 +233,8 @@ PlyContents read_ply(const std::string& path) {
       std::string key;
       words >> key;
       if (key == "exposure") words >> contents.exposure;
+      // Not a display scale: the default exposure is used instead.
+      if (!(contents.exposure > 0) || !std::isfinite(contents.exposure)) contents.exposure = 0;
     } else if (word == "element") {
       PlyElement e;
       long long count = -1;
@@ -226,6 +264,20 @@ PlyContents read_ply(const std::string& path) {
       throw InputError(path, line_number, "unexpected PLY header line '" + word + "'");
     }
   }
+  // Counts are checked against what the file holds before anything is
+  // allocated (a 58-byte file claiming 10^9 vertices took 8 GB).
+  {
+    const std::streamoff start = in.tellg();
+    in.seekg(0, std::ios::end);
+    const auto remaining =
+        static_cast<std::size_t>(std::max<std::streamoff>(0, in.tellg() - start));
+    in.seekg(start);
+    for (const PlyElement& e : elements)
+      if (e.count > remaining / e.min_bytes(ascii))
+        throw InputError(path, "the header claims " + std::to_string(e.count) + " " + e.name +
+                                   " elements, more than the file's " + std::to_string(remaining) +
+                                   " bytes of data hold");
+  }
   PlyValueReader reader(in, ascii, path);
   PatchMesh& mesh = contents.mesh;
   std::vector<Rgb> vertex_radiosity;
@@ -239,7 +291,7 @@ PlyContents read_ply(const std::string& path) {
         Rgb b;
         for (const PlyProperty& prop : e.properties) {
           if (prop.is_list) {
-            const auto n = static_cast<std::size_t>(reader.read(prop.count_type));
+            const auto n = reader.count(prop.count_type);
             for (std::size_t k = 0; k < n; ++k) reader.read(prop.type);
             continue;
           }
@@ -257,7 +309,14 @@ PlyContents read_ply(const std::string& path) {
           else if (prop.name == "radiosity_b")
             b[2] = v;
         }
-        if (!is_finite(p)) throw InputError(path, "vertex " + std::to_string(i) + " is not finite");
+        if (!representable_coordinate(p.x) || !representable_coordinate(p.y) ||
+            !representable_coordinate(p.z))
+          throw InputError(
+              path, "vertex " + std::to_string(i) + " is not finite or exceeds 1e12 in magnitude");
+        for (int c = 0; c < 3; ++c)
+          if (!(b[c] >= 0) || !std::isfinite(b[c]))
+            throw InputError(path, "vertex " + std::to_string(i) +
+                                       " has a radiosity that is negative or not finite");
         const VertexId id = mesh.add_vertex(p);
         mesh.set_vertex_radiosity(id, b);
         vertex_radiosity[i] = b;
@@ -269,13 +328,15 @@ PlyContents read_ply(const std::string& path) {
         std::uint32_t surface = 0;
         for (const PlyProperty& prop : e.properties) {
           if (prop.is_list) {
-            const auto n = static_cast<std::size_t>(reader.read(prop.count_type));
+            const auto n = reader.count(prop.count_type);
             for (std::size_t k = 0; k < n; ++k) {
               const double v = reader.read(prop.type);
               if (prop.name == "vertex_indices" || prop.name == "vertex_index") {
-                if (v < 0 || v >= static_cast<double>(vertex_count))
+                if (!(v >= 0 && v < static_cast<double>(vertex_count)) || v != std::floor(v))
                   throw InputError(path,
                                    "face " + std::to_string(i) + " refers to a missing vertex");
+                if (std::ranges::find(indices, static_cast<std::uint32_t>(v)) != indices.end())
+                  throw InputError(path, "face " + std::to_string(i) + " repeats a vertex");
                 indices.push_back(static_cast<std::uint32_t>(v));
               }
             }
@@ -291,6 +352,10 @@ PlyContents read_ply(const std::string& path) {
           else if (prop.name == "surface")
             surface = static_cast<std::uint32_t>(std::max(0.0, v));
         }
+        for (int c = 0; c < 3; ++c)
+          if (!(b[c] >= 0) || !std::isfinite(b[c]))
+            throw InputError(path, "face " + std::to_string(i) +
+                                       " has a radiosity that is negative or not finite");
         // Fans for polygons with more than three corners.
         for (std::size_t k = 1; k + 1 < indices.size(); ++k) {
           const PatchId patch =
@@ -301,8 +366,7 @@ PlyContents read_ply(const std::string& path) {
     } else {
       for (std::size_t i = 0; i < e.count; ++i)
         for (const PlyProperty& prop : e.properties) {
-          const std::size_t n =
-              prop.is_list ? static_cast<std::size_t>(reader.read(prop.count_type)) : 1;
+          const std::size_t n = prop.is_list ? reader.count(prop.count_type) : 1;
           for (std::size_t k = 0; k < n; ++k) reader.read(prop.type);
         }
     }

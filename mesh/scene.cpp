@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <tuple>
+#include <unordered_set>
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
@@ -43,6 +45,9 @@ namespace {
 // `rd 1` in a colour of chromaticity 1/3, 1/3 converts to 1.000005):
 // clamped to kClampedReflectance with a warning. Beyond, an error.
 constexpr double kRoundingAboveOne = 1e-3, kClampedReflectance = 0.999;
+// Emission beyond this would overflow float in the outputs; below the
+// smallest this is written as 0 (a warning).
+constexpr double kMaxEmission = 1e30, kMinEmission = 1e-30;
 
 void check_material(Material& m, std::vector<std::string>& warnings) {
   double clamped = 0;
@@ -57,10 +62,14 @@ void check_material(Material& m, std::vector<std::string>& warnings) {
     char value[32];
     std::snprintf(value, sizeof value, "%.7g", clamped);
     warnings.push_back(
-        m.source_file + (m.source_line > 0 ? ":" + std::to_string(m.source_line) : "") +
+        file_and_line(m.source_file, m.source_line) +
         ": material '" + m.name + "': reflectance " + value + " clamped to " +
         std::to_string(kClampedReflectance).substr(0, 5) + " (a reflectance of 1 never converges)");
   }
+  if (m.emission.max() > 0 && m.emission.max() < kMinEmission)
+    warnings.push_back(file_and_line(m.source_file, m.source_line) +
+                       ": material '" + m.name +
+                       "': emission below 1e-30 is written as 0 (single precision)");
   for (int k = 0; k < 3; ++k) {
     const double rho = m.reflectance[k];
     if (!std::isfinite(rho) || rho < 0.0 || rho >= 1.0) {
@@ -74,8 +83,76 @@ void check_material(Material& m, std::vector<std::string>& warnings) {
                        "material '" + m.name + "': emission " + std::to_string(e) +
                            " must be finite and non-negative");
     }
+    // The outputs are single precision: B <= E / (1 - rho) <= 1000 E must
+    // stay below 3.4e38.
+    if (e > kMaxEmission) {
+      char value[32];
+      std::snprintf(value, sizeof value, "%.3g", e);
+      throw InputError(m.source_file, m.source_line,
+                       "material '" + m.name + "': emission " + value +
+                           " would overflow the outputs' single precision (at most 1e30)");
+    }
   }
 }
+
+// A polygon whose width (about area / length) is below this fraction of its
+// length is a sliver: at the coordinates' precision its sides are one line,
+// and Delaunay refinement of it would make length / width triangles or none.
+constexpr double kMinWidthPerLength = 1e-6;
+
+// The squared length of a polygon: its bounding box's diagonal (within
+// sqrt(3) of its longest chord, and linear in the corners).
+double squared_length_of(const std::vector<Vec3>& corners) {
+  Box3 box;
+  for (Vec3 v : corners) box.extend(v);
+  return box.diagonal() * box.diagonal();
+}
+
+// Polygons dropped for one reason, counted so that a million of them make
+// one warning, naming the first.
+struct DroppedPolygons {
+  std::size_t count = 0;
+  int first_line = 0;
+
+  void add(int line) {
+    if (count++ == 0) first_line = line;
+  }
+  void warn(Scene& scene, const std::string& why) const {
+    if (count == 0) return;
+    std::string message = file_and_line(scene.source, first_line);
+    message += ": " + std::to_string(count);
+    message += count == 1 ? " polygon " : " polygons ";
+    message += why;
+    message += count == 1 ? " dropped" : " dropped (the first here)";
+    scene.warnings.push_back(std::move(message));
+  }
+};
+
+// A polygon's corners from its smallest one on, in its own order: the same
+// for every rotation of the list, different for the reversed (other-side)
+// polygon that a two-sided surface makes.
+std::vector<double> canonical_corners(const std::vector<Vec3>& corners) {
+  auto less = [](Vec3 a, Vec3 b) {
+    return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z);
+  };
+  const std::size_t start =
+      std::min_element(corners.begin(), corners.end(), less) - corners.begin();
+  std::vector<double> key;
+  key.reserve(3 * corners.size());
+  for (std::size_t i = 0; i < corners.size(); ++i) {
+    const Vec3 v = corners[(start + i) % corners.size()];
+    key.insert(key.end(), {v.x, v.y, v.z});
+  }
+  return key;
+}
+
+struct CornerHash {
+  std::size_t operator()(const std::vector<double>& key) const {
+    std::size_t h = key.size();
+    for (const double x : key) h = h * 1000003u ^ std::hash<double>{}(x);
+    return h;
+  }
+};
 
 }  // namespace
 
@@ -98,20 +175,30 @@ void validate_scene(Scene& scene) {
     for (Vec3 v : polygon.vertices) box.extend(v);
   }
   const double scale = std::max(box.diagonal(), 1e-300);
+  DroppedPolygons degenerate, sliver, duplicate;
+  std::unordered_set<std::vector<double>, CornerHash> seen;
   for (Polygon& polygon : scene.polygons) {
     const double area = polygon.vertices.size() >= 3 ? polygon_area(polygon.vertices) : 0.0;
     // Degenerate relative to the scene: below (1e-7 of the diagonal)^2.
     if (!(area > 1e-14 * scale * scale)) {
-      scene.warnings.push_back(
-          scene.source +
-          (polygon.source_line > 0 ? ":" + std::to_string(polygon.source_line) : std::string()) +
-          ": degenerate polygon (zero area) dropped");
+      degenerate.add(polygon.source_line);
+      continue;
+    }
+    if (!(area > kMinWidthPerLength * squared_length_of(polygon.vertices))) {
+      sliver.add(polygon.source_line);
+      continue;
+    }
+    if (!seen.insert(canonical_corners(polygon.vertices)).second) {
+      duplicate.add(polygon.source_line);
       continue;
     }
     kept.push_back(std::move(polygon));
   }
   scene.polygons = std::move(kept);
-  if (scene.polygons.empty()) throw InputError(scene.source, "scene has no polygon with an area");
+  degenerate.warn(scene, "degenerate (zero area)");
+  sliver.warn(scene, "too thin (width under 1e-6 of the length, no mesh resolves it)");
+  duplicate.warn(scene, "duplicating an earlier one (same corners, same side)");
+  if (scene.polygons.empty()) throw InputError(scene.source, "scene has no polygon with an area (degenerate or too thin ones are dropped)");
   bool emits = false;
   for (const Polygon& polygon : scene.polygons)
     emits = emits || scene.materials[polygon.material].emission.max() > 0.0;

@@ -19,6 +19,7 @@
 namespace rad {
 
 std::vector<SurfacePoint> read_points(const std::string& path) {
+  require_input_file(path);
   std::ifstream in(path);
   if (!in) throw InputError(path, "cannot open file");
   std::vector<SurfacePoint> points;

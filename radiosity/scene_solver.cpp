@@ -239,7 +239,14 @@ SceneSolution solve_unshaded(const mesh::Scene& scene, const SceneSolveOptions& 
 
 SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& options,
                           const ProgressFn& progress) {
-  SceneSolution solution = solve_unshaded(scene, options, progress);
+  // A --max-edge that would make more patches than the solver takes is
+  // refused before meshing, not after minutes of it.
+  SceneSolveOptions bounded = options;
+  if (bounded.mesh.max_patches == 0)
+    bounded.mesh.max_patches = options.solve.solver == SolverKind::Hierarchical
+                                   ? options.max_top_patches
+                                   : options.max_full_patches;
+  SceneSolution solution = solve_unshaded(scene, bounded, progress);
   // What a user sees: smooth shading that stops at the contact edges.
   // The passes above plan on the unsplit meshes, where a jump across a
   // contact edge still marks the patches next to it (the remesh loop's

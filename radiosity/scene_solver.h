@@ -26,6 +26,10 @@ struct SceneSolveOptions {
   AdaptiveOptions adaptive;          // mesh, solve, refine, repeat (full-row solvers)
   // Full-matrix solvers refuse meshes larger than this (about 5 GB of rows).
   std::size_t max_full_patches = 40000;
+  // The hierarchical solver's top elements are refused before meshing
+  // beyond this (a lower bound on the count is checked: meshes come out
+  // about 2.2 times above it): office3's 294,000 take 8 GB solved today.
+  std::size_t max_top_patches = 2'000'000;
 };
 
 struct SceneSolution {

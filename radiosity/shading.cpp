@@ -1,6 +1,7 @@
 #include "radiosity/shading.h"
 
 #include <algorithm>
+#include <cmath>
 #include <utility>
 #include <vector>
 
@@ -34,12 +35,17 @@ double auto_exposure(const mesh::PatchMesh& mesh) {
   }
   if (lum_area.empty() || total <= 0) return 1.0;
   std::sort(lum_area.begin(), lum_area.end());
+  // 1 where the scene is too dark for a finite (or single-precision) scale.
+  auto scale = [](double lum) {
+    const double e = lum > 0 ? 1.0 / lum : 1.0;
+    return std::isfinite(e) && e < 1e30 ? e : 1.0;
+  };
   double acc = 0;
   for (const auto& [lum, a] : lum_area) {
     acc += a;
-    if (acc >= 0.99 * total) return lum > 0 ? 1.0 / lum : 1.0;
+    if (acc >= 0.99 * total) return scale(lum);
   }
-  return lum_area.back().first > 0 ? 1.0 / lum_area.back().first : 1.0;
+  return scale(lum_area.back().first);
 }
 
 }  // namespace rad

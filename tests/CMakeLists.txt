@@ -40,6 +40,8 @@ radiosity_test(hierarchical_test radiosity/hierarchical_test.cpp)
 radiosity_test(adaptive_test radiosity/adaptive_test.cpp)
 radiosity_test(cli_test apps/cli_test.cpp)
 add_dependencies(cli_test radiosity_cli)
+radiosity_test(hostile_input_test apps/hostile_input_test.cpp)
+add_dependencies(hostile_input_test radiosity_cli)
 
 add_executable(determinism_test parallel/determinism_test.cpp)
 target_link_libraries(determinism_test PRIVATE test_support GTest::gtest_main)

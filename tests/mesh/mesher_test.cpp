@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -10,6 +11,7 @@
 #include <set>
 
 #include "mesh/cornell.h"
+#include "mesh/input_error.h"
 #include "support/test_scenes.h"
 
 namespace rad::mesh {
@@ -340,6 +342,96 @@ TEST(Mesher, NonPlanarQuadStaysOnItsPolygon) {
   EXPECT_GT(corner_hi - corner_lo, 1.0);  // it really is non-planar
   EXPECT_GE(lo, corner_lo - 1e-9);        // mean value interpolation stays within the corners
   EXPECT_LE(hi, corner_hi + 1e-9);
+}
+
+// A floor of k x k coplanar quads (a tiled scene) meshes in time about
+// linear in k^2: the point-in-surface and contact tests look only at the
+// quads near each point (box_grid.h). Before, 14,400 quads took 2.1 s of
+// pairwise tests and 1,000,000 hung. 6.25 times the quads may take at
+// most 15 times as long (quadratic would be 39; the old code took 6.8
+// times as long for 4 times the quads at this size), and the area is kept.
+TEST(Mesher, ManyCoplanarQuadsMeshInAboutLinearTime) {
+  auto tiled = [](int k) {
+    Scene s;
+    s.source = "tiles";
+    const auto m0 = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+    for (int i = 0; i < k; ++i)
+      for (int j = 0; j < k; ++j)
+        test::add_polygon(s,
+                          {{i + 0.0, j + 0.0, 0},
+                           {i + 1.0, j + 0.0, 0},
+                           {i + 1.0, j + 1.0, 0},
+                           {i + 0.0, j + 1.0, 0}},
+                          m0);
+    return s;
+  };
+  auto seconds_to_mesh = [&](int k) {
+    const Scene s = tiled(k);
+    double best = 1e9;
+    for (int run = 0; run < 2; ++run) {
+      const auto start = std::chrono::steady_clock::now();
+      const PatchMesh m = mesh_scene(s, {.max_edge = 1.0});
+      best = std::min(
+          best, std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+      EXPECT_NEAR(total_area(m), k * k, 1e-9 * k * k);
+      EXPECT_EQ(m.surface_count(), 1u);
+    }
+    return best;
+  };
+  const double small = seconds_to_mesh(60), large = seconds_to_mesh(150);
+  EXPECT_LT(large, 15 * small) << small << " s for 3,600 quads, " << large << " s for 22,500";
+}
+
+// Exact copies of a polygon are dropped with one warning (and the copy that
+// a two-sided surface makes, facing the other way, is kept).
+TEST(Mesher, DuplicatePolygonsAreDroppedWithOneWarning) {
+  Scene s;
+  s.source = "dups";
+  const auto m0 = test::add_material(s, {{0.5, 0.5, 0.5}}, {{1, 1, 1}});
+  for (int copy = 0; copy < 1000; ++copy)
+    test::add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, m0);
+  test::add_polygon(s, {{1, 1, 0}, {0, 1, 0}, {0, 0, 0}, {1, 0, 0}}, m0);  // rotated: a copy
+  test::add_polygon(s, {{0, 1, 0}, {1, 1, 0}, {1, 0, 0}, {0, 0, 0}}, m0);  // the back side
+  validate_scene(s);
+  ASSERT_EQ(s.polygons.size(), 2u);
+  ASSERT_EQ(s.warnings.size(), 1u);
+  EXPECT_NE(s.warnings[0].find("1000 polygons duplicating"), std::string::npos) << s.warnings[0];
+  EXPECT_LT(dot(newell_vector(s.polygons[0].vertices), newell_vector(s.polygons[1].vertices)), 0);
+}
+
+// A polygon thinner than 1e-6 of its length is dropped with a warning; one
+// just above that meshes within its refinement budget.
+TEST(Mesher, SliversAreDroppedAndThinPolygonsMeshInBoundedSize) {
+  for (const double height : {1e-7, 1e-5}) {
+    Scene s;
+    s.source = "thin";
+    const auto m0 = test::add_material(s, {{0.5, 0.5, 0.5}}, {{1, 1, 1}});
+    test::add_polygon(s, {{0, 0, 1}, {1, 0, 1}, {0, 1, 1}}, m0);
+    test::add_polygon(s, {{0, 0, 0}, {1, 0, 0}, {0.5, height, 0}}, m0);
+    validate_scene(s);
+    if (height < 1e-6) {
+      EXPECT_EQ(s.polygons.size(), 1u);
+      ASSERT_EQ(s.warnings.size(), 1u);
+      EXPECT_NE(s.warnings[0].find("too thin"), std::string::npos) << s.warnings[0];
+    } else {
+      ASSERT_EQ(s.polygons.size(), 2u);
+      MeshStats stats;
+      const PatchMesh m = mesh_scene(s, {}, &stats);
+      EXPECT_LT(m.patch_count(), 50000u);
+      EXPECT_NEAR(total_area(m), 0.5 + 0.5 * height, 1e-6);
+    }
+  }
+}
+
+// A --max-edge far too fine for the scene is refused before meshing.
+TEST(Mesher, MaxEdgeBeyondThePatchLimitIsRefusedUpFront) {
+  const Scene scene = cornell_box();
+  EXPECT_GT(least_patch_count(scene, 1.0), 1e6);
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_THROW(mesh_scene(scene, {.max_edge = 1.0, .max_patches = 100000}), InputError);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 0.5);
+  EXPECT_GT(mesh_scene(scene, {.max_edge = 100.0, .max_patches = 100000}).patch_count(),
+            static_cast<std::size_t>(least_patch_count(scene, 100.0)));
 }
 
 }  // namespace

@@ -141,6 +141,7 @@ TempDir::~TempDir() {
   std::filesystem::remove_all(path_, ec);
 }
 void TempDir::write(const std::string& name, const std::string& text) const {
+  std::filesystem::create_directories(std::filesystem::path(file(name)).parent_path());
   std::ofstream(file(name)) << text;
 }
 std::size_t TempDir::entries() const {

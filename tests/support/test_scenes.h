@@ -67,6 +67,7 @@ class TempDir {
   ~TempDir();
   const std::string& path() const { return path_; }
   std::string file(const std::string& name) const { return path_ + "/" + name; }
+  // Writes a file, making the folders in `name` ("d/x") first.
   void write(const std::string& name, const std::string& text) const;
   // Number of entries in the folder (to check that nothing was left behind).
   std::size_t entries() const;

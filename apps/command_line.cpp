@@ -1,7 +1,11 @@
 // The `radiosity` command line: parses options into the structs of
 // apps/commands.h and runs the subcommand.
+#include "apps/command_line.h"
+
 #include <fmt/core.h>
 #include <CLI/CLI.hpp>
+
+#include <algorithm>
 
 #include "apps/commands.h"
 #include "mesh/input_error.h"
@@ -41,7 +45,9 @@ void add_output_options(CLI::App* cmd, OutputArgs& o, bool image_is_main) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+namespace rad::app {
+
+int run_command_line(int argc, const char* const* argv) {
   CLI::App app{"radiosity: diffuse global illumination by the radiosity method"};
   app.require_subcommand(1);
   SolveArgs solve;
@@ -220,6 +226,17 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "radiosity: error: {} (see 'radiosity --help')\n", e.what());
     return 2;
   }
+  // A file option given an empty name would silently write nothing.
+  for (CLI::App* cmd : {solve_cmd, mesh_cmd, render_cmd, reference_cmd, bench_cmd}) {
+    if (!*cmd) continue;
+    for (const CLI::Option* option : cmd->get_options())
+      if (option->count() > 0 && option->get_items_expected_max() >= 1 &&
+          std::ranges::any_of(option->results(), [](const std::string& r) { return r.empty(); })) {
+        fmt::print(stderr, "radiosity: error: {}: needs a value, not an empty one\n",
+                   option->get_name());
+        return 2;
+      }
+  }
   // The hierarchical variation passes have no patch budget or edge: say
   // so rather than ignore what the user asked for.
   for (const char* name : {"--max-patches", "--min-edge"})
@@ -239,3 +256,5 @@ int main(int argc, char** argv) {
   }
   return 0;
 }
+
+}  // namespace rad::app
