@@ -23,6 +23,17 @@ if(RADIOSITY_TSAN)
   add_link_options(-fsanitize=thread)
   add_compile_definitions(RADIOSITY_EMBREE_DEVICE_CONFIG="threads=1")
 endif()
+option(RADIOSITY_FUZZ "Build the libFuzzer targets with ASan and UBSan (clang; see .ci/fuzz)" OFF)
+if(RADIOSITY_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "RADIOSITY_FUZZ needs clang (CMAKE_CXX_COMPILER=clang++)")
+  endif()
+  # The libraries are instrumented for coverage (fuzzer-no-link) and both
+  # sanitizers; the targets link libFuzzer itself (tests/fuzz).
+  add_compile_options(-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer -g -O1)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Order matters: CGAL's module path shadows OpenMesh and Eigen3 with Find
 # modules that fail or give no target, so both are found first in CONFIG mode.
@@ -52,4 +63,8 @@ add_subdirectory(bench)
 if(RADIOSITY_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(RADIOSITY_FUZZ)
+  enable_testing()
+  add_subdirectory(tests/fuzz)
 endif()

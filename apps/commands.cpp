@@ -178,11 +178,9 @@ std::vector<ReferenceEstimate> cached_reference(const mesh::Scene& scene, const 
   // The cached estimates must be at these points (the automatic points
   // follow the scene's outline triangulation, which a mesher change moves).
   const double tolerance = 1e-4 * scene.bounds().diagonal();
-  const bool same_points =
-      reference.size() == points.size() &&
-      std::ranges::all_of(std::views::iota(std::size_t{0}, points.size()), [&](std::size_t k) {
-        return length(reference[k].position - points[k].position) <= tolerance;
-      });
+  bool same_points = reference.size() == points.size();
+  for (std::size_t k = 0; same_points && k < points.size(); ++k)
+    same_points = length(reference[k].position - points[k].position) <= tolerance;
   if (!same_points) {
     fmt::print("computing the reference: {} points x {} paths ...\n", points.size(),
                args.reference_samples);

@@ -375,7 +375,8 @@ std::vector<std::array<Point2, 2>> usable_contacts(
   BoxGrid2 fixed_grid(bounds, fixed.size()), taken_grid(bounds, candidates.size());
   for (std::uint32_t k = 0; k < fixed.size(); ++k)
     fixed_grid.insert(segment_box(fixed[k][0], fixed[k][1], 0), k);
-  for (const auto& [p, q] : candidates) {
+  for (const auto& candidate : candidates) {
+    const Point2 &p = candidate[0], &q = candidate[1];
     if (p == q || !inside(0.5 * (p.x() + q.x()), 0.5 * (p.y() + q.y()))) continue;
     auto interferes = [&](const std::array<Point2, 2>& e) {
       return segments_interfere(p, q, e[0], e[1]) || too_close(p, q, e[0], e[1], spacing);
@@ -396,7 +397,7 @@ std::vector<std::array<Point2, 2>> usable_contacts(
 bool on_contact(const Point2& p, const Point2& q,
                 const std::vector<std::array<Point2, 2>>& contacts, const BoxGrid2& grid) {
   for (const std::uint32_t index : grid.at(p.x(), p.y())) {
-    const auto& [a, b] = contacts[index];
+    const Point2 &a = contacts[index][0], &b = contacts[index][1];
     const double length = std::hypot(b.x() - a.x(), b.y() - a.y());
     if (length <= 0) continue;
     auto on = [&](const Point2& x) {

@@ -197,8 +197,10 @@ class MgfReader {
     auto flush = [&]() {
       std::vector<Transform> next;
       const int copies = array > 0 ? array : 1;
-      // -a counts multiply: a few of them ask for more copies than memory holds.
-      if (result.size() * static_cast<std::size_t>(copies) > kMaxCopies)
+      // -a counts multiply, within one xf and with the arrays around it (a
+      // block inside an array runs once per copy): a few of them ask for
+      // more copies than memory or time holds.
+      if (copies_in_force_ * result.size() * static_cast<std::size_t>(copies) > kMaxCopies)
         fail(file, line, "xf arrays make more than " + std::to_string(kMaxCopies) + " copies");
       for (const Transform& r : result) {
         Transform step;  // current^k
@@ -238,9 +240,10 @@ class MgfReader {
         t.m[5 * (op[2] - 'x')] = -1;
       } else if (op == "-a") {
         flush();
-        array = static_cast<int>(arg(1));
-        if (array < 1 || array > 10000)
+        const double count = arg(1);  // checked before the cast (UB beyond int)
+        if (!(count >= 1 && count <= 10000))
           fail(file, line, "xf array count must be between 1 and 10000");
+        array = static_cast<int>(count);
         k += 1;
         continue;
       } else if (op == "-i") {
@@ -280,15 +283,21 @@ class MgfReader {
         }
         if (++nesting_ > kMaxNesting)
           fail(file, line, "xf blocks nested more than " + std::to_string(kMaxNesting) + " deep");
-        for (const Transform& t : parse_xf(file, line, w, 1))
-          process(file, lines, k + 1, j, t.then(xf));
+        const std::vector<Transform> copies = parse_xf(file, line, w, 1);
+        const std::size_t outer = copies_in_force_;
+        copies_in_force_ *= copies.size();
+        for (const Transform& t : copies) process(file, lines, k + 1, j, t.then(xf));
+        copies_in_force_ = outer;
         --nesting_;
         k = j;
       } else if (e == "i") {
         if (w.size() < 2) fail(file, line, "include needs a file name");
         const std::filesystem::path included = std::filesystem::path(file).parent_path() / w[1];
-        for (const Transform& t : parse_xf(file, line, w, 2))
-          read_file(included.string(), t.then(xf), depth_ + 1);
+        const std::vector<Transform> copies = parse_xf(file, line, w, 2);
+        const std::size_t outer = copies_in_force_;
+        copies_in_force_ *= copies.size();
+        for (const Transform& t : copies) read_file(included.string(), t.then(xf), depth_ + 1);
+        copies_in_force_ = outer;
       } else if (e == "o") {
         if (w.size() > 1)
           objects_.push_back(w[1]);
@@ -552,7 +561,7 @@ class MgfReader {
 
   static constexpr std::size_t kMaxCopies = 1'000'000;
   static constexpr std::size_t kMaxStatements = 20'000'000;
-  static constexpr std::size_t kMaxPolygons = 5'000'000;
+  static constexpr std::size_t kMaxPolygons = 2'000'000;
   static constexpr int kMaxNesting = 64;
   static constexpr double kMaxCoordinate = 1e12;
 
@@ -560,6 +569,7 @@ class MgfReader {
   int depth_ = 0;
   int nesting_ = 0;
   std::size_t statements_ = 0;
+  std::size_t copies_in_force_ = 1;  // copies the enclosing arrays make of this statement
   std::map<std::string, Vertex> vertices_;
   std::string current_vertex_;
   std::map<std::string, MgfMaterial> materials_;

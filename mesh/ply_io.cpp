@@ -148,6 +148,10 @@ struct PlyElement {
   }
 };
 
+// Corners of one PLY face (the engine writes triangles; fans of up to this
+// many are read).
+constexpr std::size_t kMaxFaceCorners = 1024;
+
 class PlyValueReader {
  public:
   PlyValueReader(std::istream& in, bool ascii, std::string path)
@@ -329,6 +333,11 @@ PlyContents read_ply(const std::string& path) {
         for (const PlyProperty& prop : e.properties) {
           if (prop.is_list) {
             const auto n = reader.count(prop.count_type);
+            // The repeat test below is quadratic in the corners.
+            if ((prop.name == "vertex_indices" || prop.name == "vertex_index") &&
+                n > kMaxFaceCorners)
+              throw InputError(path, "face " + std::to_string(i) + " has more than " +
+                                         std::to_string(kMaxFaceCorners) + " corners");
             for (std::size_t k = 0; k < n; ++k) {
               const double v = reader.read(prop.type);
               if (prop.name == "vertex_indices" || prop.name == "vertex_index") {
@@ -349,8 +358,13 @@ PlyContents read_ply(const std::string& path) {
             b[1] = v;
           else if (prop.name == "radiosity_b")
             b[2] = v;
-          else if (prop.name == "surface")
-            surface = static_cast<std::uint32_t>(std::max(0.0, v));
+          else if (prop.name == "surface") {
+            // Checked before the cast (undefined beyond the type's range).
+            if (!(v >= 0 && v < 2147483648.0) || v != std::floor(v))
+              throw InputError(path, "face " + std::to_string(i) +
+                                         " has a surface that is not a whole number below 2^31");
+            surface = static_cast<std::uint32_t>(v);
+          }
         }
         for (int c = 0; c < 3; ++c)
           if (!(b[c] >= 0) || !std::isfinite(b[c]))

@@ -3,6 +3,7 @@
 #include <embree3/rtcore.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <stdexcept>
 #include <string>
@@ -35,6 +36,12 @@ struct RayCaster::Impl {
 
 RayCaster::RayCaster(const PatchSet& patches) : impl_(std::make_unique<Impl>()) {
   offset_ = 1e-5 * patches.scale;
+  // Embree works in float: a scene of size 1e-20 would underflow in its
+  // edge tests ((1e-20)^3 < 1e-45) and one of 1e12 lose its products to
+  // overflow. Scaled by the power of two nearest 1 / size, every scene meets
+  // Embree at size ~1; the scaling is exact, so hits (and the outputs) of
+  // scenes of ordinary size are bitwise what they were without it.
+  to_embree_ = std::ldexp(1.0, -std::ilogb(patches.scale));
 #ifdef RADIOSITY_EMBREE_DEVICE_CONFIG
   impl_->device = rtcNewDevice(RADIOSITY_EMBREE_DEVICE_CONFIG);
 #else
@@ -54,7 +61,7 @@ RayCaster::RayCaster(const PatchSet& patches) : impl_(std::make_unique<Impl>()) 
   impl_->check("allocating Embree buffers");
   for (std::size_t i = 0; i < n; ++i) {
     for (int k = 0; k < 3; ++k) {
-      const Vec3 p = patches.triangles[i][k];
+      const Vec3 p = patches.triangles[i][k] * to_embree_;
       vertices[9 * i + 3 * k + 0] = static_cast<float>(p.x);
       vertices[9 * i + 3 * k + 1] = static_cast<float>(p.y);
       vertices[9 * i + 3 * k + 2] = static_cast<float>(p.z);
@@ -71,7 +78,8 @@ RayCaster::RayCaster(const PatchSet& patches) : impl_(std::make_unique<Impl>()) 
 RayCaster::~RayCaster() = default;
 
 bool RayCaster::occluded(Vec3 from, Vec3 to) const {
-  const Vec3 d = to - from;
+  from = from * to_embree_;
+  const Vec3 d = to * to_embree_ - from;
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   RTCRay ray{};
@@ -99,7 +107,7 @@ int RayCaster::open_segments(const Vec3* from, const Vec3* to, int n, std::uint8
     for (int k = 0; k < 8; ++k) {
       valid[k] = k < count ? -1 : 0;
       if (k >= count) continue;
-      const Vec3 a = from[base + k], d = to[base + k] - a;
+      const Vec3 a = from[base + k] * to_embree_, d = to[base + k] * to_embree_ - a;
       ray.org_x[k] = static_cast<float>(a.x);
       ray.org_y[k] = static_cast<float>(a.y);
       ray.org_z[k] = static_cast<float>(a.z);
@@ -133,7 +141,7 @@ void RayCaster::intersect_many(const Vec3* origins, const Vec3* directions, int 
       valid[k] = k < count ? -1 : 0;
       rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
       if (k >= count) continue;
-      const Vec3 o = origins[base + k], d = normalize(directions[base + k]);
+      const Vec3 o = origins[base + k] * to_embree_, d = normalize(directions[base + k]);
       rh.ray.org_x[k] = static_cast<float>(o.x);
       rh.ray.org_y[k] = static_cast<float>(o.y);
       rh.ray.org_z[k] = static_cast<float>(o.z);
@@ -153,7 +161,7 @@ void RayCaster::intersect_many(const Vec3* origins, const Vec3* directions, int 
       if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
       hit.hit = true;
       hit.patch = rh.hit.primID[k];
-      hit.distance = rh.ray.tfar[k];
+      hit.distance = rh.ray.tfar[k] / to_embree_;
       hit.u = rh.hit.u[k];
       hit.v = rh.hit.v[k];
     }
@@ -161,6 +169,8 @@ void RayCaster::intersect_many(const Vec3* origins, const Vec3* directions, int 
 }
 
 RayHit RayCaster::intersect(Vec3 origin, Vec3 direction, double max_distance) const {
+  origin = origin * to_embree_;
+  max_distance *= to_embree_;
   const Vec3 d = normalize(direction);
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
@@ -180,7 +190,7 @@ RayHit RayCaster::intersect(Vec3 origin, Vec3 direction, double max_distance) co
   if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;
   hit.hit = true;
   hit.patch = rh.hit.primID;
-  hit.distance = rh.ray.tfar;
+  hit.distance = rh.ray.tfar / to_embree_;
   hit.u = rh.hit.u;
   hit.v = rh.hit.v;
   return hit;

@@ -43,6 +43,7 @@ class RayCaster {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   double offset_;
+  double to_embree_ = 1;  // a power of two: local coordinates times this go to Embree
 };
 
 }  // namespace rad

@@ -196,17 +196,17 @@ TEST(HostileInput, OptionsAreCheckedBeforeAnythingIsRead) {
 }
 
 // What is dropped with a warning still solves, to finite values, quickly:
-// a million copies of one face (quadratic grouping once) and a sliver
+// half a million copies of one two-sided face (grouping them was quadratic) and a sliver
 // beside a real triangle.
 TEST(HostileInput, DuplicatesAndSliversAreDroppedWithOneWarningEach) {
   test::TempDir dir;
   dir.write("many.mgf",
             "m lamp =\n ed 10\nv a =\n p 0 0 0\nv b =\n p 1 0 0\nv c =\n p 0 1 0\nf a b c\n"
-            "xf -a 1000\nxf -a 1000\nf a b c\nxf\nxf\n");
+            "xf -a 500\nxf -a 1000\nf a b c\nxf\nxf\n");
   const auto start = std::chrono::steady_clock::now();
   const auto many = run_cli("solve " + dir.file("many.mgf") + " -o " + dir.file("m.ply"));
   EXPECT_EQ(many.exit_code, 0) << many.output;
-  EXPECT_NE(many.output.find("2000000 polygons duplicating an earlier one"), std::string::npos)
+  EXPECT_NE(many.output.find("1000000 polygons duplicating an earlier one"), std::string::npos)
       << many.output;
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 30);
 

@@ -277,11 +277,14 @@ TEST(HardCases, CoplanarAndBackFacingPairsExchangeNothing) {
 // snaps each surface to a grid relative to its own extent, so a moved or
 // scaled copy gets the same mesh and the same (scaled) samples, and the
 // radiosities agree far inside the 0.5% (measured: 1e-8 or better).
+// Scales of 1e-20 and 1e9 reach Embree's float at the limits (its edge
+// tests underflowed at 1e-20 and every shadow was lost, the floor 2.3 times
+// too bright): the ray caster hands Embree the scene scaled to size ~1.
 TEST(HardCases, TranslatedAndScaledCornellBoxGiveTheSameRadiosity) {
   const mesh::Scene base = mesh::cornell_box();
   const auto reference = test::surface_means(solve_scene(base, {.mesh = {.max_edge = 70}}).mesh);
-  for (const auto& [offset, scale] :
-       std::vector<std::pair<double, double>>{{1e6, 1.0}, {0.0, 1e-3}, {0.0, 1e3}}) {
+  for (const auto& [offset, scale] : std::vector<std::pair<double, double>>{
+           {1e6, 1.0}, {0.0, 1e-3}, {0.0, 1e3}, {0.0, 1e-20}, {0.0, 1e9}}) {
     mesh::Scene moved = base;
     for (mesh::Polygon& p : moved.polygons)
       for (Vec3& v : p.vertices) v = v * scale + Vec3{offset, offset, -offset};
