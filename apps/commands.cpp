@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <ranges>
 
@@ -23,6 +24,7 @@
 #include "radiosity/reference.h"
 #include "radiosity/render.h"
 #include "radiosity/shading.h"
+#include "radiosity/stage_memory.h"
 
 namespace rad::app {
 
@@ -54,10 +56,15 @@ namespace {
 // elements before any subdivision).
 constexpr std::size_t kMaxHierarchicalPatches = 5'000'000;
 
-long long peak_memory_bytes() {
+// The run's peak: the stages' peaks (StageMemory resets the high-water
+// mark that getrusage reads too) and what getrusage saw since.
+long long peak_memory_bytes(const std::map<std::string, std::size_t>& stage_peaks = {}) {
   struct rusage usage {};
   getrusage(RUSAGE_SELF, &usage);
-  return static_cast<long long>(usage.ru_maxrss) * 1024;  // Linux reports KiB
+  long long peak = static_cast<long long>(usage.ru_maxrss) * 1024;  // Linux reports KiB
+  for (const auto& [stage, bytes] : stage_peaks)
+    peak = std::max(peak, static_cast<long long>(bytes));
+  return peak;
 }
 
 void check_extension(const std::string& path, std::initializer_list<const char*> allowed,
@@ -129,6 +136,63 @@ void check_threads(int threads) {
                      fmt::format("must be between 1 and {} (0: all cores)", kMaxThreads));
 }
 
+// What the run's large structures hold, in bytes (issue 15: the peak must
+// stay within twice their sum).
+struct MemoryAccount {
+  std::size_t mesh = 0;      // the solved mesh (leaves, or patches)
+  std::size_t links = 0;     // hierarchical links, or full form-factor rows
+  std::size_t elements = 0;  // hierarchical elements (clusters apart)
+  std::size_t clusters = 0;
+  std::size_t bvh = 0;  // Embree's
+  std::size_t total() const { return mesh + links + elements + clusters + bvh; }
+};
+
+MemoryAccount account_memory(const SceneSolution& s, SolverKind solver) {
+  MemoryAccount m{.mesh = s.mesh.memory_bytes(), .bvh = s.bvh_bytes};
+  if (solver == SolverKind::Hierarchical) {
+    const HierarchicalStats& h = s.hierarchical;
+    m.links = h.links * h.link_bytes;
+    m.elements = h.elements * h.element_bytes;
+    m.clusters = h.clusters * h.cluster_bytes;
+  } else {
+    m.links = s.form_factor_bytes;
+  }
+  return m;
+}
+
+nlohmann::json memory_report(const MemoryAccount& m,
+                             const std::map<std::string, std::size_t>& stage_peaks) {
+  nlohmann::json out = {{"mesh_bytes", m.mesh},
+                        {"links_bytes", m.links},
+                        {"elements_bytes", m.elements},
+                        {"clusters_bytes", m.clusters},
+                        {"bvh_bytes", m.bvh},
+                        {"accounted_bytes", m.total()},
+                        {"stage_peak_bytes", nlohmann::json::object()}};
+  for (const auto& [stage, bytes] : stage_peaks) out["stage_peak_bytes"][stage] = bytes;
+  out["stage_peaks_reset"] = StageMemory::process().resettable();
+  return out;
+}
+
+void print_memory(const MemoryAccount& m, const std::map<std::string, std::size_t>& stage_peaks,
+                  SolverKind solver) {
+  std::string stages;
+  for (const char* name : {"load", "mesh", "form_factors", "solve", "render", "write"}) {
+    const auto it = stage_peaks.find(name);
+    if (it == stage_peaks.end()) continue;
+    const bool links = solver == SolverKind::Hierarchical && it->first == "form_factors";
+    stages += fmt::format("{}{} {:.0f}", stages.empty() ? "" : ", ",
+                          links                         ? "links"
+                          : it->first == "form_factors" ? "form factors"
+                                                        : name,
+                          it->second / 1e6);
+  }
+  fmt::print(
+      "memory: peak by stage {} MB; held: mesh {:.1f}, links {:.1f}, elements {:.1f}, clusters "
+      "{:.1f}, BVH {:.1f} MB\n",
+      stages, m.mesh / 1e6, m.links / 1e6, m.elements / 1e6, m.clusters / 1e6, m.bvh / 1e6);
+}
+
 void write_report(const std::string& path, const nlohmann::json& report) {
   mesh::AtomicFile file(path);
   file.stream(std::ios::out) << report.dump(2) << '\n';
@@ -141,6 +205,7 @@ void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o,
                    nlohmann::json& report) {
   Stopwatch clock;
   if (!o.image.empty()) {
+    StageMemory::process().enter("render");
     const mesh::CameraSpec cam = o.camera.spec().value_or(camera.value_or(frame_camera(patches)));
     std::uint64_t rays = 0;
     const Image image =
@@ -156,6 +221,7 @@ void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o,
     report["render_rays"] = rays;
   }
   clock.restart();
+  if (!o.ply.empty() || !o.off.empty()) StageMemory::process().enter("write");
   const mesh::ExportOptions export_options{.ascii = o.ascii, .exposure = exposure};
   if (!o.ply.empty()) mesh::write_ply(patches, o.ply, export_options);
   if (!o.off.empty()) mesh::write_off(patches, o.off, export_options);
@@ -264,6 +330,7 @@ int run_solve(const SolveArgs& args) {
   nlohmann::json report;
   Stopwatch total, clock;
 
+  StageMemory::process().enter("load");
   mesh::Scene scene = mesh::load_scene(args.scene);
   report["stages"]["load"] = clock.seconds();
   for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
@@ -302,6 +369,9 @@ int run_solve(const SolveArgs& args) {
   std::optional<mesh::CameraSpec> camera;
   if (args.scene == "cornell") camera = mesh::cornell_camera();
   write_outputs(patches, args.out, camera, exposure, bar, report);
+  const std::map<std::string, std::size_t> stage_peaks = StageMemory::process().finish();
+  const MemoryAccount memory = account_memory(solution, solver);
+  report["memory"] = memory_report(memory, stage_peaks);
 
   report["scene"] = args.scene;
   report["patches"] = solution.mesh.patch_count();
@@ -324,7 +394,7 @@ int run_solve(const SolveArgs& args) {
   report["seed"] = args.seed;
   report["exposure"] = exposure;
   report["total_seconds"] = total.seconds();
-  report["peak_memory_bytes"] = peak_memory_bytes();
+  report["peak_memory_bytes"] = peak_memory_bytes(stage_peaks);
   if (solver == SolverKind::Hierarchical) {
     const HierarchicalStats& h = solution.hierarchical;
     report["hierarchical"] = {{"top_elements", h.top_elements},
@@ -403,7 +473,8 @@ int run_solve(const SolveArgs& args) {
         "write {:.2f}s; total {:.2f}s on {} threads, peak memory {:.0f} MB\n",
         stage("load"), stage("mesh"), solver == SolverKind::Hierarchical ? "links" : "form factors",
         stage("form_factors"), stage("solve"), stage("render"), stage("write"), total.seconds(),
-        parallel::active_threads(), peak_memory_bytes() / 1e6);
+        parallel::active_threads(), peak_memory_bytes(stage_peaks) / 1e6);
+    print_memory(memory, stage_peaks, solver);
     for (const std::string* path :
          {&args.out.ply, &args.out.off, &args.out.image, &args.out.report})
       if (!path->empty()) fmt::print("wrote {}\n", *path);
@@ -418,6 +489,7 @@ int run_render(const RenderArgs& args) {
   ProgressBar bar(!args.out.quiet);
   nlohmann::json report;
   Stopwatch clock;
+  StageMemory::process().enter("load");
   mesh::PlyContents contents = mesh::read_ply(args.ply);
   report["stages"]["load"] = clock.seconds();
   if (!contents.has_radiosity)
@@ -428,8 +500,10 @@ int run_render(const RenderArgs& args) {
           ? args.out.exposure
           : (contents.exposure > 0 ? contents.exposure : auto_exposure(contents.mesh));
   write_outputs(contents.mesh, args.out, std::nullopt, exposure, bar, report);
+  const std::map<std::string, std::size_t> stage_peaks = StageMemory::process().finish();
+  report["memory"] = memory_report({.mesh = contents.mesh.memory_bytes()}, stage_peaks);
   report["patches"] = contents.mesh.patch_count();
-  report["peak_memory_bytes"] = peak_memory_bytes();
+  report["peak_memory_bytes"] = peak_memory_bytes(stage_peaks);
   if (!args.out.report.empty()) write_report(args.out.report, report);
   if (!args.out.quiet)
     fmt::print("rendered {} patches to {}\n", contents.mesh.patch_count(), args.out.image);

@@ -111,6 +111,17 @@ PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttr
 std::size_t PatchMesh::patch_count() const {
   return impl_->mesh.n_faces();
 }
+std::size_t PatchMesh::memory_bytes() const {
+  const TriMesh& m = impl_->mesh;
+  // OpenMesh's array kernel: a vertex holds its point and a half-edge, a
+  // half-edge its face, vertex, next and previous (TriMesh), an edge two
+  // half-edges, a face one; then the properties added in Impl.
+  const std::size_t vertex = sizeof(OpenMesh::Vec3d) + 4 + sizeof(OpenMesh::Vec3d);
+  const std::size_t edge = 2 * 16;
+  const std::size_t face = 4 + sizeof(std::uint32_t) + 4 * sizeof(OpenMesh::Vec3d) +
+                           sizeof(double) + sizeof(std::uint8_t);
+  return m.n_vertices() * vertex + m.n_edges() * edge + m.n_faces() * face;
+}
 std::size_t PatchMesh::vertex_count() const {
   return impl_->mesh.n_vertices();
 }

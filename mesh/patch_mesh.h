@@ -44,6 +44,9 @@ class PatchMesh {
                     std::uint8_t discontinuities = 0);
 
   std::size_t patch_count() const;
+  // The bytes of its arrays (half-edge structure and properties), computed
+  // from the counts: for the report's memory accounting.
+  std::size_t memory_bytes() const;
   std::size_t vertex_count() const;
   std::size_t surface_count() const;
 

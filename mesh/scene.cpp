@@ -61,14 +61,13 @@ void check_material(Material& m, std::vector<std::string>& warnings) {
   if (clamped > 0) {
     char value[32];
     std::snprintf(value, sizeof value, "%.7g", clamped);
-    warnings.push_back(
-        file_and_line(m.source_file, m.source_line) +
-        ": material '" + m.name + "': reflectance " + value + " clamped to " +
-        std::to_string(kClampedReflectance).substr(0, 5) + " (a reflectance of 1 never converges)");
+    warnings.push_back(file_and_line(m.source_file, m.source_line) + ": material '" + m.name +
+                       "': reflectance " + value + " clamped to " +
+                       std::to_string(kClampedReflectance).substr(0, 5) +
+                       " (a reflectance of 1 never converges)");
   }
   if (m.emission.max() > 0 && m.emission.max() < kMinEmission)
-    warnings.push_back(file_and_line(m.source_file, m.source_line) +
-                       ": material '" + m.name +
+    warnings.push_back(file_and_line(m.source_file, m.source_line) + ": material '" + m.name +
                        "': emission below 1e-30 is written as 0 (single precision)");
   for (int k = 0; k < 3; ++k) {
     const double rho = m.reflectance[k];
@@ -132,9 +131,7 @@ struct DroppedPolygons {
 // for every rotation of the list, different for the reversed (other-side)
 // polygon that a two-sided surface makes.
 std::vector<double> canonical_corners(const std::vector<Vec3>& corners) {
-  auto less = [](Vec3 a, Vec3 b) {
-    return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z);
-  };
+  auto less = [](Vec3 a, Vec3 b) { return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z); };
   const std::size_t start =
       std::min_element(corners.begin(), corners.end(), less) - corners.begin();
   std::vector<double> key;
@@ -198,7 +195,9 @@ void validate_scene(Scene& scene) {
   degenerate.warn(scene, "degenerate (zero area)");
   sliver.warn(scene, "too thin (width under 1e-6 of the length, no mesh resolves it)");
   duplicate.warn(scene, "duplicating an earlier one (same corners, same side)");
-  if (scene.polygons.empty()) throw InputError(scene.source, "scene has no polygon with an area (degenerate or too thin ones are dropped)");
+  if (scene.polygons.empty())
+    throw InputError(scene.source,
+                     "scene has no polygon with an area (degenerate or too thin ones are dropped)");
   bool emits = false;
   for (const Polygon& polygon : scene.polygons)
     emits = emits || scene.materials[polygon.material].emission.max() > 0.0;

@@ -13,9 +13,11 @@
 #include "radiosity/scene_solver.h"
 #include "radiosity/shading.h"
 #include "radiosity/solver.h"
+#include "radiosity/stage_memory.h"
 
 namespace rad {
 
+using hierarchy_detail::Cluster;
 using hierarchy_detail::Element;
 using hierarchy_detail::Hierarchy;
 using hierarchy_detail::kEmphasis;
@@ -57,10 +59,12 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     for (int pass = 0; pass < options.refine_passes; ++pass) {
       ++passes;
       Stopwatch clock;
+      StageMemory::process().enter("form_factors");  // links and their visibility
       const std::size_t refined = h.refine();
       if (refined == 0 || pass + 1 == options.refine_passes) h.draw_carried_visibility();
       refine_seconds += clock.seconds();
       clock.restart();
+      StageMemory::process().enter("solve");
       for (int it = 0; it < 500; ++it) {
         residual = h.sweep();
         ++iterations;
@@ -127,6 +131,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   std::uint64_t gathered_links = 0;
   if (options.final_gather) {
     Stopwatch clock;
+    StageMemory::process().enter("solve");
     gathered_links = h.final_gather();
     gather_seconds = clock.seconds();
   }
@@ -162,6 +167,8 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->residual = residual;
     stats->link_bytes = sizeof(Link);
     stats->element_bytes = sizeof(Element);
+    stats->cluster_bytes = sizeof(Cluster);
+    stats->bvh_bytes = rays.memory_bytes();
     stats->refine_seconds = refine_seconds;
     stats->sweep_seconds = sweep_seconds;
     stats->gather_seconds = gather_seconds;

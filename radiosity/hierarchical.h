@@ -74,7 +74,8 @@ struct HierarchicalStats {
   int passes = 0;
   long long iterations = 0;  // gather + push-pull sweeps, all passes
   double residual = 0;       // relative change of the last sweep
-  std::size_t link_bytes = 0, element_bytes = 0;
+  std::size_t link_bytes = 0, element_bytes = 0, cluster_bytes = 0;  // each
+  std::size_t bvh_bytes = 0;  // Embree's, over the top elements
   double refine_seconds = 0, sweep_seconds = 0;
   double gather_seconds = 0;         // the final gather
   std::uint64_t gathered_links = 0;  // coarse element links evaluated again per leaf

@@ -3,6 +3,7 @@
 #include <embree3/rtcore.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -21,7 +22,14 @@ void embree_error(void* user, RTCError code, const char* message) {
 }
 }  // namespace
 
+// Embree's allocations as they happen (its memory monitor): what the BVH
+// and the scene's buffers hold. Must not throw (Embree's C frames).
+bool embree_memory(void* user, ssize_t bytes, bool /*post*/) {
+  static_cast<std::atomic<long long>*>(user)->fetch_add(bytes, std::memory_order_relaxed);
+  return true;
+}
 struct RayCaster::Impl {
+  std::atomic<long long> embree_bytes{0};
   std::string error;
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
@@ -49,6 +57,7 @@ RayCaster::RayCaster(const PatchSet& patches) : impl_(std::make_unique<Impl>()) 
 #endif
   if (!impl_->device) throw std::runtime_error("cannot create the Embree device");
   rtcSetDeviceErrorFunction(impl_->device, embree_error, &impl_->error);
+  rtcSetDeviceMemoryMonitorFunction(impl_->device, embree_memory, &impl_->embree_bytes);
   impl_->scene = rtcNewScene(impl_->device);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
   rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST);
@@ -76,6 +85,10 @@ RayCaster::RayCaster(const PatchSet& patches) : impl_(std::make_unique<Impl>()) 
 }
 
 RayCaster::~RayCaster() = default;
+
+std::size_t RayCaster::memory_bytes() const {
+  return static_cast<std::size_t>(std::max(0LL, impl_->embree_bytes.load()));
+}
 
 bool RayCaster::occluded(Vec3 from, Vec3 to) const {
   from = from * to_embree_;

@@ -38,6 +38,8 @@ class RayCaster {
   // above Embree's float error at the scene's scale, well below any
   // geometric feature the engine resolves (1e-5 of the scene diagonal).
   double offset() const { return offset_; }
+  // What Embree holds for the scene now (BVH and buffers), in bytes.
+  std::size_t memory_bytes() const;
 
  private:
   struct Impl;

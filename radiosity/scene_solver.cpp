@@ -7,6 +7,7 @@
 #include "radiosity/patch_set.h"
 #include "radiosity/ray_caster.h"
 #include "radiosity/shading.h"
+#include "radiosity/stage_memory.h"
 
 namespace rad {
 
@@ -40,6 +41,7 @@ void solve_full_rows(SceneSolution& solution, const SceneSolveOptions& options,
                                        std::to_string(options.max_full_patches) +
                                        " (a larger --max-edge, or --solver hierarchical)");
   Stopwatch clock;
+  StageMemory::process().enter("form_factors");
   const PatchSet patches = PatchSet::from_mesh(solution.mesh);
   const RayCaster rays(patches);
   FormFactorStats ff_stats;
@@ -50,9 +52,11 @@ void solve_full_rows(SceneSolution& solution, const SceneSolveOptions& options,
   solution.normalised = ff_stats.enclosed_rows;
   solution.normalised_deviation = ff_stats.enclosed_deviation;
   solution.form_factor_bytes = F.memory_bytes();
+  solution.bvh_bytes = rays.memory_bytes();
   solution.stage_seconds["form_factors"] = clock.seconds();
 
   clock.restart();
+  StageMemory::process().enter("solve");
   SolveOptions solve_options = options.solve;
   if (solve_options.solver == SolverKind::BlockGaussSeidel && solve_options.block_keys.empty())
     solve_options.block_keys = spatial_keys(patches);
@@ -69,6 +73,7 @@ void copy_hierarchical_stats(SceneSolution& solution, const HierarchicalOptions&
   solution.links = st.links;
   solution.rays = st.rays;
   solution.form_factor_bytes = st.links * st.link_bytes + st.elements * st.element_bytes;
+  solution.bvh_bytes = st.bvh_bytes;
   solution.solve.iterations = st.iterations;
   solution.solve.residual = st.residual;
   solution.solve.converged = st.residual < h.tolerance;
@@ -112,6 +117,7 @@ SceneSolution solve_hierarchical_scene(const mesh::Scene& scene, const SceneSolv
     h.variation = a.variation;
     if (a.max_growth_over_start > 0) h.max_leaf_growth = a.max_growth_over_start;
   }
+  StageMemory::process().enter("mesh");  // and the hierarchy's top level
   solution.top_mesh =
       mesh::mesh_scene(scene, top_mesh_options(scene, h, options.mesh), &solution.mesh_stats);
   solution.mesh = solve_hierarchical(solution.top_mesh, h, &solution.hierarchical, progress);
@@ -169,6 +175,7 @@ SceneSolution solve_adaptive(const mesh::Scene& scene, const SceneSolveOptions& 
     // out over the budget, halve fewer patches (worst first) and mesh again.
     for (int attempt = 0;; ++attempt) {
       o.mesh.size_field = field;
+      StageMemory::process().enter("mesh");
       next.mesh = mesh::mesh_scene(scene, o.mesh, &next.mesh_stats);
       const std::size_t n = next.mesh.patch_count(), before = meshed;
       if (pass == 0 || n <= a.max_patches || attempt == 3 || plan.marked == 0 || n <= before) break;
@@ -228,6 +235,7 @@ SceneSolution solve_unshaded(const mesh::Scene& scene, const SceneSolveOptions& 
   if (options.solve.solver == SolverKind::Hierarchical)
     return solve_hierarchical_scene(scene, options, progress, false);
   if (progress) progress("mesh", 0.0);
+  StageMemory::process().enter("mesh");
   solution.mesh = mesh::mesh_scene(scene, options.mesh, &solution.mesh_stats);
   if (progress) progress("mesh", 1.0);
   solution.stage_seconds["mesh"] = clock.seconds();
@@ -253,6 +261,7 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
   // error against the Cornell reference rose from 3.87% to 4.0-4.3% on
   // two seeds with the split ones).
   Stopwatch clock;
+  StageMemory::process().enter("solve");
   solution.mesh = mesh::split_at_discontinuities(solution.mesh);
   average_vertex_radiosity(solution.mesh);
   solution.stage_seconds["solve"] += clock.seconds();

@@ -41,6 +41,7 @@ struct SceneSolution {
   std::size_t links = 0;  // stored form-factor entries
   std::uint64_t rays = 0;
   std::size_t form_factor_bytes = 0;  // or the links' and elements' bytes (hierarchical)
+  std::size_t bvh_bytes = 0;          // Embree's over the patches (or top elements)
   HierarchicalStats hierarchical;
   SolveResult solve;
   std::map<std::string, double> stage_seconds;  // "mesh", "form_factors", "solve"

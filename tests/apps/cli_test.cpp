@@ -53,6 +53,25 @@ TEST(Cli, SolveWritesEveryOutputAndAReport) {
     EXPECT_TRUE(report["stages"].contains(stage)) << stage;
   EXPECT_GT(report["patches"].get<int>(), 50);
   EXPECT_LT(report["residual"].get<double>(), 1e-4);
+  // Memory: each stage's peak (the high-water mark reset at each stage),
+  // and what the large structures hold. The links and elements live
+  // through the link stage, so its peak holds them; the run's peak is the
+  // largest stage's.
+  const nlohmann::json& memory = report["memory"];
+  long long largest = 0;
+  for (const char* stage : {"load", "mesh", "form_factors", "solve", "render", "write"}) {
+    ASSERT_TRUE(memory["stage_peak_bytes"].contains(stage)) << stage;
+    largest = std::max(largest, memory["stage_peak_bytes"][stage].get<long long>());
+  }
+  EXPECT_GE(report["peak_memory_bytes"].get<long long>(), largest);
+  for (const char* part : {"mesh_bytes", "links_bytes", "elements_bytes", "bvh_bytes"})
+    EXPECT_GT(memory[part].get<long long>(), 0) << part;
+  EXPECT_GE(memory["stage_peak_bytes"]["form_factors"].get<long long>(),
+            memory["links_bytes"].get<long long>() + memory["elements_bytes"].get<long long>());
+  EXPECT_EQ(memory["accounted_bytes"].get<long long>(),
+            memory["mesh_bytes"].get<long long>() + memory["links_bytes"].get<long long>() +
+                memory["elements_bytes"].get<long long>() +
+                memory["clusters_bytes"].get<long long>() + memory["bvh_bytes"].get<long long>());
 }
 
 // The mesher's contact edges and the hierarchical final gather can be left

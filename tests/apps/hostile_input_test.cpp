@@ -4,6 +4,7 @@
 // allocation. One case per class of issue 16's findings (a minimal
 // reproducer each), run through the command line a user runs.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <chrono>
@@ -191,6 +192,11 @@ TEST(HostileInput, OptionsAreCheckedBeforeAnythingIsRead) {
             {{"s.obj", kLitScene}, {"lit.mtl", kLitMtl}, {"p/x", ""}},
             "reference {}/s.obj --points {}/p -o {}/r.csv",
             "is a folder"},
+           // A device would be read forever; a newline in a name must not
+           // split the error line (it is escaped).
+           {"device as scene", {}, "solve /dev/zero -o {}/o.ply", "/dev/zero"},
+           {"device as PLY", {}, "render /dev/zero -o {}/o.png", "/dev/zero"},
+           {"newline in a name", {}, "solve \"$(printf '{}/a\\nb.obj')\" -o {}/o.ply", "a\\nb.obj"},
        })
     expect_refused(c);
 }
@@ -218,6 +224,19 @@ TEST(HostileInput, DuplicatesAndSliversAreDroppedWithOneWarningEach) {
   const std::string ply = read_all(dir.file("t.ply"));
   EXPECT_EQ(ply.find("nan"), std::string::npos);
   EXPECT_EQ(ply.find("inf"), std::string::npos);
+}
+
+// A FIFO given as a scene would block the reader until something writes
+// to it: refused before it is opened.
+TEST(HostileInput, AFifoIsRefusedWithoutBlocking) {
+  test::TempDir dir;
+  ASSERT_EQ(mkfifo(dir.file("s.obj").c_str(), 0600), 0);
+  // (A reader that blocked would hang here until CTest's timeout.)
+  const auto r = run_cli("solve " + dir.file("s.obj") + " -o " + dir.file("o.ply"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_EQ(r.output.rfind("radiosity: error: ", 0), 0u) << r.output;
+  EXPECT_NE(r.output.find("s.obj"), std::string::npos) << r.output;
+  EXPECT_EQ(dir.entries(), 1u);
 }
 
 }  // namespace

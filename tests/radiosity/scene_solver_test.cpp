@@ -5,10 +5,12 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <vector>
 
 #include "mesh/cornell.h"
 #include "radiosity/bench.h"
 #include "radiosity/reference.h"
+#include "radiosity/stage_memory.h"
 #include "support/test_scenes.h"
 
 namespace rad {
@@ -77,15 +79,40 @@ TEST(CornellBox, SmoothShadingIsNoWorseThanThePatchValues) {
                                       .adaptive = {.enabled = adaptive}})
                       .mesh,
                   points, reference, r);
-    std::printf("[ measured ] %s: smooth RMS %.4f, flat %.4f; floor %.4f against %.4f, ceiling "
-                "%.4f against %.4f\n",
-                adaptive ? "adaptive" : "default", r.smooth.rms, r.flat.rms,
-                r.smooth.surface_rms.at("floor"), r.flat.surface_rms.at("floor"),
-                r.smooth.surface_rms.at("ceiling"), r.flat.surface_rms.at("ceiling"));
+    std::printf(
+        "[ measured ] %s: smooth RMS %.4f, flat %.4f; floor %.4f against %.4f, ceiling "
+        "%.4f against %.4f\n",
+        adaptive ? "adaptive" : "default", r.smooth.rms, r.flat.rms,
+        r.smooth.surface_rms.at("floor"), r.flat.surface_rms.at("floor"),
+        r.smooth.surface_rms.at("ceiling"), r.flat.surface_rms.at("ceiling"));
     EXPECT_LT(r.smooth.rms, 1.2 * r.flat.rms);
     for (const char* surface : {"floor", "ceiling"})
       EXPECT_LT(r.smooth.surface_rms.at(surface), 1.2 * r.flat.surface_rms.at(surface)) << surface;
   }
+}
+
+// Each stage's peak is its own: a stage that touches 256 MB records it,
+// the next stage, after that memory is freed, records far less (where the
+// kernel lets the high-water mark be reset), and a stage entered again
+// keeps its largest peak.
+TEST(StageMemory, EachStageRecordsItsOwnPeak) {
+  StageMemory& record = StageMemory::process();
+  record.finish();
+  constexpr std::size_t kBig = 256u << 20;
+  record.enter("big");
+  {
+    std::vector<char> block(kBig);
+    for (std::size_t i = 0; i < block.size(); i += 4096) block[i] = 1;
+    volatile char sink = block[kBig / 2];
+    (void)sink;
+  }
+  record.enter("small");
+  record.enter("big");
+  const auto peaks = record.finish();
+  ASSERT_TRUE(peaks.count("big") && peaks.count("small"));
+  EXPECT_GE(peaks.at("big"), kBig);
+  if (record.resettable()) EXPECT_LT(peaks.at("small"), peaks.at("big") - kBig / 2);
+  EXPECT_TRUE(record.finish().empty());
 }
 
 }  // namespace
