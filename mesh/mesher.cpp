@@ -251,7 +251,8 @@ double triangle_min_angle_degrees(Vec3 a, Vec3 b, Vec3 c) {
 // refinement of the straddling patches removes. Returns them per surface,
 // in 3D, found through a grid of surfaces' boxes (no surface x edge loop).
 std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
-    const Scene& scene, const std::vector<std::uint32_t>& surface_of, std::uint32_t surface_count) {
+    const Scene& scene, const std::vector<std::uint32_t>& surface_of, std::uint32_t surface_count,
+    bool* capped) {
   const Box3 bounds = scene.bounds();
   const double diagonal = std::max(bounds.diagonal(), 1e-300);
   const double tol = 1e-3 * diagonal, cell = diagonal / 32;
@@ -284,6 +285,15 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
       if (p[k] < boxes[s].lo[k] - tol || p[k] > boxes[s].hi[k] + tol) return false;
     return std::fabs(dot(p - points[s], normals[s])) <= tol;
   };
+  // An edge lies on the few surfaces it touches (Cornell 57 candidates for
+  // 64 edges, corridor 12,388 for 3,804); coplanar surfaces whose boxes
+  // overlap make quadratically many: 20,000 nested squares (each edge on
+  // every larger one), and soda.mgf's 133 million for 404,212 edges
+  // (6 GB). Past this many the rest are left out (the caller warns).
+  std::size_t edges = 0;
+  for (const Polygon& polygon : scene.polygons) edges += polygon.vertices.size();
+  const std::size_t limit = 16 * edges + 100000;
+  std::size_t found = 0;
   std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
   for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
     const auto& vs = scene.polygons[p].vertices;
@@ -291,8 +301,14 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
       const Vec3 a = vs[k], b = vs[(k + 1) % vs.size()];
       const auto it = grid.find(cell_of((a + b) * 0.5));
       if (it == grid.end()) continue;
-      for (std::uint32_t s : it->second)
-        if (s != surface_of[p] && within(s, a) && within(s, b)) segments[s].push_back({a, b});
+      for (std::uint32_t s : it->second) {
+        if (s == surface_of[p] || !within(s, a) || !within(s, b)) continue;
+        if (++found > limit) {
+          *capped = true;
+          return segments;
+        }
+        segments[s].push_back({a, b});
+      }
     }
   }
   return segments;
@@ -458,9 +474,14 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
   mesh.surface_names.resize(surface_count);
   double min_angle = 180.0;
   std::size_t contact_edges = 0;
+  bool contacts_capped = false;
   const auto contacts = options.contact_edges
-                            ? contact_segments(scene, surface_of, surface_count)
+                            ? contact_segments(scene, surface_of, surface_count, &contacts_capped)
                             : std::vector<std::vector<std::array<Vec3, 2>>>(surface_count);
+  if (contacts_capped && stats)
+    stats->warnings.push_back(
+        "contact edges: far more edges lie on other surfaces than a scene of separate surfaces "
+        "has (overlapping coplanar polygons?); the rest were left out");
 
   for (std::uint32_t s = 0; s < surface_count; ++s) {
     const auto& polys = members[s];

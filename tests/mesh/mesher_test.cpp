@@ -434,5 +434,26 @@ TEST(Mesher, MaxEdgeBeyondThePatchLimitIsRefusedUpFront) {
             static_cast<std::size_t>(least_patch_count(scene, 100.0)));
 }
 
+// Overlapping coplanar surfaces make contact candidates quadratically
+// (each nested square's edges lie on every larger square): they are capped
+// with a warning, and the mesh is made in bounded time.
+TEST(Mesher, NestedCoplanarSquaresHaveTheirContactsCapped) {
+  Scene s;
+  s.source = "nested";
+  const auto m0 = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+  for (int i = 0; i < 2000; ++i) {
+    const double r = 1 + 0.001 * i;
+    test::add_polygon(s, {{-r, -r, 0}, {r, -r, 0}, {r, r, 0}, {-r, r, 0}}, m0);
+  }
+  MeshStats stats;
+  const auto start = std::chrono::steady_clock::now();
+  const PatchMesh m = mesh_scene(s, {.max_edge = 1.0}, &stats);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 60);
+  EXPECT_EQ(m.surface_count(), 2000u);
+  bool warned = false;
+  for (const std::string& w : stats.warnings) warned = warned || w.find("contact edges") == 0;
+  EXPECT_TRUE(warned);
+}
+
 }  // namespace
 }  // namespace rad::mesh
