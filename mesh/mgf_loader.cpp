@@ -169,13 +169,13 @@ class MgfReader {
     throw InputError(file, line, message);
   }
 
-  // A coordinate (or translation) w[i]: beyond 1e12 single-precision rays
+  // A coordinate (or translation) w[i]: beyond kMaxCoordinate (geometry.h) single-precision rays
   // lose the scene, and products of such values overflow.
   double coordinate(const std::string& file, int line, const std::vector<std::string>& w,
                     std::size_t i) const {
     if (i >= w.size()) fail(file, line, "missing a number");
     const double v = number(file, line, w[i]);
-    if (std::fabs(v) > kMaxCoordinate) fail(file, line, "coordinate " + w[i] + " beyond 1e12");
+    if (!representable_coordinate(v)) fail(file, line, "coordinate " + w[i] + " beyond 1e12");
     return v;
   }
 
@@ -563,7 +563,6 @@ class MgfReader {
   static constexpr std::size_t kMaxStatements = 20'000'000;
   static constexpr std::size_t kMaxPolygons = 2'000'000;
   static constexpr int kMaxNesting = 64;
-  static constexpr double kMaxCoordinate = 1e12;
 
   Scene& scene_;
   int depth_ = 0;
