@@ -1,6 +1,7 @@
 #include "radiosity/hierarchical.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -34,6 +35,86 @@ mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalO
     base.contact_spacing = mesh::refined_contact_spacing(scene, base.max_edge);
   return base;
 }
+
+namespace {
+
+// Where each vertex's radiosity is gathered: on each leaf around it, a
+// hundredth of the way to the centroid of the leaf's first patch there,
+// so off the edges that creases and contact edges share with other
+// surfaces (a ray from the edge itself would graze them). The vertex's
+// value is the mean of these weighted by the angle the leaf's patches
+// make at the vertex: where a shadow's outline starts at a vertex (the
+// corner of a block on the floor) the radiosity there depends on the
+// direction it is approached from, and one leaf's value was up to 78%
+// off at points 3 mm away.
+constexpr double kVertexSpread = 0.1;
+struct VertexPoints {
+  std::vector<hierarchy_detail::GatherPoint> points;
+  std::vector<double> weight;      // per point
+  std::vector<std::size_t> start;  // vertex v's points: [start[v], start[v + 1])
+};
+double corner_angle(const mesh::PatchMesh& m, mesh::PatchId p, mesh::VertexId v) {
+  const std::array<mesh::VertexId, 3> c = m.corners(p);
+  const int k = c[0] == v ? 0 : c[1] == v ? 1 : 2;
+  const Vec3 x = m.position(v), a = m.position(c[(k + 1) % 3]) - x,
+             b = m.position(c[(k + 2) % 3]) - x;
+  return std::atan2(length(cross(a, b)), dot(a, b));
+}
+VertexPoints vertex_points(const mesh::PatchMesh& m,
+                           const std::vector<std::uint32_t>& leaf_of_patch,
+                           const std::vector<std::uint32_t>& leaves, Vec3 origin) {
+  VertexPoints out;
+  out.start.assign(1, 0);
+  std::vector<mesh::PatchId> around;
+  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
+    around = m.patches_around({v});
+    std::ranges::sort(around, [](mesh::PatchId a, mesh::PatchId b) { return a.index < b.index; });
+    const Vec3 x = m.position({v});
+    const std::size_t first = out.points.size();
+    // Where the patches around agree (within kVertexSpread of the
+    // brightest), one point on the one with the widest angle will do.
+    double lo = INFINITY, hi = 0, widest = -1;
+    mesh::PatchId wide{};
+    for (mesh::PatchId p : around) {
+      const double b = m.radiosity(p).max(), angle = corner_angle(m, p, {v});
+      lo = std::min(lo, b);
+      hi = std::max(hi, b);
+      if (angle > widest) widest = angle, wide = p;
+    }
+    if (!around.empty() && hi - lo <= kVertexSpread * hi) around.assign(1, wide);
+    for (mesh::PatchId p : around) {
+      const std::uint32_t leaf = leaves[leaf_of_patch[p.index]];
+      const double angle = corner_angle(m, p, {v});
+      std::size_t k = first;
+      while (k < out.points.size() && out.points[k].leaf != leaf) ++k;
+      if (k < out.points.size()) {
+        out.weight[k] += angle;
+        continue;
+      }
+      const Vec3 inside = x + (m.centroid(p) - x) * 0.01;
+      out.points.push_back({.leaf = leaf, .position = inside - origin});
+      out.weight.push_back(angle);
+    }
+    out.start.push_back(out.points.size());
+  }
+  return out;
+}
+
+// The vertices' radiosity from their points'.
+void set_vertex_radiosity(mesh::PatchMesh& m, const VertexPoints& points,
+                          const std::vector<Rgb>& radiosity) {
+  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
+    Rgb sum;
+    double weight = 0;
+    for (std::size_t k = points.start[v]; k < points.start[v + 1]; ++k) {
+      sum = sum + radiosity[k] * points.weight[k];
+      weight += points.weight[k];
+    }
+    m.set_vertex_radiosity({v}, weight > 0 ? sum * (1 / weight) : Rgb{});
+  }
+}
+
+}  // namespace
 
 mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
                                    HierarchicalStats* stats, const ProgressFn& progress) {
@@ -127,17 +208,32 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
                      static_cast<double>(pass + 2) / solves);
   }
 
+  // The output: the leaves as a conforming mesh, split at the
+  // discontinuities where the vertices are gathered at.
+  const std::vector<std::uint32_t> leaves = h.leaves();
+  std::vector<Leaf> leaf_records = as_leaves(leaves);
+  std::vector<std::uint32_t> leaf_of_patch;
+  mesh::PatchMesh out = conforming_leaf_mesh(leaf_records, top.origin, top.scale,
+                                             top_mesh.surface_names, &leaf_of_patch);
+  const bool gather_vertices = options.final_gather && options.gather_vertices;
+  if (gather_vertices) out = mesh::split_at_discontinuities(out);
+
   double gather_seconds = 0;
   std::uint64_t gathered_links = 0;
+  std::vector<Rgb> vertex_radiosity;
   if (options.final_gather) {
     Stopwatch clock;
     StageMemory::process().enter("solve");
-    gathered_links = h.final_gather();
+    const VertexPoints points = vertex_points(out, leaf_of_patch, leaves, top.origin);
+    gathered_links = h.final_gather(points.points, gather_vertices ? &vertex_radiosity : nullptr);
+    if (gather_vertices) {
+      check_finite(vertex_radiosity, "hierarchical vertices");
+      set_vertex_radiosity(out, points, vertex_radiosity);
+    }
     gather_seconds = clock.seconds();
   }
-
-  const std::vector<std::uint32_t> leaves = h.leaves();
-  std::vector<Leaf> leaf_records = as_leaves(leaves);
+  for (std::size_t k = 0; k < leaves.size(); ++k)
+    leaf_records[k].radiosity = h.elements()[leaves[k]].radiosity;
   {
     std::vector<Rgb> leaf_radiosity;
     for (const Leaf& leaf : leaf_records) leaf_radiosity.push_back(leaf.radiosity);
@@ -151,10 +247,12 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
       rho = std::max(rho, leaf.rho.max());
     }
     check_bounded(leaf_radiosity, 4 * emission / (1 - rho), "hierarchical");
+    if (!vertex_radiosity.empty())
+      check_bounded(vertex_radiosity, 4 * emission / (1 - rho), "hierarchical vertices");
   }
-  mesh::PatchMesh out =
-      conforming_leaf_mesh(leaf_records, top.origin, top.scale, top_mesh.surface_names);
-  average_vertex_radiosity(out);
+  for (std::uint32_t p = 0; p < out.patch_count(); ++p)
+    out.set_radiosity({p}, leaf_records[leaf_of_patch[p]].radiosity);
+  if (!gather_vertices) average_vertex_radiosity(out);
   if (stats) {
     stats->top_elements = h.top_count();
     stats->clusters = h.cluster_count();
@@ -173,6 +271,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->sweep_seconds = sweep_seconds;
     stats->gather_seconds = gather_seconds;
     stats->gathered_links = gathered_links;
+    stats->vertices_gathered = gather_vertices;
     stats->normalised_leaves = h.normalised_leaves();
     stats->normalised_deviation = h.normalised_deviation();
     stats->variation_passes = std::move(variation_passes);

@@ -45,6 +45,12 @@ struct HierarchicalOptions {
   // source's factor evaluated over the leaf (smooth where links end at
   // coarse levels).
   bool final_gather = true;
+  // Smooth shading from the final gather evaluated at each vertex of the
+  // output (split at the discontinuities), not from the area mean of the
+  // patches around it: the mean moves a steep gradient (a contact shadow,
+  // a penumbra) by half a patch. Needs final_gather. The returned mesh is
+  // then split at its discontinuities (mesh::split_at_discontinuities).
+  bool gather_vertices = true;
   // Leaves under enclosed top elements (coverage.h) gather with their
   // factors normalised to 1, and the oracle weighs sources there against
   // the radiosity their receiver already sees.
@@ -79,6 +85,7 @@ struct HierarchicalStats {
   double refine_seconds = 0, sweep_seconds = 0;
   double gather_seconds = 0;         // the final gather
   std::uint64_t gathered_links = 0;  // coarse element links evaluated again per leaf
+  bool vertices_gathered = false;    // HierarchicalOptions::gather_vertices took effect
   // Leaves gathered with their factors normalised (coverage.h), and the
   // largest |sum of their factors - 1| before.
   std::size_t normalised_leaves = 0;
@@ -102,7 +109,8 @@ mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalO
                                    mesh::MeshOptions base = {});
 
 // Solves the scene; returns the leaves as patches with their radiosity and
-// smooth vertex radiosity. Leaves next to finer ones are split into fans
+// smooth vertex radiosity (with gather_vertices, split at the
+// discontinuities and gathered at each vertex; else the area mean). Leaves next to finer ones are split into fans
 // through the finer corners on their edges, so the mesh is conforming
 // within each surface (no T-junctions).
 mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,

@@ -148,6 +148,7 @@ constexpr int kMaxClusterSamples = 8;
 // is 12% there); 64 cost the Cornell box 8% more time.
 constexpr int kFinalGatherRays = 64;
 constexpr std::uint64_t kFinalGatherStream = 0x5bd1e995ULL;
+constexpr std::uint64_t kPointGatherStream = 0x85ebca6bULL;
 // The second look at links whose rays all hit: its rays, its random
 // stream, and the unoccluded power, in refinement thresholds, that earns
 // it. Looking at every link that could be refined as partial (0.1 of the
@@ -162,6 +163,13 @@ constexpr std::uint64_t kCarriedStream = 0x165667b1ULL;
 // keep their own visibility (the noise of their few rays is a fraction of it).
 constexpr double kFinalGatherShare = 0.01;
 constexpr double kNearLink = 1.5;
+// Per link during the final gather (Hierarchy::near_): in its receiver's
+// interpolants, near (its factor per leaf), direct (direct_open), or both
+// (bits).
+constexpr std::uint8_t kGatherNear = 1, kGatherDirect = 2;
+// Rays per leaf (and gather point) for the visibility of its direct light.
+constexpr int kDirectRays = 32;
+constexpr std::uint64_t kDirectStream = 0xc2b2ae35ULL;
 // Variation passes divide a marked leaf's thresholds by 4 (about a level
 // of subdivision under BF refinement), down to a 1024th at most.
 constexpr float kEmphasis = 4, kMaxFocus = 1024;
@@ -216,6 +224,28 @@ inline double factor(const Link& l) {
   if (is_cluster_link(l)) return l.form_factor;
   return static_cast<double>(l.form_factor) * (l.carried.drawn() ? l.carried : l.seen).fraction();
 }
+
+// A point where the final gather evaluates the radiosity: on a leaf, in
+// the ray caster's frame (just inside the leaf, off its edges).
+struct GatherPoint {
+  std::uint32_t leaf = 0;
+  Vec3 position;
+};
+
+// An emitter's link in a leaf's gather: the source, its unoccluded factor
+// at the leaf (or point), and its weight for sampling (factor times what
+// the leaf reflects of it).
+struct DirectTerm {
+  std::uint32_t source = 0;
+  double weight = 0;
+};
+
+// Per inner element, the final gather's linear interpolants (values at its
+// three inner points) of its links taken that way, and of its direct
+// links unoccluded (Hierarchy::direct_open).
+struct Corners {
+  std::vector<std::array<Incoming, 3>> all, direct;
+};
 
 class Hierarchy {
  public:
@@ -276,6 +306,18 @@ class Hierarchy {
   // An element link from an inner element to a source within kNearLink
   // times their radii: the final gather evaluates it per leaf.
   bool near_link(const Link& l) const;
+  // An element link from an emitter whose rays came out all open (or some,
+  // on the second look): the final gather takes the visibility of all such
+  // links of a leaf and its ancestors together, with the leaf's own rays
+  // (gather_direct). A coarse ancestor's 4 rays per link miss the part of
+  // a lamp a block hides from the floor next to it (the floor within 2 mm
+  // of the short block's face came out 12% bright), and one by one the
+  // lamp's many small links are too faint to gather again.
+  bool direct_open(const Link& l) const;
+  // `unoccluded`: what the terms bring without occlusion.
+  Incoming gather_direct(const Element& leaf, const GatherPoint* point,
+                         const std::vector<DirectTerm>& terms, const Incoming& unoccluded,
+                         SampleStream& rng, std::uint64_t& rays) const;
 
   // The final gather's sample points q_i = centroid + (corner_i - centroid)
   // / 2 (off the corners, which creases share with sources), and the
@@ -298,13 +340,25 @@ class Hierarchy {
   // against 3.8 s. Partly visible links bright enough to show their noise
   // are gathered per leaf with the leaf's own rays. Returns the number of
   // links evaluated at inner points.
-  std::uint64_t final_gather();
+  // With `point_radiosity`, the radiosity at each of `points` too,
+  // gathered there from the same sources (vertex radiosity for smooth
+  // shading that is not a mean of the patches around a vertex).
+  std::uint64_t final_gather(const std::vector<GatherPoint>& points = {},
+                             std::vector<Rgb>* point_radiosity = nullptr);
   // Its steps: each inner element's links at its three inner points (the
   // number of links so evaluated), and one leaf's gather over its own and
-  // its ancestors' links (the rays it casts added to `rays`).
-  std::uint64_t corner_interpolants(std::vector<std::array<Incoming, 3>>& corner) const;
-  Incoming gather_leaf(std::uint32_t leaf, const std::vector<std::array<Incoming, 3>>& corner,
-                       const std::vector<Incoming>& top_down, std::uint64_t& rays) const;
+  // its ancestors' links (the rays it casts added to `rays`): over the
+  // leaf, or at `point` on it, where its own element links are evaluated
+  // at the point (Lambert's formula) and partly visible ones with rays
+  // from the point, from stream `point_index`.
+  std::uint64_t corner_interpolants(Corners& corners) const;
+  // An interpolant (values at the inner points) at weights w (inner_weights).
+  static Incoming interpolated(const std::array<Incoming, 3>& q, const std::array<double, 3>& w);
+  Incoming gather_leaf(std::uint32_t leaf, const Corners& corners,
+                       const std::vector<Incoming>& top_down, std::uint64_t& rays,
+                       const GatherPoint* point = nullptr, std::uint32_t point_index = 0) const;
+  // E + rho times the light gathered (leaf_light).
+  static Rgb reflected(const Element& leaf, const Incoming& in);
 
   // The oracle's thresholds, and the smallest element's area, divided by
   // `factor` more for every link that reaches this leaf: those of the leaf
@@ -382,7 +436,9 @@ class Hierarchy {
   // Of n rays between stratified points of the two, those no surface
   // blocks; the source's strata in another order (5 is prime to the grid
   // sizes used), so the pairs do not join like parts of the two ends.
-  Visibility visible_rays(const Element& R, const Element& S, int n, SampleStream& rng) const;
+  // With `from_point` (a point of R) every ray leaves from there.
+  Visibility visible_rays(const Element& R, const Element& S, int n, SampleStream& rng,
+                          const Vec3* from_point = nullptr) const;
 
   // 0: keep; 1: split the receiver; 2: split the source; 3: open a
   // cluster's self-link.
@@ -444,6 +500,9 @@ class Hierarchy {
   std::vector<double> receiver_factor_, receiver_noise_, receiver_noise_ratio_;
   std::vector<Rgb> previous_;       // leaves' radiosity before a sweep
   std::vector<std::uint8_t> near_;  // per link, near_link(), during the final gather
+  // Per element, its links that are not in its interpolants (gathered per
+  // leaf below it): per_leaf_links_[per_leaf_start_[e], ..[e + 1]).
+  std::vector<std::size_t> per_leaf_start_, per_leaf_links_;
   std::size_t normalised_leaves_ = 0;
   double normalised_deviation_ = 0;
   std::size_t top_count_ = 0;

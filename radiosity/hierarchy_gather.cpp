@@ -143,6 +143,67 @@ bool Hierarchy::partly_visible(const Link& l) {
   return !is_cluster(l.source) && l.seen.partial();
 }
 
+bool Hierarchy::direct_open(const Link& l) const {
+  return !is_cluster_link(l) && !partly_visible(l) && factor(l) > 0 &&
+         elements_[l.source].emission.max() > 0;
+}
+
+Incoming Hierarchy::interpolated(const std::array<Incoming, 3>& q, const std::array<double, 3>& w) {
+  auto at = [&](auto field) {
+    return std::max(0.0, w[0] * field(q[0]) + w[1] * field(q[1]) + w[2] * field(q[2]));
+  };
+  Incoming here;
+  for (int ch = 0; ch < 3; ++ch) {
+    here.light[ch] = at([ch](const Incoming& c) { return c.light[ch]; });
+    here.noisy_light[ch] = at([ch](const Incoming& c) { return c.noisy_light[ch]; });
+  }
+  here.factor = at([](const Incoming& c) { return c.factor; });
+  here.noise = at([](const Incoming& c) { return c.noise; });
+  here.noise_ratio = std::max({q[0].noise_ratio, q[1].noise_ratio, q[2].noise_ratio});
+  return here;
+}
+
+Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
+                                  const std::vector<DirectTerm>& terms, const Incoming& unoccluded,
+                                  SampleStream& rng, std::uint64_t& rays) const {
+  // sum_l u_l V_l B_l = V sum_l u_l B_l with V the visible fraction of the
+  // terms' light, estimated by rays to term l drawn with probability
+  // u_l |B_l| / sum (systematic sampling over the cumulative weights; an
+  // ancestor's links by their mean factor).
+  Incoming in;
+  double total = 0;
+  for (const DirectTerm& t : terms) total += t.weight;
+  if (!(total > 0)) return in;
+  const Rgb light = unoccluded.light;
+  const double factor_sum = unoccluded.factor;
+  const int n = kDirectRays;
+  Vec3 from[8], to[8];
+  const StrataGrid grid(n);
+  int open = 0;
+  std::size_t term = 0;
+  double below = 0;  // weight of the terms before `term`
+  const double offset = rng.next();
+  for (int base = 0; base < n; base += 8) {
+    const int count = std::min(8, n - base);
+    for (int q = 0; q < count; ++q) {
+      const int k = base + q;
+      const double at = (k + offset) / n * total;
+      while (term + 1 < terms.size() && below + terms[term].weight <= at)
+        below += terms[term++].weight;
+      const Element& S = elements_[terms[term].source];
+      const auto u = grid.sample(k, rng);
+      from[q] = (point ? point->position : sample_triangle(L.triangle, u[0], u[1])) +
+                L.normal * rays_.offset();
+      to[q] = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
+    }
+    open += rays_.open_segments(from, to, count);
+  }
+  rays += static_cast<std::uint64_t>(n);
+  const double v = static_cast<double>(open) / n;
+  in.add(light * v, factor_sum * v, factor_sum * factor_sum * v * (1 - v) / n);
+  return in;
+}
+
 bool Hierarchy::near_link(const Link& l) const {
   if (is_cluster_link(l)) return false;
   const Element& R = elements_[l.receiver];
@@ -165,20 +226,34 @@ std::array<double, 3> Hierarchy::inner_weights(const std::array<Vec3, 3>& t, Vec
   return {2 * l0 - 1.0 / 3, 2 * l1 - 1.0 / 3, 2 * l2 - 1.0 / 3};
 }
 
-std::uint64_t Hierarchy::corner_interpolants(std::vector<std::array<Incoming, 3>>& corner) const {
+std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
   const std::size_t n = elements_.size();
   const std::vector<std::size_t>& start = receiver_start_;
-  corner.assign(n, {});
+  corners.all.assign(n, {});
+  corners.direct.assign(n, {});
   std::vector<std::uint64_t> evaluated(n, 0);
   parallel::for_each_index(n, 16, [&](std::size_t e) {
     const Element& R = elements_[e];
     if (R.first_child < 0) return;
     const std::array<Vec3, 3> q = inner_points(R.triangle);
-    std::array<Incoming, 3>& g = corner[e];
+    std::array<Incoming, 3>& g = corners.all[e];
     for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
       const Link& l = links_[i];
+      if (near_[i] == kGatherDirect) {
+        // Unoccluded: the leaves' own rays decide its visibility.
+        const Element& S = elements_[l.source];
+        std::array<double, 3> c;
+        for (int k = 0; k < 3; ++k) c[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
+        const double mean = (c[0] + c[1] + c[2]) / 3;
+        ++evaluated[e];
+        for (int k = 0; k < 3; ++k) {
+          const double f = mean > 0 ? c[k] * l.form_factor / mean : l.form_factor;
+          corners.direct[e][k].add(S.radiosity * f, f, 0);
+        }
+        continue;
+      }
       // Gathered per leaf: with its own rays, or its own factor.
-      if (partly_visible(l) || near_[i]) continue;
+      if (partly_visible(l) || near_[i] != 0) continue;
       const Incoming whole = carried(l);
       if (is_cluster(l.source)) {
         for (auto& gk : g) gk += whole;
@@ -202,43 +277,76 @@ std::uint64_t Hierarchy::corner_interpolants(std::vector<std::array<Incoming, 3>
   return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
 }
 
-Incoming Hierarchy::gather_leaf(std::uint32_t leaf,
-                                const std::vector<std::array<Incoming, 3>>& corner,
-                                const std::vector<Incoming>& top_down, std::uint64_t& rays) const {
+Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
+                                const std::vector<Incoming>& top_down, std::uint64_t& rays,
+                                const GatherPoint* point, std::uint32_t point_index) const {
   const std::vector<std::size_t>& start = receiver_start_;
   const Element& L = elements_[leaf];
+  const Vec3 at = point ? point->position : L.centroid;
   Incoming g;
+  // An element source's factor at `at` (Lambert's formula), with the
+  // link's visibility.
+  auto gather_at_point = [&](const Link& l) {
+    const Element& S = elements_[l.source];
+    const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
+    const double u = point_triangle_form_factor(at, L.normal, S.triangle), p = v.fraction();
+    g.add(S.radiosity * (u * p), u * p, u * u * p * (1 - p) / std::max(1, int{v.rays}));
+  };
   // Partly visible links of the leaf and its ancestors, with the leaf's
-  // own stratified rays: a link's few rays spread one visibility over its
-  // receiver (jagged, noisy penumbrae).
+  // own stratified rays (from the point, where gathering at one): a
+  // link's few rays spread one visibility over its receiver (jagged,
+  // noisy penumbrae).
+  std::vector<DirectTerm> direct;
+  Incoming direct_unoccluded;  // what they bring unoccluded
+  // The leaf's own links, all of them; an ancestor's, those not in its
+  // interpolants (per_leaf_links_).
   auto gather_partial = [&](std::uint32_t e, bool own) {
-    for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
+    const std::size_t count =
+        own ? start[e + 1] - start[e] : per_leaf_start_[e + 1] - per_leaf_start_[e];
+    for (std::size_t k = 0; k < count; ++k) {
+      const std::size_t i = own ? start[e] + k : per_leaf_links_[per_leaf_start_[e] + k];
       const Link& l = links_[i];
-      if (!partly_visible(l)) {
-        if (own) {
-          g += carried(l);
-        } else if (near_[i]) {
-          // The factor of a near source at the leaf itself (its centroid):
-          // next to a crease it bends too sharply for the ancestor's
-          // interpolant.
-          const Element& S = elements_[l.source];
-          const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
-          const double u = point_triangle_form_factor(L.centroid, L.normal, S.triangle),
-                       p = v.fraction();
-          g.add(S.radiosity * (u * p), u * p, u * u * p * (1 - p) / std::max(1, int{v.rays}));
+      const bool element_source = !is_cluster(l.source);
+      if (near_[i] & kGatherDirect) {
+        // An ancestor's far one is in its direct interpolant, and sampled
+        // by its mean.
+        const Element& S = elements_[l.source];
+        double u = l.form_factor;
+        if (own || (near_[i] & kGatherNear)) {
+          if (point || !own) u = point_triangle_form_factor(at, L.normal, S.triangle);
+          direct_unoccluded.add(S.radiosity * u, u, 0);
         }
+        direct.push_back({l.source, u * reflected_max(L, S)});
+        continue;
+      }
+      if (!partly_visible(l)) {
+        // At a point the leaf's own links are evaluated there; a near
+        // source's factor at the leaf itself (its centroid, or the point):
+        // next to a crease it bends too sharply for the ancestor's
+        // interpolant.
+        if (own && !(point && element_source))
+          g += carried(l);
+        else if (own || near_[i] == kGatherNear)
+          gather_at_point(l);
         continue;
       }
       const Element& S = elements_[l.source];
       // The link's own unoccluded factor (its receiver's mean) decides,
       // as the leaf's would cost a quadrature for every faint link.
       if (!(l.form_factor * reflected_max(L, S) > kFinalGatherShare * L.radiosity.max())) {
-        g += carried(l);  // too faint for its noise to show
+        if (own && point)
+          gather_at_point(l);
+        else
+          g += carried(l);  // too faint for its noise to show
         continue;
       }
-      const double unoccluded = unoccluded_factor(L, S);
-      SampleStream rng(options_.seed ^ kFinalGatherStream, leaf, l.source + 1);
-      const double p = visible_rays(L, S, kFinalGatherRays, rng).fraction();
+      const double unoccluded =
+          point ? point_triangle_form_factor(at, L.normal, S.triangle) : unoccluded_factor(L, S);
+      SampleStream rng =
+          point ? SampleStream(options_.seed ^ kPointGatherStream, point_index, l.source + 1)
+                : SampleStream(options_.seed ^ kFinalGatherStream, leaf, l.source + 1);
+      const double p =
+          visible_rays(L, S, kFinalGatherRays, rng, point ? &point->position : nullptr).fraction();
       rays += kFinalGatherRays;
       const double f = unoccluded * p;
       g.add(S.radiosity * f, f, unoccluded * unoccluded * p * (1 - p) / kFinalGatherRays);
@@ -250,31 +358,42 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf,
     top = static_cast<std::uint32_t>(e);
     gather_partial(top, false);
     const Element& A = elements_[top];
-    const std::array<double, 3> w = inner_weights(A.triangle, A.normal, L.centroid);
-    const auto& q = corner[top];
-    auto at = [&](auto field) {
-      return std::max(0.0, w[0] * field(q[0]) + w[1] * field(q[1]) + w[2] * field(q[2]));
-    };
-    Incoming here;
-    for (int ch = 0; ch < 3; ++ch) {
-      here.light[ch] = at([ch](const Incoming& c) { return c.light[ch]; });
-      here.noisy_light[ch] = at([ch](const Incoming& c) { return c.noisy_light[ch]; });
-    }
-    here.factor = at([](const Incoming& c) { return c.factor; });
-    here.noise = at([](const Incoming& c) { return c.noise; });
-    here.noise_ratio = std::max({q[0].noise_ratio, q[1].noise_ratio, q[2].noise_ratio});
-    g += here;
+    const std::array<double, 3> w = inner_weights(A.triangle, A.normal, at);
+    g += interpolated(corners.all[top], w);
+    direct_unoccluded += interpolated(corners.direct[top], w);
   }
   if (!top_down.empty()) g += top_down[top];
+  if (!direct.empty()) {
+    SampleStream rng = point ? SampleStream(options_.seed ^ kDirectStream, point_index, 1)
+                             : SampleStream(options_.seed ^ kDirectStream, leaf, 0);
+    g += gather_direct(L, point, direct, direct_unoccluded, rng, rays);
+  }
   return g;
 }
 
-std::uint64_t Hierarchy::final_gather() {
+Rgb Hierarchy::reflected(const Element& L, const Incoming& in) {
+  const Rgb light = leaf_light(L, in);
+  Rgb out;
+  for (int c = 0; c < 3; ++c) out[c] = L.emission[c] + L.rho[c] * light[c];
+  return out;
+}
+
+std::uint64_t Hierarchy::final_gather(const std::vector<GatherPoint>& points,
+                                      std::vector<Rgb>* point_radiosity) {
   const std::vector<Incoming> top_down = cluster_light_of_top_elements();
   near_.assign(links_.size(), 0);
-  parallel::for_each_index(links_.size(), 1024,
-                           [&](std::size_t i) { near_[i] = near_link(links_[i]) ? 1 : 0; });
-  std::vector<std::array<Incoming, 3>> corner;
+  parallel::for_each_index(links_.size(), 1024, [&](std::size_t i) {
+    near_[i] = static_cast<std::uint8_t>((direct_open(links_[i]) ? kGatherDirect : 0) |
+                                         (near_link(links_[i]) ? kGatherNear : 0));
+  });
+  per_leaf_start_.assign(elements_.size() + 1, 0);
+  per_leaf_links_.clear();
+  for (std::size_t e = 0; e < elements_.size(); ++e) {
+    for (std::size_t i = receiver_start_[e]; i < receiver_start_[e + 1]; ++i)
+      if (partly_visible(links_[i]) || near_[i] != 0) per_leaf_links_.push_back(i);
+    per_leaf_start_[e + 1] = per_leaf_links_.size();
+  }
+  Corners corner;
   const std::uint64_t evaluated = corner_interpolants(corner);
   const std::vector<std::uint32_t> leaf = leaves();
   std::vector<Rgb> radiosity(leaf.size());
@@ -284,9 +403,20 @@ std::uint64_t Hierarchy::final_gather() {
     const Element& L = elements_[leaf[k]];
     const Incoming in = gather_leaf(leaf[k], corner, top_down, leaf_rays[k]);
     if (L.enclosed && normalisable(in)) deviation[k] = std::fabs(in.factor - 1);
-    const Rgb light = leaf_light(L, in);
-    for (int c = 0; c < 3; ++c) radiosity[k][c] = L.emission[c] + L.rho[c] * light[c];
+    radiosity[k] = reflected(L, in);
   });
+  // The points gather from the same (swept) sources as the leaves.
+  if (point_radiosity) {
+    point_radiosity->assign(points.size(), Rgb{});
+    std::vector<std::uint64_t> point_rays(points.size(), 0);
+    parallel::for_each_index(points.size(), 64, [&](std::size_t k) {
+      const GatherPoint& p = points[k];
+      const Incoming in =
+          gather_leaf(p.leaf, corner, top_down, point_rays[k], &p, static_cast<std::uint32_t>(k));
+      (*point_radiosity)[k] = reflected(elements_[p.leaf], in);
+    });
+    rays_cast_ += std::accumulate(point_rays.begin(), point_rays.end(), std::uint64_t{0});
+  }
   normalised_leaves_ = 0;
   normalised_deviation_ = 0;
   for (std::size_t k = 0; k < leaf.size(); ++k) {
@@ -297,6 +427,8 @@ std::uint64_t Hierarchy::final_gather() {
     normalised_deviation_ = std::max(normalised_deviation_, deviation[k]);
   }
   std::vector<std::uint8_t>().swap(near_);
+  std::vector<std::size_t>().swap(per_leaf_links_);
+  std::vector<std::size_t>().swap(per_leaf_start_);
   return evaluated;
 }
 

@@ -238,8 +238,8 @@ Link Hierarchy::make_link(std::uint32_t r, std::uint32_t s, MemberSamples& membe
   return {r, s, static_cast<float>(f), visible_rays(R, S, options_.visibility_rays, rng)};
 }
 
-Visibility Hierarchy::visible_rays(const Element& R, const Element& S, int n,
-                                   SampleStream& rng) const {
+Visibility Hierarchy::visible_rays(const Element& R, const Element& S, int n, SampleStream& rng,
+                                   const Vec3* from_point) const {
   n = std::clamp(n, 1, 255);
   // Packets of eight (RayCaster::open_segments).
   Vec3 from[8], to[8];
@@ -250,7 +250,8 @@ Visibility Hierarchy::visible_rays(const Element& R, const Element& S, int n,
     for (int q = 0; q < count; ++q) {
       const int k = base + q;
       const auto u = grid.sample(k, rng), w = grid.sample((5 * k + 3) % n, rng);
-      from[q] = sample_triangle(R.triangle, u[0], u[1]) + R.normal * rays_.offset();
+      from[q] = (from_point ? *from_point : sample_triangle(R.triangle, u[0], u[1])) +
+                R.normal * rays_.offset();
       to[q] = sample_triangle(S.triangle, w[0], w[1]) + S.normal * rays_.offset();
     }
     open += rays_.open_segments(from, to, count);

@@ -98,7 +98,9 @@ void solve_pass(SceneSolution& solution, const SceneSolveOptions& options,
     solve_full_rows(solution, options, progress);
     return;
   }
-  const HierarchicalOptions h = hierarchical_options(options);
+  HierarchicalOptions h = hierarchical_options(options);
+  // The loop plans on the unsplit leaves (solve_scene splits the last).
+  h.gather_vertices = false;
   solution.top_mesh = std::move(solution.mesh);
   solution.mesh = solve_hierarchical(solution.top_mesh, h, &solution.hierarchical, progress);
   copy_hierarchical_stats(solution, h);
@@ -260,6 +262,9 @@ SceneSolution solve_scene(const mesh::Scene& scene, const SceneSolveOptions& opt
   // contact edge still marks the patches next to it (the remesh loop's
   // error against the Cornell reference rose from 3.87% to 4.0-4.3% on
   // two seeds with the split ones).
+  // (The hierarchical solver gathers at the vertices of its split mesh.)
+  if (options.solve.solver == SolverKind::Hierarchical && solution.hierarchical.vertices_gathered)
+    return solution;
   Stopwatch clock;
   StageMemory::process().enter("solve");
   solution.mesh = mesh::split_at_discontinuities(solution.mesh);

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <numbers>
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
@@ -82,6 +83,15 @@ double point_below_unit_square_factor(double x, double y, double c) {
   return f;
 }
 
+// A unit lamp 0.5 over a unit square of reflectance 0.5 ("bottom").
+mesh::Scene lamp_over_a_square() {
+  mesh::Scene s = test::parallel_squares(0.5);
+  s.materials[0].emission = {};
+  s.materials.push_back({"lamp", {{0, 0, 0}}, {{1, 1, 1}}, "test", 0});
+  s.polygons[1].material = 1;
+  return s;
+}
+
 // A lamp over a reflecting square at a coarse epsilon, where the solve's
 // links end high in the hierarchy: every leaf against the exact area mean
 // of rho E F(x) over it (Howell's formula by a 36-point rule per exported
@@ -89,10 +99,7 @@ double point_below_unit_square_factor(double x, double y, double c) {
 // its radiosity bit for bit). Without the final gather the leaves under one
 // coarse link share its mean (steps); with it they follow the fall-off.
 TEST(Hierarchical, FinalGatherFollowsTheAnalyticFactorAcrossTheLeaves) {
-  mesh::Scene s = test::parallel_squares(0.5);
-  s.materials[0].emission = {};
-  s.materials.push_back({"lamp", {{0, 0, 0}}, {{1, 1, 1}}, "test", 0});
-  s.polygons[1].material = 1;
+  const mesh::Scene s = lamp_over_a_square();
   std::map<bool, double> worst;
   for (bool gather : {false, true}) {
     HierarchicalStats stats;
@@ -124,6 +131,70 @@ TEST(Hierarchical, FinalGatherFollowsTheAnalyticFactorAcrossTheLeaves) {
   }
   EXPECT_LT(worst[true], 0.5 * worst[false]);
   EXPECT_LT(worst[true], 0.02);
+}
+
+// Smooth shading from the final gather at each vertex: the lamp over a
+// reflecting square again, every vertex of the bottom against rho E F(x)
+// at the vertex itself (Howell's formula). The area mean of the patches
+// around a vertex moves the factor's slope by half a leaf: at the
+// square's edge it is the mean over leaves that lie inside.
+TEST(Hierarchical, VertexRadiosityIsGatheredAtTheVertex) {
+  const mesh::Scene s = lamp_over_a_square();
+  std::map<bool, double> worst;
+  for (bool gather : {false, true}) {
+    const mesh::PatchMesh m = solve_hierarchical(
+        s, {.epsilon = 1e-3, .min_area = 1e-4, .top_edge = 0.5, .gather_vertices = gather});
+    double error = 0, mean = 0;
+    int count = 0;
+    for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+      if (m.surface_names[m.surface({p})] != "bottom") continue;
+      for (mesh::VertexId v : m.corners({p})) {
+        const Vec3 x = m.position(v);
+        const double exact = 0.5 * point_below_unit_square_factor(x.x, x.y, 0.5);
+        error = std::max(error, std::fabs(m.vertex_radiosity(v)[0] - exact));
+        mean += exact;
+        ++count;
+      }
+    }
+    worst[gather] = error / (mean / count);
+    std::printf("[ measured ] vertices %s: worst %.2e of the mean\n",
+                gather ? "gathered" : "averaged", worst[gather]);
+  }
+  // Measured 2.0e-2 against 1.5e-1 (the ancestors' links reach the
+  // vertex through their linear interpolants).
+  EXPECT_LT(worst[true], 0.25 * worst[false]);
+  EXPECT_LT(worst[true], 0.03);
+}
+
+// Where a shadow's outline starts at a vertex (the short block's corner
+// on the Cornell box's floor, lit on one side and in the block's shadow
+// on the other), the radiosity at the vertex depends on the side it is
+// approached from: each leaf around it gathers there and the vertex takes
+// their mean by angle. 12 lit points 2 and 4 mm from the corner against
+// the path-traced reference (16,384 paths, noise 0.5%): measured 11.0%
+// RMS of the mean against 23.2% averaged (the patch values 8.4%).
+TEST(Hierarchical, SmoothShadingAtTheCornerOfAShadow) {
+  const mesh::Scene scene = mesh::cornell_box();
+  std::vector<SurfacePoint> points;
+  for (int a = -30; a <= 150; a += 30)
+    for (double r : {2.0, 4.0}) {
+      const double t = a * std::numbers::pi / 180;
+      points.push_back({{290 + r * std::cos(t), 0, 114 + r * std::sin(t)},
+                        {0, 1, 0},
+                        static_cast<int>(points.size()) + 1});
+    }
+  const auto reference = estimate_radiosity(scene, points, {.samples = 16384});
+  std::map<bool, BenchResult> result;
+  for (bool gather : {false, true}) {
+    const SceneSolution solved = solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical},
+                                                     .hierarchical = {.gather_vertices = gather}});
+    measure_error(solved.mesh, points, reference, result[gather]);
+  }
+  std::printf(
+      "[ measured ] corner of the short block's shadow, smooth RMS of the mean: %.4f "
+      "gathered, %.4f averaged (flat %.4f)\n",
+      result[true].smooth.rms, result[false].smooth.rms, result[true].flat.rms);
+  EXPECT_LT(result[true].smooth.rms, 0.6 * result[false].smooth.rms);
 }
 
 // Relative, over the surfaces but the light and the colour channels.
