@@ -51,6 +51,11 @@ struct HierarchicalOptions {
   // a penumbra) by half a patch. Needs final_gather. The returned mesh is
   // then split at its discontinuities (mesh::split_at_discontinuities).
   bool gather_vertices = true;
+  // In the final gather's interpolants, a source element whose children's
+  // radiosities differ by more than a tenth sends each point the mean of
+  // theirs weighted by their factors there (Hierarchy::source_radiosity),
+  // not its own mean.
+  bool source_children = true;
   // Leaves under enclosed top elements (coverage.h) gather with their
   // factors normalised to 1, and the oracle weighs sources there against
   // the radiosity their receiver already sees.
@@ -110,9 +115,10 @@ mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalO
 
 // Solves the scene; returns the leaves as patches with their radiosity and
 // smooth vertex radiosity (with gather_vertices, split at the
-// discontinuities and gathered at each vertex; else the area mean). Leaves next to finer ones are split into fans
-// through the finer corners on their edges, so the mesh is conforming
-// within each surface (no T-junctions).
+// discontinuities and gathered at each vertex; else the area mean).
+// Leaves next to finer ones are split into fans through the finer corners
+// on their edges, so the mesh is conforming within each surface (no
+// T-junctions).
 mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
                                    HierarchicalStats* stats = nullptr,
                                    const ProgressFn& progress = {});

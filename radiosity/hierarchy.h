@@ -163,6 +163,7 @@ constexpr std::uint64_t kCarriedStream = 0x165667b1ULL;
 // keep their own visibility (the noise of their few rays is a fraction of it).
 constexpr double kFinalGatherShare = 0.01;
 constexpr double kNearLink = 1.5;
+constexpr double kSourceSpread = 0.1;
 // Per link during the final gather (Hierarchy::near_): in its receiver's
 // interpolants, near (its factor per leaf), direct (direct_open), or both
 // (bits).
@@ -352,6 +353,16 @@ class Hierarchy {
   // at the point (Lambert's formula) and partly visible ones with rays
   // from the point, from stream `point_index`.
   std::uint64_t corner_interpolants(Corners& corners) const;
+  // What a source element sends to point x (normal `normal`): where its
+  // four children's radiosities differ by more than kSourceSpread of the
+  // brightest, their mean weighted by their factors at x, else its own.
+  // A link carries F_RS B_S, the source's mean radiosity times the mean
+  // factor; where the bright part of S is the near part (the ceiling over
+  // the lit floor under the lamp) that misses the covariance of F and B
+  // over S: the Cornell box's ceiling came out 0.49% dark, 0.29% with the
+  // ancestors' interpolants evaluated this way (the leaves' own links too:
+  // 0.26%, for twice the final gather's time; not kept).
+  Rgb source_radiosity(const Element& S, Vec3 x, Vec3 normal) const;
   // An interpolant (values at the inner points) at weights w (inner_weights).
   static Incoming interpolated(const std::array<Incoming, 3>& q, const std::array<double, 3>& w);
   Incoming gather_leaf(std::uint32_t leaf, const Corners& corners,

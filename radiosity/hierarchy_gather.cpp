@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <numeric>
 
 #include "parallel/threading.h"
@@ -148,6 +149,34 @@ bool Hierarchy::direct_open(const Link& l) const {
          elements_[l.source].emission.max() > 0;
 }
 
+Rgb Hierarchy::source_radiosity(const Element& S, Vec3 x, Vec3 normal) const {
+  // The mean of B over S weighted by the factor from x, from S's children
+  // (one level): F B_S is right only where B is even over S or F is.
+  if (S.first_child < 0 || !options_.source_children) return S.radiosity;
+  double lo = INFINITY, hi = 0;
+  for (int c = 0; c < 4; ++c) {
+    const double v = elements_[static_cast<std::size_t>(S.first_child + c)].radiosity.max();
+    lo = std::min(lo, v), hi = std::max(hi, v);
+  }
+  if (!(hi - lo > kSourceSpread * hi)) return S.radiosity;
+  Rgb light;
+  double factor = 0;
+  for (int c = 0; c < 4; ++c) {
+    const Element& child = elements_[static_cast<std::size_t>(S.first_child + c)];
+    // Only the children's relative weights matter: far from x the point
+    // kernel cos cos A / (pi r^2) at the child's centroid will do.
+    const Vec3 d = child.centroid - x;
+    const double r2 = dot(d, d);
+    const double u = r2 > 16 * child.area
+                         ? std::max(0.0, dot(normal, d)) * std::max(0.0, -dot(child.normal, d)) *
+                               child.area / (std::numbers::pi * r2 * r2)
+                         : point_triangle_form_factor(x, normal, child.triangle);
+    light = light + child.radiosity * u;
+    factor += u;
+  }
+  return factor > 0 ? light * (1 / factor) : S.radiosity;
+}
+
 Incoming Hierarchy::interpolated(const std::array<Incoming, 3>& q, const std::array<double, 3>& w) {
   auto at = [&](auto field) {
     return std::max(0.0, w[0] * field(q[0]) + w[1] * field(q[1]) + w[2] * field(q[2]));
@@ -270,8 +299,11 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
       std::array<double, 3> f;
       for (int k = 0; k < 3; ++k) f[k] = mean > 0 ? c[k] * whole.factor / mean : whole.factor;
       const double spread = std::ranges::max(f) - std::ranges::min(f);
-      for (int k = 0; k < 3; ++k)
-        g[k].add(S.radiosity * f[k], f[k], whole.noise + spread * spread / 12);
+      // (At the receiver's centroid: the interpolant's slope is the
+      // factor's; at each inner point cost three times as much for the
+      // same answer.)
+      const Rgb b = source_radiosity(S, R.centroid, R.normal);
+      for (int k = 0; k < 3; ++k) g[k].add(b * f[k], f[k], whole.noise + spread * spread / 12);
     }
   });
   return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
@@ -289,6 +321,7 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
   auto gather_at_point = [&](const Link& l) {
     const Element& S = elements_[l.source];
     const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
+    if (v.fraction() <= 0) return;  // hidden: transfers nothing
     const double u = point_triangle_form_factor(at, L.normal, S.triangle), p = v.fraction();
     g.add(S.radiosity * (u * p), u * p, u * u * p * (1 - p) / std::max(1, int{v.rays}));
   };

@@ -180,7 +180,9 @@ TEST_P(AdaptiveWith, BeatsItsStartMeshAgainstTheReference) {
   // the solver's own uniform solve, which they keep within twice its
   // leaves; every seed gains 7.5-12%; 3.22% against 3.80% before the
   // links carried independent visibility, which improved the start).
-  const double gain = GetParam() == Mode::Hierarchical ? 0.93 : 0.75;
+  // With the final gather's source children (hierarchical.h) re-meshing
+  // gives 3.69% against 4.70%: both better, the start by more.
+  const double gain = GetParam() == Mode::Hierarchical ? 0.93 : 0.8;
   EXPECT_LT(adaptive, gain * start) << adaptive << " against " << start;
 }
 
