@@ -142,6 +142,8 @@ constexpr std::uint32_t kNoSamples = 0xffffffffu;
 // An element link (no member samples) whose rays and second look all hit.
 constexpr std::uint32_t kConfirmedHidden = 0xfffffffeu;
 constexpr int kMaxClusterSamples = 8;
+// Member samples are compacted between refinement rounds past this many.
+constexpr std::size_t kCompactSamplesFrom = std::size_t{1} << 20;
 // The final gather's rays per partly visible element link and leaf, and
 // its random stream (apart from the links' own). With 16 the penumbrae
 // were mottled leaf by leaf (a visible fraction's noise sqrt(v(1-v)/n)
@@ -277,6 +279,10 @@ class Hierarchy {
   // receiver than surfaces do; stop with a clear error before memory runs
   // out rather than be killed.
   void check_link_budget(std::size_t deciding, std::size_t new_pairs) const;
+
+  // Member samples only the links in links_ and `more` use, renumbered in
+  // their order, where those are under half of them.
+  void compact_samples(HugeVector<Link>& more);
 
   // Independent visibility (Link::carried) for the element links whose
   // fate a decision on their own rays could have changed: once the links
@@ -505,7 +511,6 @@ class Hierarchy {
   HugeVector<MemberSamples> samples_;  // of the cluster-source links
   HugeVector<Element> elements_;
   HugeVector<Link> links_;
-  HugeVector<Link> spare_links_;
   std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
   // Per receiver, the sums of its links' factors and of their variance.
   std::vector<double> receiver_factor_, receiver_noise_, receiver_noise_ratio_;

@@ -115,22 +115,32 @@ std::size_t Hierarchy::refine() {
     first_round = false;
     check_link_budget(current.capacity(), pairs.size());
     current = make_links(pairs);
+    // Within the rounds too: on corridor.mgf the refined cluster links'
+    // samples reached 10.2 M (695 MB, the solve's peak) before the end of
+    // the pass kept 1.3 M of them.
+    if (samples_.size() > kCompactSamplesFrom) compact_samples(current);
   }
   group_by_receiver();
+  compact_samples(current);
+  return refined;
+}
+
+void Hierarchy::compact_samples(HugeVector<Link>& more) {
   // Drop the member samples of refined links once they are most of them.
-  std::size_t live = 0;
-  for (const Link& l : links_) live += is_cluster(l.source) && l.samples != kNoSamples ? 1 : 0;
-  if (2 * live < samples_.size()) {
-    HugeVector<MemberSamples> compact;
-    compact.reserve(live);
-    for (Link& l : links_) {
-      if (!is_cluster(l.source) || l.samples == kNoSamples) continue;
+  auto live = [](const Link& l) { return is_cluster(l.source) && l.samples != kNoSamples; };
+  std::size_t count = 0;
+  for (const HugeVector<Link>* links : {&links_, &more})
+    for (const Link& l : *links) count += live(l) ? 1 : 0;
+  if (2 * count >= samples_.size()) return;
+  HugeVector<MemberSamples> compact;
+  compact.reserve(count);
+  for (HugeVector<Link>* links : {&links_, &more})
+    for (Link& l : *links) {
+      if (!live(l)) continue;
       compact.push_back(samples_[l.samples]);
       l.samples = static_cast<std::uint32_t>(compact.size() - 1);
     }
-    samples_.swap(compact);
-  }
-  return refined;
+  samples_.swap(compact);
 }
 
 void Hierarchy::draw_carried_visibility() {
@@ -153,16 +163,15 @@ void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs) c
                                  ? options_.max_link_bytes
                                  : static_cast<std::size_t>(sysconf(_SC_PHYS_PAGES)) *
                                        static_cast<std::size_t>(sysconf(_SC_PAGESIZE)) * 2 / 5;
-  // What is allocated (kept links, the counting sort's spare, the links
+  // What is allocated (kept links, the links
   // of this round, member samples) and what the new pairs will take
   // (their links, slots and samples, the pairs themselves), with room for
   // the arrays' doubling growth.
-  const std::size_t bytes =
-      (links_.capacity() + spare_links_.capacity() + deciding) * sizeof(Link) +
-      samples_.capacity() * sizeof(MemberSamples) +
-      2 * new_pairs *
-          (sizeof(Link) + sizeof(std::pair<std::uint32_t, std::uint32_t>) + sizeof(std::uint32_t) +
-           sizeof(MemberSamples));
+  const std::size_t bytes = (links_.capacity() + deciding) * sizeof(Link) +
+                            samples_.capacity() * sizeof(MemberSamples) +
+                            2 * new_pairs *
+                                (sizeof(Link) + sizeof(std::pair<std::uint32_t, std::uint32_t>) +
+                                 sizeof(std::uint32_t) + sizeof(MemberSamples));
   if (bytes > budget)
     throw InputError("--epsilon", "the hierarchy needs more than " + std::to_string(budget >> 20) +
                                       " MB of links (" + std::to_string(links_.size() + new_pairs) +
@@ -176,10 +185,12 @@ void Hierarchy::group_by_receiver() {
   receiver_start_.assign(receivers + 1, 0);
   for (const Link& l : links_) ++receiver_start_[slot(l.receiver) + 1];
   for (std::size_t i = 0; i < receivers; ++i) receiver_start_[i + 1] += receiver_start_[i];
-  HugeVector<Link>& grouped = spare_links_;  // keeps its pages between passes
-  grouped.resize(links_.size());
+  HugeVector<Link> grouped(links_.size());
   std::vector<std::size_t> next(receiver_start_.begin(), receiver_start_.end() - 1);
   for (const Link& l : links_) grouped[next[slot(l.receiver)]++] = l;
+  // The ungrouped array (with the refinement's growth room) goes: kept
+  // for the next pass it sat beside that pass's new links at the
+  // refinement's peak (corridor.mgf: 7.8 M links, 156 MB).
   links_.swap(grouped);
   sum_receiver_factors();
 }
