@@ -19,6 +19,7 @@
 #include "mesh/ply_io.h"
 #include "mesh/scene.h"
 #include "parallel/threading.h"
+#include "parallel/trace.h"
 #include "radiosity/bench.h"
 #include "radiosity/image_io.h"
 #include "radiosity/reference.h"
@@ -117,7 +118,12 @@ void check_outputs(const OutputArgs& o, const std::vector<std::string>& inputs) 
   check_extension(o.off, {".off"}, "--off");
   check_extension(o.image, {".png", ".exr"}, "--image");
   check_extension(o.report, {".json"}, "--report");
-  check_paths({{o.ply, "-o"}, {o.off, "--off"}, {o.image, "--image"}, {o.report, "--report"}},
+  check_extension(o.trace, {".json"}, "--trace");
+  check_paths({{o.ply, "-o"},
+               {o.off, "--off"},
+               {o.image, "--image"},
+               {o.report, "--report"},
+               {o.trace, "--trace"}},
               inputs);
   parse_shading(o.shading);
   o.camera.spec();
@@ -196,6 +202,27 @@ void print_memory(const MemoryAccount& m, const std::map<std::string, std::size_
 void write_report(const std::string& path, const nlohmann::json& report) {
   mesh::AtomicFile file(path);
   file.stream(std::ios::out) << report.dump(2) << '\n';
+  file.commit();
+}
+
+// Chrome's trace-event format ("X" complete events, microseconds): each
+// stage on thread 0, each chunk on its worker + 1, named by its stage.
+nlohmann::json trace_events(const parallel::TraceLog& log) {
+  nlohmann::json events = nlohmann::json::array();
+  for (const parallel::TraceEvent& e : log.events)
+    events.push_back({{"name", log.stages[e.stage]},
+                      {"cat", e.worker < 0 ? "stage" : "chunk"},
+                      {"ph", "X"},
+                      {"ts", static_cast<double>(e.begin_ns) * 1e-3},
+                      {"dur", static_cast<double>(e.end_ns - e.begin_ns) * 1e-3},
+                      {"pid", 1},
+                      {"tid", e.worker + 1}});
+  return {{"traceEvents", events}, {"displayTimeUnit", "ms"}};
+}
+
+void write_trace(const std::string& path, const parallel::TraceLog& log) {
+  mesh::AtomicFile file(path);
+  file.stream(std::ios::out) << trace_events(log).dump() << '\n';
   file.commit();
 }
 
@@ -330,6 +357,7 @@ int run_solve(const SolveArgs& args) {
   nlohmann::json report;
   Stopwatch total, clock;
 
+  if (!args.out.trace.empty()) parallel::start_trace();
   StageMemory::process().enter("load");
   mesh::Scene scene = mesh::load_scene(args.scene);
   report["stages"]["load"] = clock.seconds();
@@ -416,6 +444,7 @@ int run_solve(const SolveArgs& args) {
                                          {"min_angle_degrees", pass.min_angle_degrees},
                                          {"seconds", pass.seconds}});
   if (!args.out.report.empty()) write_report(args.out.report, report);
+  if (!args.out.trace.empty()) write_trace(args.out.trace, parallel::stop_trace());
 
   if (!args.out.quiet) {
     for (std::size_t k = 0; k < solution.adaptive_passes.size(); ++k) {

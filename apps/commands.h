@@ -25,6 +25,7 @@ struct CameraArgs {
 
 struct OutputArgs {
   std::string ply, off, image, report;
+  std::string trace;  // Chrome trace-event JSON of the parallel loops (solve)
   bool ascii = false;
   bool quiet = false;
   int width = 512, height = 512;

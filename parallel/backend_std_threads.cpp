@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "parallel/threading.h"
+#include "parallel/trace.h"
 
 namespace rad::parallel {
 
@@ -54,9 +55,16 @@ void for_chunks(std::size_t n, std::size_t grain,
   std::exception_ptr failure;
   std::mutex failure_mutex;
   auto work = [&] {
+    // Threads are made per loop (and loops may nest): a number of its own
+    // per thread for the trace.
+    static std::atomic<int> threads_seen{0};
+    thread_local const int worker = threads_seen++;
     for (std::size_t c; (c = next.fetch_add(1)) < chunks;) {
       try {
+        const bool traced = tracing();
+        const std::int64_t begin = traced ? detail::trace_clock_ns() : 0;
         body(c * grain, std::min(n, (c + 1) * grain));
+        if (traced) detail::record_chunk(worker, begin, detail::trace_clock_ns());
       } catch (...) {
         const std::lock_guard<std::mutex> lock(failure_mutex);
         if (!failure) failure = std::current_exception();

@@ -4,10 +4,12 @@
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/partitioner.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 
 #include "parallel/threading.h"
+#include "parallel/trace.h"
 
 namespace rad::parallel {
 
@@ -46,7 +48,14 @@ void for_chunks(std::size_t n, std::size_t grain,
       tbb::blocked_range<std::size_t>(0, chunks, 1),
       [&](const tbb::blocked_range<std::size_t>& range) {
         for (std::size_t c = range.begin(); c != range.end(); ++c) {
+          if (!tracing()) {
+            body(c * grain, std::min(n, (c + 1) * grain));
+            continue;
+          }
+          const std::int64_t begin = detail::trace_clock_ns();
           body(c * grain, std::min(n, (c + 1) * grain));
+          detail::record_chunk(tbb::this_task_arena::current_thread_index(), begin,
+                               detail::trace_clock_ns());
         }
       },
       tbb::simple_partitioner());

@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "parallel/trace.h"
+
 namespace rad {
 
 namespace {
@@ -59,6 +61,7 @@ void StageMemory::enter(const std::string& stage) {
   const std::lock_guard lock(mutex_);
   close_current();
   current_ = stage;
+  parallel::trace_stage(stage);
 }
 
 std::map<std::string, std::size_t> StageMemory::finish() {

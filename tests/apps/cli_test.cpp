@@ -2,8 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "support/test_scenes.h"
 
@@ -76,6 +80,55 @@ TEST(Cli, SolveWritesEveryOutputAndAReport) {
 
 // The mesher's contact edges and the hierarchical final gather can be left
 // out, and the report says what the mesh got.
+// `--trace`: a Chrome trace of the stages (thread 0) and of every parallel
+// loop's chunks (each worker's thread), each chunk inside its stage's span,
+// and no more chunk time in a stage than its threads could give it.
+TEST(Cli, TraceRecordsTheStagesAndTheirChunks) {
+  test::TempDir dir;
+  const auto r = run_cli("solve cornell -q --threads 2 -o " + dir.file("c.ply") + " --trace " +
+                         dir.file("t.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream in(dir.file("t.json"));
+  const nlohmann::json trace = nlohmann::json::parse(in);
+  std::map<std::string, std::vector<std::pair<double, double>>> spans;
+  std::map<std::string, double> chunk_time;
+  for (const nlohmann::json& e : trace["traceEvents"]) {
+    EXPECT_EQ(e["ph"], "X");
+    if (e["cat"] == "stage") {
+      EXPECT_EQ(e["tid"], 0);
+      spans[e["name"]].push_back(
+          {e["ts"].get<double>(), e["ts"].get<double>() + e["dur"].get<double>()});
+    }
+  }
+  std::size_t chunks = 0;
+  for (const nlohmann::json& e : trace["traceEvents"]) {
+    if (e["cat"] != "chunk") continue;
+    ++chunks;
+    EXPECT_GE(e["tid"].get<int>(), 1);
+    const double begin = e["ts"], end = begin + e["dur"].get<double>();
+    bool inside = false;
+    for (const auto& [b, f] : spans[e["name"]])
+      inside = inside || (begin >= b - 1e-3 && end <= f + 1e-3);
+    EXPECT_TRUE(inside) << e["name"] << " at " << begin;
+    chunk_time[e["name"]] += end - begin;
+  }
+  EXPECT_GT(chunks, 1000u);
+  for (const char* stage : {"load", "mesh", "form_factors", "solve", "write"})
+    EXPECT_TRUE(spans.contains(stage)) << stage;
+  for (const auto& [stage, time] : chunk_time) {
+    double wall = 0;
+    for (const auto& [b, f] : spans[stage]) wall += f - b;
+    EXPECT_LE(time, 2 * wall * 1.01 + 1) << stage;
+  }
+  EXPECT_GT(chunk_time["form_factors"], 0);
+  // A wrong extension is refused before anything is written.
+  const auto bad =
+      run_cli("solve cornell -q -o " + dir.file("d.ply") + " --trace " + dir.file("t.txt"));
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.output.find("--trace"), std::string::npos) << bad.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("d.ply")));
+}
+
 TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {
   test::TempDir dir;
   auto report_of = [&](const std::string& args) {

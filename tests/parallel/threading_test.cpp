@@ -5,8 +5,11 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <string>
 
 #include "parallel/block_partition.h"
+#include "parallel/trace.h"
 
 namespace rad::parallel {
 namespace {
@@ -20,6 +23,44 @@ TEST(Threading, ForChunksVisitsEveryIndexOnce) {
     });
     for (std::size_t i = 0; i < n; ++i) EXPECT_EQ(hits[i].load(), 1) << i;
   }
+}
+
+// The trace records each chunk once, under the stage it ran in, inside
+// that stage's span; nothing while it is off.
+TEST(Trace, RecordsEveryChunkUnderItsStage) {
+  EXPECT_TRUE(stop_trace().events.empty());  // not started: nothing
+  start_trace();
+  trace_stage("first");
+  std::atomic<long> sink{0};
+  for_chunks(1000, 10, [&](std::size_t b, std::size_t e) {
+    long local = 0;
+    for (std::size_t i = b; i < e; ++i) local += static_cast<long>(i * i % 7);
+    sink += local;
+  });
+  trace_stage("second");
+  for_chunks(35, 8, [&](std::size_t b, std::size_t e) { sink += static_cast<long>(e - b); });
+  const TraceLog log = stop_trace();
+  EXPECT_FALSE(tracing());
+  std::map<std::string, std::pair<std::int64_t, std::int64_t>> span;  // stage: begin, end
+  std::map<std::string, int> chunks;
+  for (const TraceEvent& e : log.events) {
+    ASSERT_LT(e.stage, log.stages.size());
+    EXPECT_LE(e.begin_ns, e.end_ns);
+    if (e.worker < 0) span[log.stages[e.stage]] = {e.begin_ns, e.end_ns};
+  }
+  for (const TraceEvent& e : log.events) {
+    if (e.worker < 0) continue;
+    const std::string& stage = log.stages[e.stage];
+    ++chunks[stage];
+    EXPECT_GE(e.begin_ns, span.at(stage).first) << stage;
+    EXPECT_LE(e.end_ns, span.at(stage).second) << stage;
+  }
+  EXPECT_EQ(chunks["first"], 100);
+  EXPECT_EQ(chunks["second"], 5);
+  EXPECT_EQ(span.count("start"), 1u);  // before the first stage
+  // Off again: a loop records nothing.
+  for_chunks(100, 10, [](std::size_t, std::size_t) {});
+  EXPECT_TRUE(stop_trace().events.empty());
 }
 
 // Terms of wildly different magnitude make the sum order-sensitive: any

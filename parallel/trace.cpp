@@ -1,0 +1,109 @@
+#include "parallel/trace.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <mutex>
+
+namespace rad::parallel {
+
+namespace {
+
+// One buffer per worker index, written only by that worker while a loop
+// runs; workers beyond them (none with TBB's indices below its
+// concurrency) share one under the mutex.
+constexpr int kWorkerBuffers = 1024;
+
+struct Recorder {
+  std::atomic<bool> on{false};
+  std::atomic<std::uint32_t> stage{0};
+  std::mutex mutex;  // stages, overflow, start and stop
+  std::vector<std::string> stages;
+  std::int64_t stage_begin_ns = 0;
+  std::int64_t origin_ns = 0;
+  std::vector<std::vector<TraceEvent>> buffers;
+  std::vector<TraceEvent> overflow;  // the stages' spans too
+};
+
+Recorder& recorder() {
+  static Recorder r;
+  return r;
+}
+
+std::int64_t steady_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+std::uint32_t stage_index(Recorder& r, const std::string& stage) {
+  const auto it = std::find(r.stages.begin(), r.stages.end(), stage);
+  if (it != r.stages.end()) return static_cast<std::uint32_t>(it - r.stages.begin());
+  r.stages.push_back(stage);
+  return static_cast<std::uint32_t>(r.stages.size() - 1);
+}
+
+}  // namespace
+
+namespace detail {
+
+std::int64_t trace_clock_ns() {
+  return steady_ns() - recorder().origin_ns;
+}
+
+void record_chunk(int worker, std::int64_t begin_ns, std::int64_t end_ns) {
+  Recorder& r = recorder();
+  const TraceEvent e{r.stage.load(std::memory_order_relaxed), worker, begin_ns, end_ns};
+  if (worker >= 0 && worker < kWorkerBuffers) {
+    r.buffers[static_cast<std::size_t>(worker)].push_back(e);
+    return;
+  }
+  const std::lock_guard<std::mutex> lock(r.mutex);
+  r.overflow.push_back(e);
+}
+
+}  // namespace detail
+
+void start_trace() {
+  Recorder& r = recorder();
+  const std::lock_guard<std::mutex> lock(r.mutex);
+  r.buffers.assign(kWorkerBuffers, {});
+  r.overflow.clear();
+  r.stages.assign(1, "start");
+  r.stage = 0;
+  r.origin_ns = steady_ns();
+  r.stage_begin_ns = 0;
+  r.on = true;
+}
+
+bool tracing() {
+  return recorder().on.load(std::memory_order_relaxed);
+}
+
+void trace_stage(const std::string& stage) {
+  Recorder& r = recorder();
+  if (!tracing()) return;
+  const std::lock_guard<std::mutex> lock(r.mutex);
+  const std::int64_t now = detail::trace_clock_ns();
+  r.overflow.push_back({r.stage.load(), -1, r.stage_begin_ns, now});
+  r.stage = stage_index(r, stage);
+  r.stage_begin_ns = now;
+}
+
+TraceLog stop_trace() {
+  Recorder& r = recorder();
+  TraceLog log;
+  if (!tracing()) return log;
+  const std::lock_guard<std::mutex> lock(r.mutex);
+  r.overflow.push_back({r.stage.load(), -1, r.stage_begin_ns, detail::trace_clock_ns()});
+  r.on = false;
+  log.stages = r.stages;
+  for (std::vector<TraceEvent>& b : r.buffers)
+    log.events.insert(log.events.end(), b.begin(), b.end());
+  log.events.insert(log.events.end(), r.overflow.begin(), r.overflow.end());
+  r.buffers.clear();
+  r.overflow.clear();
+  return log;
+}
+
+}  // namespace rad::parallel
