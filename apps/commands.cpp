@@ -18,6 +18,7 @@
 #include "mesh/input_error.h"
 #include "mesh/ply_io.h"
 #include "mesh/scene.h"
+#include "parallel/schedule.h"
 #include "parallel/threading.h"
 #include "parallel/trace.h"
 #include "radiosity/bench.h"
@@ -220,9 +221,32 @@ nlohmann::json trace_events(const parallel::TraceLog& log) {
   return {{"traceEvents", events}, {"displayTimeUnit", "ms"}};
 }
 
-void write_trace(const std::string& path, const parallel::TraceLog& log) {
+// Work, span, parallelism and predicted seconds on 1-64 workers per stage
+// (parallel/schedule.h).
+nlohmann::json trace_profile(const parallel::TraceLog& log) {
+  const std::vector<int> workers = {1, 2, 4, 8, 16, 32, 64};
+  nlohmann::json out = nlohmann::json::array();
+  for (const parallel::StageProfile& p : parallel::profile(log, workers)) {
+    nlohmann::json predicted;
+    for (std::size_t k = 0; k < workers.size(); ++k)
+      predicted[std::to_string(workers[k])] = p.predicted[k];
+    out.push_back({{"stage", p.stage},
+                   {"wall_seconds", p.wall},
+                   {"serial_seconds", p.serial},
+                   {"work_seconds", p.work},
+                   {"span_seconds", p.span},
+                   {"parallelism", p.parallelism()},
+                   {"predicted_seconds", predicted}});
+  }
+  return out;
+}
+
+void write_trace(const std::string& path, const parallel::TraceLog& log, nlohmann::json& report) {
+  nlohmann::json trace = trace_events(log);
+  report["trace"] = trace_profile(log);
+  trace["otherData"] = {{"profile", report["trace"]}};
   mesh::AtomicFile file(path);
-  file.stream(std::ios::out) << trace_events(log).dump() << '\n';
+  file.stream(std::ios::out) << trace.dump() << '\n';
   file.commit();
 }
 
@@ -443,8 +467,8 @@ int run_solve(const SolveArgs& args) {
                                          {"max_variation", pass.max_variation},
                                          {"min_angle_degrees", pass.min_angle_degrees},
                                          {"seconds", pass.seconds}});
+  if (!args.out.trace.empty()) write_trace(args.out.trace, parallel::stop_trace(), report);
   if (!args.out.report.empty()) write_report(args.out.report, report);
-  if (!args.out.trace.empty()) write_trace(args.out.trace, parallel::stop_trace());
 
   if (!args.out.quiet) {
     for (std::size_t k = 0; k < solution.adaptive_passes.size(); ++k) {

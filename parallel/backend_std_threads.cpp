@@ -51,6 +51,7 @@ void for_chunks(std::size_t n, std::size_t grain,
   grain = std::max<std::size_t>(grain, 1);
   const std::size_t chunks = (n + grain - 1) / grain;
   const std::size_t workers = std::min<std::size_t>(active_threads(), chunks);
+  const std::uint32_t loop = detail::next_loop();
   std::atomic<std::size_t> next{0};
   std::exception_ptr failure;
   std::mutex failure_mutex;
@@ -64,7 +65,7 @@ void for_chunks(std::size_t n, std::size_t grain,
         const bool traced = tracing();
         const std::int64_t begin = traced ? detail::trace_clock_ns() : 0;
         body(c * grain, std::min(n, (c + 1) * grain));
-        if (traced) detail::record_chunk(worker, begin, detail::trace_clock_ns());
+        if (traced) detail::record_chunk(loop, worker, begin, detail::trace_clock_ns());
       } catch (...) {
         const std::lock_guard<std::mutex> lock(failure_mutex);
         if (!failure) failure = std::current_exception();

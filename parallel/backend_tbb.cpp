@@ -42,6 +42,7 @@ void for_chunks(std::size_t n, std::size_t grain,
   if (n == 0) return;
   grain = std::max<std::size_t>(grain, 1);
   const std::size_t chunks = (n + grain - 1) / grain;
+  const std::uint32_t loop = detail::next_loop();
   // simple_partitioner with grain 1 over chunk indices: TBB never merges or
   // splits our chunks, so their boundaries are fixed by (n, grain) alone.
   tbb::parallel_for(
@@ -54,7 +55,7 @@ void for_chunks(std::size_t n, std::size_t grain,
           }
           const std::int64_t begin = detail::trace_clock_ns();
           body(c * grain, std::min(n, (c + 1) * grain));
-          detail::record_chunk(tbb::this_task_arena::current_thread_index(), begin,
+          detail::record_chunk(loop, tbb::this_task_arena::current_thread_index(), begin,
                                detail::trace_clock_ns());
         }
       },

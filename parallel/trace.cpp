@@ -17,6 +17,7 @@ constexpr int kWorkerBuffers = 1024;
 struct Recorder {
   std::atomic<bool> on{false};
   std::atomic<std::uint32_t> stage{0};
+  std::atomic<std::uint32_t> loops{0};
   std::mutex mutex;  // stages, overflow, start and stop
   std::vector<std::string> stages;
   std::int64_t stage_begin_ns = 0;
@@ -51,9 +52,13 @@ std::int64_t trace_clock_ns() {
   return steady_ns() - recorder().origin_ns;
 }
 
-void record_chunk(int worker, std::int64_t begin_ns, std::int64_t end_ns) {
+std::uint32_t next_loop() {
+  return tracing() ? ++recorder().loops : 0;
+}
+
+void record_chunk(std::uint32_t loop, int worker, std::int64_t begin_ns, std::int64_t end_ns) {
   Recorder& r = recorder();
-  const TraceEvent e{r.stage.load(std::memory_order_relaxed), worker, begin_ns, end_ns};
+  const TraceEvent e{r.stage.load(std::memory_order_relaxed), worker, begin_ns, end_ns, loop};
   if (worker >= 0 && worker < kWorkerBuffers) {
     r.buffers[static_cast<std::size_t>(worker)].push_back(e);
     return;
@@ -71,6 +76,7 @@ void start_trace() {
   r.overflow.clear();
   r.stages.assign(1, "start");
   r.stage = 0;
+  r.loops = 0;
   r.origin_ns = steady_ns();
   r.stage_begin_ns = 0;
   r.on = true;

@@ -13,6 +13,7 @@ struct TraceEvent {
   std::uint32_t stage = 0;  // index into TraceLog::stages
   std::int32_t worker = 0;  // -1: the stage itself, on the thread that runs the stages
   std::int64_t begin_ns = 0, end_ns = 0;  // since start_trace()
+  std::uint32_t loop = 0;                 // which for_chunks call (numbered from 1); 0: a stage
 };
 
 struct TraceLog {
@@ -31,8 +32,10 @@ TraceLog stop_trace();
 
 namespace detail {
 std::int64_t trace_clock_ns();
-// Called by the backends around each chunk while tracing.
-void record_chunk(int worker, std::int64_t begin_ns, std::int64_t end_ns);
+// Called by the backends: a number for each loop while tracing (0 when
+// not), and around each of its chunks.
+std::uint32_t next_loop();
+void record_chunk(std::uint32_t loop, int worker, std::int64_t begin_ns, std::int64_t end_ns);
 }  // namespace detail
 
 }  // namespace rad::parallel

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -121,6 +122,21 @@ TEST(Cli, TraceRecordsTheStagesAndTheirChunks) {
     EXPECT_LE(time, 2 * wall * 1.01 + 1) << stage;
   }
   EXPECT_GT(chunk_time["form_factors"], 0);
+  // The profile beside the events: work >= span > 0 for the links' stage,
+  // and more workers never predicted slower.
+  bool found = false;
+  for (const nlohmann::json& p : trace["otherData"]["profile"]) {
+    if (p["stage"] != "form_factors") continue;
+    found = true;
+    EXPECT_GE(p["work_seconds"].get<double>(), p["span_seconds"].get<double>());
+    EXPECT_GT(p["span_seconds"].get<double>(), 0);
+    double previous = INFINITY;
+    for (const char* w : {"1", "2", "4", "8", "16", "32", "64"}) {
+      EXPECT_LE(p["predicted_seconds"][w].get<double>(), previous * (1 + 1e-12)) << w;
+      previous = p["predicted_seconds"][w].get<double>();
+    }
+  }
+  EXPECT_TRUE(found);
   // A wrong extension is refused before anything is written.
   const auto bad =
       run_cli("solve cornell -q -o " + dir.file("d.ply") + " --trace " + dir.file("t.txt"));

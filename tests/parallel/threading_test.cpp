@@ -9,6 +9,7 @@
 #include <string>
 
 #include "parallel/block_partition.h"
+#include "parallel/schedule.h"
 #include "parallel/trace.h"
 
 namespace rad::parallel {
@@ -61,6 +62,45 @@ TEST(Trace, RecordsEveryChunkUnderItsStage) {
   // Off again: a loop records nothing.
   for_chunks(100, 10, [](std::size_t, std::size_t) {});
   EXPECT_TRUE(stop_trace().events.empty());
+}
+
+// The greedy schedule against hand-made cases: a perfectly parallel loop,
+// a loop with one long chunk, and a stage that is a serial part and a loop.
+TEST(Schedule, GreedyMakespanOfHandMadeLoops) {
+  EXPECT_DOUBLE_EQ(greedy_makespan(std::vector<double>(8, 1.0), 4), 2.0);
+  EXPECT_DOUBLE_EQ(greedy_makespan(std::vector<double>(8, 1.0), 1), 8.0);
+  EXPECT_DOUBLE_EQ(greedy_makespan(std::vector<double>(8, 1.0), 64), 1.0);
+  EXPECT_DOUBLE_EQ(greedy_makespan({5, 1, 1, 1}, 2), 5.0);
+  EXPECT_DOUBLE_EQ(greedy_makespan({1, 1, 1, 5}, 2), 6.0);  // the long one last
+  EXPECT_DOUBLE_EQ(greedy_makespan({}, 4), 0.0);
+}
+
+TEST(Schedule, ProfileOfAStageWithASerialPartAndALoop) {
+  // Stage "a": 10 s; a loop of 8 one-second chunks on 2 workers from 2 s
+  // to 6 s; the rest (6 s) serial. Stage "b": 3 s, no loop (a serial chain).
+  constexpr std::int64_t s = 1'000'000'000;
+  TraceLog log{.stages = {"a", "b"}};
+  log.events.push_back({.stage = 0, .worker = -1, .begin_ns = 0, .end_ns = 10 * s});
+  for (int k = 0; k < 8; ++k)
+    log.events.push_back({.stage = 0,
+                          .worker = k % 2,
+                          .begin_ns = (2 + k / 2) * s,
+                          .end_ns = (3 + k / 2) * s,
+                          .loop = 1});
+  log.events.push_back({.stage = 1, .worker = -1, .begin_ns = 10 * s, .end_ns = 13 * s});
+  const std::vector<StageProfile> p = profile(log, {1, 2, 8});
+  ASSERT_EQ(p.size(), 2u);
+  EXPECT_EQ(p[0].stage, "a");
+  EXPECT_DOUBLE_EQ(p[0].serial, 6.0);
+  EXPECT_DOUBLE_EQ(p[0].work, 14.0);
+  EXPECT_DOUBLE_EQ(p[0].span, 7.0);
+  EXPECT_DOUBLE_EQ(p[0].predicted[0], 14.0);
+  EXPECT_DOUBLE_EQ(p[0].predicted[1], 10.0);  // what was measured on 2
+  EXPECT_DOUBLE_EQ(p[0].predicted[2], 7.0);
+  EXPECT_DOUBLE_EQ(p[1].work, 3.0);
+  EXPECT_DOUBLE_EQ(p[1].span, 3.0);
+  for (double t : p[1].predicted) EXPECT_DOUBLE_EQ(t, 3.0);
+  EXPECT_DOUBLE_EQ(p[1].parallelism(), 1.0);
 }
 
 // Terms of wildly different magnitude make the sum order-sensitive: any

@@ -1,0 +1,78 @@
+#include "parallel/schedule.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <queue>
+
+namespace rad::parallel {
+
+double greedy_makespan(const std::vector<double>& durations, int workers) {
+  workers = std::max(1, workers);
+  // Min-heap of (time the worker is free, worker).
+  using Slot = std::pair<double, int>;
+  std::priority_queue<Slot, std::vector<Slot>, std::greater<>> free_at;
+  for (int w = 0; w < workers; ++w) free_at.push({0.0, w});
+  double makespan = 0;
+  for (double d : durations) {
+    const auto [t, w] = free_at.top();
+    free_at.pop();
+    free_at.push({t + d, w});
+    makespan = std::max(makespan, t + d);
+  }
+  return makespan;
+}
+
+std::vector<StageProfile> profile(const TraceLog& log, const std::vector<int>& workers) {
+  struct Loop {
+    std::int64_t begin = INT64_MAX, end = INT64_MIN;
+    std::vector<std::pair<std::int64_t, double>> chunks;  // start, seconds
+  };
+  std::vector<std::uint32_t> order;  // the stages that appear
+  std::map<std::uint32_t, double> wall;
+  std::map<std::uint32_t, std::map<std::uint32_t, Loop>> loops;  // stage: loop id: chunks
+  for (const TraceEvent& e : log.events) {
+    if (std::ranges::find(order, e.stage) == order.end()) order.push_back(e.stage);
+    if (e.worker < 0) {
+      wall[e.stage] += static_cast<double>(e.end_ns - e.begin_ns) * 1e-9;
+      continue;
+    }
+    Loop& l = loops[e.stage][e.loop];
+    l.begin = std::min(l.begin, e.begin_ns);
+    l.end = std::max(l.end, e.end_ns);
+    l.chunks.push_back({e.begin_ns, static_cast<double>(e.end_ns - e.begin_ns) * 1e-9});
+  }
+  std::ranges::sort(order);  // stages are numbered as the engine first enters them
+  std::vector<StageProfile> out;
+  for (std::uint32_t s : order) {
+    StageProfile p{.stage = log.stages[s], .wall = wall[s]};
+    double in_loops = 0, chunk_work = 0, longest_sum = 0;
+    std::vector<std::vector<double>> durations;
+    for (auto& [id, l] : loops[s]) {
+      in_loops += static_cast<double>(l.end - l.begin) * 1e-9;
+      std::ranges::sort(l.chunks);  // in the order they started
+      std::vector<double> d;
+      double longest = 0;
+      for (const auto& c : l.chunks) {
+        d.push_back(c.second);
+        chunk_work += c.second;
+        longest = std::max(longest, c.second);
+      }
+      longest_sum += longest;
+      durations.push_back(std::move(d));
+    }
+    p.serial = std::max(0.0, p.wall - in_loops);
+    p.work = p.serial + chunk_work;
+    p.span = p.serial + longest_sum;
+    for (int w : workers) {
+      double t = p.serial;
+      for (const auto& d : durations) t += greedy_makespan(d, w);
+      p.predicted.push_back(t);
+    }
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+}  // namespace rad::parallel
