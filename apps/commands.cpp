@@ -529,7 +529,7 @@ int run_solve(const SolveArgs& args) {
         parallel::active_threads(), peak_memory_bytes(stage_peaks) / 1e6);
     print_memory(memory, stage_peaks, solver);
     for (const std::string* path :
-         {&args.out.ply, &args.out.off, &args.out.image, &args.out.report})
+         {&args.out.ply, &args.out.off, &args.out.image, &args.out.report, &args.out.trace})
       if (!path->empty()) fmt::print("wrote {}\n", *path);
   }
   return solution.solve.converged ? 0 : 1;

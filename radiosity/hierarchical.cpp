@@ -66,6 +66,7 @@ VertexPoints vertex_points(const mesh::PatchMesh& m,
   VertexPoints out;
   out.start.assign(1, 0);
   std::vector<mesh::PatchId> around;
+  std::vector<double> angles;  // each patch's at the vertex
   for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
     around = m.patches_around({v});
     std::ranges::sort(around, [](mesh::PatchId a, mesh::PatchId b) { return a.index < b.index; });
@@ -73,18 +74,24 @@ VertexPoints vertex_points(const mesh::PatchMesh& m,
     const std::size_t first = out.points.size();
     // Where the patches around agree (within kVertexSpread of the
     // brightest), one point on the one with the widest angle will do.
-    double lo = INFINITY, hi = 0, widest = -1;
-    mesh::PatchId wide{};
+    angles.clear();
+    double lo = INFINITY, hi = 0;
+    std::size_t wide = 0;
     for (mesh::PatchId p : around) {
-      const double b = m.radiosity(p).max(), angle = corner_angle(m, p, {v});
+      const double b = m.radiosity(p).max();
+      angles.push_back(corner_angle(m, p, {v}));
       lo = std::min(lo, b);
       hi = std::max(hi, b);
-      if (angle > widest) widest = angle, wide = p;
+      if (angles.back() > angles[wide]) wide = angles.size() - 1;
     }
-    if (!around.empty() && hi - lo <= kVertexSpread * hi) around.assign(1, wide);
-    for (mesh::PatchId p : around) {
+    if (!around.empty() && hi - lo <= kVertexSpread * hi) {
+      around.assign(1, around[wide]);
+      angles.assign(1, angles[wide]);
+    }
+    for (std::size_t j = 0; j < around.size(); ++j) {
+      const mesh::PatchId p = around[j];
       const std::uint32_t leaf = leaves[leaf_of_patch[p.index]];
-      const double angle = corner_angle(m, p, {v});
+      const double angle = angles[j];
       std::size_t k = first;
       while (k < out.points.size() && out.points[k].leaf != leaf) ++k;
       if (k < out.points.size()) {
@@ -224,7 +231,8 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   if (options.final_gather) {
     Stopwatch clock;
     StageMemory::process().enter("solve");
-    const VertexPoints points = vertex_points(out, leaf_of_patch, leaves, top.origin);
+    const VertexPoints points =
+        gather_vertices ? vertex_points(out, leaf_of_patch, leaves, top.origin) : VertexPoints{};
     gathered_links = h.final_gather(points.points, gather_vertices ? &vertex_radiosity : nullptr);
     if (gather_vertices) {
       check_finite(vertex_radiosity, "hierarchical vertices");

@@ -268,17 +268,21 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
     std::array<Incoming, 3>& g = corners.all[e];
     for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
       const Link& l = links_[i];
+      // The factor at each inner point, scaled so that their mean (the
+      // interpolant's) is `total`.
+      auto factors_at_inner_points = [&](const Element& S, double total) {
+        std::array<double, 3> f;
+        for (int k = 0; k < 3; ++k) f[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
+        const double mean = (f[0] + f[1] + f[2]) / 3;
+        for (double& fk : f) fk = mean > 0 ? fk * total / mean : total;
+        ++evaluated[e];
+        return f;
+      };
       if (near_[i] == kGatherDirect) {
         // Unoccluded: the leaves' own rays decide its visibility.
         const Element& S = elements_[l.source];
-        std::array<double, 3> c;
-        for (int k = 0; k < 3; ++k) c[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
-        const double mean = (c[0] + c[1] + c[2]) / 3;
-        ++evaluated[e];
-        for (int k = 0; k < 3; ++k) {
-          const double f = mean > 0 ? c[k] * l.form_factor / mean : l.form_factor;
-          corners.direct[e][k].add(S.radiosity * f, f, 0);
-        }
+        const std::array<double, 3> f = factors_at_inner_points(S, l.form_factor);
+        for (int k = 0; k < 3; ++k) corners.direct[e][k].add(S.radiosity * f[k], f[k], 0);
         continue;
       }
       // Gathered per leaf: with its own rays, or its own factor.
@@ -290,14 +294,9 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
       }
       if (whole.factor <= 0) continue;  // hidden: transfers nothing
       const Element& S = elements_[l.source];
-      std::array<double, 3> c;
-      for (int k = 0; k < 3; ++k) c[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
-      const double mean = (c[0] + c[1] + c[2]) / 3;
-      ++evaluated[e];
       // The interpolant's own uncertainty: about its spread over the
       // element (that of a uniform variable over it, spread^2 / 12).
-      std::array<double, 3> f;
-      for (int k = 0; k < 3; ++k) f[k] = mean > 0 ? c[k] * whole.factor / mean : whole.factor;
+      const std::array<double, 3> f = factors_at_inner_points(S, whole.factor);
       const double spread = std::ranges::max(f) - std::ranges::min(f);
       // (At the receiver's centroid: the interpolant's slope is the
       // factor's; at each inner point cost three times as much for the
@@ -481,8 +480,7 @@ Rgb Hierarchy::push_pull(std::uint32_t e, const Incoming& down, double& change, 
   el.incoming = here.factor > 0 ? here.light * (1 / here.factor) : Rgb{};
   Rgb up;
   if (el.first_child < 0) {
-    const Rgb light = leaf_light(el, here);
-    for (int c = 0; c < 3; ++c) up[c] = el.emission[c] + el.rho[c] * light[c];
+    up = reflected(el, here);
   } else {
     for (int c = 0; c < 4; ++c) {
       const Rgb child =
