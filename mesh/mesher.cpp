@@ -128,6 +128,25 @@ struct PlaneOf {
   double d;
 };
 
+// Undirected edges by their ends, the vertices matched on a grid of 1e-9 of
+// the scene's size.
+struct EdgeKeys {
+  using Key = std::array<long long, 6>;
+  Vec3 center;
+  double unit;
+  explicit EdgeKeys(const Scene& scene)
+      : center(scene.bounds().center()), unit(std::max(scene.bounds().diagonal(), 1e-300) * 1e-9) {}
+  Key operator()(Vec3 a, Vec3 b) const {
+    auto grid = [&](Vec3 p) {
+      const Vec3 q = (p - center) / unit;
+      return std::array<long long, 3>{std::llround(q.x), std::llround(q.y), std::llround(q.z)};
+    };
+    auto ka = grid(a), kb = grid(b);
+    if (kb < ka) std::swap(ka, kb);
+    return {ka[0], ka[1], ka[2], kb[0], kb[1], kb[2]};
+  }
+};
+
 // Surfaces: polygons of one material that are coplanar and share an edge.
 // Returns a surface id per polygon, numbered in order of first polygon.
 std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
@@ -142,19 +161,12 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
     for (Vec3 v : vs) mean += v - center;
     planes[i] = {n, dot(n, mean / static_cast<double>(vs.size()))};
   }
-  // Vertices matched on a grid of 1e-9 of the scene size.
-  auto key = [&](Vec3 p) {
-    const Vec3 q = (p - center) / (scale * 1e-9);
-    return std::array<long long, 3>{std::llround(q.x), std::llround(q.y), std::llround(q.z)};
-  };
-  std::map<std::array<long long, 6>, std::vector<std::uint32_t>> edges;
+  const EdgeKeys keys(scene);
+  std::map<EdgeKeys::Key, std::vector<std::uint32_t>> edges;
   for (std::uint32_t i = 0; i < count; ++i) {
     const auto& vs = scene.polygons[i].vertices;
-    for (std::size_t k = 0; k < vs.size(); ++k) {
-      auto a = key(vs[k]), b = key(vs[(k + 1) % vs.size()]);
-      if (b < a) std::swap(a, b);
-      edges[{a[0], a[1], a[2], b[0], b[1], b[2]}].push_back(i);
-    }
+    for (std::size_t k = 0; k < vs.size(); ++k)
+      edges[keys(vs[k], vs[(k + 1) % vs.size()])].push_back(i);
   }
   auto same_surface = [&](std::uint32_t p, std::uint32_t q) {
     return scene.polygons[p].material == scene.polygons[q].material &&
@@ -293,12 +305,28 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   std::size_t edges = 0;
   for (const Polygon& polygon : scene.polygons) edges += polygon.vertices.size();
   const std::size_t limit = 16 * edges + 100000;
+  // An edge two polygons of its surface share lies inside that surface
+  // (a triangulated floor's diagonal): the light does not jump there.
+  const EdgeKeys keys(scene);
+  std::vector<std::pair<std::uint32_t, EdgeKeys::Key>> surface_edges;
+  for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
+    const auto& vs = scene.polygons[p].vertices;
+    for (std::size_t k = 0; k < vs.size(); ++k)
+      surface_edges.push_back({surface_of[p], keys(vs[k], vs[(k + 1) % vs.size()])});
+  }
+  std::sort(surface_edges.begin(), surface_edges.end());
+  auto inner = [&](std::uint32_t surface, Vec3 a, Vec3 b) {
+    const auto range = std::equal_range(surface_edges.begin(), surface_edges.end(),
+                                        std::pair{surface, keys(a, b)});
+    return range.second - range.first > 1;
+  };
   std::size_t found = 0;
   std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
   for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
     const auto& vs = scene.polygons[p].vertices;
     for (std::size_t k = 0; k < vs.size(); ++k) {
       const Vec3 a = vs[k], b = vs[(k + 1) % vs.size()];
+      if (inner(surface_of[p], a, b)) continue;
       const auto it = grid.find(cell_of((a + b) * 0.5));
       if (it == grid.end()) continue;
       for (std::uint32_t s : it->second) {
@@ -371,6 +399,30 @@ bool too_close(const Point2& p, const Point2& q, const Point2& a, const Point2& 
 // along an outline (a wall's foot on the floor's edge) and repeats (an
 // edge of two polygons) fall out by the same test; so do segments too
 // close to another constraint for the patch size (too_close).
+// The outline of a surface made of several polygons: their edges but those
+// two of them share (on the frame's integer grid), which lie inside it. A
+// triangulated quad's diagonal constrains nothing, so the contact edges of
+// a block standing across it stay usable (a glTF or triangulated OBJ floor
+// lost 4 of the Cornell box's 12 contact edges to its diagonal).
+std::vector<std::array<Point2, 2>> boundary_edges(const std::vector<Polygon2>& outlines) {
+  auto key = [](const Point2& a, const Point2& b) {
+    std::array<double, 4> k{a.x(), a.y(), b.x(), b.y()};
+    if (std::tie(k[2], k[3]) < std::tie(k[0], k[1])) k = {k[2], k[3], k[0], k[1]};
+    return k;
+  };
+  std::map<std::array<double, 4>, int> uses;
+  for (const Polygon2& o : outlines)
+    for (std::size_t k = 0; k < o.points.size(); ++k)
+      ++uses[key(o.points[k], o.points[(k + 1) % o.points.size()])];
+  std::vector<std::array<Point2, 2>> out;
+  for (const Polygon2& o : outlines)
+    for (std::size_t k = 0; k < o.points.size(); ++k) {
+      const Point2 &a = o.points[k], &b = o.points[(k + 1) % o.points.size()];
+      if (a != b && uses[key(a, b)] == 1) out.push_back({a, b});
+    }
+  return out;
+}
+
 Box2 segment_box(const Point2& a, const Point2& b, double margin) {
   Box2 box;
   box.extend(a.x(), a.y());
@@ -379,12 +431,10 @@ Box2 segment_box(const Point2& a, const Point2& b, double margin) {
 }
 
 std::vector<std::array<Point2, 2>> usable_contacts(
-    const std::vector<std::array<Point2, 2>>& candidates, const std::vector<Polygon2>& outlines,
+    const std::vector<std::array<Point2, 2>>& candidates,
+    const std::vector<std::array<Point2, 2>>& fixed,
     const std::function<bool(double, double)>& inside, double spacing, const Box2& bounds) {
-  std::vector<std::array<Point2, 2>> taken, fixed;
-  for (const Polygon2& o : outlines)
-    for (std::size_t k = 0; k < o.points.size(); ++k)
-      fixed.push_back({o.points[k], o.points[(k + 1) % o.points.size()]});
+  std::vector<std::array<Point2, 2>> taken;
   // Segments that cross, touch or come within `spacing` have boxes within
   // `spacing` of each other: the grids hand over all of them (the margin
   // covers rounding on the integer grid), so the answer is the full scan's.
@@ -508,14 +558,11 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
         outline.heights.push_back(frame.height(v));
         any_height = any_height || std::fabs(outline.heights.back()) > 0;
       }
-      std::vector<Cdt::Vertex_handle> handles;
-      for (const Point2& q : outline.points) handles.push_back(cdt.insert(q));
-      for (std::size_t k = 0; k < handles.size(); ++k) {
-        const auto a = handles[k], b = handles[(k + 1) % handles.size()];
-        if (a != b) cdt.insert_constraint(a, b);
-      }
+      for (const Point2& q : outline.points) cdt.insert(q);
       outlines.push_back(std::move(outline));
     }
+    const std::vector<std::array<Point2, 2>> boundary = boundary_edges(outlines);
+    for (const auto& [a, b] : boundary) cdt.insert_constraint(a, b);
     Box2 bounds;
     for (const Polygon2& o : outlines)
       for (const Point2& q : o.points) bounds.extend(q.x(), q.y());
@@ -540,7 +587,7 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     const double spacing = static_cast<float>(
         (options.contact_spacing > 0 ? options.contact_spacing : max_edge / 8) / frame.unit);
     const std::vector<std::array<Point2, 2>> taken =
-        usable_contacts(candidates, outlines, inside_surface, spacing, bounds);
+        usable_contacts(candidates, boundary, inside_surface, spacing, bounds);
     // Each contact listed where a point on it (to on_contact's tolerance) may lie.
     BoxGrid2 contact_grid(bounds, taken.size());
     for (std::uint32_t k = 0; k < taken.size(); ++k) {
@@ -555,10 +602,20 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
     // Seeds mark the regions CGAL must leave alone: every face of the
     // outline's triangulation outside all polygons (holes, concavities).
     std::vector<Point2> seeds;
+    // A face may cross an edge that two polygons share (not a constraint),
+    // and its centroid lie on it, where the half-open point-in-polygon test
+    // gives no polygon (a rectangle's two halves, read across the other
+    // diagonal): the face is outside only when its centroid and the points
+    // halfway from it to each corner are all outside.
     for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
-      const Point2 c =
-          CGAL::centroid(f->vertex(0)->point(), f->vertex(1)->point(), f->vertex(2)->point());
-      if (!inside_surface(c.x(), c.y())) seeds.push_back(c);
+      const Point2 &p0 = f->vertex(0)->point(), &p1 = f->vertex(1)->point(),
+                   &p2 = f->vertex(2)->point();
+      const Point2 c = CGAL::centroid(p0, p1, p2);
+      const std::array<Point2, 4> probes{c, CGAL::midpoint(c, p0), CGAL::midpoint(c, p1),
+                                         CGAL::midpoint(c, p2)};
+      if (std::none_of(probes.begin(), probes.end(),
+                       [&](const Point2& q) { return inside_surface(q.x(), q.y()); }))
+        seeds.push_back(c);
     }
     const std::uint32_t surface_id = s;
     LocalSizeCriteria criteria(options.shape_bound, [&](double x, double y) {

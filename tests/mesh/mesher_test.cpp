@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -278,7 +279,37 @@ TEST(Mesher, ConformingAcrossSharedEdge) {
       ++interior_edges_on_seam;
   }
   EXPECT_NEAR(boundary_length, 6.0, 1e-9);  // the 2 x 1 outline, not the seam
-  EXPECT_GT(interior_edges_on_seam, 0u);
+  // The seam is inside the surface and constrains nothing: the two squares
+  // mesh exactly as one hexagon with the same six corners (a triangulated
+  // floor's diagonal must not steer its mesh, nor block its contact edges).
+  Scene one;
+  one.source = "one_rectangle";
+  test::add_polygon(one, {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {2, 1, 0}, {1, 1, 0}, {0, 1, 0}},
+                    test::add_material(one, {{0.5, 0.5, 0.5}}, {}));
+  const PatchMesh single = mesh_scene(one, {.max_edge = 0.13});
+  ASSERT_EQ(single.patch_count(), m.patch_count());
+  std::size_t seam_edges_single = 0;
+  for (std::uint32_t p = 0; p < single.patch_count(); ++p) {
+    const auto c = single.corners({p});
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 a = single.position(c[k]), b = single.position(c[(k + 1) % 3]);
+      if (std::fabs(a.x - 1) < 1e-8 && std::fabs(b.x - 1) < 1e-8) ++seam_edges_single;
+    }
+  }
+  EXPECT_EQ(2 * interior_edges_on_seam, seam_edges_single);
+  auto sorted_points = [](const PatchMesh& mesh) {
+    std::vector<std::array<double, 2>> points;
+    for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v)
+      points.push_back({mesh.position({v}).x, mesh.position({v}).y});
+    std::sort(points.begin(), points.end());
+    return points;
+  };
+  const auto a = sorted_points(m), b = sorted_points(single);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_NEAR(a[i][0], b[i][0], 1e-8);
+    EXPECT_NEAR(a[i][1], b[i][1], 1e-8);
+  }
 }
 
 TEST(Mesher, DifferentMaterialsOrPlanesAreSeparateSurfaces) {
