@@ -21,7 +21,9 @@ void add_output_options(CLI::App* cmd, OutputArgs& o, bool image_is_main) {
                     "Output image (.png: 8-bit sRGB after exposure; .exr: linear float)")
         ->required();
   } else {
-    cmd->add_option("-o,--output", o.ply, "Solved mesh as PLY (per-vertex colour and radiosity)");
+    cmd->add_option("-o,--output", o.ply,
+                    "Solved mesh: .ply (per-vertex colour and radiosity), or .glb / .gltf "
+                    "(glTF 2.0: COLOR_0 and _RADIOSITY per vertex, unlit)");
     cmd->add_option("--off", o.off, "Solved mesh as COFF (vertex colours)");
     cmd->add_option("--image", o.image, "Render an image: .png (sRGB) or .exr (linear)");
     cmd->add_flag("--ascii", o.ascii, "Write ASCII PLY instead of binary");
@@ -54,7 +56,9 @@ int run_command_line(int argc, const char* const* argv) {
   RenderArgs render;
   auto* solve_cmd =
       app.add_subcommand("solve", "Mesh a scene, compute form factors, solve, write results");
-  solve_cmd->add_option("scene", solve.scene, "'cornell' (built-in Cornell box) or an OBJ file")
+  solve_cmd
+      ->add_option("scene", solve.scene,
+                   "'cornell' (built-in Cornell box), or an OBJ, MGF or glTF (.gltf, .glb) file")
       ->required();
   solve_cmd->add_option("--max-edge", solve.max_edge,
                         "Longest patch edge (default: scene diagonal / 20; hierarchical: of "
@@ -142,11 +146,11 @@ int run_command_line(int argc, const char* const* argv) {
   adaptive_mesh.remesh = true;            // a meshing command: the top elements are its mesh
   auto* mesh_cmd = app.add_subcommand(
       "mesh", "Adaptive meshing: mesh, solve, refine where the lighting varies, repeat");
-  mesh_cmd->add_option("scene", adaptive_mesh.scene, "'cornell', an OBJ or an MGF file")
+  mesh_cmd->add_option("scene", adaptive_mesh.scene, "'cornell', or an OBJ, MGF or glTF file")
       ->required();
   mesh_cmd
       ->add_option("-o,--output", adaptive_mesh.out.ply,
-                   "Refined mesh as PLY (per face: surface id, area, radiosity)")
+                   "Refined mesh: .ply (per face: surface id, area, radiosity), .glb or .gltf")
       ->required();
   mesh_cmd->add_option("--max-edge", adaptive_mesh.max_edge,
                        "Edge of the first pass (default: scene diagonal / 10)");
@@ -176,7 +180,8 @@ int run_command_line(int argc, const char* const* argv) {
   auto* reference_cmd = app.add_subcommand(
       "reference",
       "Unbiased path-traced radiosity at given surface points, with standard errors (a check)");
-  reference_cmd->add_option("scene", reference.scene, "'cornell' or an OBJ file")->required();
+  reference_cmd->add_option("scene", reference.scene, "'cornell', or an OBJ, MGF or glTF file")
+      ->required();
   reference_cmd
       ->add_option("--points", reference.points,
                    "Points, one per line: x y z [nx ny nz]; # comments")
@@ -193,7 +198,7 @@ int run_command_line(int argc, const char* const* argv) {
   BenchArgs bench;
   auto* bench_cmd = app.add_subcommand(
       "bench", "Error against an independent reference versus time; thread scaling");
-  bench_cmd->add_option("scene", bench.scene, "'cornell' or an OBJ file")->required();
+  bench_cmd->add_option("scene", bench.scene, "'cornell', or an OBJ, MGF or glTF file")->required();
   bench_cmd
       ->add_option("--out", bench.out,
                    "Folder for results.csv, error_time.svg, the cached reference")

@@ -15,6 +15,7 @@
 
 #include "apps/progress_bar.h"
 #include "mesh/atomic_file.h"
+#include "mesh/gltf/writer.h"
 #include "mesh/input_error.h"
 #include "mesh/ply_io.h"
 #include "mesh/scene.h"
@@ -69,11 +70,15 @@ long long peak_memory_bytes(const std::map<std::string, std::size_t>& stage_peak
   return peak;
 }
 
+bool is_gltf(const std::string& path) {
+  const std::string ext = lowercase_extension(path);
+  return ext == ".glb" || ext == ".gltf";
+}
+
 void check_extension(const std::string& path, std::initializer_list<const char*> allowed,
                      const char* option) {
   if (path.empty()) return;
-  std::string ext = std::filesystem::path(path).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  const std::string ext = lowercase_extension(path);
   for (const char* a : allowed)
     if (ext == a) return;
   std::string list;
@@ -115,7 +120,7 @@ void check_paths(const std::vector<std::pair<std::string, const char*>>& outputs
 }
 
 void check_outputs(const OutputArgs& o, const std::vector<std::string>& inputs) {
-  check_extension(o.ply, {".ply"}, "-o");
+  check_extension(o.ply, {".ply", ".glb", ".gltf"}, "-o");
   check_extension(o.off, {".off"}, "--off");
   check_extension(o.image, {".png", ".exr"}, "--image");
   check_extension(o.report, {".json"}, "--report");
@@ -274,7 +279,11 @@ void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o,
   clock.restart();
   if (!o.ply.empty() || !o.off.empty()) StageMemory::process().enter("write");
   const mesh::ExportOptions export_options{.ascii = o.ascii, .exposure = exposure};
-  if (!o.ply.empty()) mesh::write_ply(patches, o.ply, export_options);
+  if (is_gltf(o.ply)) {
+    mesh::write_gltf(patches, o.ply, export_options);
+  } else if (!o.ply.empty()) {
+    mesh::write_ply(patches, o.ply, export_options);
+  }
   if (!o.off.empty()) mesh::write_off(patches, o.off, export_options);
   if (!o.ply.empty() || !o.off.empty()) report["stages"]["write"] = clock.seconds();
 }

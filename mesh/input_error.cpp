@@ -58,4 +58,10 @@ void require_input_file(const std::string& path) {
   if (access(path.c_str(), R_OK) != 0) throw InputError(path, "cannot open file (not readable)");
 }
 
+std::string lowercase_extension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
 }  // namespace rad

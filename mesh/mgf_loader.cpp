@@ -137,15 +137,7 @@ class MgfReader {
   }
 
   void finish() {
-    // The back side of a two-sided polygon sits a hair behind the front
-    // (2e-6 of the scene's diagonal, under the 1e-5 that rays start off
-    // their surface): coincident copies would let a ray hit either one.
-    const double shift = 2e-6 * scene_.bounds().diagonal();
-    for (std::size_t index : back_copies_) {
-      Polygon& p = scene_.polygons[index];
-      const Vec3 n = normalize(newell_vector(p.vertices));
-      for (Vec3& v : p.vertices) v += n * shift;  // towards its own front: behind the original
-    }
+    shift_back_copies(scene_, back_copies_);
     if (!ignored_.empty()) {
       std::string list;
       for (const std::string& s : ignored_) list += (list.empty() ? "" : ", ") + s;
@@ -451,9 +443,9 @@ class MgfReader {
     const std::uint32_t material = current_material(file, line);
     // Arrays multiply the faces: bound what a small file can make (each
     // polygon takes about 200 bytes here and a few kB meshed).
-    if (scene_.polygons.size() >= kMaxPolygons)
+    if (scene_.polygons.size() >= kMaxScenePolygons)
       fail(file, line,
-           "the file's arrays and includes make more than " + std::to_string(kMaxPolygons) +
+           "the file's arrays and includes make more than " + std::to_string(kMaxScenePolygons) +
                " polygons");
     Polygon p;
     p.vertices = poly;
@@ -561,7 +553,6 @@ class MgfReader {
 
   static constexpr std::size_t kMaxCopies = 1'000'000;
   static constexpr std::size_t kMaxStatements = 20'000'000;
-  static constexpr std::size_t kMaxPolygons = 2'000'000;
   static constexpr int kMaxNesting = 64;
 
   Scene& scene_;

@@ -8,6 +8,7 @@
 #include <unordered_set>
 
 #include "mesh/cornell.h"
+#include "mesh/gltf/loader.h"
 #include "mesh/input_error.h"
 #include "mesh/mgf_loader.h"
 #include "mesh/obj_loader.h"
@@ -205,21 +206,30 @@ void validate_scene(Scene& scene) {
     scene.warnings.push_back(scene.source + ": no emitter in the scene; it solves to zero");
 }
 
+void shift_back_copies(Scene& scene, const std::vector<std::size_t>& back_copies) {
+  const double shift = 2e-6 * scene.bounds().diagonal();
+  for (std::size_t index : back_copies) {
+    Polygon& p = scene.polygons[index];
+    const Vec3 n = normalize(newell_vector(p.vertices));
+    for (Vec3& v : p.vertices) v += n * shift;  // towards its own front: behind the original
+  }
+}
+
 Scene load_scene(const std::string& spec) {
   Scene scene;
   if (spec == "cornell") {
     scene = cornell_box();
   } else {
-    const std::filesystem::path path(spec);
-    std::string ext = path.extension().string();
-    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    const std::string ext = lowercase_extension(spec);
     if (ext == ".obj") {
       scene = load_obj(spec);
     } else if (ext == ".mgf") {
       scene = load_mgf(spec);
+    } else if (ext == ".gltf" || ext == ".glb") {
+      scene = load_gltf(spec);
     } else {
-      throw InputError(spec,
-                       "unknown scene format '" + ext + "' (expected .obj, .mgf or 'cornell')");
+      throw InputError(spec, "unknown scene format '" + ext +
+                                 "' (expected .obj, .mgf, .gltf, .glb or 'cornell')");
     }
   }
   validate_scene(scene);

@@ -2,6 +2,7 @@
 // diffuse materials. Nothing here is meshed yet.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -38,6 +39,16 @@ struct Scene {
 // its length twice the area of the polygon projected onto that plane.
 Vec3 newell_vector(const std::vector<Vec3>& vertices);
 double polygon_area(const std::vector<Vec3>& vertices);
+
+// The most polygons a scene file may make (arrays, instances and two-sided
+// copies included): a small file must not expand past memory.
+inline constexpr std::size_t kMaxScenePolygons = 2'000'000;
+
+// A two-sided surface is two polygons, the back a reversed copy of the
+// front. Moves each back copy (indices into scene.polygons) a hair behind
+// its front, 2e-6 of the scene's diagonal, under the 1e-5 that rays start
+// off their surface: coincident copies would let a ray hit either one.
+void shift_back_copies(Scene& scene, const std::vector<std::size_t>& back_copies);
 
 // Checks a freshly loaded scene: finite and representable coordinates,
 // reflectance in [0, 1) (up to 1e-3 above 1, a classic scene's rounding, is

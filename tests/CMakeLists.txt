@@ -1,9 +1,10 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_library(test_support STATIC support/test_scenes.cpp)
+add_library(test_support STATIC support/test_scenes.cpp support/gltf_builder.cpp)
 target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(test_support PUBLIC rad::radiosity rad::mesh GTest::gtest)
+target_link_libraries(test_support PUBLIC rad::radiosity rad::mesh GTest::gtest
+  nlohmann_json::nlohmann_json TinyGLTF::TinyGLTF)
 target_compile_definitions(test_support PUBLIC
   RADIOSITY_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   RADIOSITY_BINARY="$<TARGET_FILE:radiosity_cli>")
@@ -29,6 +30,7 @@ radiosity_test(mesher_test mesh/mesher_test.cpp)
 radiosity_test(obj_loader_test mesh/obj_loader_test.cpp)
 radiosity_test(mgf_loader_test mesh/mgf_loader_test.cpp)
 radiosity_test(ply_io_test mesh/ply_io_test.cpp)
+radiosity_test(gltf_test mesh/gltf_test.cpp)
 radiosity_test(triangle_locator_test mesh/triangle_locator_test.cpp)
 radiosity_test(form_factor_test radiosity/form_factor_test.cpp)
 radiosity_test(solver_test radiosity/solver_test.cpp)

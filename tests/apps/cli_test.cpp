@@ -1,8 +1,11 @@
 // The command line as a user meets it: help, errors, outputs, report.
 #include <gtest/gtest.h>
 
+#include <tiny_gltf.h>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -160,6 +163,60 @@ TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {
   EXPECT_GT(gathered["hierarchical"]["final_gather_links"].get<long long>(), 0);
   EXPECT_EQ(plain["hierarchical"]["final_gather_links"].get<long long>(), 0);
   EXPECT_EQ(gathered["hierarchical"]["links"], plain["hierarchical"]["links"]);
+}
+
+// The written .glb opened by Blender's own glTF importer, headless, where
+// Blender is installed (CI installs nothing for it): one mesh object per
+// surface, each with its vertex colours, and the colours Blender holds are
+// the file's COLOR_0 (per face corner, linear).
+TEST(Cli, BlenderImportsTheWrittenGlbWithItsVertexColours) {
+  if (std::system("command -v blender > /dev/null 2>&1") != 0)
+    GTEST_SKIP() << "Blender is not installed; the import check needs it";
+  test::TempDir dir;
+  const auto r = run_cli("solve cornell -q --max-edge 60 -o " + dir.file("c.glb"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  tinygltf::TinyGLTF loader;
+  tinygltf::Model m;
+  std::string err, warn;
+  ASSERT_TRUE(loader.LoadBinaryFromFile(&m, &err, &warn, dir.file("c.glb"))) << err;
+  std::size_t corners = 0;
+  double sum[3] = {0, 0, 0};
+  for (const auto& mesh : m.meshes) {
+    const auto& p = mesh.primitives.at(0);
+    const auto& colours = m.accessors[static_cast<std::size_t>(p.attributes.at("COLOR_0"))];
+    const auto& indices = m.accessors[static_cast<std::size_t>(p.indices)];
+    const auto* c = reinterpret_cast<const float*>(
+        m.buffers[0].data.data() +
+        m.bufferViews[static_cast<std::size_t>(colours.bufferView)].byteOffset);
+    const auto* index = reinterpret_cast<const std::uint32_t*>(
+        m.buffers[0].data.data() +
+        m.bufferViews[static_cast<std::size_t>(indices.bufferView)].byteOffset);
+    for (std::size_t i = 0; i < indices.count; ++i)
+      for (int k = 0; k < 3; ++k) sum[k] += c[3 * index[i] + static_cast<std::size_t>(k)];
+    corners += indices.count;
+  }
+  const std::string command = "blender -b --factory-startup --python " +
+                              std::string(RADIOSITY_SOURCE_DIR) +
+                              "/tests/apps/blender_import.py -- " + dir.file("c.glb") + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string output;
+  char buffer[4096];
+  while (fgets(buffer, sizeof buffer, pipe)) output += buffer;
+  pclose(pipe);
+  const std::size_t at = output.find("RADIOSITY_IMPORT");
+  ASSERT_NE(at, std::string::npos) << output;
+  std::size_t objects = 0, coloured = 0, values = 0;
+  double mean[3] = {0, 0, 0};
+  ASSERT_EQ(std::sscanf(output.c_str() + at,
+                        "RADIOSITY_IMPORT objects=%zu coloured=%zu values=%zu mean=%lf %lf %lf",
+                        &objects, &coloured, &values, &mean[0], &mean[1], &mean[2]),
+            6)
+      << output.substr(at);
+  EXPECT_EQ(objects, m.nodes.size());
+  EXPECT_EQ(coloured, objects);
+  EXPECT_EQ(values, corners);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(mean[k], sum[k] / static_cast<double>(corners), 1e-3);
 }
 
 struct BadCase {

@@ -9,8 +9,10 @@
 #include <algorithm>
 #include <chrono>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
+#include "support/gltf_builder.h"
 #include "support/test_scenes.h"
 
 namespace rad {
@@ -237,6 +239,89 @@ TEST(HostileInput, AFifoIsRefusedWithoutBlocking) {
   EXPECT_EQ(r.output.rfind("radiosity: error: ", 0), 0u) << r.output;
   EXPECT_NE(r.output.find("s.obj"), std::string::npos) << r.output;
   EXPECT_EQ(dir.entries(), 1u);
+}
+
+// glTF: a lit square (a lamp material), broken one field at a time.
+std::string broken_gltf(const std::function<void(nlohmann::json&)>& edit) {
+  test::GltfBuilder b;
+  const int p = b.positions({0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0});
+  const int lamp = b.material({{"name", "lamp"},
+                               {"pbrMetallicRoughness", {{"baseColorFactor", {0.5, 0.5, 0.5, 1}}}},
+                               {"emissiveFactor", {1, 1, 1}}});
+  b.node({{"mesh", b.mesh(p, b.indices({0, 1, 2, 0, 2, 3}), lamp)}});
+  edit(b.json());
+  return b.text();
+}
+
+TEST(HostileInput, GltfSizesIndicesValuesAndExtensionsAreChecked) {
+  using nlohmann::json;
+  auto c = [](std::string name, std::function<void(json&)> edit, std::string expected) {
+    return Hostile{name, {{"s.gltf", broken_gltf(edit)}}, "solve {}/s.gltf -o {}/o.glb", expected};
+  };
+  for (const Hostile& h : std::vector<Hostile>{
+           {"not JSON",
+            {{"s.gltf", "{\"asset\": ["}},
+            "solve {}/s.gltf -o {}/o.glb",
+            "s.gltf: invalid glTF"},
+           {"GLB cut short",
+            {{"s.glb", std::string("glTF\x02\0\0\0\xff\0\0\0", 12)}},
+            "solve {}/s.glb -o {}/o.ply",
+            "s.glb: invalid glTF"},
+           c(
+               "accessor past its view", [](json& j) { j["accessors"][0]["count"] = 1000000; },
+               "accessors[0]: 1000000 elements reach past the end"),
+           c(
+               "view past its buffer", [](json& j) { j["bufferViews"][0]["byteLength"] = 1 << 30; },
+               "bufferViews[0]: reaches past the end of its buffer"),
+           c(
+               "index out of range", [](json& j) { j["accessors"][0]["count"] = 2; },
+               "but the primitive has 2 vertices"),
+           c(
+               "reflectance 1.5",
+               [](json& j) {
+                 j["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = {1.5, 0, 0, 1};
+               },
+               "material 'lamp'"),
+           c(
+               "emission NaN",
+               [](json& j) {
+                 j["materials"][0]["emissiveFactor"] = {1, 1, 1};
+                 j["materials"][0]["extensions"] = {
+                     {"KHR_materials_emissive_strength", {{"emissiveStrength", -1}}}};
+               },
+               "material 'lamp'"),
+           c(
+               "required extension",
+               [](json& j) { j["extensionsRequired"] = {"EXT_meshopt_compression"}; },
+               "needs EXT_meshopt_compression"),
+           c(
+               "node cycle",
+               [](json& j) {
+                 j["nodes"].push_back({{"children", {0}}});
+                 j["nodes"][0]["children"] = {1};
+               },
+               "appears twice in the node tree"),
+           c(
+               "huge translation",
+               [](json& j) {
+                 j["nodes"][0]["translation"] = {1e300, 0, 0};
+               },
+               "exceeds 1e12"),
+       })
+    expect_refused(h);
+}
+
+// A buffer's uri naming a FIFO would block tinygltf's reader: refused.
+TEST(HostileInput, AGltfBufferNamingAFifoIsRefusedWithoutBlocking) {
+  test::TempDir dir;
+  ASSERT_EQ(mkfifo(dir.file("b.bin").c_str(), 0600), 0);
+  test::GltfBuilder b;
+  b.node({{"mesh", b.mesh(b.positions({0, 0, 0, 1, 0, 0, 0, 1, 0}), -1, -1)}});
+  dir.write("s.gltf", b.text("b.bin"));
+  const auto r = run_cli("solve " + dir.file("s.gltf") + " -o " + dir.file("o.glb"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("b.bin"), std::string::npos) << r.output;
+  EXPECT_EQ(dir.entries(), 2u);
 }
 
 }  // namespace

@@ -2,12 +2,16 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <map>
 #include <vector>
 
 #include "mesh/cornell.h"
+#include "mesh/gltf/writer.h"
+#include "mesh/mesher.h"
+#include "mesh/scene.h"
 #include "radiosity/bench.h"
 #include "radiosity/reference.h"
 #include "radiosity/stage_memory.h"
@@ -113,6 +117,82 @@ TEST(StageMemory, EachStageRecordsItsOwnPeak) {
   EXPECT_GE(peaks.at("big"), kBig);
   if (record.resettable()) EXPECT_LT(peaks.at("small"), peaks.at("big") - kBig / 2);
   EXPECT_TRUE(record.finish().empty());
+}
+
+// glTF through the default pipeline. Surfaces are compared by their plane
+// and material (glTF has no OBJ groups, and Blender triangulates): the
+// area-weighted mean luminance of every plane of the OBJ's solution.
+std::map<std::array<long, 5>, double> plane_means(const mesh::PatchMesh& m) {
+  std::map<std::array<long, 5>, std::array<double, 2>> sums;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const Vec3 n = m.normal({p});
+    const std::array<long, 5> key{std::lround(m.reflectance({p})[0] * 1000), std::lround(n.x * 10),
+                                  std::lround(n.y * 10), std::lround(n.z * 10),
+                                  std::lround(dot(n, m.centroid({p})) / 10)};
+    sums[key][0] += m.radiosity({p}).luminance() * m.area({p});
+    sums[key][1] += m.area({p});
+  }
+  std::map<std::array<long, 5>, double> out;
+  for (const auto& [key, s] : sums) out[key] = s[0] / s[1];
+  return out;
+}
+
+// Every lit plane of `expected` (above 1% of the brightest wall's mean) has
+// the same mean in `got` within `tolerance`; returns the worst difference.
+double worst_plane_difference(const mesh::PatchMesh& expected, const mesh::PatchMesh& got,
+                              double tolerance, const char* what) {
+  const auto a = plane_means(expected), b = plane_means(got);
+  double worst = 0, brightest = 0;
+  for (const auto& [key, mean] : a) brightest = std::max(brightest, key[0] == 780 ? 0.0 : mean);
+  for (const auto& [key, mean] : a) {
+    if (key[0] == 780 || mean < 0.01 * brightest) continue;  // the lamp; the dark insides
+    if (!b.count(key)) {
+      ADD_FAILURE() << what << ": no plane at " << key[4] * 10;
+      continue;
+    }
+    worst = std::max(worst, std::fabs(b.at(key) / mean - 1));
+    EXPECT_NEAR(b.at(key) / mean, 1, tolerance) << what << ": plane " << key[4] * 10;
+  }
+  std::printf("[ measured ] %s: worst plane mean %.2f%% off the OBJ's\n", what, 100 * worst);
+  return worst;
+}
+
+const SceneSolveOptions kDefault{.solve = {.solver = SolverKind::Hierarchical}};
+
+TEST(Gltf, BlendersExportOfTheCornellBoxSolvesLikeTheObj) {
+  // Blender's defaults make every material double-sided: the back copies
+  // (walls seen from outside, blocks from inside) must not change the room.
+  const std::string dir = std::string(RADIOSITY_SOURCE_DIR) + "/scenes/";
+  const SceneSolution obj = solve_scene(mesh::load_scene(dir + "cornell.obj"), kDefault);
+  const SceneSolution gltf = solve_scene(mesh::load_scene(dir + "cornell_blender.glb"), kDefault);
+  worst_plane_difference(obj.mesh, gltf.mesh, 0.0075, "Blender's .glb");  // 0.40% measured
+}
+
+TEST(Gltf, TheCornellBoxWrittenAndReadBackSolvesLikeTheObj) {
+  test::TempDir dir;
+  const mesh::Scene scene =
+      mesh::load_scene(std::string(RADIOSITY_SOURCE_DIR) + "/scenes/cornell.obj");
+  // The scene as the project writes it: its polygons meshed as coarsely as
+  // they go, with their materials in the extras.
+  mesh::write_gltf(mesh::mesh_scene(scene, {.max_edge = 1e300, .contact_edges = false}),
+                   dir.file("cornell.gltf"), {});
+  const SceneSolution obj = solve_scene(scene, kDefault);
+  const SceneSolution gltf = solve_scene(mesh::load_scene(dir.file("cornell.gltf")), kDefault);
+  worst_plane_difference(obj.mesh, gltf.mesh, 0.0075, "written and read back");  // 0.40%
+}
+
+TEST(Gltf, AFurnaceReadFromAGlbIsUniformToATenthOfAPercent) {
+  // Exact: B = E / (1 - rho) on every face and vertex of the closed cube.
+  test::TempDir dir;
+  const double rho = 0.9;
+  mesh::write_gltf(mesh::mesh_scene(test::closed_cube(1.0, {{rho, rho, rho}}, {{1, 1, 1}}),
+                                    {.max_edge = 1e300, .contact_edges = false}),
+                   dir.file("furnace.glb"), {});
+  const SceneSolution s = solve_scene(mesh::load_scene(dir.file("furnace.glb")), kDefault);
+  for (std::uint32_t p = 0; p < s.mesh.patch_count(); ++p)
+    EXPECT_NEAR(s.mesh.radiosity({p})[0] * (1 - rho), 1, 1e-3);
+  for (std::uint32_t v = 0; v < s.mesh.vertex_count(); ++v)
+    EXPECT_NEAR(s.mesh.vertex_radiosity({v})[0] * (1 - rho), 1, 1e-3);
 }
 
 }  // namespace
