@@ -6,6 +6,7 @@
 // Before any CGAL header: CGAL's containers allocate from a monotonic arena
 // (see monotonic_arena.h for why).
 #include "mesh/monotonic_arena.h"
+#include "parallel/threading.h"
 #define CGAL_ALLOCATOR(T) rad::mesh::detail::ArenaAllocator<T>
 
 #include <CGAL/Constrained_Delaunay_triangulation_2.h>
@@ -18,6 +19,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <functional>
 #include <map>
 #include <numbers>
@@ -501,6 +503,268 @@ double least_patch_count(const Scene& scene, double max_edge) {
   return area / (std::sqrt(3.0) / 4 * max_edge * max_edge);
 }
 
+// One surface meshed on its own (a CGAL triangulation of its plane): its
+// vertices in the order they were made and its triangles, each with the
+// number of vertices made before it, so that adding them to a PatchMesh
+// in that order gives the ids a serial run gave.
+struct MeshedSurface {
+  struct Triangle {
+    std::array<std::uint32_t, 3> corners;
+    std::uint8_t discontinuities = 0;
+    std::size_t vertices_before = 0;
+  };
+  std::string name;
+  std::vector<Vec3> vertices;
+  std::vector<Triangle> triangles;
+  std::size_t contact_edges = 0;
+  double min_angle = 180.0;
+  std::string warning;  // refinement stopped on its budget
+};
+
+// A surface's polygons in the frame of its plane: their outlines on the
+// integer grid (with the heights of corners off the plane), the edges of
+// the surface's outline, and a grid to find the polygon at a point.
+struct SurfaceOutline {
+  Frame frame;
+  std::vector<Polygon2> polygons;
+  std::vector<std::array<Point2, 2>> boundary;
+  Box2 bounds;
+  BoxGrid2 grid;
+  bool any_height = false;
+
+  SurfaceOutline(const Scene& scene, const std::vector<std::uint32_t>& polys)
+      : frame(frame_of(scene, polys)),
+        polygons(projected(scene, polys, frame)),
+        boundary(boundary_edges(polygons)),
+        bounds(bounds_of(polygons)),
+        grid(bounds, polygons.size()) {
+    for (std::uint32_t k = 0; k < polygons.size(); ++k) {
+      Box2 box;
+      for (const Point2& q : polygons[k].points) box.extend(q.x(), q.y());
+      grid.insert(box, k);
+      for (double h : polygons[k].heights) any_height = any_height || std::fabs(h) > 0;
+    }
+  }
+  // The first polygon (in input order) containing (x, y), or null.
+  const Polygon2* containing(double x, double y) const {
+    for (const std::uint32_t k : grid.at(x, y))
+      if (point_in_polygon(polygons[k], x, y)) return &polygons[k];
+    return nullptr;
+  }
+  bool inside(double x, double y) const { return containing(x, y) != nullptr; }
+
+ private:
+  static Frame frame_of(const Scene& scene, const std::vector<std::uint32_t>& polys) {
+    const Polygon& first = scene.polygons[polys.front()];
+    Vec3 normal{};
+    for (std::uint32_t p : polys) normal += newell_vector(scene.polygons[p].vertices);
+    double extent = 0;
+    for (std::uint32_t p : polys)
+      for (Vec3 v : scene.polygons[p].vertices)
+        extent = std::max(extent, length(v - first.vertices.front()));
+    return make_frame(normal, first.vertices.front(), extent);
+  }
+  static std::vector<Polygon2> projected(const Scene& scene,
+                                         const std::vector<std::uint32_t>& polys,
+                                         const Frame& frame) {
+    std::vector<Polygon2> out;
+    for (std::uint32_t p : polys) {
+      Polygon2 outline;
+      for (Vec3 v : scene.polygons[p].vertices) {
+        outline.points.push_back(frame.project(v));
+        outline.heights.push_back(frame.height(v));
+      }
+      out.push_back(std::move(outline));
+    }
+    return out;
+  }
+  static Box2 bounds_of(const std::vector<Polygon2>& polygons) {
+    Box2 bounds;
+    for (const Polygon2& o : polygons)
+      for (const Point2& q : o.points) bounds.extend(q.x(), q.y());
+    return bounds;
+  }
+};
+
+// The faces of the refined triangulation inside the surface, as the
+// surface's vertices (corners keep their 3D positions, CGAL's points are
+// lifted onto the polygon) and triangles (the pieces of contact
+// constraints marked as discontinuities).
+void export_faces(const Cdt& cdt, const SurfaceOutline& outline, const Scene& scene,
+                  const std::vector<std::uint32_t>& polys,
+                  const std::vector<std::array<Point2, 2>>& taken, const BoxGrid2& contact_grid,
+                  MeshedSurface& out) {
+  const Frame& frame = outline.frame;
+  const std::vector<Polygon2>& outlines = outline.polygons;
+  const bool any_height = outline.any_height;
+  auto containing = [&](double x, double y) { return outline.containing(x, y); };
+  // Height of a point: from the polygon that contains it (mean value
+  // interpolation), zero for exactly planar surfaces.
+  std::map<std::pair<double, double>, double> corner_heights;  // first polygon's, as before
+  if (any_height)
+    for (const Polygon2& o : outlines)
+      for (std::size_t k = 0; k < o.points.size(); ++k)
+        corner_heights.emplace(std::pair{o.points[k].x(), o.points[k].y()}, o.heights[k]);
+  auto height_at = [&](const Point2& q) {
+    if (!any_height) return 0.0;
+    const auto corner = corner_heights.find({q.x(), q.y()});
+    if (corner != corner_heights.end()) return corner->second;
+    if (const Polygon2* o = containing(q.x(), q.y())) return mean_value_height(*o, q.x(), q.y());
+    // On the outline itself (point_in_polygon is half-open): nearest polygon.
+    return mean_value_height(outlines.front(), q.x(), q.y());
+  };
+  std::map<std::pair<double, double>, Vec3> corners;
+  for (std::uint32_t p : polys)
+    for (Vec3 v : scene.polygons[p].vertices) {
+      const Point2 q = frame.project(v);
+      corners.emplace(std::pair{q.x(), q.y()}, v);
+    }
+  std::map<Cdt::Vertex_handle, std::uint32_t> vertex_ids;
+  auto vertex_of = [&](Cdt::Vertex_handle vh) {
+    auto it = vertex_ids.find(vh);
+    if (it != vertex_ids.end()) return it->second;
+    const Point2& q = vh->point();
+    // Input corners keep their exact 3D position; points CGAL added are
+    // lifted from the grid onto the polygon.
+    auto corner = corners.find({q.x(), q.y()});
+    const auto id = static_cast<std::uint32_t>(out.vertices.size());
+    out.vertices.push_back(corner != corners.end() ? corner->second
+                                                   : frame.lift(q.x(), q.y(), height_at(q)));
+    vertex_ids.emplace(vh, id);
+    return id;
+  };
+  for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
+    if (!f->is_in_domain()) continue;
+    const std::uint32_t a = vertex_of(f->vertex(0)), b = vertex_of(f->vertex(1)),
+                        c = vertex_of(f->vertex(2));
+    // A face CGAL left flat (collinear corners, as office2.mgf's slivers
+    // give) has no normal: a patch of it would put NaN into the solve.
+    const Vec3 pa = out.vertices[a], pb = out.vertices[b], pc = out.vertices[c];
+    if (!(length(cross(pb - pa, pc - pa)) > 0)) continue;
+    // Edge a-b is CGAL's edge 2 (opposite vertex 2), b-c edge 0, c-a edge 1:
+    // the pieces of contact constraints are the patch's discontinuities.
+    std::uint8_t discontinuities = 0;
+    for (int k = 0; k < 3; ++k) {
+      const int edge = (k + 2) % 3;
+      if (f->is_constrained(edge) &&
+          on_contact(f->vertex(k)->point(), f->vertex((k + 1) % 3)->point(), taken, contact_grid))
+        discontinuities |= static_cast<std::uint8_t>(1 << k);
+    }
+    out.triangles.push_back({{a, b, c}, discontinuities, out.vertices.size()});
+    out.min_angle = std::min(out.min_angle, triangle_min_angle_degrees(pa, pb, pc));
+  }
+}
+
+MeshedSurface mesh_surface(const Scene& scene, const std::vector<std::uint32_t>& polys,
+                           const std::vector<std::array<Vec3, 2>>& contacts,
+                           std::uint32_t surface_id, const MeshOptions& options, double max_edge) {
+  const Polygon& first = scene.polygons[polys.front()];
+  MeshedSurface out;
+  out.name = first.group.empty() ? scene.materials[first.material].name : first.group;
+  const SurfaceOutline outline(scene, polys);
+  const Frame& frame = outline.frame;
+  const Box2& bounds = outline.bounds;
+  auto inside_surface = [&](double x, double y) { return outline.inside(x, y); };
+
+  detail::MonotonicArena arena;
+  const detail::ArenaScope arena_scope(arena);
+  Cdt cdt;
+  for (const Polygon2& o : outline.polygons)
+    for (const Point2& q : o.points) cdt.insert(q);
+  for (const auto& [a, b] : outline.boundary) cdt.insert_constraint(a, b);
+  std::vector<std::array<Point2, 2>> candidates;
+  for (const auto& [a, b] : contacts) candidates.push_back({frame.project(a), frame.project(b)});
+  // Rounded to float like the size criterion below (a scaled scene must
+  // take the same contacts).
+  const double spacing = static_cast<float>(
+      (options.contact_spacing > 0 ? options.contact_spacing : max_edge / 8) / frame.unit);
+  const std::vector<std::array<Point2, 2>> taken =
+      usable_contacts(candidates, outline.boundary, inside_surface, spacing, bounds);
+  // Each contact listed where a point on it (to on_contact's tolerance) may lie.
+  BoxGrid2 contact_grid(bounds, taken.size());
+  for (std::uint32_t k = 0; k < taken.size(); ++k) {
+    const auto& [a, b] = taken[k];
+    const double length = std::hypot(b.x() - a.x(), b.y() - a.y());
+    contact_grid.insert(segment_box(a, b, 1e-6 * length + 1), k);
+  }
+  for (const auto& [p, q] : taken) {
+    cdt.insert_constraint(p, q);
+    ++out.contact_edges;
+  }
+  // Seeds mark the regions CGAL must leave alone: every face of the
+  // outline's triangulation outside all polygons (holes, concavities).
+  std::vector<Point2> seeds;
+  // A face may cross an edge that two polygons share (not a constraint),
+  // and its centroid lie on it, where the half-open point-in-polygon test
+  // gives no polygon (a rectangle's two halves, read across the other
+  // diagonal): the face is outside only when its centroid and the points
+  // halfway from it to each corner are all outside.
+  for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
+    const Point2 &p0 = f->vertex(0)->point(), &p1 = f->vertex(1)->point(),
+                 &p2 = f->vertex(2)->point();
+    const Point2 c = CGAL::centroid(p0, p1, p2);
+    const std::array<Point2, 4> probes{c, CGAL::midpoint(c, p0), CGAL::midpoint(c, p1),
+                                       CGAL::midpoint(c, p2)};
+    if (std::none_of(probes.begin(), probes.end(),
+                     [&](const Point2& q) { return inside_surface(q.x(), q.y()); }))
+      seeds.push_back(c);
+  }
+  LocalSizeCriteria criteria(options.shape_bound, [&](double x, double y) {
+    double size = max_edge;
+    if (options.size_field) {
+      const double local = options.size_field(frame.lift(x, y, 0), surface_id);
+      if (local > 0) size = std::min(size, local);
+    }
+    // Rounded to float: a scaled copy of the scene computes this ratio with
+    // a different last bit, and CGAL's size test must not see that.
+    return static_cast<double>(static_cast<float>(size / frame.unit));
+  });
+  // Step by step with a budget: Ruppert refinement need not terminate for
+  // input angles under 60 degrees or near-coincident constraints, and a
+  // runaway surface must not eat the machine's memory.
+  double outline_area = 0;
+  for (std::uint32_t p : polys) outline_area += polygon_area(scene.polygons[p].vertices);
+  const double finest =
+      options.size_field
+          ? std::min(max_edge, options.min_size > 0 ? options.min_size : max_edge / 64)
+          : max_edge;
+  const std::size_t budget =
+      20000 + static_cast<std::size_t>(std::min(5e7, 8 * outline_area / (finest * finest)));
+  CGAL::Delaunay_mesher_2<Cdt, LocalSizeCriteria> mesher(cdt, criteria);
+  mesher.set_seeds(seeds.begin(), seeds.end(), false);
+  mesher.init();
+  while (!mesher.is_refinement_done() && cdt.number_of_vertices() < budget)
+    if (!mesher.step_by_step_refine_mesh()) break;
+  if (!mesher.is_refinement_done())
+    out.warning =
+        "surface '" + out.name + "': refinement stopped at " +
+        std::to_string(cdt.number_of_vertices()) +
+        " points (sharp or nearly touching input edges); its angles may be below the bound";
+
+  export_faces(cdt, outline, scene, polys, taken, contact_grid, out);
+  return out;
+}
+
+// Adds a meshed surface's vertices and patches to the mesh in the order a
+// serial run made them: a patch that OpenMesh cannot add to the manifold
+// gets copies of its corners (PatchMesh::add_patch), which shifts the ids
+// of every vertex made after it.
+void add_surface(PatchMesh& mesh, const MeshedSurface& surface, std::uint32_t id,
+                 const Material& material) {
+  const PatchAttributes attributes{id, material.reflectance, material.emission};
+  std::vector<VertexId> ids;
+  ids.reserve(surface.vertices.size());
+  auto add_vertices = [&](std::size_t upto) {
+    while (ids.size() < upto) ids.push_back(mesh.add_vertex(surface.vertices[ids.size()]));
+  };
+  for (const auto& t : surface.triangles) {
+    add_vertices(t.vertices_before);
+    mesh.add_patch(ids[t.corners[0]], ids[t.corners[1]], ids[t.corners[2]], attributes,
+                   t.discontinuities);
+  }
+  add_vertices(surface.vertices.size());
+}
+
 PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* stats) {
   const double max_edge = options.max_edge > 0 ? options.max_edge : default_max_edge(scene);
   if (options.max_patches > 0) {
@@ -533,179 +797,27 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
         "contact edges: far more edges lie on other surfaces than a scene of separate surfaces "
         "has (overlapping coplanar polygons?); the rest were left out");
 
+  // Surfaces are independent triangulations, meshed in parallel (each in
+  // its own arena, so CGAL's address-ordered maps see the same order on any
+  // thread) and added in surface order: the mesh is the serial one.
+  std::vector<MeshedSurface> meshed(surface_count);
+  std::vector<std::exception_ptr> failures(surface_count);
+  parallel::for_each_index(surface_count, 1, [&](std::size_t s) {
+    try {
+      meshed[s] = mesh_surface(scene, members[s], contacts[s], static_cast<std::uint32_t>(s),
+                               options, max_edge);
+    } catch (...) {
+      failures[s] = std::current_exception();  // no exception crosses a task
+    }
+  });
   for (std::uint32_t s = 0; s < surface_count; ++s) {
-    const auto& polys = members[s];
-    const Polygon& first = scene.polygons[polys.front()];
-    const Material& material = scene.materials[first.material];
-    mesh.surface_names[s] = first.group.empty() ? material.name : first.group;
-    Vec3 normal{};
-    for (std::uint32_t p : polys) normal += newell_vector(scene.polygons[p].vertices);
-    double extent = 0;
-    for (std::uint32_t p : polys)
-      for (Vec3 v : scene.polygons[p].vertices)
-        extent = std::max(extent, length(v - first.vertices.front()));
-    const Frame frame = make_frame(normal, first.vertices.front(), extent);
-
-    detail::MonotonicArena arena;
-    const detail::ArenaScope arena_scope(arena);
-    Cdt cdt;
-    std::vector<Polygon2> outlines;
-    bool any_height = false;
-    for (std::uint32_t p : polys) {
-      Polygon2 outline;
-      for (Vec3 v : scene.polygons[p].vertices) {
-        outline.points.push_back(frame.project(v));
-        outline.heights.push_back(frame.height(v));
-        any_height = any_height || std::fabs(outline.heights.back()) > 0;
-      }
-      for (const Point2& q : outline.points) cdt.insert(q);
-      outlines.push_back(std::move(outline));
-    }
-    const std::vector<std::array<Point2, 2>> boundary = boundary_edges(outlines);
-    for (const auto& [a, b] : boundary) cdt.insert_constraint(a, b);
-    Box2 bounds;
-    for (const Polygon2& o : outlines)
-      for (const Point2& q : o.points) bounds.extend(q.x(), q.y());
-    BoxGrid2 outline_grid(bounds, outlines.size());
-    for (std::uint32_t k = 0; k < outlines.size(); ++k) {
-      Box2 box;
-      for (const Point2& q : outlines[k].points) box.extend(q.x(), q.y());
-      outline_grid.insert(box, k);
-    }
-    // The first polygon (in input order) containing (x, y), or null.
-    auto containing = [&](double x, double y) -> const Polygon2* {
-      for (const std::uint32_t k : outline_grid.at(x, y))
-        if (point_in_polygon(outlines[k], x, y)) return &outlines[k];
-      return nullptr;
-    };
-    auto inside_surface = [&](double x, double y) { return containing(x, y) != nullptr; };
-    std::vector<std::array<Point2, 2>> candidates;
-    for (const auto& [a, b] : contacts[s])
-      candidates.push_back({frame.project(a), frame.project(b)});
-    // Rounded to float like the size criterion below (a scaled scene must
-    // take the same contacts).
-    const double spacing = static_cast<float>(
-        (options.contact_spacing > 0 ? options.contact_spacing : max_edge / 8) / frame.unit);
-    const std::vector<std::array<Point2, 2>> taken =
-        usable_contacts(candidates, boundary, inside_surface, spacing, bounds);
-    // Each contact listed where a point on it (to on_contact's tolerance) may lie.
-    BoxGrid2 contact_grid(bounds, taken.size());
-    for (std::uint32_t k = 0; k < taken.size(); ++k) {
-      const auto& [a, b] = taken[k];
-      const double length = std::hypot(b.x() - a.x(), b.y() - a.y());
-      contact_grid.insert(segment_box(a, b, 1e-6 * length + 1), k);
-    }
-    for (const auto& [p, q] : taken) {
-      cdt.insert_constraint(p, q);
-      ++contact_edges;
-    }
-    // Seeds mark the regions CGAL must leave alone: every face of the
-    // outline's triangulation outside all polygons (holes, concavities).
-    std::vector<Point2> seeds;
-    // A face may cross an edge that two polygons share (not a constraint),
-    // and its centroid lie on it, where the half-open point-in-polygon test
-    // gives no polygon (a rectangle's two halves, read across the other
-    // diagonal): the face is outside only when its centroid and the points
-    // halfway from it to each corner are all outside.
-    for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
-      const Point2 &p0 = f->vertex(0)->point(), &p1 = f->vertex(1)->point(),
-                   &p2 = f->vertex(2)->point();
-      const Point2 c = CGAL::centroid(p0, p1, p2);
-      const std::array<Point2, 4> probes{c, CGAL::midpoint(c, p0), CGAL::midpoint(c, p1),
-                                         CGAL::midpoint(c, p2)};
-      if (std::none_of(probes.begin(), probes.end(),
-                       [&](const Point2& q) { return inside_surface(q.x(), q.y()); }))
-        seeds.push_back(c);
-    }
-    const std::uint32_t surface_id = s;
-    LocalSizeCriteria criteria(options.shape_bound, [&](double x, double y) {
-      double size = max_edge;
-      if (options.size_field) {
-        const double local = options.size_field(frame.lift(x, y, 0), surface_id);
-        if (local > 0) size = std::min(size, local);
-      }
-      // Rounded to float: a scaled copy of the scene computes this ratio with
-      // a different last bit, and CGAL's size test must not see that.
-      return static_cast<double>(static_cast<float>(size / frame.unit));
-    });
-    // Step by step with a budget: Ruppert refinement need not terminate for
-    // input angles under 60 degrees or near-coincident constraints, and a
-    // runaway surface must not eat the machine's memory.
-    double outline_area = 0;
-    for (std::uint32_t p : polys) outline_area += polygon_area(scene.polygons[p].vertices);
-    const double finest =
-        options.size_field
-            ? std::min(max_edge, options.min_size > 0 ? options.min_size : max_edge / 64)
-            : max_edge;
-    const std::size_t budget =
-        20000 + static_cast<std::size_t>(std::min(5e7, 8 * outline_area / (finest * finest)));
-    CGAL::Delaunay_mesher_2<Cdt, LocalSizeCriteria> mesher(cdt, criteria);
-    mesher.set_seeds(seeds.begin(), seeds.end(), false);
-    mesher.init();
-    while (!mesher.is_refinement_done() && cdt.number_of_vertices() < budget)
-      if (!mesher.step_by_step_refine_mesh()) break;
-    if (!mesher.is_refinement_done() && stats)
-      stats->warnings.push_back(
-          "surface '" + mesh.surface_names[s] + "': refinement stopped at " +
-          std::to_string(cdt.number_of_vertices()) +
-          " points (sharp or nearly touching input edges); its angles may be below the bound");
-
-    // Height of a point: from the polygon that contains it (mean value
-    // interpolation), zero for exactly planar surfaces.
-    std::map<std::pair<double, double>, double> corner_heights;  // first polygon's, as before
-    if (any_height)
-      for (const Polygon2& o : outlines)
-        for (std::size_t k = 0; k < o.points.size(); ++k)
-          corner_heights.emplace(std::pair{o.points[k].x(), o.points[k].y()}, o.heights[k]);
-    auto height_at = [&](const Point2& q) {
-      if (!any_height) return 0.0;
-      const auto corner = corner_heights.find({q.x(), q.y()});
-      if (corner != corner_heights.end()) return corner->second;
-      if (const Polygon2* o = containing(q.x(), q.y())) return mean_value_height(*o, q.x(), q.y());
-      // On the outline itself (point_in_polygon is half-open): nearest polygon.
-      return mean_value_height(outlines.front(), q.x(), q.y());
-    };
-    std::map<std::pair<double, double>, Vec3> corners;
-    for (std::uint32_t p : polys)
-      for (Vec3 v : scene.polygons[p].vertices) {
-        const Point2 q = frame.project(v);
-        corners.emplace(std::pair{q.x(), q.y()}, v);
-      }
-    std::map<Cdt::Vertex_handle, VertexId> vertex_ids;
-    auto vertex_of = [&](Cdt::Vertex_handle vh) {
-      auto it = vertex_ids.find(vh);
-      if (it != vertex_ids.end()) return it->second;
-      const Point2& q = vh->point();
-      // Input corners keep their exact 3D position; points CGAL added are
-      // lifted from the grid onto the polygon.
-      auto corner = corners.find({q.x(), q.y()});
-      const VertexId id = mesh.add_vertex(
-          corner != corners.end() ? corner->second : frame.lift(q.x(), q.y(), height_at(q)));
-      vertex_ids.emplace(vh, id);
-      return id;
-    };
-    const PatchAttributes attributes{s, material.reflectance, material.emission};
-    for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
-      if (!f->is_in_domain()) continue;
-      const VertexId a = vertex_of(f->vertex(0)), b = vertex_of(f->vertex(1)),
-                     c = vertex_of(f->vertex(2));
-      // A face CGAL left flat (collinear corners, as office2.mgf's slivers
-      // give) has no normal: a patch of it would put NaN into the solve.
-      const Vec3 pa = mesh.position(a), pb = mesh.position(b), pc = mesh.position(c);
-      if (!(length(cross(pb - pa, pc - pa)) > 0)) continue;
-      // Edge a-b is CGAL's edge 2 (opposite vertex 2), b-c edge 0, c-a edge 1:
-      // the pieces of contact constraints are the patch's discontinuities.
-      std::uint8_t discontinuities = 0;
-      for (int k = 0; k < 3; ++k) {
-        const int edge = (k + 2) % 3;
-        if (f->is_constrained(edge) &&
-            on_contact(f->vertex(k)->point(), f->vertex((k + 1) % 3)->point(), taken, contact_grid))
-          discontinuities |= static_cast<std::uint8_t>(1 << k);
-      }
-      const PatchId patch = mesh.add_patch(a, b, c, attributes, discontinuities);
-      const auto t = mesh.triangle(patch);
-      min_angle = std::min(min_angle, triangle_min_angle_degrees(t[0], t[1], t[2]));
-    }
+    if (failures[s]) std::rethrow_exception(failures[s]);
+    add_surface(mesh, meshed[s], s, scene.materials[scene.polygons[members[s].front()].material]);
+    mesh.surface_names[s] = std::move(meshed[s].name);
+    min_angle = std::min(min_angle, meshed[s].min_angle);
+    contact_edges += meshed[s].contact_edges;
+    if (stats && !meshed[s].warning.empty()) stats->warnings.push_back(meshed[s].warning);
+    meshed[s] = {};
   }
   if (stats) {
     stats->surfaces = surface_count;

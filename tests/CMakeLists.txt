@@ -12,8 +12,8 @@ target_compile_definitions(test_support PUBLIC
 # One executable per module, mirroring the libraries.
 # Under ThreadSanitizer (RADIOSITY_TSAN) only the modules with parallel
 # loops carry the "tsan" label; .ci/tsan builds and runs just those.
-set(RADIOSITY_TSAN_TESTS threading_test solver_test form_factor_test hierarchical_test
-  reference_test)
+set(RADIOSITY_TSAN_TESTS threading_test mesher_test solver_test form_factor_test
+  hierarchical_test reference_test)
 function(radiosity_test name source)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE test_support GTest::gtest_main ${ARGN})

@@ -13,6 +13,7 @@
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
+#include "parallel/threading.h"
 #include "support/test_scenes.h"
 
 namespace rad::mesh {
@@ -309,6 +310,36 @@ TEST(Mesher, ConformingAcrossSharedEdge) {
   for (std::size_t i = 0; i < a.size(); ++i) {
     EXPECT_NEAR(a[i][0], b[i][0], 1e-8);
     EXPECT_NEAR(a[i][1], b[i][1], 1e-8);
+  }
+}
+
+// Surfaces are meshed in parallel and added in order: the same mesh, ids
+// included, on any number of threads (the Cornell box with its contact
+// edges, fine enough that every surface is a task of its own).
+TEST(Mesher, TheSameMeshOnAnyThreadCount) {
+  const Scene scene = cornell_box();
+  auto mesh_with = [&](int threads) {
+    const parallel::ThreadLimit limit(threads);
+    MeshStats stats;
+    PatchMesh mesh = mesh_scene(scene, {.max_edge = 25}, &stats);
+    EXPECT_GT(stats.contact_edges, 0u);
+    return mesh;
+  };
+  const PatchMesh one = mesh_with(1);
+  for (const int threads : {2, 16}) {
+    const PatchMesh other = mesh_with(threads);
+    ASSERT_EQ(other.patch_count(), one.patch_count()) << threads;
+    ASSERT_EQ(other.vertex_count(), one.vertex_count()) << threads;
+    for (std::uint32_t v = 0; v < one.vertex_count(); ++v) {
+      const Vec3 a = one.position({v}), b = other.position({v});
+      ASSERT_TRUE(a.x == b.x && a.y == b.y && a.z == b.z) << threads << " threads, vertex " << v;
+    }
+    for (std::uint32_t p = 0; p < one.patch_count(); ++p) {
+      ASSERT_TRUE(one.corners({p}) == other.corners({p})) << threads << " threads, patch " << p;
+      ASSERT_EQ(one.discontinuities({p}), other.discontinuities({p}));
+      ASSERT_EQ(one.surface({p}), other.surface({p}));
+    }
+    EXPECT_EQ(one.surface_names, other.surface_names);
   }
 }
 
