@@ -24,6 +24,7 @@
 #include <map>
 #include <numbers>
 #include <numeric>
+#include <optional>
 #include <tuple>
 #include <unordered_map>
 
@@ -666,7 +667,13 @@ MeshedSurface mesh_surface(const Scene& scene, const std::vector<std::uint32_t>&
   const Box2& bounds = outline.bounds;
   auto inside_surface = [&](double x, double y) { return outline.inside(x, y); };
 
-  detail::MonotonicArena arena;
+  // The thread's arena, or a fresh one should this thread's be in use
+  // (a surface meshed inside another's task).
+  detail::MonotonicArena& reused = detail::MonotonicArena::of_this_thread();
+  std::optional<detail::MonotonicArena> fresh;
+  if (detail::MonotonicArena::current() == &reused) fresh.emplace();
+  detail::MonotonicArena& arena = fresh ? *fresh : reused;
+  arena.reset();
   const detail::ArenaScope arena_scope(arena);
   Cdt cdt;
   for (const Polygon2& o : outline.polygons)

@@ -36,6 +36,22 @@ class MonotonicArena {
     used_ = offset + bytes;
     return base_ + offset;
   }
+  // Forgets everything allocated (none of it may be used again) and keeps
+  // the pages of the first `keep` bytes for the next use; those beyond go
+  // back to the system.
+  void reset(std::size_t keep = std::size_t{64} << 20) {
+    if (used_ > keep) ::madvise(base_ + keep, used_ - keep, MADV_DONTNEED);
+    used_ = 0;
+  }
+  // This thread's arena, reset and reused from one surface to the next: an
+  // mmap and munmap per surface cost page-table work and, with several
+  // threads, TLB shootdowns under the address-space lock (59% of office3's
+  // meshing time was in the kernel). Its base is fixed for the thread, and
+  // what the mesh depends on is the order of addresses within one use.
+  static MonotonicArena& of_this_thread() {
+    thread_local MonotonicArena arena;
+    return arena;
+  }
   bool owns(const void* p) const {
     auto* b = static_cast<const std::byte*>(p);
     return b >= base_ && b < base_ + size_;
