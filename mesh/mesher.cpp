@@ -6,6 +6,7 @@
 // Before any CGAL header: CGAL's containers allocate from a monotonic arena
 // (see monotonic_arena.h for why).
 #include "mesh/monotonic_arena.h"
+#include "mesh/surfaces.h"
 #include "parallel/threading.h"
 #define CGAL_ALLOCATOR(T) rad::mesh::detail::ArenaAllocator<T>
 
@@ -115,94 +116,6 @@ class LocalSizeCriteria : public virtual CGAL::Delaunay_mesh_criteria_2<Cdt> {
   SizeAt size_at_;
 };
 
-// Union-find over polygon indices.
-struct DisjointSets {
-  std::vector<std::uint32_t> parent;
-  explicit DisjointSets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-  std::uint32_t find(std::uint32_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  }
-  void unite(std::uint32_t a, std::uint32_t b) { parent[find(a)] = find(b); }
-};
-
-struct PlaneOf {
-  Vec3 n;
-  double d;
-};
-
-// Undirected edges by their ends, the vertices matched on a grid of 1e-9 of
-// the scene's size.
-struct EdgeKeys {
-  using Key = std::array<long long, 6>;
-  Vec3 center;
-  double unit;
-  explicit EdgeKeys(const Scene& scene)
-      : center(scene.bounds().center()), unit(std::max(scene.bounds().diagonal(), 1e-300) * 1e-9) {}
-  Key operator()(Vec3 a, Vec3 b) const {
-    auto grid = [&](Vec3 p) {
-      const Vec3 q = (p - center) / unit;
-      return std::array<long long, 3>{std::llround(q.x), std::llround(q.y), std::llround(q.z)};
-    };
-    auto ka = grid(a), kb = grid(b);
-    if (kb < ka) std::swap(ka, kb);
-    return {ka[0], ka[1], ka[2], kb[0], kb[1], kb[2]};
-  }
-};
-
-// Surfaces: polygons of one material that are coplanar and share an edge.
-// Returns a surface id per polygon, numbered in order of first polygon.
-std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
-  const std::size_t count = scene.polygons.size();
-  const double scale = std::max(scene.bounds().diagonal(), 1e-300);
-  const Vec3 center = scene.bounds().center();
-  std::vector<PlaneOf> planes(count);
-  for (std::size_t i = 0; i < count; ++i) {
-    const auto& vs = scene.polygons[i].vertices;
-    const Vec3 n = normalize(newell_vector(vs));
-    Vec3 mean{};
-    for (Vec3 v : vs) mean += v - center;
-    planes[i] = {n, dot(n, mean / static_cast<double>(vs.size()))};
-  }
-  const EdgeKeys keys(scene);
-  std::map<EdgeKeys::Key, std::vector<std::uint32_t>> edges;
-  for (std::uint32_t i = 0; i < count; ++i) {
-    const auto& vs = scene.polygons[i].vertices;
-    for (std::size_t k = 0; k < vs.size(); ++k)
-      edges[keys(vs[k], vs[(k + 1) % vs.size()])].push_back(i);
-  }
-  auto same_surface = [&](std::uint32_t p, std::uint32_t q) {
-    return scene.polygons[p].material == scene.polygons[q].material &&
-           dot(planes[p].n, planes[q].n) >= 1.0 - 1e-6 &&
-           std::fabs(planes[p].d - planes[q].d) <= 1e-6 * scale;
-  };
-  // Each polygon on an edge joins the first representative it matches, so
-  // the work is (polygons on the edge) x (surfaces through it), not their
-  // square: a file with a million copies of one face stays linear. Past
-  // kMaxSurfacesPerEdge distinct planes (a hostile fan) polygons stay apart.
-  constexpr std::size_t kMaxSurfacesPerEdge = 64;
-  DisjointSets sets(count);
-  std::vector<std::uint32_t> representatives;
-  for (const auto& [edge, polys] : edges) {
-    representatives.clear();
-    for (const std::uint32_t p : polys) {
-      const auto match = std::find_if(representatives.begin(), representatives.end(),
-                                      [&](std::uint32_t r) { return same_surface(r, p); });
-      if (match != representatives.end())
-        sets.unite(*match, p);
-      else if (representatives.size() < kMaxSurfacesPerEdge)
-        representatives.push_back(p);
-    }
-  }
-  std::vector<std::uint32_t> surface(count);
-  std::unordered_map<std::uint32_t, std::uint32_t> ids;
-  for (std::uint32_t i = 0; i < count; ++i) {
-    auto [it, inserted] = ids.try_emplace(sets.find(i), static_cast<std::uint32_t>(ids.size()));
-    surface[i] = it->second;
-  }
-  return surface;
-}
-
 struct Polygon2 {
   std::vector<Point2> points;
   std::vector<double> heights;  // offsets of the 3D vertices from the frame's plane
@@ -256,93 +169,6 @@ double triangle_min_angle_degrees(Vec3 a, Vec3 b, Vec3 c) {
     return std::acos(std::clamp(dot(u, v), -1.0, 1.0));
   };
   return std::min({angle(a, b, c), angle(b, c, a), angle(c, a, b)}) * 180.0 / std::numbers::pi;
-}
-
-// Edges of other surfaces' polygons that lie in a surface's plane, where
-// they touch it (a block standing on the floor, a picture on a wall): the
-// discontinuities of radiosity itself (D0, Heckbert 1992; Lischinski,
-// Tampieri & Greenberg 1992). Meshing along them keeps a patch from
-// straddling a lit floor and the dark footprint, an average that no
-// refinement of the straddling patches removes. Returns them per surface,
-// in 3D, found through a grid of surfaces' boxes (no surface x edge loop).
-std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
-    const Scene& scene, const std::vector<std::uint32_t>& surface_of, std::uint32_t surface_count,
-    bool* capped) {
-  const Box3 bounds = scene.bounds();
-  const double diagonal = std::max(bounds.diagonal(), 1e-300);
-  const double tol = 1e-3 * diagonal, cell = diagonal / 32;
-  std::vector<Box3> boxes(surface_count);
-  std::vector<Vec3> normals(surface_count);
-  std::vector<Vec3> points(surface_count);
-  for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
-    const auto& vs = scene.polygons[p].vertices;
-    for (Vec3 v : vs) boxes[surface_of[p]].extend(v);
-    normals[surface_of[p]] += newell_vector(vs);
-    points[surface_of[p]] = vs.front();
-  }
-  auto cell_of = [&](Vec3 p) {
-    std::array<long long, 3> c;
-    for (int k = 0; k < 3; ++k)
-      c[k] = static_cast<long long>(std::floor((p[k] - bounds.lo[k]) / cell));
-    return c;
-  };
-  std::map<std::array<long long, 3>, std::vector<std::uint32_t>> grid;
-  for (std::uint32_t s = 0; s < surface_count; ++s) {
-    normals[s] = normalize(normals[s]);
-    const auto lo = cell_of(boxes[s].lo - Vec3{tol, tol, tol}),
-               hi = cell_of(boxes[s].hi + Vec3{tol, tol, tol});
-    for (long long x = lo[0]; x <= hi[0]; ++x)
-      for (long long y = lo[1]; y <= hi[1]; ++y)
-        for (long long z = lo[2]; z <= hi[2]; ++z) grid[{x, y, z}].push_back(s);
-  }
-  auto within = [&](std::uint32_t s, Vec3 p) {
-    for (int k = 0; k < 3; ++k)
-      if (p[k] < boxes[s].lo[k] - tol || p[k] > boxes[s].hi[k] + tol) return false;
-    return std::fabs(dot(p - points[s], normals[s])) <= tol;
-  };
-  // An edge lies on the few surfaces it touches (Cornell 57 candidates for
-  // 64 edges, corridor 12,388 for 3,804); coplanar surfaces whose boxes
-  // overlap make quadratically many: 20,000 nested squares (each edge on
-  // every larger one), and soda.mgf's 133 million for 404,212 edges
-  // (6 GB). Past this many the rest are left out (the caller warns).
-  std::size_t edges = 0;
-  for (const Polygon& polygon : scene.polygons) edges += polygon.vertices.size();
-  const std::size_t limit = 16 * edges + 100000;
-  // An edge two polygons of its surface share lies inside that surface
-  // (a triangulated floor's diagonal): the light does not jump there.
-  const EdgeKeys keys(scene);
-  std::vector<std::pair<std::uint32_t, EdgeKeys::Key>> surface_edges;
-  for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
-    const auto& vs = scene.polygons[p].vertices;
-    for (std::size_t k = 0; k < vs.size(); ++k)
-      surface_edges.push_back({surface_of[p], keys(vs[k], vs[(k + 1) % vs.size()])});
-  }
-  std::sort(surface_edges.begin(), surface_edges.end());
-  auto inner = [&](std::uint32_t surface, Vec3 a, Vec3 b) {
-    const auto range = std::equal_range(surface_edges.begin(), surface_edges.end(),
-                                        std::pair{surface, keys(a, b)});
-    return range.second - range.first > 1;
-  };
-  std::size_t found = 0;
-  std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
-  for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
-    const auto& vs = scene.polygons[p].vertices;
-    for (std::size_t k = 0; k < vs.size(); ++k) {
-      const Vec3 a = vs[k], b = vs[(k + 1) % vs.size()];
-      if (inner(surface_of[p], a, b)) continue;
-      const auto it = grid.find(cell_of((a + b) * 0.5));
-      if (it == grid.end()) continue;
-      for (std::uint32_t s : it->second) {
-        if (s == surface_of[p] || !within(s, a) || !within(s, b)) continue;
-        if (++found > limit) {
-          *capped = true;
-          return segments;
-        }
-        segments[s].push_back({a, b});
-      }
-    }
-  }
-  return segments;
 }
 
 // Exact orientation of (a, b, c) on the frame's integer grid (coordinates
@@ -503,6 +329,8 @@ double least_patch_count(const Scene& scene, double max_edge) {
   for (const Polygon& polygon : scene.polygons) area += polygon_area(polygon.vertices);
   return area / (std::sqrt(3.0) / 4 * max_edge * max_edge);
 }
+
+namespace {
 
 // One surface meshed on its own (a CGAL triangulation of its plane): its
 // vertices in the order they were made and its triangles, each with the
@@ -771,6 +599,8 @@ void add_surface(PatchMesh& mesh, const MeshedSurface& surface, std::uint32_t id
   }
   add_vertices(surface.vertices.size());
 }
+
+}  // namespace
 
 PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* stats) {
   const double max_edge = options.max_edge > 0 ? options.max_edge : default_max_edge(scene);
