@@ -26,6 +26,7 @@
 #include "radiosity/image_io.h"
 #include "radiosity/reference.h"
 #include "radiosity/render.h"
+#include "radiosity/scaling.h"
 #include "radiosity/shading.h"
 #include "radiosity/stage_memory.h"
 
@@ -618,9 +619,12 @@ int run_bench(const BenchArgs& args) {
   for (const std::string& w : scene.warnings) fmt::print(stderr, "radiosity: warning: {}\n", w);
   if (args.scaling) {
     const int max_threads = args.threads > 0 ? args.threads : parallel::hardware_threads();
-    const SceneSolveOptions options{.solve = {.solver = SolverKind::BlockGaussSeidel}};
+    // What a user gets: the default solver.
+    const SceneSolveOptions options{.solve = {.solver = SolverKind::Hierarchical}};
     const auto rows = run_scaling(scene, options, max_threads);
-    write_scaling_csv(rows, args.out + "/scaling.csv");
+    const ScalingPrediction prediction = predict_scaling(scene, options);
+    write_scaling_csv(rows, prediction, args.out + "/scaling.csv");
+    write_scaling_svg(rows, prediction, "thread scaling: " + args.scene, args.out + "/scaling.svg");
     fmt::print("{:>7} {:>22} {:>22} {:>22} {:>22} {:>9}\n", "threads", "mesh s (speedup,eff)",
                "form_factors", "solve", "render", "identical");
     for (const auto& row : rows) {
@@ -631,6 +635,17 @@ int run_bench(const BenchArgs& args) {
       }
       fmt::print(" {:>9}\n", row.identical ? "yes" : "NO");
     }
+    fmt::print("predicted from a 1-thread trace (seconds; parallelism = work / span):\n{:>7}",
+               "workers");
+    for (const int p : prediction.workers) fmt::print(" {:>7}", p);
+    fmt::print(" {:>11}\n", "parallelism");
+    for (const auto& [stage, seconds] : prediction.seconds) {
+      fmt::print("{:>7}", stage.substr(0, 7));
+      for (const double s : seconds) fmt::print(" {:>7.3f}", s);
+      if (prediction.parallelism.count(stage))
+        fmt::print(" {:>11.1f}", prediction.parallelism.at(stage));
+      fmt::print("\n");
+    }
     const SceneSolution s = solve_scene(scene, options);
     const double ff_rate = s.rays / s.stage_seconds.at("form_factors");
     const double raw = raw_occlusion_throughput(s.mesh, 20'000'000);
@@ -639,7 +654,7 @@ int run_bench(const BenchArgs& args) {
         "ratio {:.2f} "
         "({} threads)\n",
         ff_rate / 1e6, raw / 1e6, ff_rate / raw, parallel::active_threads());
-    fmt::print("wrote {}/scaling.csv\n", args.out);
+    fmt::print("wrote {0}/scaling.csv and {0}/scaling.svg\n", args.out);
     return 0;
   }
   const std::vector<SurfacePoint> points =

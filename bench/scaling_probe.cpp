@@ -7,6 +7,7 @@
 #include "mesh/cornell.h"
 #include "parallel/threading.h"
 #include "radiosity/bench.h"
+#include "radiosity/scaling.h"
 
 int main(int argc, char** argv) {
   using namespace rad;

@@ -17,6 +17,7 @@
 #include "radiosity/ray_caster.h"
 #include "radiosity/render.h"
 #include "radiosity/sampling.h"
+#include "radiosity/svg_plot.h"
 
 namespace rad {
 
@@ -330,104 +331,26 @@ void write_error_plot_svg(const std::vector<BenchResult>& results, const std::st
   }
   if (noise_floor > 0) e_lo = std::min(e_lo, noise_floor);
   if (!(t_hi > 0)) t_lo = 0.01, t_hi = 1, e_lo = 0.001, e_hi = 1;
-  const double lt0 = std::floor(std::log10(t_lo)), lt1 = std::ceil(std::log10(t_hi * 1.01));
-  const double le0 = std::floor(std::log10(e_lo)), le1 = std::ceil(std::log10(e_hi * 1.01));
-  const double W = 720, H = 480, L = 80, R = 200, T = 40, B = 60;
-  auto X = [&](double t) {
-    return L + (std::log10(t) - lt0) / std::max(lt1 - lt0, 1.0) * (W - L - R);
-  };
-  auto Y = [&](double e) {
-    return H - B - (std::log10(e) - le0) / std::max(le1 - le0, 1.0) * (H - T - B);
-  };
-  const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd",
-                           "#ff7f0e", "#8c564b", "#17becf"};
+  const LogLogPlot plot(t_lo, t_hi, e_lo, e_hi);
   mesh::AtomicFile file(path);
   std::ofstream& out = file.stream(std::ios::out);
-  out << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
-      << "' font-family='sans-serif' font-size='12'>\n<rect width='100%' height='100%' "
-         "fill='white'/>\n";
-  out << "<text x='" << L << "' y='24' font-size='15'>" << title << "</text>\n";
-  for (double d = lt0; d <= lt1; ++d) {
-    out << "<line x1='" << X(std::pow(10, d)) << "' y1='" << T << "' x2='" << X(std::pow(10, d))
-        << "' y2='" << H - B << "' stroke='#ddd'/><text x='" << X(std::pow(10, d)) - 10 << "' y='"
-        << H - B + 18 << "'>1e" << d << "</text>\n";
-  }
-  for (double d = le0; d <= le1; ++d) {
-    out << "<line x1='" << L << "' y1='" << Y(std::pow(10, d)) << "' x2='" << W - R << "' y2='"
-        << Y(std::pow(10, d)) << "' stroke='#ddd'/><text x='" << L - 40 << "' y='"
-        << Y(std::pow(10, d)) + 4 << "'>1e" << d << "</text>\n";
-  }
-  out << "<text x='" << (L + W - R) / 2 - 60 << "' y='" << H - 15
-      << "'>time (s, mesh + form factors + solve)</text>\n";
-  out << "<text x='16' y='" << (T + H - B) / 2 + 60 << "' transform='rotate(-90 16 "
-      << (T + H - B) / 2 + 60 << ")'>RMS relative error (smooth shading)</text>\n";
-  if (noise_floor > 0)
-    out << "<line x1='" << L << "' y1='" << Y(noise_floor) << "' x2='" << W - R << "' y2='"
-        << Y(noise_floor) << "' stroke='#999' stroke-dasharray='4 3'/><text x='" << W - R + 8
-        << "' y='" << Y(noise_floor) + 4 << "'>reference noise</text>\n";
+  plot.begin(out, title, "time (s, mesh + form factors + solve)",
+             "RMS relative error (smooth shading)");
+  if (noise_floor > 0) plot.level(out, noise_floor, "reference noise");
   std::vector<std::string> methods;
   for (const BenchResult& r : results)
     if (std::find(methods.begin(), methods.end(), r.method) == methods.end())
       methods.push_back(r.method);
   for (std::size_t m = 0; m < methods.size(); ++m) {
-    const char* colour = colours[m % 7];
     std::vector<const BenchResult*> curve;
     for (const BenchResult& r : results)
       if (r.method == methods[m] && r.seconds > 0 && r.smooth.rms > 0) curve.push_back(&r);
     std::sort(curve.begin(), curve.end(), [](auto* a, auto* b) { return a->seconds < b->seconds; });
-    out << "<polyline fill='none' stroke='" << colour << "' stroke-width='2' points='";
-    for (const BenchResult* r : curve) out << X(r->seconds) << ',' << Y(r->smooth.rms) << ' ';
-    out << "'/>\n";
-    for (const BenchResult* r : curve)
-      out << "<circle cx='" << X(r->seconds) << "' cy='" << Y(r->smooth.rms) << "' r='3.5' fill='"
-          << colour << "'/>\n";
-    out << "<text x='" << W - R + 8 << "' y='" << T + 20 + 18 * m << "' fill='" << colour << "'>"
-        << methods[m] << "</text>\n";
+    std::vector<std::pair<double, double>> points;
+    for (const BenchResult* r : curve) points.push_back({r->seconds, r->smooth.rms});
+    plot.series(out, m, methods[m], points);
   }
   out << "</svg>\n";
-  file.commit();
-}
-
-std::vector<ScalingRow> run_scaling(const mesh::Scene& scene, const SceneSolveOptions& options,
-                                    int max_threads) {
-  std::vector<int> counts;
-  for (int t = 1; t < max_threads; t *= 2) counts.push_back(t);
-  counts.push_back(max_threads);
-  std::vector<ScalingRow> rows;
-  std::vector<Rgb> reference;
-  for (int threads : counts) {
-    const parallel::ThreadLimit limit(threads);
-    SceneSolution s = solve_scene(scene, options);
-    ScalingRow row;
-    row.threads = threads;
-    row.stage_seconds = s.stage_seconds;
-    Stopwatch clock;
-    const mesh::CameraSpec camera =
-        scene.source == "cornell" ? mesh::cornell_camera() : frame_camera(s.mesh);
-    render_image(s.mesh, camera, {.width = 512, .height = 512});
-    row.stage_seconds["render"] = clock.seconds();
-    if (reference.empty()) reference = s.solve.radiosity;
-    row.identical = reference.size() == s.solve.radiosity.size() &&
-                    std::memcmp(reference.data(), s.solve.radiosity.data(),
-                                reference.size() * sizeof(Rgb)) == 0;
-    rows.push_back(row);
-  }
-  return rows;
-}
-
-void write_scaling_csv(const std::vector<ScalingRow>& rows, const std::string& path) {
-  mesh::AtomicFile file(path);
-  std::ofstream& out = file.stream(std::ios::out);
-  out << "threads,stage,seconds,speedup,efficiency,identical\n";
-  for (const ScalingRow& row : rows) {
-    for (const auto& [stage, seconds] : row.stage_seconds) {
-      const double base = rows.front().stage_seconds.at(stage);
-      const double speedup = seconds > 0 ? base / seconds : 0;
-      out << row.threads << ',' << stage << ',' << seconds << ',' << speedup << ','
-          << speedup / (row.threads / static_cast<double>(rows.front().threads)) << ','
-          << (row.identical ? 1 : 0) << '\n';
-    }
-  }
   file.commit();
 }
 

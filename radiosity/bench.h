@@ -92,17 +92,6 @@ void write_points_csv(const std::vector<SurfacePoint>& points,
 void write_error_plot_svg(const std::vector<BenchResult>& results, const std::string& title,
                           double noise_floor, const std::string& path);
 
-struct ScalingRow {
-  int threads = 0;
-  std::map<std::string, double> stage_seconds;  // mesh, form_factors, solve, render
-  bool identical = true;                        // same radiosity as with 1 thread, bitwise
-};
-// Times each stage of a default solve and a render with 1, 2, 4, ... up to
-// max_threads threads (and max_threads itself).
-std::vector<ScalingRow> run_scaling(const mesh::Scene& scene, const SceneSolveOptions& options,
-                                    int max_threads);
-void write_scaling_csv(const std::vector<ScalingRow>& rows, const std::string& path);
-
 // Raw Embree occlusion-ray throughput (rays per second) on random segments
 // between points of the scene's patches, with the current thread count.
 double raw_occlusion_throughput(const mesh::PatchMesh& mesh, std::uint64_t rays);

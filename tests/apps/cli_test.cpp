@@ -10,6 +10,7 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -163,6 +164,51 @@ TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {
   EXPECT_GT(gathered["hierarchical"]["final_gather_links"].get<long long>(), 0);
   EXPECT_EQ(plain["hierarchical"]["final_gather_links"].get<long long>(), 0);
   EXPECT_EQ(gathered["hierarchical"]["links"], plain["hierarchical"]["links"]);
+}
+
+// bench --scaling: measured rows per thread count and stage, and the
+// predicted ones for 1-64 workers from a 1-thread trace (a small scene, so
+// the test is quick): every stage and the total, never slower with more
+// workers (list scheduling of independent chunks), and the SVG.
+TEST(Cli, BenchScalingPrintsMeasuredAndPredictedTimes) {
+  test::TempDir dir;
+  // A lamp over a floor, 1 m apart.
+  dir.write("s.obj",
+            "mtllib s.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.4 0.4 1\nv 0.6 0.4 1\n"
+            "v 0.6 0.6 1\nv 0.4 0.6 1\nusemtl floor\nf 1 2 3 4\nusemtl lamp\nf 5 8 7 6\n");
+  dir.write("s.mtl", "newmtl floor\nKd 0.5 0.5 0.5\nnewmtl lamp\nKd 0 0 0\nKe 10 10 10\n");
+  const auto r =
+      run_cli("bench " + dir.file("s.obj") + " --scaling --threads 2 --out " + dir.file("b"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream in(dir.file("b/scaling.csv"));
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "kind,threads,stage,seconds,speedup,efficiency,identical,measured_seconds");
+  std::map<std::string, std::vector<double>> predicted;
+  std::map<std::string, int> measured;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream fields(line);
+    for (std::string x; std::getline(fields, x, ',');) f.push_back(x);
+    ASSERT_GE(f.size(), 4u) << line;
+    if (f[0] == "measured") {
+      ++measured[f[2]];
+      EXPECT_EQ(f[6], "1") << line;  // bitwise the same radiosity as on 1 thread
+    } else {
+      predicted[f[2]].push_back(std::stod(f[3]));
+    }
+  }
+  for (const char* stage : {"mesh", "form_factors", "solve", "render", "total"}) {
+    EXPECT_EQ(measured[stage], 2) << stage;           // 1 and 2 threads
+    ASSERT_EQ(predicted[stage].size(), 7u) << stage;  // 1, 2, 4, ..., 64 workers
+    for (std::size_t k = 1; k < 7; ++k) EXPECT_LE(predicted[stage][k], predicted[stage][k - 1]);
+    EXPECT_GT(predicted[stage][0], 0) << stage;
+  }
+  std::ifstream svg(dir.file("b/scaling.svg"));
+  std::stringstream text;
+  text << svg.rdbuf();
+  EXPECT_NE(text.str().find("<polyline"), std::string::npos);
+  EXPECT_NE(text.str().find("</svg>"), std::string::npos);
 }
 
 // The written .glb opened by Blender's own glTF importer, headless, where
