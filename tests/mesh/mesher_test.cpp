@@ -430,7 +430,7 @@ TEST(Mesher, ManyCoplanarQuadsMeshInAboutLinearTime) {
   auto seconds_to_mesh = [&](int k) {
     const Scene s = tiled(k);
     double best = 1e9;
-    for (int run = 0; run < 2; ++run) {
+    for (int run = 0; run < 3; ++run) {
       const auto start = std::chrono::steady_clock::now();
       const PatchMesh m = mesh_scene(s, {.max_edge = 1.0});
       best = std::min(
@@ -441,7 +441,11 @@ TEST(Mesher, ManyCoplanarQuadsMeshInAboutLinearTime) {
     return best;
   };
   const double small = seconds_to_mesh(60), large = seconds_to_mesh(150);
-  EXPECT_LT(large, 15 * small) << small << " s for 3,600 quads, " << large << " s for 22,500";
+  std::printf("[ measured ] %.4f s for 3,600 quads, %.4f s for 22,500: ratio %.1f (linear 6.25)\n",
+              small, large, large / small);
+  // 6.25 times the quads: measured 8.4-9.4 times the time alone, 15.1 once beside other tests
+  // on 2 cores; a quadratic step would make it 39.
+  EXPECT_LT(large, 20 * small) << small << " s for 3,600 quads, " << large << " s for 22,500";
 }
 
 // Exact copies of a polygon are dropped with one warning (and the copy that
