@@ -4,6 +4,8 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 namespace rad {
 
@@ -56,6 +58,16 @@ void require_input_file(const std::string& path) {
   if (!fs::is_regular_file(status))
     throw InputError(path, "is not a regular file (a device or a FIFO cannot be read as input)");
   if (access(path.c_str(), R_OK) != 0) throw InputError(path, "cannot open file (not readable)");
+}
+
+std::string read_input_file(const std::string& path) {
+  require_input_file(path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "cannot open file");
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) throw InputError(path, "cannot read file");
+  return buffer.str();
 }
 
 std::string lowercase_extension(const std::string& path) {

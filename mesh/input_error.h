@@ -32,6 +32,10 @@ std::string file_and_line(const std::string& file, int line);
 // a FIFO or a device such as /dev/zero would block or never end).
 void require_input_file(const std::string& path);
 
+// The whole of an input file (require_input_file first): throws InputError
+// when it cannot be opened or read.
+std::string read_input_file(const std::string& path);
+
 // The file name's extension in lower case, with its dot (".glb"), as the
 // formats are chosen by it.
 std::string lowercase_extension(const std::string& path);

@@ -360,6 +360,7 @@ struct SurfaceOutline {
   Box2 bounds;
   BoxGrid2 grid;
   bool any_height = false;
+  std::map<std::pair<double, double>, double> corner_heights;  // only where any_height
 
   SurfaceOutline(const Scene& scene, const std::vector<std::uint32_t>& polys)
       : frame(frame_of(scene, polys)),
@@ -373,6 +374,10 @@ struct SurfaceOutline {
       grid.insert(box, k);
       for (double h : polygons[k].heights) any_height = any_height || std::fabs(h) > 0;
     }
+    if (any_height)  // a corner shared by polygons takes the first one's height
+      for (const Polygon2& o : polygons)
+        for (std::size_t k = 0; k < o.points.size(); ++k)
+          corner_heights.emplace(std::pair{o.points[k].x(), o.points[k].y()}, o.heights[k]);
   }
   // The first polygon (in input order) containing (x, y), or null.
   const Polygon2* containing(double x, double y) const {
@@ -381,6 +386,17 @@ struct SurfaceOutline {
     return nullptr;
   }
   bool inside(double x, double y) const { return containing(x, y) != nullptr; }
+  // Height of a point off the frame's plane: a corner's own, else from the
+  // polygon that contains it (mean value interpolation); zero for exactly
+  // planar surfaces.
+  double height_at(const Point2& q) const {
+    if (!any_height) return 0.0;
+    const auto corner = corner_heights.find({q.x(), q.y()});
+    if (corner != corner_heights.end()) return corner->second;
+    if (const Polygon2* o = containing(q.x(), q.y())) return mean_value_height(*o, q.x(), q.y());
+    // On the outline itself (point_in_polygon is half-open): nearest polygon.
+    return mean_value_height(polygons.front(), q.x(), q.y());
+  }
 
  private:
   static Frame frame_of(const Scene& scene, const std::vector<std::uint32_t>& polys) {
@@ -424,24 +440,6 @@ void export_faces(const Cdt& cdt, const SurfaceOutline& outline, const Scene& sc
                   const std::vector<std::array<Point2, 2>>& taken, const BoxGrid2& contact_grid,
                   MeshedSurface& out) {
   const Frame& frame = outline.frame;
-  const std::vector<Polygon2>& outlines = outline.polygons;
-  const bool any_height = outline.any_height;
-  auto containing = [&](double x, double y) { return outline.containing(x, y); };
-  // Height of a point: from the polygon that contains it (mean value
-  // interpolation), zero for exactly planar surfaces.
-  std::map<std::pair<double, double>, double> corner_heights;  // first polygon's, as before
-  if (any_height)
-    for (const Polygon2& o : outlines)
-      for (std::size_t k = 0; k < o.points.size(); ++k)
-        corner_heights.emplace(std::pair{o.points[k].x(), o.points[k].y()}, o.heights[k]);
-  auto height_at = [&](const Point2& q) {
-    if (!any_height) return 0.0;
-    const auto corner = corner_heights.find({q.x(), q.y()});
-    if (corner != corner_heights.end()) return corner->second;
-    if (const Polygon2* o = containing(q.x(), q.y())) return mean_value_height(*o, q.x(), q.y());
-    // On the outline itself (point_in_polygon is half-open): nearest polygon.
-    return mean_value_height(outlines.front(), q.x(), q.y());
-  };
   std::map<std::pair<double, double>, Vec3> corners;
   for (std::uint32_t p : polys)
     for (Vec3 v : scene.polygons[p].vertices) {
@@ -457,8 +455,8 @@ void export_faces(const Cdt& cdt, const SurfaceOutline& outline, const Scene& sc
     // lifted from the grid onto the polygon.
     auto corner = corners.find({q.x(), q.y()});
     const auto id = static_cast<std::uint32_t>(out.vertices.size());
-    out.vertices.push_back(corner != corners.end() ? corner->second
-                                                   : frame.lift(q.x(), q.y(), height_at(q)));
+    out.vertices.push_back(
+        corner != corners.end() ? corner->second : frame.lift(q.x(), q.y(), outline.height_at(q)));
     vertex_ids.emplace(vh, id);
     return id;
   };

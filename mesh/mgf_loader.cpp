@@ -453,11 +453,8 @@ class MgfReader {
     p.group = objects_.empty() ? std::string() : objects_.back();
     p.source_line = line;
     scene_.polygons.push_back(p);
-    if (materials_[material_].sides != 1) {
-      std::reverse(p.vertices.begin(), p.vertices.end());
-      scene_.polygons.push_back(std::move(p));
-      back_copies_.push_back(scene_.polygons.size() - 1);
-    }
+    if (materials_[material_].sides != 1)
+      add_back_copy(scene_, std::move(p), material, back_copies_);
   }
 
   void tessellate(const std::string& file, int line, const std::vector<std::string>& w,

@@ -94,20 +94,10 @@ int mtl_line(const std::string& mtl_path, const std::string& name, const std::st
   return newmtl_line;
 }
 
-std::string read_file(const std::string& path) {
-  require_input_file(path);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path, "cannot open file");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) throw InputError(path, "cannot read file");
-  return buffer.str();
-}
-
 }  // namespace
 
 Scene load_obj(const std::string& path) {
-  const std::string text = read_file(path);
+  const std::string text = read_input_file(path);
   if (text.find_first_not_of(" \t\r\n") == std::string::npos)
     throw InputError(path, "file is empty");
   const std::vector<int> face_lines = scan_obj_lines(text, path);

@@ -215,6 +215,14 @@ void shift_back_copies(Scene& scene, const std::vector<std::size_t>& back_copies
   }
 }
 
+void add_back_copy(Scene& scene, Polygon front, std::uint32_t material,
+                   std::vector<std::size_t>& back_copies) {
+  std::reverse(front.vertices.begin(), front.vertices.end());
+  front.material = material;
+  scene.polygons.push_back(std::move(front));
+  back_copies.push_back(scene.polygons.size() - 1);
+}
+
 Scene load_scene(const std::string& spec) {
   Scene scene;
   if (spec == "cornell") {

@@ -49,6 +49,10 @@ inline constexpr std::size_t kMaxScenePolygons = 2'000'000;
 // its front, 2e-6 of the scene's diagonal, under the 1e-5 that rays start
 // off their surface: coincident copies would let a ray hit either one.
 void shift_back_copies(Scene& scene, const std::vector<std::size_t>& back_copies);
+// Appends the back of `front` (its corners reversed, with `material`) and
+// records its index for shift_back_copies.
+void add_back_copy(Scene& scene, Polygon front, std::uint32_t material,
+                   std::vector<std::size_t>& back_copies);
 
 // Checks a freshly loaded scene: finite and representable coordinates,
 // reflectance in [0, 1) (up to 1e-3 above 1, a classic scene's rounding, is

@@ -13,6 +13,7 @@
 #include <optional>
 #include <set>
 
+#include "mesh/display.h"
 #include "mesh/gltf/accessors.h"
 #include "mesh/input_error.h"
 
@@ -34,13 +35,18 @@ std::string first_line(const std::string& text) {
   return line;
 }
 
+// tinygltf's own test opens the file, which blocks on a FIFO.
+bool regular_file_exists(const std::string& path, void*) {
+  std::error_code error;
+  return std::filesystem::is_regular_file(path, error);
+}
+
 // tinygltf reads external buffers and images through these callbacks: only
 // regular files, so that a uri naming a FIFO or /dev/zero cannot hang the
 // load or fill memory. No exception may cross back into tinygltf.
 bool read_regular_file(std::vector<unsigned char>* out, std::string* err, const std::string& path,
                        void*) {
-  std::error_code error;
-  if (!std::filesystem::is_regular_file(path, error)) {
+  if (!regular_file_exists(path, nullptr)) {
     if (err) *err += "'" + path + "' is not a regular file\n";
     return false;
   }
@@ -50,28 +56,15 @@ bool read_regular_file(std::vector<unsigned char>* out, std::string* err, const 
   return !in.bad();
 }
 
-// tinygltf's own test opens the file, which blocks on a FIFO.
-bool regular_file_exists(const std::string& path, void*) {
-  std::error_code error;
-  return std::filesystem::is_regular_file(path, error);
-}
-
 // Images that tinygltf's decoder cannot read are left empty (a warning
 // later), rather than failing the whole scene over a texture.
-bool tolerant_image_loader(tinygltf::Image* image, int index, std::string* err, std::string* warn,
-                           int width, int height, const unsigned char* bytes, int size,
-                           void* user) {
+bool tolerant_image_loader(tinygltf::Image* image, int index, std::string* /*err*/,
+                           std::string* warn, int width, int height, const unsigned char* bytes,
+                           int size, void* user) {
   std::string decode_error;
-  if (tinygltf::LoadImageData(image, index, &decode_error, warn, width, height, bytes, size, user))
-    return true;
-  image->image.clear();
-  (void)err;
+  if (!tinygltf::LoadImageData(image, index, &decode_error, warn, width, height, bytes, size, user))
+    image->image.clear();
   return true;
-}
-
-// IEC 61966-2-1's decoding curve: texture texels are sRGB-encoded.
-double srgb_decode(double encoded) {
-  return encoded <= 0.04045 ? encoded / 12.92 : std::pow((encoded + 0.055) / 1.055, 2.4);
 }
 
 class GltfReader {
@@ -92,7 +85,6 @@ class GltfReader {
   [[noreturn]] void fail(const std::string& where, const std::string& what) const {
     accessors_.fail(where, what);
   }
-  static std::string at(const char* array, std::size_t index) { return element_name(array, index); }
 
   // Triangles of a primitive's index list by its mode (glTF 2.0 §3.7.2.1:
   // strip triangle i is {v_i, v_i+1+i%2, v_i+2-i%2}, fan triangle i is
@@ -143,9 +135,10 @@ class GltfReader {
       const auto [index, parent] = stack.back();
       stack.pop_back();
       if (index < 0 || static_cast<std::size_t>(index) >= model_.nodes.size())
-        fail(at("nodes", static_cast<std::size_t>(std::max(index, 0))), "does not exist");
+        fail("nodes[" + std::to_string(index) + "]", "does not exist");
       const std::size_t i = static_cast<std::size_t>(index);
-      if (seen[i]) fail(at("nodes", i), "appears twice in the node tree (a cycle or two parents)");
+      if (seen[i])
+        fail(element_name("nodes", i), "appears twice in the node tree (a cycle or two parents)");
       seen[i] = 1;
       const tinygltf::Node& node = model_.nodes[i];
       const Affine global = parent * gltf::local_transform(node, i, accessors_);
@@ -158,13 +151,13 @@ class GltfReader {
 
   void add_mesh(int node_index, const Affine& transform) {
     const tinygltf::Node& node = model_.nodes[static_cast<std::size_t>(node_index)];
-    const std::string where = at("meshes", static_cast<std::size_t>(node.mesh));
+    const std::string where = element_name("meshes", static_cast<std::size_t>(node.mesh));
     if (static_cast<std::size_t>(node.mesh) >= model_.meshes.size()) fail(where, "does not exist");
     const tinygltf::Mesh& mesh = model_.meshes[static_cast<std::size_t>(node.mesh)];
     const std::string name = !node.name.empty() ? node.name
                              : !mesh.name.empty()
                                  ? mesh.name
-                                 : at("nodes", static_cast<std::size_t>(node_index));
+                                 : element_name("nodes", static_cast<std::size_t>(node_index));
     // A mirroring transform turns counter-clockwise into clockwise (§3.7.2.1).
     const bool mirrored = transform.determinant() < 0;
     for (std::size_t p = 0; p < mesh.primitives.size(); ++p) {
@@ -186,12 +179,7 @@ class GltfReader {
                         .group = group};
         if (mirrored) std::reverse(polygon.vertices.begin(), polygon.vertices.end());
         scene_.polygons.push_back(polygon);
-        if (back) {
-          std::reverse(polygon.vertices.begin(), polygon.vertices.end());
-          polygon.material = *back;
-          scene_.polygons.push_back(std::move(polygon));
-          back_copies_.push_back(scene_.polygons.size() - 1);
-        }
+        if (back) add_back_copy(scene_, std::move(polygon), *back, back_copies_);
       }
     }
   }
@@ -205,7 +193,7 @@ class GltfReader {
   std::optional<Rgb> texture_mean(int texture) {
     if (texture < 0) return std::nullopt;
     if (static_cast<std::size_t>(texture) >= model_.textures.size())
-      fail(at("textures", static_cast<std::size_t>(texture)), "does not exist");
+      fail(element_name("textures", static_cast<std::size_t>(texture)), "does not exist");
     const int source = model_.textures[static_cast<std::size_t>(texture)].source;
     if (source < 0 || static_cast<std::size_t>(source) >= model_.images.size() ||
         model_.images[static_cast<std::size_t>(source)].image.empty()) {
@@ -223,7 +211,7 @@ class GltfReader {
             std::min<std::size_t>(static_cast<std::size_t>(k), channels >= 3 ? 2 : 0);
         const unsigned char* p = image.image.data() + (t * channels + c) * bytes;
         const double v = bytes == 2 ? (p[0] | (p[1] << 8)) / 65535.0 : p[0] / 255.0;
-        sum[k] += srgb_decode(v);
+        sum[k] += srgb_decode(v);  // texels are sRGB-encoded
       }
     return texels ? sum * (1.0 / static_cast<double>(texels)) : sum;
   }
@@ -243,7 +231,8 @@ class GltfReader {
   Material convert(std::size_t index) {
     const tinygltf::Material& m = model_.materials[index];
     const auto& pbr = m.pbrMetallicRoughness;
-    Material out{.name = m.name.empty() ? at("materials", index) : m.name, .source_file = path_};
+    Material out{.name = m.name.empty() ? element_name("materials", index) : m.name,
+                 .source_file = path_};
     out.reflectance = rgb_of(pbr.baseColorFactor, {{1, 1, 1}});
     if (const auto mean = texture_mean(pbr.baseColorTexture.index)) {
       for (int k = 0; k < 3; ++k) out.reflectance[k] *= (*mean)[k];
@@ -263,7 +252,8 @@ class GltfReader {
     out.emission = extras_rgb(m.extras, "emission").value_or(out.emission);
     for (int k = 0; k < 3; ++k)
       if (!std::isfinite(out.reflectance[k]) || !std::isfinite(out.emission[k]))
-        fail(at("materials", index), "'" + out.name + "': a colour is not a finite number");
+        fail(element_name("materials", index),
+             "'" + out.name + "': a colour is not a finite number");
     return out;
   }
 
@@ -279,7 +269,7 @@ class GltfReader {
       return {*default_material_, std::nullopt};
     }
     const std::size_t i = static_cast<std::size_t>(index);
-    if (i >= model_.materials.size()) fail(at("materials", i), "does not exist");
+    if (i >= model_.materials.size()) fail(element_name("materials", i), "does not exist");
     if (const auto known = materials_.find(i); known != materials_.end()) return known->second;
     Material front = convert(i);
     const std::uint32_t front_id = static_cast<std::uint32_t>(scene_.materials.size());
@@ -307,10 +297,7 @@ class GltfReader {
 };
 
 std::string read_bytes(const std::string& path) {
-  require_input_file(path);
-  std::ifstream in(path, std::ios::binary);
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw InputError(path, "cannot read file");
+  std::string bytes = read_input_file(path);
   if (bytes.empty()) throw InputError(path, "file is empty");
   if (bytes.size() > 0x7fffffffu) throw InputError(path, "is larger than 2 GB");
   return bytes;
