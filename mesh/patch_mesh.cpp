@@ -193,6 +193,32 @@ std::size_t PatchMesh::boundary_edge_count() const {
   return count;
 }
 
+namespace {
+// Do discontinuity edges at v leave it in two directions that are not one
+// line (a corner of a block's footprint, or of a lamp's outline)?
+bool outline_corner(const PatchMesh& in, VertexId v, const std::vector<PatchId>& ring) {
+  std::vector<Vec3> directions;
+  const Vec3 x = in.position(v);
+  for (PatchId p : ring) {
+    const auto c = in.corners(p);
+    const std::uint8_t bits = in.discontinuities(p);
+    for (int k = 0; k < 3; ++k) {
+      if (!((bits >> k) & 1)) continue;
+      const VertexId a = c[k], b = c[(k + 1) % 3];
+      if (a != v && b != v) continue;
+      const Vec3 d = in.position(a == v ? b : a) - x;
+      const double l = length(d);
+      if (l > 0) directions.push_back(d / l);
+    }
+  }
+  constexpr double kSinAngle = 0.087;  // 5 degrees
+  for (std::size_t i = 0; i < directions.size(); ++i)
+    for (std::size_t j = i + 1; j < directions.size(); ++j)
+      if (length(cross(directions[i], directions[j])) > kSinAngle) return true;
+  return false;
+}
+}  // namespace
+
 PatchMesh split_at_discontinuities(const PatchMesh& in) {
   const std::size_t patches = in.patch_count();
   // Per patch corner, the group of patches it shares its vertex with.
@@ -228,10 +254,11 @@ PatchMesh split_at_discontinuities(const PatchMesh& in) {
           if (has_i && has_j && !cut) parent[find(i)] = find(j);
         }
       }
+    const bool corner = outline_corner(in, {v}, ring);
     for (std::uint32_t k = 0; k < ring.size(); ++k) {
       const auto c = in.corners(ring[k]);
       for (int q = 0; q < 3; ++q)
-        if (c[q].index == v) group[ring[k].index][q] = find(k);
+        if (c[q].index == v) group[ring[k].index][q] = corner ? k : find(k);
     }
   }
   PatchMesh out;

@@ -89,8 +89,11 @@ class PatchMesh {
 // on a discontinuity edge split into one per side: the patches around a
 // vertex are grouped by the edges at the vertex that are not
 // discontinuities, and each group gets its own copy. (A contact edge's
-// end inside a surface cuts the ring once and stays one vertex.) Vertex
-// radiosity is left unset.
+// end inside a surface cuts the ring once and stays one vertex.) A vertex
+// where the discontinuity edges turn (a corner of a block's footprint)
+// gets a copy per patch: a shadow fans out from the block's corner, and
+// the radiosity there depends on the direction it is approached from.
+// Vertex radiosity is left unset.
 PatchMesh split_at_discontinuities(const PatchMesh& mesh);
 
 }  // namespace rad::mesh

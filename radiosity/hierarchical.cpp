@@ -233,7 +233,11 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     StageMemory::process().enter("solve");
     const VertexPoints points =
         gather_vertices ? vertex_points(out, leaf_of_patch, leaves, top.origin) : VertexPoints{};
-    gathered_links = h.final_gather(points.points, gather_vertices ? &vertex_radiosity : nullptr);
+    for (int pass = 1; pass < options.final_gathers; ++pass) {
+      gathered_links += h.final_gather();
+      h.average_parents();
+    }
+    gathered_links += h.final_gather(points.points, gather_vertices ? &vertex_radiosity : nullptr);
     if (gather_vertices) {
       check_finite(vertex_radiosity, "hierarchical vertices");
       set_vertex_radiosity(out, points, vertex_radiosity);

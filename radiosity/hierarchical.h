@@ -45,6 +45,15 @@ struct HierarchicalOptions {
   // source's factor evaluated over the leaf (smooth where links end at
   // coarse levels).
   bool final_gather = true;
+  // Final gathers in turn, each one's leaves the sources of the next: the
+  // sweeps push an ancestor's light down unchanged, so the leaf at the
+  // foot of a wall gets its element's mean view of the far floor, which it
+  // barely sees (a block face's bottom leaf gathered a total factor of
+  // 1.14, and the face and the floor next to it brightened each other by
+  // 10-25%). The gather's interpolants see that; a second gather from
+  // the first's leaves takes most of it out (a third or fourth changed
+  // the Cornell box's surfaces by under 0.1%, docs/accuracy.md).
+  int final_gathers = 2;
   // Smooth shading from the final gather evaluated at each vertex of the
   // output (split at the discontinuities), not from the area mean of the
   // patches around it: the mean moves a steep gradient (a contact shadow,

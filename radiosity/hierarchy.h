@@ -167,9 +167,9 @@ constexpr double kFinalGatherShare = 0.01;
 constexpr double kNearLink = 1.5;
 constexpr double kSourceSpread = 0.1;
 // Per link during the final gather (Hierarchy::near_): in its receiver's
-// interpolants, near (its factor per leaf), direct (direct_open), or both
-// (bits).
-constexpr std::uint8_t kGatherNear = 1, kGatherDirect = 2;
+// interpolants, near (its factor per leaf), direct (direct_open), hidden
+// (direct_hidden), or near and one of those (bits).
+constexpr std::uint8_t kGatherNear = 1, kGatherDirect = 2, kGatherHidden = 4;
 // Rays per leaf (and gather point) for the visibility of its direct light.
 constexpr int kDirectRays = 32;
 constexpr std::uint64_t kDirectStream = 0xc2b2ae35ULL;
@@ -235,12 +235,19 @@ struct GatherPoint {
   Vec3 position;
 };
 
-// An emitter's link in a leaf's gather: the source, its unoccluded factor
-// at the leaf (or point), and its weight for sampling (factor times what
-// the leaf reflects of it).
+// An emitter's link in a leaf's gather: the source, its weight for
+// sampling (its unoccluded factor at the leaf, or point, times what the
+// leaf reflects of it), and that factor.
 struct DirectTerm {
   std::uint32_t source = 0;
   double weight = 0;
+  double factor = 0;
+};
+// Emitters' links whose visibility a leaf's gather takes with its own
+// rays, and what they bring unoccluded.
+struct DirectPool {
+  std::vector<DirectTerm> terms;
+  Incoming unoccluded;
 };
 
 // Per inner element, the final gather's linear interpolants (values at its
@@ -321,10 +328,12 @@ class Hierarchy {
   // of the short block's face came out 12% bright), and one by one the
   // lamp's many small links are too faint to gather again.
   bool direct_open(const Link& l) const;
-  // `unoccluded`: what the terms bring without occlusion.
-  Incoming gather_direct(const Element& leaf, const GatherPoint* point,
-                         const std::vector<DirectTerm>& terms, const Incoming& unoccluded,
-                         SampleStream& rng, std::uint64_t& rays) const;
+  // An emitter's element link whose rays all hit (gathered with the
+  // leaf's rays all the same, apart from the open ones).
+  bool direct_hidden(const Link& l) const;
+  // A pool's light with its visibility from the leaf's (or point's) rays.
+  Incoming gather_direct(const Element& leaf, const GatherPoint* point, const DirectPool& pool,
+                         bool scale_unoccluded, SampleStream& rng, std::uint64_t& rays) const;
 
   // The final gather's sample points q_i = centroid + (corner_i - centroid)
   // / 2 (off the corners, which creases share with sources), and the
@@ -332,6 +341,9 @@ class Hierarchy {
   // 1/3 from x's barycentrics lambda (1 at q_i, 0 at the other two).
   static std::array<Vec3, 3> inner_points(const std::array<Vec3, 3>& t);
   static std::array<double, 3> inner_weights(const std::array<Vec3, 3>& t, Vec3 normal, Vec3 x);
+
+  // Each parent's radiosity the mean of its children's (equal areas).
+  void average_parents();
 
   // Final gather (Lischinski, Tampieri & Greenberg 1993; Smits 1994): once
   // the sources' radiosities have converged, each leaf gathers again. The

@@ -108,6 +108,10 @@ void Hierarchy::ambient_step() {
   const Rgb c = ambient_correction(areas, residual, constant_residual);
   for (std::size_t k = 0; k < leaf.size(); ++k)
     for (int ch = 0; ch < 3; ++ch) elements_[leaf[k]].radiosity[ch] += c[ch] * gathered_one[k][ch];
+  average_parents();
+}
+
+void Hierarchy::average_parents() {
   // Parents after their children (children are made after their parent).
   for (std::size_t e = elements_.size(); e-- > 0;) {
     Element& el = elements_[e];
@@ -146,6 +150,11 @@ bool Hierarchy::partly_visible(const Link& l) {
 
 bool Hierarchy::direct_open(const Link& l) const {
   return !is_cluster_link(l) && !partly_visible(l) && factor(l) > 0 &&
+         elements_[l.source].emission.max() > 0;
+}
+
+bool Hierarchy::direct_hidden(const Link& l) const {
+  return !is_cluster_link(l) && !partly_visible(l) && !(factor(l) > 0) &&
          elements_[l.source].emission.max() > 0;
 }
 
@@ -193,22 +202,34 @@ Incoming Hierarchy::interpolated(const std::array<Incoming, 3>& q, const std::ar
 }
 
 Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
-                                  const std::vector<DirectTerm>& terms, const Incoming& unoccluded,
-                                  SampleStream& rng, std::uint64_t& rays) const {
-  // sum_l u_l V_l B_l = V sum_l u_l B_l with V the visible fraction of the
-  // terms' light, estimated by rays to term l drawn with probability
-  // u_l |B_l| / sum (systematic sampling over the cumulative weights; an
-  // ancestor's links by their mean factor).
+                                  const DirectPool& pool, bool scale_unoccluded, SampleStream& rng,
+                                  std::uint64_t& rays) const {
+  // Rays to term l drawn with probability w_l / sum w, w_l = u_l b_l (u_l
+  // its unoccluded factor, b_l what the leaf reflects of its radiosity;
+  // systematic sampling over the cumulative weights, an ancestor's links
+  // by their mean factor). `scale_unoccluded` (the open links): sum_l u_l
+  // V_l B_l = V sum_l u_l B_l, V the visible fraction of the rays, applied
+  // to the pool's unoccluded light (an ancestor's far links in it through
+  // their interpolants). Otherwise (hidden and partial sources, every u_l
+  // the leaf's own) importance sampling of light and factor alike, sum_l
+  // u_l V_l B_l ~ (sum w / n) sum_k V_k B_k / b_k and the same without
+  // B_k: the pool's light per unit factor is then exactly that of the
+  // sources its open rays reached. (The light's fraction applied to the
+  // factor made a furnace's floor next to a block 0.3% dark where its
+  // factors are normalised: a pool of bright and dark sources.)
   Incoming in;
+  const std::vector<DirectTerm>& terms = pool.terms;
   double total = 0;
   for (const DirectTerm& t : terms) total += t.weight;
   if (!(total > 0)) return in;
-  const Rgb light = unoccluded.light;
-  const double factor_sum = unoccluded.factor;
   const int n = kDirectRays;
   Vec3 from[8], to[8];
+  std::uint32_t term_of[8];
+  std::uint8_t open_ray[8];
   const StrataGrid grid(n);
   int open = 0;
+  Rgb sampled_light;
+  double sampled_factor = 0;
   std::size_t term = 0;
   double below = 0;  // weight of the terms before `term`
   const double offset = rng.next();
@@ -224,12 +245,27 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
       from[q] = (point ? point->position : sample_triangle(L.triangle, u[0], u[1])) +
                 L.normal * rays_.offset();
       to[q] = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
+      term_of[q] = static_cast<std::uint32_t>(term);
     }
-    open += rays_.open_segments(from, to, count);
+    open += rays_.open_segments(from, to, count, open_ray);
+    for (int q = 0; q < count; ++q) {
+      const DirectTerm& t = terms[term_of[q]];
+      if (!open_ray[q] || !(t.weight > 0)) continue;
+      const double per_weight = t.factor / t.weight;  // 1 / b_l
+      sampled_light = sampled_light + elements_[t.source].radiosity * per_weight;
+      sampled_factor += per_weight;
+    }
   }
   rays += static_cast<std::uint64_t>(n);
   const double v = static_cast<double>(open) / n;
-  in.add(light * v, factor_sum * v, factor_sum * factor_sum * v * (1 - v) / n);
+  if (scale_unoccluded) {
+    const double f = pool.unoccluded.factor;
+    in.add(pool.unoccluded.light * v, f * v, f * f * v * (1 - v) / n);
+  } else {
+    const double f = sampled_factor * total / n, unoccluded = pool.unoccluded.factor;
+    const double p = unoccluded > 0 ? std::clamp(f / unoccluded, 0.0, 1.0) : v;
+    in.add(sampled_light * (total / n), f, unoccluded * unoccluded * p * (1 - p) / n);
+  }
   return in;
 }
 
@@ -328,8 +364,10 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
   // own stratified rays (from the point, where gathering at one): a
   // link's few rays spread one visibility over its receiver (jagged,
   // noisy penumbrae).
-  std::vector<DirectTerm> direct;
-  Incoming direct_unoccluded;  // what they bring unoccluded
+  // Apart, so that hidden and partial sources do not add the noise of
+  // their rays to the open ones' (a furnace's floor under a block, which
+  // sees none of the room, came out 3.9% bright with one pool).
+  DirectPool open, doubtful;
   // The leaf's own links, all of them; an ancestor's, those not in its
   // interpolants (per_leaf_links_).
   auto gather_partial = [&](std::uint32_t e, bool own) {
@@ -339,16 +377,30 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
       const std::size_t i = own ? start[e] + k : per_leaf_links_[per_leaf_start_[e] + k];
       const Link& l = links_[i];
       const bool element_source = !is_cluster(l.source);
-      if (near_[i] & kGatherDirect) {
-        // An ancestor's far one is in its direct interpolant, and sampled
-        // by its mean.
+      // An emitter's link into the leaf's direct light, whose visibility
+      // the leaf's (or point's) rays take: the open links' pool, or the
+      // doubtful one's. An ancestor's far open one is in its direct
+      // interpolant, and sampled by its mean.
+      auto add_direct = [&](DirectPool& pool, bool interpolated) {
         const Element& S = elements_[l.source];
         double u = l.form_factor;
-        if (own || (near_[i] & kGatherNear)) {
+        if (!interpolated) {
           if (point || !own) u = point_triangle_form_factor(at, L.normal, S.triangle);
-          direct_unoccluded.add(S.radiosity * u, u, 0);
+          pool.unoccluded.add(S.radiosity * u, u, 0);
         }
-        direct.push_back({l.source, u * reflected_max(L, S)});
+        pool.terms.push_back({l.source, u * reflected_max(L, S), u});
+      };
+      if (near_[i] & kGatherHidden) {
+        // A coarse link whose few rays all hit does not hide its source
+        // from every leaf under it: where a block's penumbra crosses a
+        // coarse floor element such links took the lamp away from its lit
+        // part (floor vertices 40-80 mm from the blocks 1.3% dark on
+        // average, up to 29% at one).
+        add_direct(doubtful, false);
+        continue;
+      }
+      if (near_[i] & kGatherDirect) {
+        add_direct(open, !own && !(near_[i] & kGatherNear));
         continue;
       }
       if (!partly_visible(l)) {
@@ -366,6 +418,14 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
       // The link's own unoccluded factor (its receiver's mean) decides,
       // as the leaf's would cost a quadrature for every faint link.
       if (!(l.form_factor * reflected_max(L, S) > kFinalGatherShare * L.radiosity.max())) {
+        // Too faint for rays of its own. An emitter's joins the doubtful
+        // direct light (its few rays spread one visibility over the
+        // receiver: at the floor next to a block's face they saw the part
+        // of the lamp the face hides).
+        if (S.emission.max() > 0) {
+          add_direct(doubtful, false);
+          continue;
+        }
         if (own && point)
           gather_at_point(l);
         else
@@ -392,13 +452,16 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
     const Element& A = elements_[top];
     const std::array<double, 3> w = inner_weights(A.triangle, A.normal, at);
     g += interpolated(corners.all[top], w);
-    direct_unoccluded += interpolated(corners.direct[top], w);
+    open.unoccluded += interpolated(corners.direct[top], w);
   }
   if (!top_down.empty()) g += top_down[top];
-  if (!direct.empty()) {
-    SampleStream rng = point ? SampleStream(options_.seed ^ kDirectStream, point_index, 1)
-                             : SampleStream(options_.seed ^ kDirectStream, leaf, 0);
-    g += gather_direct(L, point, direct, direct_unoccluded, rng, rays);
+  std::uint64_t stream = 0;
+  for (const DirectPool* pool : {&open, &doubtful}) {
+    ++stream;
+    if (pool->terms.empty()) continue;
+    SampleStream rng = point ? SampleStream(options_.seed ^ kDirectStream, point_index, stream)
+                             : SampleStream(options_.seed ^ kDirectStream, leaf, stream - 1);
+    g += gather_direct(L, point, *pool, pool == &open, rng, rays);
   }
   return g;
 }
@@ -416,6 +479,7 @@ std::uint64_t Hierarchy::final_gather(const std::vector<GatherPoint>& points,
   near_.assign(links_.size(), 0);
   parallel::for_each_index(links_.size(), 1024, [&](std::size_t i) {
     near_[i] = static_cast<std::uint8_t>((direct_open(links_[i]) ? kGatherDirect : 0) |
+                                         (direct_hidden(links_[i]) ? kGatherHidden : 0) |
                                          (near_link(links_[i]) ? kGatherNear : 0));
   });
   per_leaf_start_.assign(elements_.size() + 1, 0);

@@ -190,6 +190,30 @@ TEST(Mesher, SplitAtDiscontinuitiesKeepsTheRingsACutDoesNotDivide) {
   EXPECT_EQ(split_at_discontinuities(star).vertex_count(), 4u * 2 + 4u);
 }
 
+// Where the discontinuity edges turn at a vertex (a block's corner on the
+// floor) every patch gets its own copy of it; where they go straight
+// through, one copy per side.
+TEST(Mesher, SplitAtDiscontinuitiesGivesEveryPatchItsOwnCornerOfAnOutline) {
+  // Four patches (k, k + 1, o) around the centre o; in each one's bits,
+  // 2 marks (k + 1)-o and 4 marks o-k. The centre's copies after the split:
+  auto copies_of_centre = [](std::array<std::uint8_t, 4> bits) {
+    PatchMesh m;
+    for (Vec3 x : {Vec3{0, 0, 0}, Vec3{1, 0, 0}, Vec3{1, 1, 0}, Vec3{0, 1, 0}, Vec3{0.5, 0.5, 0}})
+      m.add_vertex(x);
+    const PatchAttributes attributes{0, {{0.5, 0.5, 0.5}}, {}};
+    for (std::uint32_t k = 0; k < 4; ++k) m.add_patch({k}, {(k + 1) % 4}, {4}, attributes, bits[k]);
+    const PatchMesh split = split_at_discontinuities(m);
+    std::set<std::uint32_t> centre;
+    for (std::uint32_t p = 0; p < split.patch_count(); ++p)
+      centre.insert(split.corners({p})[2].index);
+    return centre.size();
+  };
+  // Spokes o-0 and o-1 cut, at a right angle: every patch its own copy.
+  EXPECT_EQ(copies_of_centre({0b110, 0, 0, 0b010}), 4u);
+  // Spokes o-0 and o-2: one straight cut, two sides.
+  EXPECT_EQ(copies_of_centre({0b100, 0b010, 0b100, 0b010}), 2u);
+}
+
 // Boxes standing on a floor whose footprints cross each other and the
 // floor's edge: constraints that cross would make CGAL construct their
 // intersection inexactly (cube.mgf crashed in it), so a side that crosses

@@ -169,10 +169,13 @@ TEST(Hierarchical, VertexRadiosityIsGatheredAtTheVertex) {
 // Where a shadow's outline starts at a vertex (the short block's corner
 // on the Cornell box's floor, lit on one side and in the block's shadow
 // on the other), the radiosity at the vertex depends on the side it is
-// approached from: each leaf around it gathers there and the vertex takes
-// their mean by angle. 12 lit points 2 and 4 mm from the corner against
-// the path-traced reference (16,384 paths, noise 0.5%): measured 11.0%
-// RMS of the mean against 23.2% averaged (the patch values 8.4%).
+// approached from: the vertex is split into one per patch there
+// (mesh::split_at_discontinuities), each with its own leaf's gather. Lit
+// points 2 and 4 mm from the corner against the path-traced reference
+// (16,384 paths, noise 0.5%): measured 2.8% RMS of the mean gathered, 4.2%
+// averaged, the patch values 5.3% (one vertex there, the mean of its
+// leaves' gathers by angle: 14.9%, and 11.0% before the second final
+// gather).
 TEST(Hierarchical, SmoothShadingAtTheCornerOfAShadow) {
   const mesh::Scene scene = mesh::cornell_box();
   std::vector<SurfacePoint> points;
@@ -194,7 +197,59 @@ TEST(Hierarchical, SmoothShadingAtTheCornerOfAShadow) {
       "[ measured ] corner of the short block's shadow, smooth RMS of the mean: %.4f "
       "gathered, %.4f averaged (flat %.4f)\n",
       result[true].smooth.rms, result[false].smooth.rms, result[true].flat.rms);
-  EXPECT_LT(result[true].smooth.rms, 0.6 * result[false].smooth.rms);
+  EXPECT_LT(result[true].smooth.rms, 0.05);
+  EXPECT_LT(result[true].smooth.rms, result[false].smooth.rms);
+  EXPECT_LT(result[true].smooth.rms, result[true].flat.rms);
+}
+
+// Two places where coarse links decided for the leaves under them, each
+// against the path-traced reference (16,384 paths, noise about 0.6%), in
+// the smooth shading users see. The short block's penumbra near the red
+// wall (10 points): links from the lamp whose four rays all hit at a
+// coarse floor element took the lamp from its lit part too (before: RMS
+// 22%, worst 32% dark; measured now 4.6% / 8.1%). The foot of the block's
+// east face (floor 1 and 3 mm from it, the face 1 and 3 mm up; 12
+// points): the face's bottom leaves gathered their ancestors' view of the
+// far floor, and face and floor brightened each other (before 6.5% RMS,
+// worst +12%; measured now 2.3% / 5.4%).
+TEST(Hierarchical, CoarseLinksDoNotDecideForTheLeavesUnderThem) {
+  const mesh::Scene scene = mesh::cornell_box();
+  std::vector<SurfacePoint> penumbra, foot;
+  for (double x : {5.0, 10.0, 15.0, 20.0, 25.0})
+    for (double z : {140.0, 150.0})
+      penumbra.push_back({{x, 0, z}, {0, 1, 0}, static_cast<int>(penumbra.size()) + 1});
+  const Vec3 outward = normalize(Vec3{158, 0, 50});
+  for (double t : {0.3, 0.5, 0.7}) {
+    const Vec3 base{290 - 50 * t, 0, 114 + 158 * t};
+    for (double d : {1.0, 3.0})
+      foot.push_back({base + outward * d, {0, 1, 0}, static_cast<int>(foot.size()) + 1});
+    for (double h : {1.0, 3.0})
+      foot.push_back({base + Vec3{0, h, 0}, outward, static_cast<int>(foot.size()) + 1});
+  }
+  const mesh::PatchMesh solved =
+      solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}}).mesh;
+  auto relative_errors = [&](const std::vector<SurfacePoint>& points, const char* what) {
+    const auto reference = estimate_radiosity(scene, points, {.samples = 16384});
+    BenchResult result;
+    measure_error(solved, points, reference, result);
+    double worst = 0, sum_sq = 0;
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      const double expected = reference[k].radiosity.luminance();
+      const double e = (result.smooth.values[k] - expected) / expected;
+      worst = std::max(worst, std::fabs(e));
+      sum_sq += e * e;
+    }
+    const double rms = std::sqrt(sum_sq / static_cast<double>(points.size()));
+    std::printf("[ measured ] %s: smooth RMS %.3f, worst %.3f against the reference\n", what, rms,
+                worst);
+    return std::pair{rms, worst};
+  };
+  const auto [penumbra_rms, penumbra_worst] = relative_errors(penumbra, "penumbra by the red wall");
+  EXPECT_LT(penumbra_rms, 0.07);
+  EXPECT_LT(penumbra_worst, 0.12);
+  const auto [foot_rms, foot_worst] = relative_errors(foot, "foot of the short block's face");
+  EXPECT_LT(foot_rms, 0.04);
+  EXPECT_LT(foot_worst, 0.07);
 }
 
 // Relative, over the surfaces but the light and the colour channels.
