@@ -17,6 +17,29 @@ Shading parse_shading(const std::string& name) {
   throw InputError("--shading", "unknown shading '" + name + "' (smooth, flat)");
 }
 
+namespace {
+// The share of rays from the scene's centre, spread over the bounding box's
+// side in direction `axis` (sign `sign`), that leave the scene without a
+// hit: an open side (the Cornell box's front) lets nearly all of them out.
+double open_share(const PatchSet& patches, const RayCaster& rays, const Box3& box, int axis,
+                  double sign) {
+  constexpr int kSide = 5;
+  const Vec3 size = box.hi - box.lo;
+  const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+  int open = 0;
+  for (int i = 0; i < kSide; ++i)
+    for (int j = 0; j < kSide; ++j) {
+      Vec3 target = box.center() - patches.origin;
+      target[axis] += sign * 0.5 * size[axis];
+      target[a] += 0.8 * size[a] * ((i + 0.5) / kSide - 0.5);
+      target[b] += 0.8 * size[b] * ((j + 0.5) / kSide - 0.5);
+      const Vec3 from = box.center() - patches.origin;
+      if (!rays.intersect(from, target - from).hit) ++open;
+    }
+  return static_cast<double>(open) / (kSide * kSide);
+}
+}  // namespace
+
 mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
   Box3 box;
   for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) box.extend(mesh.position({v}));
@@ -24,10 +47,31 @@ mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
   // Up: y unless the scene is flatter along z (the MGF rooms are z-up).
   const int up_axis = size.z < size.y ? 2 : 1;
   const int long_axis = up_axis == 2 ? (size.x >= size.y ? 0 : 1) : (size.x >= size.z ? 0 : 2);
-  Vec3 up{}, back{};
+  const int short_axis = 3 - up_axis - long_axis;
+  Vec3 up{};
   up[up_axis] = 1;
-  // Inside the scene's box, 5% from its wall along the longest horizontal
-  // axis, looking at the centre: interiors show their lit side.
+  // A side of the box the scene is open on (a Cornell box's front, or any
+  // side of an object standing free): from outside it, far enough back
+  // for the box to fill a 40 degree view. A close-up from inside had shown
+  // the Cornell OBJ as its tall block's face.
+  if (mesh.patch_count() > 0) {
+    const PatchSet patches = PatchSet::from_mesh(mesh);
+    const RayCaster rays(patches);
+    constexpr double kFov = 40.0;
+    const double fit = 0.5 * std::max(size[short_axis], size[up_axis]) /
+                       std::tan(0.5 * kFov * std::numbers::pi / 180.0);
+    for (int axis : {long_axis, short_axis})
+      for (double sign : {-1.0, 1.0}) {
+        if (open_share(patches, rays, box, axis, sign) < 0.5) continue;
+        const int across = axis == long_axis ? short_axis : long_axis;
+        Vec3 eye = center;
+        eye[axis] += sign * (0.5 * size[axis] + std::max(fit, 0.5 * size[across]));
+        return {eye, center, up, kFov};
+      }
+  }
+  // Closed all round (an interior): inside the box, 5% from its wall
+  // along the longest horizontal axis, looking at the centre.
+  Vec3 back{};
   back[long_axis] = -0.45 * size[long_axis];
   return {center + back + up * (0.1 * size[up_axis]), center, up, 60.0};
 }

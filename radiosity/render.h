@@ -32,9 +32,11 @@ struct Image {
   }
 };
 
-// A camera for scenes without one: inside the bounding box, near one end of
-// its longest horizontal axis, looking at the centre (60 degree field of
-// view; y up, or z up for scenes flatter along z).
+// A camera for scenes without one (y up, or z up for scenes flatter along
+// z), looking at the bounding box's centre: where the scene is open on a
+// side of its box (rays from the centre leave through it), from outside
+// that side with a 40 degree field of view; where it is closed all round,
+// from inside, near one end of its longest horizontal axis (60 degrees).
 mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh);
 
 // Primary rays through pixel strata; the hit patch's flat radiosity or the

@@ -23,6 +23,26 @@ TEST(Render, CornellCameraSeesRedLeftGreenRight) {
   EXPECT_GT(light[0], 10.0);  // the emitter seen directly: E = 17
 }
 
+// Without a camera, a scene open on one side (the Cornell box's front) is
+// seen from outside that side, as the published camera sees it; a closed
+// room from inside.
+TEST(Render, FramedCameraLooksInThroughAnOpenSide) {
+  const SceneSolution box = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 100}});
+  const mesh::CameraSpec framed = frame_camera(box.mesh);
+  EXPECT_LT(framed.eye.z, 0.0);  // in front of the opening at z = 0
+  EXPECT_NEAR(framed.eye.x, 278, 5);
+  const Image img = render_image(box.mesh, framed, {.width = 64, .height = 64});
+  EXPECT_GT(img.at(6, 32)[0], 2 * img.at(6, 32)[1]);    // the red wall on the left
+  EXPECT_GT(img.at(57, 32)[1], 2 * img.at(57, 32)[0]);  // the green one on the right
+  const SceneSolution room = solve_scene(test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
+                                         {.mesh = {.max_edge = 0.5}});
+  const mesh::CameraSpec inside = frame_camera(room.mesh);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_GT(inside.eye[k], 0.0);
+    EXPECT_LT(inside.eye[k], 1.0);
+  }
+}
+
 TEST(Render, SmoothAndFlatDifferButAgreeOnAverage) {
   const SceneSolution s = solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 100}});
   const Image smooth = render_image(s.mesh, mesh::cornell_camera(), {.width = 48, .height = 48});
