@@ -137,6 +137,8 @@ inline bool is_cluster(std::uint32_t node) {
 }
 
 using PairList = HugeVector<std::pair<std::uint32_t, std::uint32_t>>;
+// Links per chunk of a refinement round's pair building.
+constexpr std::size_t kPairChunk = 4096;
 
 constexpr std::uint32_t kNoSamples = 0xffffffffu;
 // An element link (no member samples) whose rays and second look all hit.
@@ -344,6 +346,7 @@ class Hierarchy {
 
   // Each parent's radiosity the mean of its children's (equal areas).
   void average_parents();
+  Rgb average_subtree(std::uint32_t e);  // average_parents under e; e's radiosity
 
   // Final gather (Lischinski, Tampieri & Greenberg 1993; Smits 1994): once
   // the sources' radiosities have converged, each leaf gathers again. The
@@ -418,6 +421,12 @@ class Hierarchy {
   // What a link end opens into: an element's four children (subdividing it
   // on first use), a cluster's two sub-clusters or its elements.
   std::vector<std::uint32_t> children_of(std::uint32_t node);
+  // The same for an element already subdivided (or a cluster).
+  std::vector<std::uint32_t> children_of_split(std::uint32_t node) const;
+  // The pairs a link's split (choose_split's 1, 2 or 3) makes, its ends'
+  // children already made.
+  void pairs_of_split(const Link& l, int split,
+                      std::vector<std::pair<std::uint32_t, std::uint32_t>>& out) const;
   bool pair_may_exchange(std::uint32_t r, std::uint32_t s) const;
 
   double area_of(std::uint32_t node) const;

@@ -66,14 +66,17 @@ double Hierarchy::sweep() {
   });
   const std::vector<Incoming> top_down = cluster_light_of_top_elements();
   previous_.resize(n);
-  for (std::size_t e = 0; e < n; ++e) previous_[e] = elements_[e].radiosity;
+  parallel::for_each_index(n, 4096, [&](std::size_t e) { previous_[e] = elements_[e].radiosity; });
+  // Each top element's tree apart (it writes only its own elements), its
+  // change and power added afterwards in cluster order where there are
+  // clusters: a fixed order on any thread count.
+  std::vector<double> top_change(top_count_, 0.0), top_power(top_count_, 0.0);
+  parallel::for_each_index(top_count_, 4, [&](std::size_t k) {
+    const std::uint32_t e = order_.empty() ? static_cast<std::uint32_t>(k) : order_[k];
+    push_pull(e, top_down.empty() ? Incoming{} : top_down[e], top_change[k], top_power[k]);
+  });
   double change = 0, power = 0;
-  // In cluster order where there are clusters, so that the sums of change
-  // and power are added in a fixed order either way.
-  for (std::uint32_t k = 0; k < top_count_; ++k) {
-    const std::uint32_t e = order_.empty() ? k : order_[k];
-    push_pull(e, top_down.empty() ? Incoming{} : top_down[e], change, power);
-  }
+  for (std::uint32_t k = 0; k < top_count_; ++k) change += top_change[k], power += top_power[k];
   ambient_step();
   update_brightest();
   return emitted_ > 0 ? change / std::max(power, emitted_) : 0;
@@ -88,39 +91,48 @@ void Hierarchy::ambient_step() {
   normalised_deviation_ = 0;
   std::vector<double> areas(leaf.size());
   std::vector<Rgb> residual(leaf.size()), constant_residual(leaf.size()), gathered_one(leaf.size());
-  for (std::size_t k = 0; k < leaf.size(); ++k) {
+  std::vector<std::uint8_t> normalised(leaf.size(), 0);
+  parallel::for_each_index(leaf.size(), 1024, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
-    const bool normalised =
-        L.enclosed && normalisable({.factor = L.total_factor, .noise = L.factor_noise});
-    if (normalised) {
-      ++normalised_leaves_;
-      normalised_deviation_ = std::max(normalised_deviation_, std::fabs(L.total_factor - 1));
-    }
-    const double total = normalised ? 1.0 : L.total_factor;
+    normalised[k] = L.enclosed && normalisable({.factor = L.total_factor, .noise = L.factor_noise});
+    const double total = normalised[k] ? 1.0 : L.total_factor;
     areas[k] = L.area;
     for (int c = 0; c < 3; ++c) {
       residual[k][c] = L.radiosity[c] - previous_[leaf[k]][c];
       gathered_one[k][c] = L.rho[c] * total;
       constant_residual[k][c] = 1 - gathered_one[k][c];
     }
+  });
+  for (std::size_t k = 0; k < leaf.size(); ++k) {
+    if (!normalised[k]) continue;
+    ++normalised_leaves_;
+    normalised_deviation_ =
+        std::max(normalised_deviation_, std::fabs(elements_[leaf[k]].total_factor - 1));
   }
   // The radiosity before the sweep moves by c, the swept one by c K 1.
   const Rgb c = ambient_correction(areas, residual, constant_residual);
-  for (std::size_t k = 0; k < leaf.size(); ++k)
+  parallel::for_each_index(leaf.size(), 1024, [&](std::size_t k) {
     for (int ch = 0; ch < 3; ++ch) elements_[leaf[k]].radiosity[ch] += c[ch] * gathered_one[k][ch];
+  });
   average_parents();
 }
 
+Rgb Hierarchy::average_subtree(std::uint32_t e) {
+  Element& el = elements_[e];
+  if (el.first_child < 0) return el.radiosity;
+  Rgb mean;
+  for (int q = 0; q < 4; ++q)
+    mean = mean + average_subtree(static_cast<std::uint32_t>(el.first_child + q)) * 0.25;
+  elements_[e].radiosity = mean;
+  return mean;
+}
+
 void Hierarchy::average_parents() {
-  // Parents after their children (children are made after their parent).
-  for (std::size_t e = elements_.size(); e-- > 0;) {
-    Element& el = elements_[e];
-    if (el.first_child < 0) continue;
-    Rgb mean;
-    for (int q = 0; q < 4; ++q)
-      mean = mean + elements_[static_cast<std::size_t>(el.first_child + q)].radiosity * 0.25;
-    el.radiosity = mean;
-  }
+  // Each top element's tree apart, children before their parent: the same
+  // sums as one pass over all elements from the last (children are made
+  // after their parent).
+  parallel::for_each_index(top_count_, 4,
+                           [&](std::size_t k) { average_subtree(static_cast<std::uint32_t>(k)); });
 }
 
 std::vector<Incoming> Hierarchy::cluster_light_of_top_elements() const {

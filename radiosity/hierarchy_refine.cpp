@@ -85,30 +85,33 @@ std::size_t Hierarchy::refine() {
     parallel::for_each_index(deciding.size(), 256, [&](std::size_t k) {
       split[k] = static_cast<std::int8_t>(choose_split(deciding[k]));
     });
+    // The new elements first, in link order (their ids do not depend on
+    // the thread count); then each chunk of links its pairs, in parallel,
+    // joined in chunk order: the same pairs in the same order as one pass.
+    for (std::size_t k = 0; k < deciding.size(); ++k)
+      if ((split[k] == 1 || split[k] == 2) &&
+          !is_cluster(split[k] == 1 ? deciding[k].receiver : deciding[k].source))
+        subdivide(split[k] == 1 ? deciding[k].receiver : deciding[k].source);
+    const std::size_t chunks = (deciding.size() + kPairChunk - 1) / kPairChunk;
+    std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> chunk_pairs(chunks);
+    parallel::for_each_index(chunks, 1, [&](std::size_t c) {
+      const std::size_t end = std::min(deciding.size(), (c + 1) * kPairChunk);
+      for (std::size_t k = c * kPairChunk; k < end; ++k)
+        if (split[k] != 0) pairs_of_split(deciding[k], split[k], chunk_pairs[c]);
+    });
     pairs.clear();
+    for (auto& chunk : chunk_pairs) {
+      pairs.insert(pairs.end(), chunk.begin(), chunk.end());
+      std::vector<std::pair<std::uint32_t, std::uint32_t>>().swap(chunk);
+    }
     std::size_t kept = first_round ? 0 : links_.size();
     for (std::size_t k = 0; k < deciding.size(); ++k) {
-      const Link l = deciding[k];
-      if (split[k] == 0) {
-        if (first_round)
-          links_[kept++] = l;
-        else
-          links_.push_back(l);
-        continue;
-      }
-      ++refined;
-      if (split[k] == 3) {  // a cluster's self-link: every ordered pair of its children
-        const std::vector<std::uint32_t> children = children_of(l.receiver);
-        for (std::uint32_t a : children)
-          for (std::uint32_t b : children)
-            if (a != b ? pair_may_exchange(a, b) : is_cluster(a)) pairs.push_back({a, b});
-        continue;
-      }
-      const std::uint32_t parent = split[k] == 1 ? l.receiver : l.source;
-      for (std::uint32_t child : children_of(parent)) {
-        const std::uint32_t r = split[k] == 1 ? child : l.receiver,
-                            s = split[k] == 1 ? l.source : child;
-        if (pair_may_exchange(r, s)) pairs.push_back({r, s});
+      if (split[k] != 0) {
+        ++refined;
+      } else if (first_round) {
+        links_[kept++] = deciding[k];
+      } else {
+        links_.push_back(deciding[k]);
       }
     }
     if (first_round) links_.resize(kept);
@@ -123,6 +126,22 @@ std::size_t Hierarchy::refine() {
   group_by_receiver();
   compact_samples(current);
   return refined;
+}
+
+void Hierarchy::pairs_of_split(const Link& l, int split,
+                               std::vector<std::pair<std::uint32_t, std::uint32_t>>& out) const {
+  if (split == 3) {  // a cluster's self-link: every ordered pair of its children
+    const std::vector<std::uint32_t> children = children_of_split(l.receiver);
+    for (std::uint32_t a : children)
+      for (std::uint32_t b : children)
+        if (a != b ? pair_may_exchange(a, b) : is_cluster(a)) out.push_back({a, b});
+    return;
+  }
+  const std::uint32_t parent = split == 1 ? l.receiver : l.source;
+  for (std::uint32_t child : children_of_split(parent)) {
+    const std::uint32_t r = split == 1 ? child : l.receiver, s = split == 1 ? l.source : child;
+    if (pair_may_exchange(r, s)) out.push_back({r, s});
+  }
 }
 
 void Hierarchy::compact_samples(HugeVector<Link>& more) {
@@ -244,9 +263,13 @@ bool Hierarchy::facing(std::uint32_t a, std::uint32_t b) const {
 }
 
 std::vector<std::uint32_t> Hierarchy::children_of(std::uint32_t node) {
+  if (!is_cluster(node)) subdivide(node);
+  return children_of_split(node);
+}
+
+std::vector<std::uint32_t> Hierarchy::children_of_split(std::uint32_t node) const {
   std::vector<std::uint32_t> out;
   if (!is_cluster(node)) {
-    subdivide(node);
     for (int c = 0; c < 4; ++c)
       out.push_back(static_cast<std::uint32_t>(elements_[node].first_child + c));
     return out;
