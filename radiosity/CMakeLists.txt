@@ -1,7 +1,7 @@
 add_library(radiosity STATIC
   patch_set.cpp ray_caster.cpp form_factor.cpp solver.cpp shading.cpp render.cpp scene_solver.cpp
   reference.cpp bench.cpp image_io.cpp hierarchical.cpp hierarchy_refine.cpp
-  hierarchy_transport.cpp hierarchy_gather.cpp leaf_mesh.cpp adaptive.cpp coverage.cpp
+  hierarchy_transport.cpp hierarchy_gather.cpp hierarchy_final_gather.cpp leaf_mesh.cpp adaptive.cpp coverage.cpp
   stage_memory.cpp scaling.cpp)
 add_library(rad::radiosity ALIAS radiosity)
 target_include_directories(radiosity PUBLIC ${PROJECT_SOURCE_DIR})

@@ -2,8 +2,8 @@
 // (the solve, its variation passes, the output) and the files that implement
 // the Hierarchy: hierarchy_refine.cpp (the oracle and the links' refinement),
 // hierarchy_transport.cpp (clusters, link factors and visibility) and
-// hierarchy_gather.cpp (sweeps, push-pull, the final gather). Not included
-// anywhere else.
+// hierarchy_gather.cpp (sweeps, push-pull) and hierarchy_final_gather.cpp
+// (the final gather). Not included anywhere else.
 #pragma once
 
 #include <array>

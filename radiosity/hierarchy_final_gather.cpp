@@ -1,0 +1,394 @@
+// Hierarchy: the final gather, once the sweeps have converged: each leaf
+// (and each output vertex) gathers again over its own and its ancestors'
+// links, ancestors' far links through linear interpolants, the emitters'
+// light with the leaf's own rays.
+#include "radiosity/hierarchy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <numeric>
+
+#include "parallel/threading.h"
+#include "radiosity/form_factor.h"
+
+namespace rad::hierarchy_detail {
+
+bool Hierarchy::partly_visible(const Link& l) {
+  return !is_cluster(l.source) && l.seen.partial();
+}
+
+bool Hierarchy::direct_open(const Link& l) const {
+  return !is_cluster_link(l) && !partly_visible(l) && factor(l) > 0 &&
+         elements_[l.source].emission.max() > 0;
+}
+
+bool Hierarchy::direct_hidden(const Link& l) const {
+  return !is_cluster_link(l) && !partly_visible(l) && !(factor(l) > 0) &&
+         elements_[l.source].emission.max() > 0;
+}
+
+Rgb Hierarchy::source_radiosity(const Element& S, Vec3 x, Vec3 normal) const {
+  // The mean of B over S weighted by the factor from x, from S's children
+  // (one level): F B_S is right only where B is even over S or F is.
+  if (S.first_child < 0 || !options_.source_children) return S.radiosity;
+  double lo = INFINITY, hi = 0;
+  for (int c = 0; c < 4; ++c) {
+    const double v = elements_[static_cast<std::size_t>(S.first_child + c)].radiosity.max();
+    lo = std::min(lo, v), hi = std::max(hi, v);
+  }
+  if (!(hi - lo > kSourceSpread * hi)) return S.radiosity;
+  Rgb light;
+  double factor = 0;
+  for (int c = 0; c < 4; ++c) {
+    const Element& child = elements_[static_cast<std::size_t>(S.first_child + c)];
+    // Only the children's relative weights matter: far from x the point
+    // kernel cos cos A / (pi r^2) at the child's centroid will do.
+    const Vec3 d = child.centroid - x;
+    const double r2 = dot(d, d);
+    const double u = r2 > 16 * child.area
+                         ? std::max(0.0, dot(normal, d)) * std::max(0.0, -dot(child.normal, d)) *
+                               child.area / (std::numbers::pi * r2 * r2)
+                         : point_triangle_form_factor(x, normal, child.triangle);
+    light = light + child.radiosity * u;
+    factor += u;
+  }
+  return factor > 0 ? light * (1 / factor) : S.radiosity;
+}
+
+Incoming Hierarchy::interpolated(const std::array<Incoming, 3>& q, const std::array<double, 3>& w) {
+  auto at = [&](auto field) {
+    return std::max(0.0, w[0] * field(q[0]) + w[1] * field(q[1]) + w[2] * field(q[2]));
+  };
+  Incoming here;
+  for (int ch = 0; ch < 3; ++ch) {
+    here.light[ch] = at([ch](const Incoming& c) { return c.light[ch]; });
+    here.noisy_light[ch] = at([ch](const Incoming& c) { return c.noisy_light[ch]; });
+  }
+  here.factor = at([](const Incoming& c) { return c.factor; });
+  here.noise = at([](const Incoming& c) { return c.noise; });
+  here.noise_ratio = std::max({q[0].noise_ratio, q[1].noise_ratio, q[2].noise_ratio});
+  return here;
+}
+
+Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
+                                  const DirectPool& pool, bool scale_unoccluded, SampleStream& rng,
+                                  std::uint64_t& rays) const {
+  // Rays to term l drawn with probability w_l / sum w, w_l = u_l b_l (u_l
+  // its unoccluded factor, b_l what the leaf reflects of its radiosity;
+  // systematic sampling over the cumulative weights, an ancestor's links
+  // by their mean factor). `scale_unoccluded` (the open links): sum_l u_l
+  // V_l B_l = V sum_l u_l B_l, V the visible fraction of the rays, applied
+  // to the pool's unoccluded light (an ancestor's far links in it through
+  // their interpolants). Otherwise (hidden and partial sources, every u_l
+  // the leaf's own) importance sampling of light and factor alike, sum_l
+  // u_l V_l B_l ~ (sum w / n) sum_k V_k B_k / b_k and the same without
+  // B_k: the pool's light per unit factor is then exactly that of the
+  // sources its open rays reached. (The light's fraction applied to the
+  // factor made a furnace's floor next to a block 0.3% dark where its
+  // factors are normalised: a pool of bright and dark sources.)
+  Incoming in;
+  const std::vector<DirectTerm>& terms = pool.terms;
+  double total = 0;
+  for (const DirectTerm& t : terms) total += t.weight;
+  if (!(total > 0)) return in;
+  const int n = kDirectRays;
+  Vec3 from[8], to[8];
+  std::uint32_t term_of[8];
+  std::uint8_t open_ray[8];
+  const StrataGrid grid(n);
+  int open = 0;
+  Rgb sampled_light;
+  double sampled_factor = 0;
+  std::size_t term = 0;
+  double below = 0;  // weight of the terms before `term`
+  const double offset = rng.next();
+  for (int base = 0; base < n; base += 8) {
+    const int count = std::min(8, n - base);
+    for (int q = 0; q < count; ++q) {
+      const int k = base + q;
+      const double at = (k + offset) / n * total;
+      while (term + 1 < terms.size() && below + terms[term].weight <= at)
+        below += terms[term++].weight;
+      const Element& S = elements_[terms[term].source];
+      const auto u = grid.sample(k, rng);
+      from[q] = (point ? point->position : sample_triangle(L.triangle, u[0], u[1])) +
+                L.normal * rays_.offset();
+      to[q] = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
+      term_of[q] = static_cast<std::uint32_t>(term);
+    }
+    open += rays_.open_segments(from, to, count, open_ray);
+    for (int q = 0; q < count; ++q) {
+      const DirectTerm& t = terms[term_of[q]];
+      if (!open_ray[q] || !(t.weight > 0)) continue;
+      const double per_weight = t.factor / t.weight;  // 1 / b_l
+      sampled_light = sampled_light + elements_[t.source].radiosity * per_weight;
+      sampled_factor += per_weight;
+    }
+  }
+  rays += static_cast<std::uint64_t>(n);
+  const double v = static_cast<double>(open) / n;
+  if (scale_unoccluded) {
+    const double f = pool.unoccluded.factor;
+    in.add(pool.unoccluded.light * v, f * v, f * f * v * (1 - v) / n);
+  } else {
+    const double f = sampled_factor * total / n, unoccluded = pool.unoccluded.factor;
+    const double p = unoccluded > 0 ? std::clamp(f / unoccluded, 0.0, 1.0) : v;
+    in.add(sampled_light * (total / n), f, unoccluded * unoccluded * p * (1 - p) / n);
+  }
+  return in;
+}
+
+bool Hierarchy::near_link(const Link& l) const {
+  if (is_cluster_link(l)) return false;
+  const Element& R = elements_[l.receiver];
+  const Element& S = elements_[l.source];
+  const double reach = kNearLink * (radius_of(l.receiver) + radius_of(l.source));
+  const Vec3 d = S.centroid - R.centroid;
+  return R.first_child >= 0 && dot(d, d) < reach * reach;
+}
+
+std::array<Vec3, 3> Hierarchy::inner_points(const std::array<Vec3, 3>& t) {
+  const Vec3 c = (t[0] + t[1] + t[2]) / 3.0;
+  return {c + (t[0] - c) * 0.5, c + (t[1] - c) * 0.5, c + (t[2] - c) * 0.5};
+}
+
+std::array<double, 3> Hierarchy::inner_weights(const std::array<Vec3, 3>& t, Vec3 normal, Vec3 x) {
+  const double twice_area = dot(cross(t[1] - t[0], t[2] - t[0]), normal);
+  const double l1 = dot(cross(x - t[0], t[2] - t[0]), normal) / twice_area;
+  const double l2 = dot(cross(t[1] - t[0], x - t[0]), normal) / twice_area;
+  const double l0 = 1 - l1 - l2;
+  return {2 * l0 - 1.0 / 3, 2 * l1 - 1.0 / 3, 2 * l2 - 1.0 / 3};
+}
+
+std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
+  const std::size_t n = elements_.size();
+  const std::vector<std::size_t>& start = receiver_start_;
+  corners.all.assign(n, {});
+  corners.direct.assign(n, {});
+  std::vector<std::uint64_t> evaluated(n, 0);
+  parallel::for_each_index(n, 16, [&](std::size_t e) {
+    const Element& R = elements_[e];
+    if (R.first_child < 0) return;
+    const std::array<Vec3, 3> q = inner_points(R.triangle);
+    std::array<Incoming, 3>& g = corners.all[e];
+    for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
+      const Link& l = links_[i];
+      // The factor at each inner point, scaled so that their mean (the
+      // interpolant's) is `total`.
+      auto factors_at_inner_points = [&](const Element& S, double total) {
+        std::array<double, 3> f;
+        for (int k = 0; k < 3; ++k) f[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
+        const double mean = (f[0] + f[1] + f[2]) / 3;
+        for (double& fk : f) fk = mean > 0 ? fk * total / mean : total;
+        ++evaluated[e];
+        return f;
+      };
+      if (near_[i] == kGatherDirect) {
+        // Unoccluded: the leaves' own rays decide its visibility.
+        const Element& S = elements_[l.source];
+        const std::array<double, 3> f = factors_at_inner_points(S, l.form_factor);
+        for (int k = 0; k < 3; ++k) corners.direct[e][k].add(S.radiosity * f[k], f[k], 0);
+        continue;
+      }
+      // Gathered per leaf: with its own rays, or its own factor.
+      if (partly_visible(l) || near_[i] != 0) continue;
+      const Incoming whole = carried(l);
+      if (is_cluster(l.source)) {
+        for (auto& gk : g) gk += whole;
+        continue;
+      }
+      if (whole.factor <= 0) continue;  // hidden: transfers nothing
+      const Element& S = elements_[l.source];
+      // The interpolant's own uncertainty: about its spread over the
+      // element (that of a uniform variable over it, spread^2 / 12).
+      const std::array<double, 3> f = factors_at_inner_points(S, whole.factor);
+      const double spread = std::ranges::max(f) - std::ranges::min(f);
+      // (At the receiver's centroid: the interpolant's slope is the
+      // factor's; at each inner point cost three times as much for the
+      // same answer.)
+      const Rgb b = source_radiosity(S, R.centroid, R.normal);
+      for (int k = 0; k < 3; ++k) g[k].add(b * f[k], f[k], whole.noise + spread * spread / 12);
+    }
+  });
+  return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
+}
+
+Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
+                                const std::vector<Incoming>& top_down, std::uint64_t& rays,
+                                const GatherPoint* point, std::uint32_t point_index) const {
+  const std::vector<std::size_t>& start = receiver_start_;
+  const Element& L = elements_[leaf];
+  const Vec3 at = point ? point->position : L.centroid;
+  Incoming g;
+  // An element source's factor at `at` (Lambert's formula), with the
+  // link's visibility.
+  auto gather_at_point = [&](const Link& l) {
+    const Element& S = elements_[l.source];
+    const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
+    if (v.fraction() <= 0) return;  // hidden: transfers nothing
+    const double u = point_triangle_form_factor(at, L.normal, S.triangle), p = v.fraction();
+    g.add(S.radiosity * (u * p), u * p, u * u * p * (1 - p) / std::max(1, int{v.rays}));
+  };
+  // Partly visible links of the leaf and its ancestors, with the leaf's
+  // own stratified rays (from the point, where gathering at one): a
+  // link's few rays spread one visibility over its receiver (jagged,
+  // noisy penumbrae).
+  // Apart, so that hidden and partial sources do not add the noise of
+  // their rays to the open ones' (a furnace's floor under a block, which
+  // sees none of the room, came out 3.9% bright with one pool).
+  DirectPool open, doubtful;
+  // The leaf's own links, all of them; an ancestor's, those not in its
+  // interpolants (per_leaf_links_).
+  auto gather_partial = [&](std::uint32_t e, bool own) {
+    const std::size_t count =
+        own ? start[e + 1] - start[e] : per_leaf_start_[e + 1] - per_leaf_start_[e];
+    for (std::size_t k = 0; k < count; ++k) {
+      const std::size_t i = own ? start[e] + k : per_leaf_links_[per_leaf_start_[e] + k];
+      const Link& l = links_[i];
+      const bool element_source = !is_cluster(l.source);
+      // An emitter's link into the leaf's direct light, whose visibility
+      // the leaf's (or point's) rays take: the open links' pool, or the
+      // doubtful one's. An ancestor's far open one is in its direct
+      // interpolant, and sampled by its mean.
+      auto add_direct = [&](DirectPool& pool, bool interpolated) {
+        const Element& S = elements_[l.source];
+        double u = l.form_factor;
+        if (!interpolated) {
+          if (point || !own) u = point_triangle_form_factor(at, L.normal, S.triangle);
+          pool.unoccluded.add(S.radiosity * u, u, 0);
+        }
+        pool.terms.push_back({l.source, u * reflected_max(L, S), u});
+      };
+      if (near_[i] & kGatherHidden) {
+        // A coarse link whose few rays all hit does not hide its source
+        // from every leaf under it: where a block's penumbra crosses a
+        // coarse floor element such links took the lamp away from its lit
+        // part (floor vertices 40-80 mm from the blocks 1.3% dark on
+        // average, up to 29% at one).
+        add_direct(doubtful, false);
+        continue;
+      }
+      if (near_[i] & kGatherDirect) {
+        add_direct(open, !own && !(near_[i] & kGatherNear));
+        continue;
+      }
+      if (!partly_visible(l)) {
+        // At a point the leaf's own links are evaluated there; a near
+        // source's factor at the leaf itself (its centroid, or the point):
+        // next to a crease it bends too sharply for the ancestor's
+        // interpolant.
+        if (own && !(point && element_source))
+          g += carried(l);
+        else if (own || near_[i] == kGatherNear)
+          gather_at_point(l);
+        continue;
+      }
+      const Element& S = elements_[l.source];
+      // The link's own unoccluded factor (its receiver's mean) decides,
+      // as the leaf's would cost a quadrature for every faint link.
+      if (!(l.form_factor * reflected_max(L, S) > kFinalGatherShare * L.radiosity.max())) {
+        // Too faint for rays of its own. An emitter's joins the doubtful
+        // direct light (its few rays spread one visibility over the
+        // receiver: at the floor next to a block's face they saw the part
+        // of the lamp the face hides).
+        if (S.emission.max() > 0) {
+          add_direct(doubtful, false);
+          continue;
+        }
+        if (own && point)
+          gather_at_point(l);
+        else
+          g += carried(l);  // too faint for its noise to show
+        continue;
+      }
+      const double unoccluded =
+          point ? point_triangle_form_factor(at, L.normal, S.triangle) : unoccluded_factor(L, S);
+      SampleStream rng =
+          point ? SampleStream(options_.seed ^ kPointGatherStream, point_index, l.source + 1)
+                : SampleStream(options_.seed ^ kFinalGatherStream, leaf, l.source + 1);
+      const double p =
+          visible_rays(L, S, kFinalGatherRays, rng, point ? &point->position : nullptr).fraction();
+      rays += kFinalGatherRays;
+      const double f = unoccluded * p;
+      g.add(S.radiosity * f, f, unoccluded * unoccluded * p * (1 - p) / kFinalGatherRays);
+    }
+  };
+  gather_partial(leaf, true);
+  std::uint32_t top = leaf;
+  for (std::int32_t e = L.parent; e >= 0; e = elements_[e].parent) {
+    top = static_cast<std::uint32_t>(e);
+    gather_partial(top, false);
+    const Element& A = elements_[top];
+    const std::array<double, 3> w = inner_weights(A.triangle, A.normal, at);
+    g += interpolated(corners.all[top], w);
+    open.unoccluded += interpolated(corners.direct[top], w);
+  }
+  if (!top_down.empty()) g += top_down[top];
+  std::uint64_t stream = 0;
+  for (const DirectPool* pool : {&open, &doubtful}) {
+    ++stream;
+    if (pool->terms.empty()) continue;
+    SampleStream rng = point ? SampleStream(options_.seed ^ kDirectStream, point_index, stream)
+                             : SampleStream(options_.seed ^ kDirectStream, leaf, stream - 1);
+    g += gather_direct(L, point, *pool, pool == &open, rng, rays);
+  }
+  return g;
+}
+
+std::uint64_t Hierarchy::final_gather(const std::vector<GatherPoint>& points,
+                                      std::vector<Rgb>* point_radiosity) {
+  const std::vector<Incoming> top_down = cluster_light_of_top_elements();
+  near_.assign(links_.size(), 0);
+  parallel::for_each_index(links_.size(), 1024, [&](std::size_t i) {
+    near_[i] = static_cast<std::uint8_t>((direct_open(links_[i]) ? kGatherDirect : 0) |
+                                         (direct_hidden(links_[i]) ? kGatherHidden : 0) |
+                                         (near_link(links_[i]) ? kGatherNear : 0));
+  });
+  per_leaf_start_.assign(elements_.size() + 1, 0);
+  per_leaf_links_.clear();
+  for (std::size_t e = 0; e < elements_.size(); ++e) {
+    for (std::size_t i = receiver_start_[e]; i < receiver_start_[e + 1]; ++i)
+      if (partly_visible(links_[i]) || near_[i] != 0) per_leaf_links_.push_back(i);
+    per_leaf_start_[e + 1] = per_leaf_links_.size();
+  }
+  Corners corner;
+  const std::uint64_t evaluated = corner_interpolants(corner);
+  const std::vector<std::uint32_t> leaf = leaves();
+  std::vector<Rgb> radiosity(leaf.size());
+  std::vector<std::uint64_t> leaf_rays(leaf.size(), 0);
+  std::vector<double> deviation(leaf.size(), -1.0);  // -1: not normalised
+  parallel::for_each_index(leaf.size(), 64, [&](std::size_t k) {
+    const Element& L = elements_[leaf[k]];
+    const Incoming in = gather_leaf(leaf[k], corner, top_down, leaf_rays[k]);
+    if (L.enclosed && normalisable(in)) deviation[k] = std::fabs(in.factor - 1);
+    radiosity[k] = reflected(L, in);
+  });
+  // The points gather from the same (swept) sources as the leaves.
+  if (point_radiosity) {
+    point_radiosity->assign(points.size(), Rgb{});
+    std::vector<std::uint64_t> point_rays(points.size(), 0);
+    parallel::for_each_index(points.size(), 64, [&](std::size_t k) {
+      const GatherPoint& p = points[k];
+      const Incoming in =
+          gather_leaf(p.leaf, corner, top_down, point_rays[k], &p, static_cast<std::uint32_t>(k));
+      (*point_radiosity)[k] = reflected(elements_[p.leaf], in);
+    });
+    rays_cast_ += std::accumulate(point_rays.begin(), point_rays.end(), std::uint64_t{0});
+  }
+  normalised_leaves_ = 0;
+  normalised_deviation_ = 0;
+  for (std::size_t k = 0; k < leaf.size(); ++k) {
+    elements_[leaf[k]].radiosity = radiosity[k];
+    rays_cast_ += leaf_rays[k];
+    if (deviation[k] < 0) continue;
+    ++normalised_leaves_;
+    normalised_deviation_ = std::max(normalised_deviation_, deviation[k]);
+  }
+  std::vector<std::uint8_t>().swap(near_);
+  std::vector<std::size_t>().swap(per_leaf_links_);
+  std::vector<std::size_t>().swap(per_leaf_start_);
+  return evaluated;
+}
+
+}  // namespace rad::hierarchy_detail
