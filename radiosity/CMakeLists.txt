@@ -1,8 +1,9 @@
 add_library(radiosity STATIC
   patch_set.cpp ray_caster.cpp form_factor.cpp solver.cpp shading.cpp render.cpp scene_solver.cpp
-  reference.cpp bench.cpp image_io.cpp hierarchical.cpp hierarchy_refine.cpp
-  hierarchy_transport.cpp hierarchy_gather.cpp hierarchy_final_gather.cpp leaf_mesh.cpp adaptive.cpp coverage.cpp
-  stage_memory.cpp scaling.cpp)
+  reference.cpp bench.cpp image_io.cpp hierarchical.cpp leaf_mesh.cpp adaptive.cpp coverage.cpp
+  stage_memory.cpp scaling.cpp
+  # The hierarchy's internals (hierarchy/hierarchy.h): refinement, links, sweeps, final gather.
+  hierarchy/refine.cpp hierarchy/transport.cpp hierarchy/gather.cpp hierarchy/final_gather.cpp)
 add_library(rad::radiosity ALIAS radiosity)
 target_include_directories(radiosity PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(radiosity PUBLIC rad::mesh rad::parallel ${CMAKE_DL_LIBS}

@@ -5,7 +5,7 @@
 // independently of any form factor. A receiver whose rays all meet a front,
 // on a surface none of whose rays escape, is enclosed: its factors are
 // normalised to 1 (full rows, form_factor.cpp; the hierarchy's leaves,
-// hierarchy_gather.cpp), so that an error e in a row sum does not become
+// hierarchy/gather.cpp), so that an error e in a row sum does not become
 // e / (1 - rho) in B (a white room, rho = 0.9, amplifies it tenfold; the
 // furnace at 0.999, a thousandfold). Elsewhere the rays' noise (about
 // sqrt(c (1 - c) / n)) is larger than the factors' own error, and nothing

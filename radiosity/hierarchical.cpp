@@ -7,7 +7,7 @@
 
 #include "mesh/mesher.h"
 #include "radiosity/adaptive.h"
-#include "radiosity/hierarchy.h"
+#include "radiosity/hierarchy/hierarchy.h"
 #include "radiosity/leaf_mesh.h"
 #include "radiosity/patch_set.h"
 #include "radiosity/ray_caster.h"

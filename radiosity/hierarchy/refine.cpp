@@ -1,6 +1,6 @@
 // Hierarchy: construction, the initial links, and the refinement oracle
 // (Hanrahan, Salzman & Aupperle 1991, BF refinement) that splits them.
-#include "radiosity/hierarchy.h"
+#include "radiosity/hierarchy/hierarchy.h"
 
 #include <algorithm>
 #include <cmath>

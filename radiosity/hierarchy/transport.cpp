@@ -1,6 +1,6 @@
 // Hierarchy: the clusters above the top elements (Smits 1994, Sillion
 // 1995), and each link's form factor, visibility and transfer.
-#include "radiosity/hierarchy.h"
+#include "radiosity/hierarchy/hierarchy.h"
 
 #include <algorithm>
 #include <cmath>

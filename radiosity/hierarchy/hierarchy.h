@@ -1,9 +1,9 @@
 // The hierarchical solver's internals, shared by radiosity/hierarchical.cpp
-// (the solve, its variation passes, the output) and the files that implement
-// the Hierarchy: hierarchy_refine.cpp (the oracle and the links' refinement),
-// hierarchy_transport.cpp (clusters, link factors and visibility) and
-// hierarchy_gather.cpp (sweeps, push-pull) and hierarchy_final_gather.cpp
-// (the final gather). Not included anywhere else.
+// (the solve, its variation passes, the output) and the files here that
+// implement the Hierarchy: refine.cpp (the oracle and the links'
+// refinement), transport.cpp (clusters, link factors and visibility),
+// gather.cpp (sweeps, push-pull) and final_gather.cpp (the final gather).
+// Not included anywhere else.
 #pragma once
 
 #include <array>

@@ -2,7 +2,7 @@
 // (and each output vertex) gathers again over its own and its ancestors'
 // links, ancestors' far links through linear interpolants, the emitters'
 // light with the leaf's own rays.
-#include "radiosity/hierarchy.h"
+#include "radiosity/hierarchy/hierarchy.h"
 
 #include <algorithm>
 #include <cmath>

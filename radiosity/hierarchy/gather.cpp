@@ -1,6 +1,6 @@
 // Hierarchy: gathering over the links, push-pull between levels and the
-// ambient step (the final gather: hierarchy_final_gather.cpp).
-#include "radiosity/hierarchy.h"
+// ambient step (the final gather: hierarchy/final_gather.cpp).
+#include "radiosity/hierarchy/hierarchy.h"
 
 #include <algorithm>
 #include <cmath>
