@@ -418,11 +418,14 @@ class Hierarchy {
   // `split` where that lies inside the range.
   std::uint32_t build_cluster(std::uint32_t begin, std::uint32_t end, std::uint32_t split = 0);
 
-  // What a link end opens into: an element's four children (subdividing it
-  // on first use), a cluster's two sub-clusters or its elements.
-  std::vector<std::uint32_t> children_of(std::uint32_t node);
-  // The same for an element already subdivided (or a cluster).
-  std::vector<std::uint32_t> children_of_split(std::uint32_t node) const;
+  // What a link end opens into: an element's four children (the element
+  // already subdivided), a cluster's two sub-clusters or its elements.
+  std::vector<std::uint32_t> children_of(std::uint32_t node) const;
+  // The end a link's split (choose_split's 1: the receiver, 2: the source)
+  // opens.
+  static std::uint32_t split_end(const Link& l, int split) {
+    return split == 1 ? l.receiver : l.source;
+  }
   // The pairs a link's split (choose_split's 1, 2 or 3) makes, its ends'
   // children already made.
   void pairs_of_split(const Link& l, int split,

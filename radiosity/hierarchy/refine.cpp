@@ -89,9 +89,10 @@ std::size_t Hierarchy::refine() {
     // the thread count); then each chunk of links its pairs, in parallel,
     // joined in chunk order: the same pairs in the same order as one pass.
     for (std::size_t k = 0; k < deciding.size(); ++k)
-      if ((split[k] == 1 || split[k] == 2) &&
-          !is_cluster(split[k] == 1 ? deciding[k].receiver : deciding[k].source))
-        subdivide(split[k] == 1 ? deciding[k].receiver : deciding[k].source);
+      if (split[k] == 1 || split[k] == 2) {
+        const std::uint32_t end = split_end(deciding[k], split[k]);
+        if (!is_cluster(end)) subdivide(end);
+      }
     const std::size_t chunks = (deciding.size() + kPairChunk - 1) / kPairChunk;
     std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> chunk_pairs(chunks);
     parallel::for_each_index(chunks, 1, [&](std::size_t c) {
@@ -131,14 +132,13 @@ std::size_t Hierarchy::refine() {
 void Hierarchy::pairs_of_split(const Link& l, int split,
                                std::vector<std::pair<std::uint32_t, std::uint32_t>>& out) const {
   if (split == 3) {  // a cluster's self-link: every ordered pair of its children
-    const std::vector<std::uint32_t> children = children_of_split(l.receiver);
+    const std::vector<std::uint32_t> children = children_of(l.receiver);
     for (std::uint32_t a : children)
       for (std::uint32_t b : children)
         if (a != b ? pair_may_exchange(a, b) : is_cluster(a)) out.push_back({a, b});
     return;
   }
-  const std::uint32_t parent = split == 1 ? l.receiver : l.source;
-  for (std::uint32_t child : children_of_split(parent)) {
+  for (std::uint32_t child : children_of(split_end(l, split))) {
     const std::uint32_t r = split == 1 ? child : l.receiver, s = split == 1 ? l.source : child;
     if (pair_may_exchange(r, s)) out.push_back({r, s});
   }
@@ -262,12 +262,7 @@ bool Hierarchy::facing(std::uint32_t a, std::uint32_t b) const {
          partly_in_front(q.normal, q.triangle[0], p.triangle, tol);
 }
 
-std::vector<std::uint32_t> Hierarchy::children_of(std::uint32_t node) {
-  if (!is_cluster(node)) subdivide(node);
-  return children_of_split(node);
-}
-
-std::vector<std::uint32_t> Hierarchy::children_of_split(std::uint32_t node) const {
+std::vector<std::uint32_t> Hierarchy::children_of(std::uint32_t node) const {
   std::vector<std::uint32_t> out;
   if (!is_cluster(node)) {
     for (int c = 0; c < 4; ++c)
