@@ -77,13 +77,17 @@ class LocalSizeCriteria : public virtual CGAL::Delaunay_mesh_criteria_2<Cdt> {
   using SizeAt = std::function<double(double, double)>;
   using Quality = CGAL::Delaunay_mesh_size_criteria_2<Cdt>::Quality;
 
-  LocalSizeCriteria(double shape_bound, SizeAt size_at)
-      : Base(shape_bound), size_at_(std::move(size_at)) {}
+  LocalSizeCriteria(double shape_bound, double shape_min_edge, SizeAt size_at)
+      : Base(shape_bound),
+        shape_min_squared_(shape_min_edge * shape_min_edge),
+        size_at_(std::move(size_at)) {}
 
   class Is_bad : public Base::Is_bad {
    public:
-    Is_bad(double shape_bound, const SizeAt* size_at)
-        : Base::Is_bad(shape_bound, Kernel()), size_at_(size_at) {}
+    Is_bad(double shape_bound, double shape_min_squared, const SizeAt* size_at)
+        : Base::Is_bad(shape_bound, Kernel()),
+          shape_min_squared_(shape_min_squared),
+          size_at_(size_at) {}
     CGAL::Mesh_2::Face_badness operator()(const Quality q) const {
       if (q.size() > 1) return CGAL::Mesh_2::IMPERATIVELY_BAD;
       return q.sine() < this->B ? CGAL::Mesh_2::BAD : CGAL::Mesh_2::NOT_BAD;
@@ -103,16 +107,19 @@ class LocalSizeCriteria : public virtual CGAL::Delaunay_mesh_criteria_2<Cdt> {
         return CGAL::Mesh_2::IMPERATIVELY_BAD;
       }
       const double area = 2 * CGAL::to_double(CGAL::area(a, b, c));
-      q.first = area * area / (e[2] * e[1]);
+      // A triangle under the shape's smallest edge counts as well shaped.
+      q.first = e[2] < shape_min_squared_ ? 1.0 : area * area / (e[2] * e[1]);
       return q.sine() < this->B ? CGAL::Mesh_2::BAD : CGAL::Mesh_2::NOT_BAD;
     }
 
    private:
+    double shape_min_squared_;
     const SizeAt* size_at_;
   };
-  Is_bad is_bad_object() const { return Is_bad(this->bound(), &size_at_); }
+  Is_bad is_bad_object() const { return Is_bad(this->bound(), shape_min_squared_, &size_at_); }
 
  private:
+  double shape_min_squared_;
   SizeAt size_at_;
 };
 
@@ -542,27 +549,39 @@ MeshedSurface mesh_surface(const Scene& scene, const std::vector<std::uint32_t>&
                      [&](const Point2& q) { return inside_surface(q.x(), q.y()); }))
       seeds.push_back(c);
   }
-  LocalSizeCriteria criteria(options.shape_bound, [&](double x, double y) {
-    double size = max_edge;
-    if (options.size_field) {
-      const double local = options.size_field(frame.lift(x, y, 0), surface_id);
-      if (local > 0) size = std::min(size, local);
-    }
-    // Rounded to float: a scaled copy of the scene computes this ratio with
-    // a different last bit, and CGAL's size test must not see that.
-    return static_cast<double>(static_cast<float>(size / frame.unit));
-  });
+  LocalSizeCriteria criteria(
+      options.shape_bound,
+      static_cast<double>(static_cast<float>(options.shape_min_edge / frame.unit)),
+      [&](double x, double y) {
+        double size = max_edge;
+        if (options.size_field) {
+          const double local = options.size_field(frame.lift(x, y, 0), surface_id);
+          if (local > 0) size = std::min(size, local);
+        }
+        // Rounded to float: a scaled copy of the scene computes this ratio with
+        // a different last bit, and CGAL's size test must not see that.
+        return static_cast<double>(static_cast<float>(size / frame.unit));
+      });
   // Step by step with a budget: Ruppert refinement need not terminate for
   // input angles under 60 degrees or near-coincident constraints, and a
   // runaway surface must not eat the machine's memory.
   double outline_area = 0;
-  for (std::uint32_t p : polys) outline_area += polygon_area(scene.polygons[p].vertices);
+  std::size_t outline_points = 2 * taken.size();
+  for (std::uint32_t p : polys) {
+    outline_area += polygon_area(scene.polygons[p].vertices);
+    outline_points += scene.polygons[p].vertices.size();
+  }
   const double finest =
       options.size_field
           ? std::min(max_edge, options.min_size > 0 ? options.min_size : max_edge / 64)
           : max_edge;
+  // A budget that grows with the outline's points, not a fixed one per
+  // surface: small surfaces with nearly touching edges spent all of a
+  // fixed 20,000 points (graz.mgf: 11 keyboard surfaces, the largest with
+  // 29,310 patches; most of the scene's 348,000 top elements).
   const std::size_t budget =
-      20000 + static_cast<std::size_t>(std::min(5e7, 8 * outline_area / (finest * finest)));
+      std::min<std::size_t>(20000, 256 + 32 * outline_points) +
+      static_cast<std::size_t>(std::min(5e7, 8 * outline_area / (finest * finest)));
   CGAL::Delaunay_mesher_2<Cdt, LocalSizeCriteria> mesher(cdt, criteria);
   mesher.set_seeds(seeds.begin(), seeds.end(), false);
   mesher.init();

@@ -21,6 +21,9 @@ struct MeshOptions {
   // CGAL's shape bound B = 1 / (4 sin^2 theta_min); 0.125 gives a minimum
   // angle of about 20.7 degrees (Shewchuk's bound for guaranteed termination).
   double shape_bound = 0.125;
+  // Triangles whose longest edge is under this are left as they are,
+  // whatever their angles (<= 0: every triangle meets the shape bound).
+  double shape_min_edge = 0;
   // Optional finer local size (adaptive refinement); max_edge still applies.
   SizeField size_field;
   // Smallest size the size field asks for (bounds the refinement budget).

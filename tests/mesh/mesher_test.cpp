@@ -261,6 +261,41 @@ TEST(Mesher, RespectsMaxEdgeAndAngleBound) {
   EXPECT_EQ(stats.surfaces, 16u);  // 5 walls, 5 + 5 block faces, the light
 }
 
+// Under shape_min_edge the angle bound is not enforced: a thin strip (the
+// top of a shelf) stays a few triangles, while a large square beside it
+// still meets the bound wherever its triangles are longer than that.
+TEST(Mesher, AngleBoundOnlyAboveTheShapesSmallestEdge) {
+  Scene s;
+  s.source = "strip";
+  const auto m0 = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
+  test::add_polygon(s, {{0, 0, 0}, {2, 0, 0}, {2, 0.01, 0}, {0, 0.01, 0}}, m0);  // 200:1
+  test::add_polygon(s, {{0, 1, 1}, {1, 1, 1}, {1, 2, 1}, {0, 2, 1}}, m0);
+  validate_scene(s);
+  auto strip_patches = [](const PatchMesh& m) {
+    std::size_t n = 0;
+    for (std::uint32_t p = 0; p < m.patch_count(); ++p) n += m.triangle({p})[0].z < 0.5 ? 1 : 0;
+    return n;
+  };
+  const PatchMesh bounded = mesh_scene(s, {.max_edge = 4, .contact_edges = false});
+  const double shape_min = 0.25;
+  const PatchMesh relaxed =
+      mesh_scene(s, {.max_edge = 4, .shape_min_edge = shape_min, .contact_edges = false});
+  std::printf("[ measured ] strip: %zu patches with the angle bound everywhere, %zu above %.2f\n",
+              strip_patches(bounded), strip_patches(relaxed), shape_min);
+  // With the bound everywhere, triangles of at least 20.7 degrees tile a
+  // 2 x 0.01 strip with about a hundred of them; above a quarter, the
+  // strip's own longest edge (2) is refined to under a quarter: 16-ish.
+  EXPECT_GT(strip_patches(bounded), 100u);
+  EXPECT_LT(strip_patches(relaxed), 40u);
+  for (std::uint32_t p = 0; p < relaxed.patch_count(); ++p) {
+    const auto t = relaxed.triangle({p});
+    double longest = 0;
+    for (int k = 0; k < 3; ++k) longest = std::max(longest, length(t[k] - t[(k + 1) % 3]));
+    if (longest >= shape_min * (1 + 1e-6)) EXPECT_GE(min_angle(t), 20.6) << p;
+  }
+  EXPECT_NEAR(total_area(relaxed), 2 * 0.01 + 1, 1e-9);
+}
+
 TEST(Mesher, NormalsFaceTheFrontSide) {
   const PatchMesh m = mesh_scene(cornell_box(), {.max_edge = 100});
   for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
