@@ -92,6 +92,10 @@ int run_command_line(int argc, const char* const* argv) {
     cmd->add_option("--min-area", a.min_area,
                     "Hierarchical: smallest element, as a fraction of the scene's surface area")
         ->capture_default_str();
+    cmd->add_option("--max-links", a.max_links,
+                    "Hierarchical: link budget; where a finer epsilon would pass it, the "
+                    "refinement stays at the epsilon reached, with a warning (0: none)")
+        ->capture_default_str();
     cmd->add_flag("--cluster-receivers", a.cluster_receivers,
                   "Hierarchical: planar clusters receive from far sources (fewer links on fine "
                   "meshes; may miss a shadow on part of a cluster)");

@@ -409,6 +409,7 @@ int run_solve(const SolveArgs& args) {
          .hierarchical = {.epsilon = args.epsilon,
                           .min_area = args.min_area,
                           .top_edge = args.max_edge,
+                          .max_links = args.max_links,
                           .cluster_receivers = args.cluster_receivers,
                           .final_gather = args.final_gather},
          .adaptive = {.enabled = args.adaptive,
@@ -426,6 +427,12 @@ int run_solve(const SolveArgs& args) {
   for (const auto& [stage, seconds] : solution.stage_seconds) report["stages"][stage] = seconds;
   for (const std::string& w : solution.mesh_stats.warnings)
     fmt::print(stderr, "radiosity: warning: {}: {}\n", args.scene, w);
+  if (solver == SolverKind::Hierarchical && solution.hierarchical.link_budget)
+    fmt::print(stderr,
+               "radiosity: warning: {}: refined to --epsilon {:.2g}, not {:.2g}: finer would pass "
+               "--max-links {} ({} links now)\n",
+               args.scene, solution.hierarchical.epsilon, args.epsilon, args.max_links,
+               solution.hierarchical.links);
   mesh::PatchMesh& patches = solution.mesh;
   const double exposure = args.out.exposure > 0 ? args.out.exposure : auto_exposure(patches);
   std::optional<mesh::CameraSpec> camera;
@@ -465,6 +472,8 @@ int run_solve(const SolveArgs& args) {
                               {"leaves", h.leaves},
                               {"links", h.links},
                               {"passes", h.passes},
+                              {"epsilon", h.epsilon},
+                              {"link_budget_reached", h.link_budget},
                               {"final_gather_links", h.gathered_links},
                               {"final_gather_seconds", h.gather_seconds},
                               {"link_bytes", h.link_bytes},

@@ -44,6 +44,7 @@ struct SolveArgs {
   std::string form_factors = "raytrace";
   double epsilon = HierarchicalOptions{}.epsilon;
   double min_area = HierarchicalOptions{}.min_area;
+  std::size_t max_links = HierarchicalOptions{}.max_links;
   bool cluster_receivers = false;
   bool final_gather = true;
   int hemicube_resolution = 64;

@@ -31,6 +31,12 @@ double default_top_edge(const mesh::Scene& scene) {
 mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalOptions& options,
                                    mesh::MeshOptions base) {
   base.max_edge = options.top_edge > 0 ? options.top_edge : default_top_edge(scene);
+  // The angle bound only down to a sixteenth of the top edge: small
+  // polygons stay as their outlines' triangulation (the hierarchy splits
+  // what the light needs), or thin strips and furniture parts fill with
+  // tiny well-shaped triangles (office3.mgf: 290,442 top elements from
+  // 24,536 surfaces; 100,582 with this bound, docs/performance.md).
+  if (base.shape_min_edge <= 0) base.shape_min_edge = base.max_edge / 16;
   if (base.contact_spacing <= 0)
     base.contact_spacing = mesh::refined_contact_spacing(scene, base.max_edge);
   return base;
@@ -107,6 +113,43 @@ VertexPoints vertex_points(const mesh::PatchMesh& m,
   return out;
 }
 
+// The refinement's epsilon pass by pass (HierarchicalOptions::coarse_passes):
+// the first pass refines with the emitters' radiosity alone (the
+// reflectors' is not solved yet), so the second refines at the same
+// epsilon with solved radiosities: what the links grow by from the
+// first pass to the second is not epsilon's (office2.mgf 14.5, and
+// salon/classroom.mgf went from under 5 M to 33 M links where 3 were
+// predicted). Then a step to the next finer epsilon is taken while the
+// links it is predicted to make stay within the budget: they grow by the
+// last step's ratio again, by kFirstGrowth at the first step (per step of
+// 4 with solved radiosities: Cornell box 3.5, cube.mgf 2.4, corridor.mgf
+// 2.2, office2.mgf 2.5).
+struct EpsilonSchedule {
+  static constexpr double kEpsilonStep = 4, kFirstGrowth = 3;
+  double target, epsilon;
+  std::size_t max_links, last_links = 0;
+  int steps = 0;
+  double growth = kFirstGrowth;
+  bool held = false;
+  explicit EpsilonSchedule(const HierarchicalOptions& o)
+      : target(o.epsilon),
+        epsilon(o.epsilon * std::pow(kEpsilonStep, std::max(0, o.coarse_passes))),
+        max_links(o.max_links) {}
+  bool final() const { return held || epsilon <= target; }
+  // Before each refinement after the first, with the links there are.
+  void step(std::size_t links) {
+    if (++steps > 2 && last_links > 0)
+      growth = std::max(1.0, static_cast<double>(links) / static_cast<double>(last_links));
+    last_links = links;
+    if (final() || steps == 1) return;
+    if (max_links > 0 && static_cast<double>(links) * growth > static_cast<double>(max_links)) {
+      held = true;
+      return;
+    }
+    epsilon = std::max(target, epsilon / kEpsilonStep);
+  }
+};
+
 // The vertices' radiosity from their points'.
 void set_vertex_radiosity(mesh::PatchMesh& m, const VertexPoints& points,
                           const std::vector<Rgb>& radiosity) {
@@ -140,12 +183,15 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   long long iterations = 0;
   double residual = 0;
   int passes = 0;
+  EpsilonSchedule schedule(options);
   double refine_seconds = 0, sweep_seconds = 0;
   // Refine-solve passes (each refinement decides with the radiosities of
   // the last solve) until the oracle splits no more links.
   auto refine_and_solve = [&](double progress_from, double progress_to) {
     for (int pass = 0; pass < options.refine_passes; ++pass) {
       ++passes;
+      if (pass > 0 || progress_from > 0) schedule.step(h.link_count());
+      h.set_epsilon(schedule.epsilon);
       Stopwatch clock;
       StageMemory::process().enter("form_factors");  // links and their visibility
       const std::size_t refined = h.refine();
@@ -162,7 +208,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
       if (progress)
         progress("hierarchical", progress_from + (progress_to - progress_from) * (pass + 1) /
                                                      options.refine_passes);
-      if (refined == 0 && pass > 0) break;
+      if (refined == 0 && pass > 0 && schedule.final()) break;
     }
   };
   auto as_leaves = [&](const std::vector<std::uint32_t>& ids) {
@@ -273,6 +319,8 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->links = h.link_count();
     stats->rays = h.rays();
     stats->passes = passes;
+    stats->epsilon = schedule.epsilon;
+    stats->link_budget = schedule.held;
     stats->iterations = iterations;
     stats->residual = residual;
     stats->link_bytes = sizeof(Link);

@@ -33,6 +33,15 @@ struct HierarchicalOptions {
   double top_edge = 0;
   int visibility_rays = 4;  // per link, between jittered points
   int refine_passes = 6;    // refine-solve passes at most
+  // Coarse to fine: the first `coarse_passes` refine at epsilon times
+  // 4^k (k = coarse_passes, ..., 1), each later one at epsilon.
+  // Before each step the links it would make are predicted from the last
+  // step's growth; past `max_links` the refinement stays at the epsilon
+  // reached (HierarchicalStats::epsilon), so a large scene is solved at
+  // what the budget allows instead of exhausting time and memory
+  // (office3.mgf at epsilon: 29.8 M links, 60 s; soda.mgf: 26 M, 83 s).
+  int coarse_passes = 2;
+  std::size_t max_links = 24'000'000;  // 0: no budget
   // Clusters above the top elements (Smits 1994, Sillion 1995): the first
   // links join groups of polygons, not every pair of them.
   bool clusters = true;
@@ -92,6 +101,8 @@ struct HierarchicalStats {
   std::size_t top_elements = 0, clusters = 0, elements = 0, leaves = 0, links = 0;
   std::uint64_t rays = 0;
   int passes = 0;
+  double epsilon = 0;        // the finest the refinement reached
+  bool link_budget = false;  // it stopped short of HierarchicalOptions::epsilon
   long long iterations = 0;  // gather + push-pull sweeps, all passes
   double residual = 0;       // relative change of the last sweep
   std::size_t link_bytes = 0, element_bytes = 0, cluster_bytes = 0;  // each

@@ -1,5 +1,7 @@
 // Hierarchy: gathering over the links, push-pull between levels and the
 // ambient step (the final gather: hierarchy/final_gather.cpp).
+#include <cstdio>
+#include <cstdlib>
 #include "radiosity/hierarchy/hierarchy.h"
 
 #include <algorithm>
@@ -33,7 +35,13 @@ Rgb normalised_light(const Incoming& in) {
 }
 
 Rgb Hierarchy::leaf_light(const Element& leaf, const Incoming& in) {
-  return leaf.enclosed && normalisable(in) ? normalised_light(in) : in.light;
+  if (leaf.enclosed && normalisable(in)) return normalised_light(in);
+  Rgb light = in.light;
+  for (int c = 0; c < 3; ++c) {
+    const double f = gathered_factor(leaf.rho[c], in.factor);
+    if (f < in.factor) light[c] *= f / in.factor;
+  }
+  return light;
 }
 
 double Hierarchy::sweep() {
@@ -92,11 +100,11 @@ void Hierarchy::ambient_step() {
   parallel::for_each_index(leaf.size(), 1024, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
     normalised[k] = L.enclosed && normalisable({.factor = L.total_factor, .noise = L.factor_noise});
-    const double total = normalised[k] ? 1.0 : L.total_factor;
     areas[k] = L.area;
     for (int c = 0; c < 3; ++c) {
       residual[k][c] = L.radiosity[c] - previous_[leaf[k]][c];
-      gathered_one[k][c] = L.rho[c] * total;
+      gathered_one[k][c] =
+          L.rho[c] * (normalised[k] ? 1.0 : gathered_factor(L.rho[c], L.total_factor));
       constant_residual[k][c] = 1 - gathered_one[k][c];
     }
   });
@@ -108,6 +116,8 @@ void Hierarchy::ambient_step() {
   }
   // The radiosity before the sweep moves by c, the swept one by c K 1.
   const Rgb c = ambient_correction(areas, residual, constant_residual);
+
+
   parallel::for_each_index(leaf.size(), 1024, [&](std::size_t k) {
     for (int ch = 0; ch < 3; ++ch) elements_[leaf[k]].radiosity[ch] += c[ch] * gathered_one[k][ch];
   });

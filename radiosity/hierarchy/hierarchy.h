@@ -6,6 +6,7 @@
 // Not included anywhere else.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -72,6 +73,20 @@ Rgb normalised_light(const Incoming& in);
 constexpr double kMaxNormalisation = 0.5;
 inline bool normalisable(const Incoming& in) {
   return in.factor > 0 && std::fabs(in.factor - 1) <= kMaxNormalisation + 3 * std::sqrt(in.noise);
+}
+
+// The total factor a leaf gathers with where it is not normalised: its
+// links' sum F, but at most max(1, kMaxGain / rho). No receiver sees more
+// than its hemisphere; a sum over 1 is the error of coarse estimates (an
+// ancestor's mean view pushed down to a leaf at the foot of a wall: 1.14
+// on the Cornell box, balanced by its neighbours under 1, so left as it
+// is), but where rho F reaches 1 a leaf gathers more than it reflects
+// and the sweeps diverge (soda.mgf: 477 leaves with rho F > 1, one with
+// F = 2.8 on a cylinder; the residual grew 0.6% per sweep). With the cap
+// every leaf's gain is at most max(rho, kMaxGain) < 1.
+constexpr double kMaxGain = 0.95;
+inline double gathered_factor(double rho, double factor) {
+  return rho > 0 ? std::min(factor, std::max(1.0, kMaxGain / rho)) : factor;
 }
 
 struct Element {
@@ -266,6 +281,8 @@ class Hierarchy {
   std::size_t top_count() const { return top_count_; }
   const HugeVector<Element>& elements() const { return elements_; }
   std::size_t link_count() const { return links_.size(); }
+  // The oracle's epsilon from the next refinement on (coarse to fine).
+  void set_epsilon(double epsilon) { options_.epsilon = epsilon; }
   std::uint64_t rays() const { return rays_cast_ + recheck_rays_.load(); }
 
   std::size_t cluster_count() const { return clusters_.size(); }

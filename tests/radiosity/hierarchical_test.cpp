@@ -369,6 +369,33 @@ TEST(Hierarchical, LinksBeyondTheMemoryBudgetAreAClearError) {
   EXPECT_GT(stats.links, 0u);
 }
 
+// Coarse to fine under a link budget: where the next step of epsilon is
+// predicted to pass max_links, the refinement stays at the epsilon it
+// reached, and the solve is still a solve (against full rows, as above).
+// Without a budget in reach it goes down to epsilon.
+TEST(Hierarchical, TheLinkBudgetHoldsTheRefinementAtACoarserEpsilon) {
+  HierarchicalStats free_stats, held_stats;
+  solve_hierarchical(mesh::cornell_box(), {}, &free_stats);
+  EXPECT_FALSE(free_stats.link_budget);
+  EXPECT_EQ(free_stats.epsilon, HierarchicalOptions{}.epsilon);
+  const std::size_t budget = 1'000'000;
+  const auto held = test::surface_means(
+      solve_hierarchical(mesh::cornell_box(), {.max_links = budget}, &held_stats));
+  std::printf(
+      "[ measured ] no budget: %zu links at eps %.1e; budget %zu: %zu links at eps %.1e, residual "
+      "%.1e\n",
+      free_stats.links, free_stats.epsilon, budget, held_stats.links, held_stats.epsilon,
+      held_stats.residual);
+  EXPECT_GT(free_stats.links, budget);  // else this tests nothing
+  EXPECT_TRUE(held_stats.link_budget);
+  EXPECT_GT(held_stats.epsilon, free_stats.epsilon);
+  EXPECT_LE(held_stats.links, budget);
+  EXPECT_LT(held_stats.residual, HierarchicalOptions{}.tolerance);
+  const auto full =
+      test::surface_means(solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 40}}).mesh);
+  EXPECT_LT(largest_surface_difference(full, held), 0.05);
+}
+
 // A top element with an edge shorter than the export's vertex grid (1e-9
 // of the scene): office2.mgf has such slivers, and the search for finer
 // corners on that edge recursed until the stack ran out; and a flat one.
@@ -587,6 +614,38 @@ TEST(Hierarchical, DefaultSolvesOfTheClassicScenesConverge) {
                 s.solve.iterations, s.solve.residual, s.normalised);
     EXPECT_TRUE(s.solve.converged) << name;
     EXPECT_GT(s.normalised, 0u) << name;
+  }
+}
+
+// The other classic scenes at a coarse epsilon (their default solves take
+// 30-90 s each: bench, not CTest): they load, mesh to a bounded number of
+// top elements and converge. soda.mgf's sweeps diverged (the residual grew
+// 0.6% a sweep from the third pass on) where a small leaf's links summed to
+// F = 2.8, until each leaf's gain was capped (gathered_factor).
+TEST(Hierarchical, TheClassicScenesSolveAtACoarseEpsilon) {
+  const std::string root = std::string(RADIOSITY_SOURCE_DIR) + "/../shared/scenes/mgf/";
+  if (!std::filesystem::exists(root + "soda.mgf")) GTEST_SKIP() << "no ../shared/scenes/mgf here";
+  // soda.mgf where it diverged: every pass at 1e-3 (no coarse passes).
+  const std::vector<std::pair<const char*, HierarchicalOptions>> runs = {
+      {"soda.mgf", {.epsilon = 1e-3, .coarse_passes = 0}},
+      {"office1/graz.mgf", {.epsilon = 1e-2}},
+      {"hospital/hosp.mgf", {.epsilon = 1e-2}}};
+  for (const auto& [name, options] : runs) {
+    const mesh::Scene scene = mesh::load_scene(root + name);
+    HierarchicalStats stats;
+    const mesh::PatchMesh m = solve_hierarchical(scene, options, &stats);
+    const double polygons = static_cast<double>(scene.polygons.size());
+    std::printf(
+        "[ measured ] %s: %zu polygons, %zu top elements, %zu links, %d passes, %lld "
+        "sweeps, residual %.1e\n",
+        name, scene.polygons.size(), stats.top_elements, stats.links, stats.passes,
+        stats.iterations, stats.residual);
+    EXPECT_LT(stats.residual, HierarchicalOptions{}.tolerance) << name;
+    EXPECT_LT(stats.iterations, 60LL * stats.passes) << name;
+    // At most ~6 top elements a polygon (graz.mgf's keyboards once made 25).
+    EXPECT_LT(static_cast<double>(stats.top_elements), 6 * polygons) << name;
+    for (std::uint32_t p = 0; p < m.patch_count(); ++p)
+      ASSERT_TRUE(std::isfinite(m.radiosity({p}).max())) << name;
   }
 }
 
