@@ -28,10 +28,10 @@ bool Hierarchy::direct_hidden(const Link& l) const {
          elements_[l.source].emission.max() > 0;
 }
 
-Rgb Hierarchy::source_radiosity(const Element& S, Vec3 x, Vec3 normal) const {
-  // The mean of B over S weighted by the factor from x, from S's children
-  // (one level): F B_S is right only where B is even over S or F is.
-  if (S.first_child < 0 || !options_.source_children) return S.radiosity;
+Rgb Hierarchy::source_radiosity(const Element& S, Vec3 x, Vec3 normal, int levels) const {
+  // The mean of B over S weighted by the factor from x, from S's children:
+  // F B_S is right only where B is even over S or F is.
+  if (levels <= 0 || S.first_child < 0 || !options_.source_children) return S.radiosity;
   double lo = INFINITY, hi = 0;
   for (int c = 0; c < 4; ++c) {
     const double v = elements_[static_cast<std::size_t>(S.first_child + c)].radiosity.max();
@@ -50,7 +50,7 @@ Rgb Hierarchy::source_radiosity(const Element& S, Vec3 x, Vec3 normal) const {
                          ? std::max(0.0, dot(normal, d)) * std::max(0.0, -dot(child.normal, d)) *
                                child.area / (std::numbers::pi * r2 * r2)
                          : point_triangle_form_factor(x, normal, child.triangle);
-    light = light + child.radiosity * u;
+    light = light + source_radiosity(child, x, normal, levels - 1) * u;
     factor += u;
   }
   return factor > 0 ? light * (1 / factor) : S.radiosity;
@@ -228,7 +228,8 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
     const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
     if (v.fraction() <= 0) return;  // hidden: transfers nothing
     const double u = point_triangle_form_factor(at, L.normal, S.triangle), p = v.fraction();
-    g.add(S.radiosity * (u * p), u * p, u * u * p * (1 - p) / std::max(1, int{v.rays}));
+    g.add(source_radiosity(S, at, L.normal, 1) * (u * p), u * p,
+          u * u * p * (1 - p) / std::max(1, int{v.rays}));
   };
   // Partly visible links of the leaf and its ancestors, with the leaf's
   // own stratified rays (from the point, where gathering at one): a
@@ -311,7 +312,8 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
           visible_rays(L, S, kFinalGatherRays, rng, point ? &point->position : nullptr).fraction();
       rays += kFinalGatherRays;
       const double f = unoccluded * p;
-      g.add(S.radiosity * f, f, unoccluded * unoccluded * p * (1 - p) / kFinalGatherRays);
+      g.add(source_radiosity(S, at, L.normal, 1) * f, f,
+            unoccluded * unoccluded * p * (1 - p) / kFinalGatherRays);
     }
   };
   gather_partial(leaf, true);

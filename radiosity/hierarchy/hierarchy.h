@@ -182,7 +182,8 @@ constexpr std::uint64_t kCarriedStream = 0x165667b1ULL;
 // keep their own visibility (the noise of their few rays is a fraction of it).
 constexpr double kFinalGatherShare = 0.01;
 constexpr double kNearLink = 1.5;
-constexpr double kSourceSpread = 0.1;
+constexpr double kSourceSpread = 0.02;
+constexpr int kSourceLevels = 3;  // source_radiosity's depth below the source
 // Per link during the final gather (Hierarchy::near_): in its receiver's
 // interpolants, near (its factor per leaf), direct (direct_open), hidden
 // (direct_hidden), or near and one of those (bits).
@@ -393,14 +394,21 @@ class Hierarchy {
   std::uint64_t corner_interpolants(Corners& corners) const;
   // What a source element sends to point x (normal `normal`): where its
   // four children's radiosities differ by more than kSourceSpread of the
-  // brightest, their mean weighted by their factors at x, else its own.
+  // brightest, their mean weighted by their factors at x (each child's
+  // own value from its children in turn, kSourceLevels deep), else its
+  // own.
   // A link carries F_RS B_S, the source's mean radiosity times the mean
   // factor; where the bright part of S is the near part (the ceiling over
   // the lit floor under the lamp) that misses the covariance of F and B
   // over S: the Cornell box's ceiling came out 0.49% dark, 0.29% with the
   // ancestors' interpolants evaluated this way (the leaves' own links too:
-  // 0.26%, for twice the final gather's time; not kept).
-  Rgb source_radiosity(const Element& S, Vec3 x, Vec3 normal) const;
+  // 0.26%, for twice the final gather's time; not kept). Now three levels
+  // deep in the interpolants, from a spread of 2% (was 10%, one level),
+  // and one level in the partly visible links gathered at a leaf or
+  // vertex: the ceiling's smooth bias -0.48% -> -0.33%, its RMS 0.94% ->
+  // 0.78%; more levels there, or no spread at all, changed nothing more
+  // (docs/accuracy.md).
+  Rgb source_radiosity(const Element& S, Vec3 x, Vec3 normal, int levels = kSourceLevels) const;
   // An interpolant (values at the inner points) at weights w (inner_weights).
   static Incoming interpolated(const std::array<Incoming, 3>& q, const std::array<double, 3>& w);
   Incoming gather_leaf(std::uint32_t leaf, const Corners& corners,
