@@ -523,9 +523,12 @@ int run_solve(const SolveArgs& args) {
           solution.mesh_stats.contact_edges);
     if (solver == SolverKind::Hierarchical) {
       const HierarchicalStats& h = solution.hierarchical;
-      fmt::print("hierarchy: {} top elements, {} clusters, {} leaves, {} links ({:.1f} per leaf)\n",
-                 h.top_elements, h.clusters, h.leaves, h.links,
-                 h.leaves ? static_cast<double>(h.links) / static_cast<double>(h.leaves) : 0.0);
+      fmt::print(
+          "hierarchy: {} top elements, {} clusters, {} leaves, {} links ({:.1f} per leaf), "
+          "epsilon {:.2g}{}\n",
+          h.top_elements, h.clusters, h.leaves, h.links,
+          h.leaves ? static_cast<double>(h.links) / static_cast<double>(h.leaves) : 0.0, h.epsilon,
+          h.link_budget ? " (held by --max-links)" : "");
       fmt::print("links and elements: {:.1f} MB, {} rays (final gather included)\n",
                  solution.form_factor_bytes / 1e6, solution.rays);
     } else

@@ -166,6 +166,27 @@ TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {
   EXPECT_EQ(gathered["hierarchical"]["links"], plain["hierarchical"]["links"]);
 }
 
+// --max-links: past the budget the solve stays at a coarser epsilon and
+// says so, on stderr, in the summary and in the report.
+TEST(Cli, LinkBudgetIsReportedWhereItHoldsTheRefinement) {
+  test::TempDir dir;
+  const auto r = run_cli("solve cornell --epsilon 1e-4 --min-area 1e-4 --max-links 20000 -o " +
+                         dir.file("c.ply") + " --report " + dir.file("r.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("radiosity: warning: cornell: refined to --epsilon"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("(held by --max-links)"), std::string::npos) << r.output;
+  const nlohmann::json h = read_report(dir.file("r.json"))["hierarchical"];
+  EXPECT_TRUE(h["link_budget_reached"].get<bool>());
+  EXPECT_GT(h["epsilon"].get<double>(), 1e-4);
+  const auto free =
+      run_cli("solve cornell -q --epsilon 1e-4 --min-area 1e-4 --report " + dir.file("r.json"));
+  ASSERT_EQ(free.exit_code, 0) << free.output;
+  const nlohmann::json g = read_report(dir.file("r.json"))["hierarchical"];
+  EXPECT_FALSE(g["link_budget_reached"].get<bool>());
+  EXPECT_EQ(g["epsilon"].get<double>(), 1e-4);
+}
+
 // bench --scaling: measured rows per thread count and stage, and the
 // predicted ones for 1-64 workers from a 1-thread trace (a small scene, so
 // the test is quick): every stage and the total, never slower with more
