@@ -136,12 +136,14 @@ struct EpsilonSchedule {
         epsilon(o.epsilon * std::pow(kEpsilonStep, std::max(0, o.coarse_passes))),
         max_links(o.max_links) {}
   bool final() const { return held || epsilon <= target; }
-  // Before each refinement after the first, with the links there are.
+  // Before each refinement, with the links there are: the first two
+  // refine at the coarsest epsilon, and the growth is measured from the
+  // second on.
   void step(std::size_t links) {
-    if (++steps > 2 && last_links > 0)
+    if (++steps > 3 && last_links > 0)
       growth = std::max(1.0, static_cast<double>(links) / static_cast<double>(last_links));
     last_links = links;
-    if (final() || steps == 1) return;
+    if (final() || steps <= 2) return;
     if (max_links > 0 && static_cast<double>(links) * growth > static_cast<double>(max_links)) {
       held = true;
       return;
@@ -190,7 +192,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   auto refine_and_solve = [&](double progress_from, double progress_to) {
     for (int pass = 0; pass < options.refine_passes; ++pass) {
       ++passes;
-      if (pass > 0 || progress_from > 0) schedule.step(h.link_count());
+      schedule.step(h.link_count());
       h.set_epsilon(schedule.epsilon);
       Stopwatch clock;
       StageMemory::process().enter("form_factors");  // links and their visibility

@@ -1,7 +1,5 @@
 // Hierarchy: gathering over the links, push-pull between levels and the
 // ambient step (the final gather: hierarchy/final_gather.cpp).
-#include <cstdio>
-#include <cstdlib>
 #include "radiosity/hierarchy/hierarchy.h"
 
 #include <algorithm>
@@ -116,8 +114,6 @@ void Hierarchy::ambient_step() {
   }
   // The radiosity before the sweep moves by c, the swept one by c K 1.
   const Rgb c = ambient_correction(areas, residual, constant_residual);
-
-
   parallel::for_each_index(leaf.size(), 1024, [&](std::size_t k) {
     for (int ch = 0; ch < 3; ++ch) elements_[leaf[k]].radiosity[ch] += c[ch] * gathered_one[k][ch];
   });
