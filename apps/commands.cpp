@@ -359,6 +359,10 @@ int run_solve(const SolveArgs& args) {
   if (!(args.epsilon > 0 && args.epsilon < 1) || !(args.min_area > 0) || !(args.min_area < 1))
     throw InputError("--epsilon",
                      "--epsilon and --min-area must be positive (and --min-area below 1)");
+  // A negative count reads as a huge unsigned one: past 2^32 links (80 GB)
+  // no budget would hold anything.
+  if (args.max_links > (std::size_t{1} << 32))
+    throw InputError("--max-links", "must be between 0 (no budget) and 4294967296");
   if (args.adaptive) {
     if (!(args.variation > 0) || !std::isfinite(args.variation))
       throw InputError("--variation", "must be a finite positive fraction");

@@ -309,6 +309,7 @@ TEST(Cli, BadInputsGiveOneLineErrorsAndNoFiles) {
        "--max-patches"},
       {"leaf-growth", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--adaptive --leaf-growth 0.5",
        "--leaf-growth"},
+      {"link-budget", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "", "--max-links -1", "--max-links"},
   };
   for (const BadCase& c : cases) {
     test::TempDir dir;
