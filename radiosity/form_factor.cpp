@@ -13,6 +13,41 @@
 
 namespace rad {
 
+namespace {
+
+// atan(t) / t from t^2, for t^2 <= tan^2(15 deg): the series to t^18 (off
+// by under t^20 / 21 < 5e-14), by Estrin's scheme (the terms in pairs, a
+// short dependency chain).
+double atan_over_t(double t2) {
+  const double t4 = t2 * t2, t8 = t4 * t4;
+  const double p01 = 1 - t2 / 3, p23 = 1.0 / 5 - t2 / 7, p45 = 1.0 / 9 - t2 / 11,
+               p67 = 1.0 / 13 - t2 / 15, p89 = 1.0 / 17 - t2 / 19;
+  return (p01 + t4 * p23) + t8 * ((p45 + t4 * p67) + t8 * p89);
+}
+constexpr double kTan15 = 0.26794919243112270;
+
+}  // namespace
+
+double edge_angle(double y, double x) {
+  // atan2(y, x) = base + sign atan(n / d) with 0 <= n <= d after one of
+  // three reductions; then atan(a) = pi/6 + atan((a sqrt3 - 1) / (a +
+  // sqrt3)) above tan(15 deg) leaves |r| <= tan(15 deg), where the series
+  // to r^19 is off by under r^21 / 21 < 5e-14. One division.
+  if (!(y > 0)) return x < 0 ? std::numbers::pi : 0.0;
+  constexpr double kPi = std::numbers::pi;
+  constexpr double kSqrt3 = std::numbers::sqrt3;
+  const double ax = std::fabs(x);
+  const bool near_axis = ax >= y;  // |atan2| within 45 degrees of the x axis
+  const double n = std::min(ax, y), d = std::max(ax, y);
+  const bool reduced = n > kTan15 * d;
+  const double num = reduced ? n * kSqrt3 - d : n, den = reduced ? n + d * kSqrt3 : d;
+  const double r = num / den;
+  const double atan_nd = (reduced ? kPi / 6 : 0.0) + r * atan_over_t(r * r);  // in [0, pi/4]
+  const double near = x > 0 ? atan_nd : kPi - atan_nd;
+  const double far = x > 0 ? kPi / 2 - atan_nd : kPi / 2 + atan_nd;
+  return near_axis ? near : far;
+}
+
 double point_triangle_form_factor(Vec3 x, Vec3 n, const std::array<Vec3, 3>& triangle) {
   const Vec3 triangle_normal = cross(triangle[1] - triangle[0], triangle[2] - triangle[0]);
   // One-sided patches: only the front side sends or receives light.
@@ -40,10 +75,17 @@ double point_triangle_form_factor(Vec3 x, Vec3 n, const std::array<Vec3, 3>& tri
   for (int k = 0; k < count; ++k) {
     const Vec3 a = clipped[k], b = clipped[(k + 1) % count];
     const Vec3 g = cross(a, b);
-    const double g_length = length(g);
-    if (g_length <= 0.0) continue;
-    const double beta = std::atan2(g_length, dot(a, b));
-    sum += beta * dot(n, g) / g_length;
+    const double gg = dot(g, g), c = dot(a, b);
+    if (gg <= 0.0) continue;
+    // beta / |g| with beta = atan(|g| / c): for an edge that subtends
+    // under 15 degrees (a far source's), atan(t) / t / c from t^2, without
+    // the square root.
+    if (c > 0 && gg < kTan15 * kTan15 * c * c) {
+      sum += dot(n, g) * atan_over_t(gg / (c * c)) / c;
+      continue;
+    }
+    const double g_length = std::sqrt(gg);
+    sum += edge_angle(g_length, c) * dot(n, g) / g_length;
   }
   return std::fabs(sum) / (2.0 * std::numbers::pi);
 }

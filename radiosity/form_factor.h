@@ -20,6 +20,10 @@ namespace rad {
 // above x. Zero when the triangle faces away from x. Exact, and bounded as x
 // approaches the triangle, so it stays accurate for touching patches.
 double point_triangle_form_factor(Vec3 x, Vec3 n, const std::array<Vec3, 3>& triangle);
+// atan2(y, x) for y >= 0, in [0, pi], to about 1e-13 without libm (the
+// angle an edge subtends in Lambert's formula: three per triangle, and
+// libm's atan2 took a third of a Cornell box solve).
+double edge_angle(double y, double x);
 
 // Some corner of `other` lies strictly (by more than tolerance) in front of
 // the plane through `point` with unit normal `normal`. Two patches can

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -17,6 +18,28 @@ constexpr double kPi = std::numbers::pi;
 double point_square(Vec3 x, Vec3 n, Vec3 c0, Vec3 c1, Vec3 c2, Vec3 c3) {
   return point_triangle_form_factor(x, n, {c0, c1, c2}) +
          point_triangle_form_factor(x, n, {c0, c2, c3});
+}
+
+// Lambert's formula's edge angles without libm: against std::atan2 over
+// every quadrant of the upper half-plane and twelve decades of magnitude,
+// the axes and the diagonals (where its reductions switch) included.
+TEST(PointTriangle, EdgeAngleIsAtan2) {
+  double worst = 0;
+  auto check = [&](double y, double x) {
+    worst = std::max(worst, std::fabs(edge_angle(y, x) - std::atan2(y, x)));
+  };
+  for (int i = 0; i < 200000; ++i) {
+    const double u = (i * 0.6180339887498949) - std::floor(i * 0.6180339887498949);
+    const double v = (i * 0.7548776662466927) - std::floor(i * 0.7548776662466927);
+    const double r = std::pow(10.0, 12 * v - 6), t = kPi * u;
+    check(r * std::sin(t), r * std::cos(t));
+  }
+  for (double r : {1e-9, 1.0, 1e9})
+    for (double t : {0.0, kPi / 12, kPi / 4, kPi / 2, 3 * kPi / 4, 11 * kPi / 12, kPi})
+      check(std::max(0.0, r * std::sin(t)), r * std::cos(t));
+  check(0, 0);
+  std::printf("[ measured ] edge angle: worst %.2e rad off atan2\n", worst);
+  EXPECT_LT(worst, 1e-13);
 }
 
 TEST(PointTriangle, MatchesTheClosedFormForAParallelSquare) {
