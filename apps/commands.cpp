@@ -480,6 +480,9 @@ int run_solve(const SolveArgs& args) {
                               {"link_budget_reached", h.link_budget},
                               {"final_gather_links", h.gathered_links},
                               {"final_gather_seconds", h.gather_seconds},
+                              {"output_patches", h.output_patches},
+                              {"output_splits", h.output_splits},
+                              {"gather_points", h.gather_points},
                               {"link_bytes", h.link_bytes},
                               {"element_bytes", h.element_bytes}};
   }

@@ -8,6 +8,7 @@
 #include "mesh/mesher.h"
 #include "radiosity/adaptive.h"
 #include "radiosity/hierarchy/hierarchy.h"
+#include "radiosity/hierarchy/leaf_output.h"
 #include "radiosity/leaf_mesh.h"
 #include "radiosity/patch_set.h"
 #include "radiosity/ray_caster.h"
@@ -43,75 +44,6 @@ mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalO
 }
 
 namespace {
-
-// Where each vertex's radiosity is gathered: on each leaf around it, a
-// hundredth of the way to the centroid of the leaf's first patch there,
-// so off the edges that creases and contact edges share with other
-// surfaces (a ray from the edge itself would graze them). The vertex's
-// value is the mean of these weighted by the angle the leaf's patches
-// make at the vertex: where a shadow's outline starts at a vertex (the
-// corner of a block on the floor) the radiosity there depends on the
-// direction it is approached from, and one leaf's value was up to 78%
-// off at points 3 mm away.
-constexpr double kVertexSpread = 0.1;
-struct VertexPoints {
-  std::vector<hierarchy_detail::GatherPoint> points;
-  std::vector<double> weight;      // per point
-  std::vector<std::size_t> start;  // vertex v's points: [start[v], start[v + 1])
-};
-double corner_angle(const mesh::PatchMesh& m, mesh::PatchId p, mesh::VertexId v) {
-  const std::array<mesh::VertexId, 3> c = m.corners(p);
-  const int k = c[0] == v ? 0 : c[1] == v ? 1 : 2;
-  const Vec3 x = m.position(v), a = m.position(c[(k + 1) % 3]) - x,
-             b = m.position(c[(k + 2) % 3]) - x;
-  return std::atan2(length(cross(a, b)), dot(a, b));
-}
-VertexPoints vertex_points(const mesh::PatchMesh& m,
-                           const std::vector<std::uint32_t>& leaf_of_patch,
-                           const std::vector<std::uint32_t>& leaves, Vec3 origin) {
-  VertexPoints out;
-  out.start.assign(1, 0);
-  std::vector<mesh::PatchId> around;
-  std::vector<double> angles;  // each patch's at the vertex
-  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
-    around = m.patches_around({v});
-    std::ranges::sort(around, [](mesh::PatchId a, mesh::PatchId b) { return a.index < b.index; });
-    const Vec3 x = m.position({v});
-    const std::size_t first = out.points.size();
-    // Where the patches around agree (within kVertexSpread of the
-    // brightest), one point on the one with the widest angle will do.
-    angles.clear();
-    double lo = INFINITY, hi = 0;
-    std::size_t wide = 0;
-    for (mesh::PatchId p : around) {
-      const double b = m.radiosity(p).max();
-      angles.push_back(corner_angle(m, p, {v}));
-      lo = std::min(lo, b);
-      hi = std::max(hi, b);
-      if (angles.back() > angles[wide]) wide = angles.size() - 1;
-    }
-    if (!around.empty() && hi - lo <= kVertexSpread * hi) {
-      around.assign(1, around[wide]);
-      angles.assign(1, angles[wide]);
-    }
-    for (std::size_t j = 0; j < around.size(); ++j) {
-      const mesh::PatchId p = around[j];
-      const std::uint32_t leaf = leaves[leaf_of_patch[p.index]];
-      const double angle = angles[j];
-      std::size_t k = first;
-      while (k < out.points.size() && out.points[k].leaf != leaf) ++k;
-      if (k < out.points.size()) {
-        out.weight[k] += angle;
-        continue;
-      }
-      const Vec3 inside = x + (m.centroid(p) - x) * 0.01;
-      out.points.push_back({.leaf = leaf, .position = inside - origin});
-      out.weight.push_back(angle);
-    }
-    out.start.push_back(out.points.size());
-  }
-  return out;
-}
 
 // The refinement's epsilon pass by pass (HierarchicalOptions::coarse_passes):
 // the first pass refines with the emitters' radiosity alone (the
@@ -152,18 +84,24 @@ struct EpsilonSchedule {
   }
 };
 
-// The vertices' radiosity from their points'.
-void set_vertex_radiosity(mesh::PatchMesh& m, const VertexPoints& points,
-                          const std::vector<Rgb>& radiosity) {
-  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
-    Rgb sum;
-    double weight = 0;
-    for (std::size_t k = points.start[v]; k < points.start[v + 1]; ++k) {
-      sum = sum + radiosity[k] * points.weight[k];
-      weight += points.weight[k];
-    }
-    m.set_vertex_radiosity({v}, weight > 0 ? sum * (1 / weight) : Rgb{});
+// Every patch's and vertex's radiosity finite, and none past a few times
+// E_max / (1 - rho_max), what a leaf that gathers at most all of its
+// hemisphere can reach: beyond, a solve gone wrong (the sweeps
+// diverging), not a radiosity.
+void check_output(const mesh::PatchMesh& out) {
+  std::vector<Rgb> patches, vertices;
+  double emission = 0, rho = 0;
+  for (std::uint32_t p = 0; p < out.patch_count(); ++p) {
+    patches.push_back(out.radiosity({p}));
+    emission = std::max(emission, out.emission({p}).max());
+    rho = std::max(rho, out.reflectance({p}).max());
   }
+  for (std::uint32_t v = 0; v < out.vertex_count(); ++v)
+    vertices.push_back(out.vertex_radiosity({v}));
+  check_finite(patches, "hierarchical");
+  check_finite(vertices, "hierarchical vertices");
+  check_bounded(patches, 4 * emission / (1 - rho), "hierarchical");
+  check_bounded(vertices, 4 * emission / (1 - rho), "hierarchical vertices");
 }
 
 }  // namespace
@@ -263,61 +201,51 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
                      static_cast<double>(pass + 2) / solves);
   }
 
-  // The output: the leaves as a conforming mesh, split at the
-  // discontinuities where the vertices are gathered at.
+  // The output: the leaves as a conforming mesh, with gather_vertices split
+  // at the discontinuities, gathered at its vertices and refined where the
+  // interpolant misses what the leaves gathered (leaf_output.h).
   const std::vector<std::uint32_t> leaves = h.leaves();
-  std::vector<Leaf> leaf_records = as_leaves(leaves);
-  std::vector<std::uint32_t> leaf_of_patch;
-  mesh::PatchMesh out = conforming_leaf_mesh(leaf_records, top.origin, top.scale,
-                                             top_mesh.surface_names, &leaf_of_patch);
   const bool gather_vertices = options.final_gather && options.gather_vertices;
-  if (gather_vertices) out = mesh::split_at_discontinuities(out);
-
   double gather_seconds = 0;
   std::uint64_t gathered_links = 0;
-  std::vector<Rgb> vertex_radiosity;
+  hierarchy_detail::LeafOutputStats output_stats;
+  mesh::PatchMesh out;
   if (options.final_gather) {
     Stopwatch clock;
     StageMemory::process().enter("solve");
-    const VertexPoints points =
-        gather_vertices ? vertex_points(out, leaf_of_patch, leaves, top.origin) : VertexPoints{};
     for (int pass = 1; pass < options.final_gathers; ++pass) {
       gathered_links += h.final_gather();
       h.average_parents();
     }
-    gathered_links += h.final_gather(points.points, gather_vertices ? &vertex_radiosity : nullptr);
+    gathered_links += h.begin_final_gather();
+    const std::vector<Rgb> radiosity = h.gather_leaves(leaves);
+    check_finite(radiosity, "hierarchical");
     if (gather_vertices) {
-      check_finite(vertex_radiosity, "hierarchical vertices");
-      set_vertex_radiosity(out, points, vertex_radiosity);
+      std::vector<Leaf> records = as_leaves(leaves);
+      for (std::size_t k = 0; k < leaves.size(); ++k) records[k].radiosity = radiosity[k];
+      out = hierarchy_detail::leaf_output(h, std::move(records), leaves, top.origin, top.scale,
+                                          top_mesh.surface_names,
+                                          {.refine_rounds = options.output_rounds,
+                                           .tolerance = options.output_tolerance,
+                                           .max_growth = options.output_growth},
+                                          &output_stats);
     }
+    h.end_final_gather(leaves, radiosity);
     gather_seconds = clock.seconds();
   }
-  for (std::size_t k = 0; k < leaves.size(); ++k)
-    leaf_records[k].radiosity = h.elements()[leaves[k]].radiosity;
-  {
-    std::vector<Rgb> leaf_radiosity;
-    for (const Leaf& leaf : leaf_records) leaf_radiosity.push_back(leaf.radiosity);
-    check_finite(leaf_radiosity, "hierarchical");
-    // No leaf can exceed E_max / (1 - rho_max) where every leaf gathers at
-    // most all of its hemisphere; a few times that is a solve gone wrong
-    // (the sweeps diverging), not a radiosity.
-    double emission = 0, rho = 0;
-    for (const Leaf& leaf : leaf_records) {
-      emission = std::max(emission, leaf.emission.max());
-      rho = std::max(rho, leaf.rho.max());
-    }
-    check_bounded(leaf_radiosity, 4 * emission / (1 - rho), "hierarchical");
-    if (!vertex_radiosity.empty())
-      check_bounded(vertex_radiosity, 4 * emission / (1 - rho), "hierarchical vertices");
+  if (!gather_vertices) {
+    out = conforming_leaf_mesh(as_leaves(leaves), top.origin, top.scale, top_mesh.surface_names);
+    average_vertex_radiosity(out);
   }
-  for (std::uint32_t p = 0; p < out.patch_count(); ++p)
-    out.set_radiosity({p}, leaf_records[leaf_of_patch[p]].radiosity);
-  if (!gather_vertices) average_vertex_radiosity(out);
+  check_output(out);
   if (stats) {
     stats->top_elements = h.top_count();
     stats->clusters = h.cluster_count();
     stats->elements = h.elements().size();
     stats->leaves = leaves.size();
+    stats->output_patches = out.patch_count();
+    stats->output_splits = output_stats.split;
+    stats->gather_points = output_stats.points;
     stats->links = h.link_count();
     stats->rays = h.rays();
     stats->passes = passes;

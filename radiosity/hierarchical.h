@@ -69,6 +69,20 @@ struct HierarchicalOptions {
   // a penumbra) by half a patch. Needs final_gather. The returned mesh is
   // then split at its discontinuities (mesh::split_at_discontinuities).
   bool gather_vertices = true;
+  // Leaves next to an occluder (a source close by, out of their plane)
+  // see their ancestors' far links to sources behind it with rays of their
+  // own (Hierarchy::behind_occluders), not through the ancestors'
+  // interpolants, whose visibility rays from all over the ancestor decided.
+  bool occluders = true;
+  // The output's own refinement (radiosity/hierarchy/leaf_output.h): in
+  // up to `output_rounds` rounds, a patch whose vertices' interpolant
+  // misses its gathered radiosity by more than `output_tolerance` of its
+  // surface's mean is split in four, its parts and new vertices gathered
+  // (no new links), the worst first, up to `output_growth` times the
+  // leaves.
+  int output_rounds = 2;
+  double output_tolerance = 0.01;
+  double output_growth = 1.5;
   // In the final gather's interpolants, a source element whose children's
   // radiosities differ by more than a tenth sends each point the mean of
   // theirs weighted by their factors there (Hierarchy::source_radiosity),
@@ -99,6 +113,9 @@ struct HierarchicalOptions {
 
 struct HierarchicalStats {
   std::size_t top_elements = 0, clusters = 0, elements = 0, leaves = 0, links = 0;
+  std::size_t output_patches = 0;  // of the returned mesh
+  std::size_t output_splits = 0;   // leaves' patches the output's refinement split
+  std::size_t gather_points = 0;   // points gathered for the output (vertices, split patches)
   std::uint64_t rays = 0;
   int passes = 0;
   double epsilon = 0;        // the finest the refinement reached

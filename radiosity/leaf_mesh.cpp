@@ -6,6 +6,17 @@
 
 namespace rad {
 
+std::array<Quarter, 4> quartered(const std::array<Vec3, 3>& t, std::uint8_t d) {
+  const Vec3 m01 = (t[0] + t[1]) * 0.5, m12 = (t[1] + t[2]) * 0.5, m20 = (t[2] + t[0]) * 0.5;
+  // The children's edges on the parent's edges: t0-m01 and m20-t0 of the
+  // first, m01-t1 and t1-m12 of the second, m12-t2 and t2-m20 of the
+  // third; the middle child's are all inside.
+  return {{{{t[0], m01, m20}, static_cast<std::uint8_t>(d & 5)},
+           {{m01, t[1], m12}, static_cast<std::uint8_t>(d & 3)},
+           {{m20, m12, t[2]}, static_cast<std::uint8_t>(d & 6)},
+           {{m12, m20, m01}, 0}}};
+}
+
 mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch) {

@@ -23,6 +23,15 @@ struct Leaf {
   std::uint8_t discontinuities = 0;  // bit k: edge triangle[k] to triangle[k + 1]
 };
 
+// Midpoint subdivision (the hierarchy's, and the output's refinement's):
+// the children at the corners, then the middle one, each with the bits of
+// its edges that lie on an edge of the parent marked as the parent's are.
+struct Quarter {
+  std::array<Vec3, 3> triangle;
+  std::uint8_t discontinuities = 0;
+};
+std::array<Quarter, 4> quartered(const std::array<Vec3, 3>& t, std::uint8_t discontinuities);
+
 // Vertices shared within a surface where they coincide (to 1e-9 of
 // `scale`). `leaf_of_patch` (if given): per patch, the index of its leaf.
 // The leaves' discontinuities mark the patches' edges on them (a fan's

@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <numbers>
 #include <numeric>
 
@@ -92,40 +94,49 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
   double total = 0;
   for (const DirectTerm& t : terms) total += t.weight;
   if (!(total > 0)) return in;
-  const int n = kDirectRays;
-  Vec3 from[8], to[8];
-  std::uint32_t term_of[8];
-  std::uint8_t open_ray[8];
-  const StrataGrid grid(n);
-  int open = 0;
+  int open = 0, n = 0;
   Rgb sampled_light;
   double sampled_factor = 0;
-  std::size_t term = 0;
-  double below = 0;  // weight of the terms before `term`
-  const double offset = rng.next();
-  for (int base = 0; base < n; base += 8) {
-    const int count = std::min(8, n - base);
-    for (int q = 0; q < count; ++q) {
-      const int k = base + q;
-      const double at = (k + offset) / n * total;
-      while (term + 1 < terms.size() && below + terms[term].weight <= at)
-        below += terms[term++].weight;
-      const Element& S = elements_[terms[term].source];
-      const auto u = grid.sample(k, rng);
-      from[q] = (point ? point->position : sample_triangle(L.triangle, u[0], u[1])) +
-                L.normal * rays_.offset();
-      to[q] = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
-      term_of[q] = static_cast<std::uint32_t>(term);
+  // Rays to the terms by systematic sampling over their cumulative
+  // weights, from stratified points of the leaf (or from the point).
+  auto cast = [&](int count_rays) {
+    Vec3 from[8], to[8];
+    std::uint32_t term_of[8];
+    std::uint8_t open_ray[8];
+    const StrataGrid grid(count_rays);
+    std::size_t term = 0;
+    double below = 0;  // weight of the terms before `term`
+    const double offset = rng.next();
+    for (int base = 0; base < count_rays; base += 8) {
+      const int count = std::min(8, count_rays - base);
+      for (int q = 0; q < count; ++q) {
+        const int k = base + q;
+        const double at = (k + offset) / count_rays * total;
+        while (term + 1 < terms.size() && below + terms[term].weight <= at)
+          below += terms[term++].weight;
+        const Element& S = elements_[terms[term].source];
+        const auto u = grid.sample(k, rng);
+        from[q] = (point ? point->position : sample_triangle(L.triangle, u[0], u[1])) +
+                  L.normal * rays_.offset();
+        to[q] = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
+        term_of[q] = static_cast<std::uint32_t>(term);
+      }
+      open += rays_.open_segments(from, to, count, open_ray);
+      for (int q = 0; q < count; ++q) {
+        const DirectTerm& t = terms[term_of[q]];
+        if (!open_ray[q] || !(t.weight > 0)) continue;
+        const double per_weight = t.factor / t.weight;  // 1 / b_l
+        sampled_light = sampled_light + elements_[t.source].radiosity * per_weight;
+        sampled_factor += per_weight;
+      }
     }
-    open += rays_.open_segments(from, to, count, open_ray);
-    for (int q = 0; q < count; ++q) {
-      const DirectTerm& t = terms[term_of[q]];
-      if (!open_ray[q] || !(t.weight > 0)) continue;
-      const double per_weight = t.factor / t.weight;  // 1 / b_l
-      sampled_light = sampled_light + elements_[t.source].radiosity * per_weight;
-      sampled_factor += per_weight;
-    }
-  }
+    n += count_rays;
+  };
+  cast(kDirectRays);
+  // Partly visible (a penumbra): as many rays again, a second systematic
+  // sample pooled with the first (the visible fraction's noise there,
+  // sqrt(v (1 - v) / n), is a tenth of the direct light at 32 rays).
+  if (open > 0 && open < n) cast(kPenumbraRays);
   rays += static_cast<std::uint64_t>(n);
   const double v = static_cast<double>(open) / n;
   if (scale_unoccluded) {
@@ -212,6 +223,90 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
     }
   });
   return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
+}
+
+bool Hierarchy::occludes(const Link& l) const {
+  if (is_cluster(l.source) || l.form_factor < kOccluderFactor) return false;
+  const Element& R = elements_[l.receiver];
+  const Element& S = elements_[l.source];
+  const double reach = kNearLink * (radius_of(l.receiver) + radius_of(l.source));
+  const Vec3 d = S.centroid - R.centroid;
+  return dot(d, d) < reach * reach && !same_normal(R.normal, S.normal);
+}
+
+std::vector<std::uint32_t> Hierarchy::links_behind_occluders(std::uint32_t leaf) const {
+  // The occluders' planes (normal towards the leaf, offset).
+  constexpr int kMaxOccluders = 4;
+  std::array<std::pair<Vec3, double>, kMaxOccluders> planes;
+  int occluders = 0;
+  for (std::size_t i = receiver_start_[leaf]; i < receiver_start_[leaf + 1]; ++i) {
+    if (occluders == kMaxOccluders || !occludes(links_[i])) continue;
+    const Element& S = elements_[links_[i].source];
+    planes[occluders++] = {S.normal, dot(S.normal, S.centroid)};
+  }
+  std::vector<std::uint32_t> behind;
+  if (occluders == 0) return behind;
+  for (std::int32_t e = elements_[leaf].parent; e >= 0; e = elements_[e].parent) {
+    for (std::size_t i = receiver_start_[e]; i < receiver_start_[e + 1]; ++i) {
+      const Link& l = links_[i];
+      if (partly_visible(l) || near_[i] != 0 || is_cluster(l.source) || !(factor(l) > 0)) continue;
+      const Vec3 c = elements_[l.source].centroid;
+      for (int k = 0; k < occluders; ++k)
+        if (dot(planes[k].first, c) < planes[k].second - length_tolerance()) {
+          behind.push_back(static_cast<std::uint32_t>(i));
+          break;
+        }
+    }
+  }
+  return behind;
+}
+
+Incoming Hierarchy::behind_occluders(std::uint32_t leaf, Vec3 at, const GatherPoint* point,
+                                     std::uint32_t point_index, std::uint64_t& rays) const {
+  const Element& L = elements_[leaf];
+  Incoming in;
+  SampleStream rng = point ? SampleStream(options_.seed ^ kOccludedPointStream, point_index)
+                           : SampleStream(options_.seed ^ kOccludedStream, leaf);
+  // One ray a link, in packets of eight (RayCaster::open_segments).
+  Vec3 from[8], to[8];
+  std::uint32_t link_of[8];
+  double factor_of[8];
+  std::uint8_t open[8];
+  int count = 0;
+  auto flush = [&] {
+    rays_.open_segments(from, to, count, open);
+    rays += static_cast<std::uint64_t>(count);
+    for (int q = 0; q < count; ++q) {
+      const Link& l = links_[link_of[q]];
+      const double p = (l.carried.drawn() ? l.carried : l.seen).fraction(), u = factor_of[q];
+      const double seen = open[q] ? 1.0 : 0.0;
+      // (The ancestors' interpolants gave it about u p at the point.)
+      in.add(elements_[l.source].radiosity * (u * (seen - p)), u * (seen - p), u * u * p * (1 - p));
+    }
+    count = 0;
+  };
+  for (std::size_t k = behind_start_[leaf]; k < behind_start_[leaf + 1]; ++k) {
+    const Element& S = elements_[links_[behind_links_[k]].source];
+    // Far from the point (as source_radiosity's kernel) the point-to-
+    // point kernel will do: an error in u is an error in the correction
+    // u (seen - p) only.
+    const Vec3 d = S.centroid - at;
+    const double r2 = dot(d, d);
+    const double u = r2 > 16 * S.area
+                         ? std::max(0.0, dot(L.normal, d)) * std::max(0.0, -dot(S.normal, d)) *
+                               S.area / (std::numbers::pi * r2 * r2)
+                         : point_triangle_form_factor(at, L.normal, S.triangle);
+    if (!(u > 0)) continue;
+    const double a = rng.next(), b = rng.next();
+    from[count] =
+        (point ? point->position : sample_triangle(L.triangle, a, b)) + L.normal * rays_.offset();
+    to[count] = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
+    link_of[count] = behind_links_[k];
+    factor_of[count] = u;
+    if (++count == 8) flush();
+  }
+  if (count > 0) flush();
+  return in;
 }
 
 Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
@@ -327,6 +422,11 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
     open.unoccluded += interpolated(corners.direct[top], w);
   }
   if (!top_down.empty()) g += top_down[top];
+  if (behind_start_[leaf + 1] > behind_start_[leaf]) {
+    g += behind_occluders(leaf, at, point, point_index, rays);
+    for (int ch = 0; ch < 3; ++ch) g.light[ch] = std::max(0.0, g.light[ch]);
+    g.factor = std::max(0.0, g.factor);
+  }
   std::uint64_t stream = 0;
   for (const DirectPool* pool : {&open, &doubtful}) {
     ++stream;
@@ -338,9 +438,8 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
   return g;
 }
 
-std::uint64_t Hierarchy::final_gather(const std::vector<GatherPoint>& points,
-                                      std::vector<Rgb>* point_radiosity) {
-  const std::vector<Incoming> top_down = cluster_light_of_top_elements();
+std::uint64_t Hierarchy::begin_final_gather() {
+  top_down_ = cluster_light_of_top_elements();
   near_.assign(links_.size(), 0);
   parallel::for_each_index(links_.size(), 1024, [&](std::size_t i) {
     near_[i] = static_cast<std::uint8_t>((direct_open(links_[i]) ? kGatherDirect : 0) |
@@ -354,42 +453,76 @@ std::uint64_t Hierarchy::final_gather(const std::vector<GatherPoint>& points,
       if (partly_visible(links_[i]) || near_[i] != 0) per_leaf_links_.push_back(i);
     per_leaf_start_[e + 1] = per_leaf_links_.size();
   }
-  Corners corner;
-  const std::uint64_t evaluated = corner_interpolants(corner);
-  const std::vector<std::uint32_t> leaf = leaves();
+  std::vector<std::vector<std::uint32_t>> behind(elements_.size());
+  parallel::for_each_index(elements_.size(), 64, [&](std::size_t e) {
+    if (options_.occluders && elements_[e].first_child < 0)
+      behind[e] = links_behind_occluders(static_cast<std::uint32_t>(e));
+  });
+  behind_start_.assign(elements_.size() + 1, 0);
+  behind_links_.clear();
+  for (std::size_t e = 0; e < elements_.size(); ++e) {
+    behind_links_.insert(behind_links_.end(), behind[e].begin(), behind[e].end());
+    behind_start_[e + 1] = behind_links_.size();
+  }
+  return corner_interpolants(corners_);
+}
+
+std::vector<Rgb> Hierarchy::gather_leaves(const std::vector<std::uint32_t>& leaf) {
   std::vector<Rgb> radiosity(leaf.size());
   std::vector<std::uint64_t> leaf_rays(leaf.size(), 0);
+
   std::vector<double> deviation(leaf.size(), -1.0);  // -1: not normalised
   parallel::for_each_index(leaf.size(), 64, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
-    const Incoming in = gather_leaf(leaf[k], corner, top_down, leaf_rays[k]);
+    const Incoming in = gather_leaf(leaf[k], corners_, top_down_, leaf_rays[k]);
     if (L.enclosed && normalisable(in)) deviation[k] = std::fabs(in.factor - 1);
     radiosity[k] = reflected(L, in);
   });
-  // The points gather from the same (swept) sources as the leaves.
-  if (point_radiosity) {
-    point_radiosity->assign(points.size(), Rgb{});
-    std::vector<std::uint64_t> point_rays(points.size(), 0);
-    parallel::for_each_index(points.size(), 64, [&](std::size_t k) {
-      const GatherPoint& p = points[k];
-      const Incoming in =
-          gather_leaf(p.leaf, corner, top_down, point_rays[k], &p, static_cast<std::uint32_t>(k));
-      (*point_radiosity)[k] = reflected(elements_[p.leaf], in);
-    });
-    rays_cast_ += std::accumulate(point_rays.begin(), point_rays.end(), std::uint64_t{0});
-  }
   normalised_leaves_ = 0;
   normalised_deviation_ = 0;
   for (std::size_t k = 0; k < leaf.size(); ++k) {
-    elements_[leaf[k]].radiosity = radiosity[k];
     rays_cast_ += leaf_rays[k];
     if (deviation[k] < 0) continue;
     ++normalised_leaves_;
     normalised_deviation_ = std::max(normalised_deviation_, deviation[k]);
   }
+  return radiosity;
+}
+
+std::vector<Rgb> Hierarchy::gather_points(const std::vector<GatherPoint>& points,
+                                          std::uint32_t first_index) {
+  std::vector<Rgb> radiosity(points.size());
+  std::vector<std::uint64_t> point_rays(points.size(), 0);
+  parallel::for_each_index(points.size(), 64, [&](std::size_t k) {
+    const GatherPoint& p = points[k];
+    const Incoming in = gather_leaf(p.leaf, corners_, top_down_, point_rays[k], &p,
+                                    first_index + static_cast<std::uint32_t>(k));
+    radiosity[k] = reflected(elements_[p.leaf], in);
+  });
+  rays_cast_ += std::accumulate(point_rays.begin(), point_rays.end(), std::uint64_t{0});
+  return radiosity;
+}
+
+void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
+                                 const std::vector<Rgb>& radiosity) {
+  for (std::size_t k = 0; k < leaf.size(); ++k) elements_[leaf[k]].radiosity = radiosity[k];
   std::vector<std::uint8_t>().swap(near_);
   std::vector<std::size_t>().swap(per_leaf_links_);
   std::vector<std::size_t>().swap(per_leaf_start_);
+  corners_ = {};
+  std::vector<std::size_t>().swap(behind_start_);
+  std::vector<std::uint32_t>().swap(behind_links_);
+  std::vector<Incoming>().swap(top_down_);
+}
+
+std::uint64_t Hierarchy::final_gather(const std::vector<GatherPoint>& points,
+                                      std::vector<Rgb>* point_radiosity) {
+  const std::uint64_t evaluated = begin_final_gather();
+  const std::vector<std::uint32_t> leaf = leaves();
+  const std::vector<Rgb> radiosity = gather_leaves(leaf);
+  // The points gather from the same (swept) sources as the leaves.
+  if (point_radiosity) *point_radiosity = gather_points(points);
+  end_final_gather(leaf, radiosity);
   return evaluated;
 }
 

@@ -188,8 +188,23 @@ constexpr int kSourceLevels = 3;  // source_radiosity's depth below the source
 // interpolants, near (its factor per leaf), direct (direct_open), hidden
 // (direct_hidden), or near and one of those (bits).
 constexpr std::uint8_t kGatherNear = 1, kGatherDirect = 2, kGatherHidden = 4;
+// A leaf's link to a source close by (near_link's reach), out of its
+// plane, whose unoccluded factor is at least this is an occluder: the
+// leaf's ancestors' far links to sources behind it are seen with the
+// leaf's (or a point's) own rays (Hierarchy::behind_occluders), not
+// through the ancestors' interpolants, whose visibility rays from all over
+// the ancestor decided (the Cornell box's floor at the blocks' feet came
+// out 5.7% bright; 3.6% with them).
+constexpr double kOccluderFactor = 0.02;
+constexpr std::uint64_t kOccludedStream = 0x9e3779b1ULL, kOccludedPointStream = 0x7f4a7c15ULL;
 // Rays per leaf (and gather point) for the visibility of its direct light.
 constexpr int kDirectRays = 32;
+// Where some of those came out open and some not (a penumbra), this many
+// more, pooled with them: the visible fraction's noise sqrt(v (1 - v) / n)
+// is a tenth of the direct light at 32 (the Cornell box's floor smooth RMS
+// 1.55% -> 1.33% over three seeds, 1.31% with 96 more; the walls 0.02-0.05
+// points lower).
+constexpr int kPenumbraRays = 32;
 constexpr std::uint64_t kDirectStream = 0xc2b2ae35ULL;
 // Variation passes divide a marked leaf's thresholds by 4 (about a level
 // of subdivision under BF refinement), down to a 1024th at most.
@@ -354,6 +369,21 @@ class Hierarchy {
   // A pool's light with its visibility from the leaf's (or point's) rays.
   Incoming gather_direct(const Element& leaf, const GatherPoint* point, const DirectPool& pool,
                          bool scale_unoccluded, SampleStream& rng, std::uint64_t& rays) const;
+  // A link from a leaf to a source close by (near_link's reach) out of its
+  // plane that fills kOccluderFactor of its view: an occluder, behind
+  // which its ancestors' links may be hidden from it though their rays,
+  // over all of the ancestor, saw them.
+  bool occludes(const Link& l) const;
+  // A leaf's ancestors' far element links (those in their interpolants)
+  // whose sources lie behind the plane of one of its occluders (only those
+  // can it hide from the leaf; none behind a room's wall at a crease).
+  std::vector<std::uint32_t> links_behind_occluders(std::uint32_t leaf) const;
+  // The correction to a leaf's (or point's) gather for those links: each
+  // one's visibility from one ray of the leaf's (from the point) in place
+  // of its link's, u (seen - p) B with u its factor at `at` (what the
+  // interpolants gave it is about u p B).
+  Incoming behind_occluders(std::uint32_t leaf, Vec3 at, const GatherPoint* point,
+                            std::uint32_t point_index, std::uint64_t& rays) const;
 
   // The final gather's sample points q_i = centroid + (corner_i - centroid)
   // / 2 (off the corners, which creases share with sources), and the
@@ -385,6 +415,18 @@ class Hierarchy {
   // shading that is not a mean of the patches around a vertex).
   std::uint64_t final_gather(const std::vector<GatherPoint>& points = {},
                              std::vector<Rgb>* point_radiosity = nullptr);
+  // Its steps, for a caller that gathers points in rounds (the output's
+  // refinement, radiosity/hierarchy/leaf_output.h): what every gather
+  // reads (the corner interpolants; returns the links so evaluated), the
+  // leaves' radiosity and points' from the same sources (a point's random
+  // stream is first_index + its index), and the leaves' radiosity set at
+  // the end.
+  std::uint64_t begin_final_gather();
+  std::vector<Rgb> gather_leaves(const std::vector<std::uint32_t>& leaves);
+  std::vector<Rgb> gather_points(const std::vector<GatherPoint>& points,
+                                 std::uint32_t first_index = 0);
+  void end_final_gather(const std::vector<std::uint32_t>& leaves,
+                        const std::vector<Rgb>& radiosity);
   // Its steps: each inner element's links at its three inner points (the
   // number of links so evaluated), and one leaf's gather over its own and
   // its ancestors' links (the rays it casts added to `rays`): over the
@@ -568,6 +610,12 @@ class Hierarchy {
   // Per element, its links that are not in its interpolants (gathered per
   // leaf below it): per_leaf_links_[per_leaf_start_[e], ..[e + 1]).
   std::vector<std::size_t> per_leaf_start_, per_leaf_links_;
+  // Per leaf during the final gather, its ancestors' links behind its
+  // occluders (links_behind_occluders): behind_links_[behind_start_[e], ..[e + 1]).
+  std::vector<std::size_t> behind_start_;
+  std::vector<std::uint32_t> behind_links_;
+  Corners corners_;                 // during the final gather
+  std::vector<Incoming> top_down_;  // cluster light per top element, during the final gather
   std::size_t normalised_leaves_ = 0;
   double normalised_deviation_ = 0;
   std::size_t top_count_ = 0;

@@ -13,6 +13,7 @@
 #include "parallel/threading.h"
 #include "radiosity/coverage.h"
 #include "radiosity/form_factor.h"
+#include "radiosity/leaf_mesh.h"
 
 namespace rad::hierarchy_detail {
 
@@ -383,23 +384,13 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
 void Hierarchy::subdivide(std::uint32_t e) {
   if (elements_[e].first_child >= 0) return;
   const Element parent = elements_[e];
-  const auto& t = parent.triangle;
-  const Vec3 m01 = (t[0] + t[1]) * 0.5, m12 = (t[1] + t[2]) * 0.5, m20 = (t[2] + t[0]) * 0.5;
-  const std::array<std::array<Vec3, 3>, 4> children = {
-      {{t[0], m01, m20}, {m01, t[1], m12}, {m20, m12, t[2]}, {m12, m20, m01}}};
-  // The children's edges on the parent's edges: t0-m01 and m20-t0 of the
-  // first, m01-t1 and t1-m12 of the second, m12-t2 and t2-m20 of the
-  // third; the middle child's are all inside.
-  const std::uint8_t d = parent.discontinuities;
-  const std::array<std::uint8_t, 4> child_discontinuities = {static_cast<std::uint8_t>(d & 5),
-                                                             static_cast<std::uint8_t>(d & 3),
-                                                             static_cast<std::uint8_t>(d & 6), 0};
+  const std::array<Quarter, 4> children = quartered(parent.triangle, parent.discontinuities);
   elements_[e].first_child = static_cast<std::int32_t>(elements_.size());
   for (std::size_t k = 0; k < children.size(); ++k) {
-    const auto& tri = children[k];
+    const auto& tri = children[k].triangle;
     Element c = parent;
     c.triangle = tri;
-    c.discontinuities = child_discontinuities[k];
+    c.discontinuities = children[k].discontinuities;
     c.centroid = (tri[0] + tri[1] + tri[2]) / 3.0;
     c.area = parent.area / 4;
     c.parent = static_cast<std::int32_t>(e);

@@ -291,7 +291,9 @@ TEST(Mesher, AngleBoundOnlyAboveTheShapesSmallestEdge) {
     const auto t = relaxed.triangle({p});
     double longest = 0;
     for (int k = 0; k < 3; ++k) longest = std::max(longest, length(t[k] - t[(k + 1) % 3]));
-    if (longest >= shape_min * (1 + 1e-6)) EXPECT_GE(min_angle(t), 20.6) << p;
+    if (longest >= shape_min * (1 + 1e-6)) {
+      EXPECT_GE(min_angle(t), 20.6) << p;
+    }
   }
   EXPECT_NEAR(total_area(relaxed), 2 * 0.01 + 1, 1e-9);
 }

@@ -92,8 +92,44 @@ mesh::Scene lamp_over_a_square() {
   return s;
 }
 
+// The coarse solve of lamp_over_a_square that the tests below look at:
+// its links end high in the hierarchy.
+HierarchicalOptions coarse_lamp_options() {
+  return {.epsilon = 1e-3, .min_area = 1e-4, .top_edge = 0.5};
+}
+
+// Over the square's patches grouped by their radiosity (a leaf's, or a
+// split leaf's part's, shared bit for bit by the patches of its fan), the
+// largest difference from rho E F's exact area mean over the group (36
+// points a patch), as a fraction of the square's mean.
+double worst_piece_error(const mesh::PatchMesh& m) {
+  std::map<double, std::pair<double, double>> pieces;  // radiosity: area, exact integral
+  double total = 0, area = 0;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    if (m.surface_names[m.surface({p})] != "bottom") continue;
+    const auto t = m.triangle({p});
+    double exact = 0;
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) {
+        const Vec3 x = sample_triangle(t, (i + 0.5) / 6, (j + 0.5) / 6);
+        exact += 0.5 * point_below_unit_square_factor(x.x, x.y, 0.5) / 36;
+      }
+    auto& piece = pieces[m.radiosity({p})[0]];
+    piece.first += m.area({p});
+    piece.second += exact * m.area({p});
+    total += exact * m.area({p});
+    area += m.area({p});
+  }
+  double error = 0;
+  for (const auto& [radiosity, piece] : pieces)
+    error = std::max(error, std::fabs(radiosity - piece.second / piece.first));
+  return error / (total / area);
+}
+
 // A lamp over a reflecting square at a coarse epsilon, where the solve's
-// links end high in the hierarchy: every leaf against the exact area mean
+// links end high in the hierarchy (the leaves themselves: the output's
+// own refinement off, TheOutputIsRefinedWhereItsInterpolantMissesTheGather
+// has its parts): every leaf against the exact area mean
 // of rho E F(x) over it (Howell's formula by a 36-point rule per exported
 // patch; the patches of one leaf, a fan where finer neighbours are, share
 // its radiosity bit for bit). Without the final gather the leaves under one
@@ -103,29 +139,11 @@ TEST(Hierarchical, FinalGatherFollowsTheAnalyticFactorAcrossTheLeaves) {
   std::map<bool, double> worst;
   for (bool gather : {false, true}) {
     HierarchicalStats stats;
-    const mesh::PatchMesh m = solve_hierarchical(
-        s, {.epsilon = 1e-3, .min_area = 1e-4, .top_edge = 0.5, .final_gather = gather}, &stats);
-    std::map<double, std::pair<double, double>> leaves;  // radiosity: area, exact integral
-    double total = 0, area = 0;
-    for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-      if (m.surface_names[m.surface({p})] != "bottom") continue;
-      const auto t = m.triangle({p});
-      double exact = 0;
-      for (int i = 0; i < 6; ++i)
-        for (int j = 0; j < 6; ++j) {
-          const Vec3 x = sample_triangle(t, (i + 0.5) / 6, (j + 0.5) / 6);
-          exact += 0.5 * point_below_unit_square_factor(x.x, x.y, 0.5) / 36;
-        }
-      auto& leaf = leaves[m.radiosity({p})[0]];
-      leaf.first += m.area({p});
-      leaf.second += exact * m.area({p});
-      total += exact * m.area({p});
-      area += m.area({p});
-    }
-    double error = 0;
-    for (const auto& [radiosity, leaf] : leaves)
-      error = std::max(error, std::fabs(radiosity - leaf.second / leaf.first));
-    worst[gather] = error / (total / area);
+    HierarchicalOptions options = coarse_lamp_options();
+    options.final_gather = gather;
+    options.output_rounds = 0;
+    const mesh::PatchMesh m = solve_hierarchical(s, options, &stats);
+    worst[gather] = worst_piece_error(m);
     std::printf("[ measured ] final gather %s: %zu leaves, worst %.2e of the mean\n",
                 gather ? "on" : "off", stats.leaves, worst[gather]);
   }
@@ -142,8 +160,9 @@ TEST(Hierarchical, VertexRadiosityIsGatheredAtTheVertex) {
   const mesh::Scene s = lamp_over_a_square();
   std::map<bool, double> worst;
   for (bool gather : {false, true}) {
-    const mesh::PatchMesh m = solve_hierarchical(
-        s, {.epsilon = 1e-3, .min_area = 1e-4, .top_edge = 0.5, .gather_vertices = gather});
+    HierarchicalOptions options = coarse_lamp_options();
+    options.gather_vertices = gather;
+    const mesh::PatchMesh m = solve_hierarchical(s, options);
     double error = 0, mean = 0;
     int count = 0;
     for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
@@ -250,6 +269,108 @@ TEST(Hierarchical, CoarseLinksDoNotDecideForTheLeavesUnderThem) {
   const auto [foot_rms, foot_worst] = relative_errors(foot, "foot of the short block's face");
   EXPECT_LT(foot_rms, 0.04);
   EXPECT_LT(foot_worst, 0.07);
+}
+
+// The floor 1 and 3 mm in front of the blocks' faces, three places along
+// each face (48 points), against the path-traced reference (16,384 paths,
+// noise about 0.5% a point): a coarse floor element's links to the walls
+// and the ceiling behind a block, whose rays from all over it came out
+// open, reached the leaves at the block's foot through the element's
+// interpolants, though the block hides those sources from them. The
+// leaves next to an occluder see those links with rays of their own
+// (Hierarchy::behind_occluders).
+TEST(Hierarchical, TheFloorAtABlocksFootDoesNotSeeThroughIt) {
+  const mesh::Scene scene = mesh::cornell_box();
+  std::vector<SurfacePoint> points;
+  using Outline = std::array<std::array<double, 2>, 4>;
+  for (const Outline& block : {Outline{{{130, 65}, {82, 225}, {240, 272}, {290, 114}}},
+                               Outline{{{423, 247}, {265, 296}, {314, 456}, {472, 406}}}}) {
+    const double cx = (block[0][0] + block[1][0] + block[2][0] + block[3][0]) / 4;
+    const double cz = (block[0][1] + block[1][1] + block[2][1] + block[3][1]) / 4;
+    for (int k = 0; k < 4; ++k) {
+      const auto& a = block[k];
+      const auto& b = block[(k + 1) % 4];
+      for (double t : {0.25, 0.5, 0.75}) {
+        const double x = a[0] + (b[0] - a[0]) * t, z = a[1] + (b[1] - a[1]) * t;
+        double nx = b[1] - a[1], nz = a[0] - b[0];
+        const double length = std::hypot(nx, nz);
+        nx /= length, nz /= length;
+        if (nx * (x - cx) + nz * (z - cz) < 0) nx = -nx, nz = -nz;  // away from the block
+        for (double d : {1.0, 3.0})
+          points.push_back(
+              {{x + nx * d, 0, z + nz * d}, {0, 1, 0}, static_cast<int>(points.size()) + 1});
+      }
+    }
+  }
+  const auto reference = estimate_radiosity(scene, points, {.samples = 16384});
+  std::map<bool, double> bias;
+  for (bool occluders : {false, true}) {
+    const SceneSolution solved = solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical},
+                                                     .hierarchical = {.occluders = occluders}});
+    BenchResult result;
+    measure_error(solved.mesh, points, reference, result);
+    double sum = 0, expected = 0;
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      sum += result.smooth.values[k];
+      expected += reference[k].radiosity.luminance();
+    }
+    bias[occluders] = sum / expected - 1;
+    std::printf(
+        "[ measured ] floor at the blocks' feet, occluders %s: smooth mean %+.2f%% against the "
+        "reference\n",
+        occluders ? "seen" : "not seen", 100 * bias[occluders]);
+  }
+  // Measured +5.7% -> +3.6% (the reference's noise on the mean: 0.1%).
+  // Every far element link seen per leaf made it +3.3%: the rest is not
+  // theirs (docs/accuracy.md).
+  EXPECT_LT(bias[true], 0.75 * bias[false]);
+  EXPECT_LT(std::fabs(bias[true]), 0.045);
+}
+
+// The output's own refinement (radiosity/hierarchy/leaf_output.h): the
+// lamp over a reflecting square at a coarse epsilon, the smooth shading
+// at 400 points of the square against rho E F(x) there (Howell's
+// formula): where the interpolant between a leaf's vertices misses what
+// the leaf gathered, it is split and its new vertices gathered.
+TEST(Hierarchical, TheOutputIsRefinedWhereItsInterpolantMissesTheGather) {
+  const mesh::Scene s = lamp_over_a_square();
+  std::vector<SurfacePoint> points;
+  std::vector<ReferenceEstimate> exact;
+  for (int i = 0; i < 20; ++i)
+    for (int j = 0; j < 20; ++j) {
+      const Vec3 x{(i + 0.5) / 20, (j + 0.5) / 20, 0};
+      points.push_back({x, {0, 0, 1}, static_cast<int>(points.size()) + 1});
+      const double b = 0.5 * point_below_unit_square_factor(x.x, x.y, 0.5);
+      exact.push_back({x, {b, b, b}, {}});
+    }
+  std::map<int, double> rms;
+  for (int rounds : {0, 2}) {
+    HierarchicalStats stats;
+    HierarchicalOptions options = coarse_lamp_options();
+    options.output_rounds = rounds;
+    options.output_tolerance = 0.002;
+    const mesh::PatchMesh m = solve_hierarchical(s, options, &stats);
+    BenchResult result;
+    measure_error(m, points, exact, result);
+    rms[rounds] = result.smooth.rms;
+    // The flat values (a split leaf's parts: their area means by a
+    // quadratic rule, keeping the leaf's mean).
+    const double worst_flat = worst_piece_error(m);
+    std::printf(
+        "[ measured ] output rounds %d: %zu leaves, %zu patches (%zu split), smooth RMS %.2e, "
+        "worst patch %.2e of the mean\n",
+        rounds, stats.leaves, stats.output_patches, stats.output_splits, rms[rounds], worst_flat);
+    if (rounds > 0) {
+      EXPECT_GT(stats.output_splits, 0u);
+    }
+    // Measured 0.83% for the leaves, 2.2% with the parts: their corners'
+    // vertex values are off by up to 2% here (VertexRadiosityIsGathered-
+    // AtTheVertex) and the ancestors' interpolants at a part's centre are
+    // linear; the leaf's mean is kept.
+    EXPECT_LT(worst_flat, rounds == 0 ? 0.015 : 0.03);
+  }
+  // Measured 1.47e-2 -> 7.96e-3.
+  EXPECT_LT(rms[2], 0.7 * rms[0]);
 }
 
 // Relative, over the surfaces but the light and the colour channels.

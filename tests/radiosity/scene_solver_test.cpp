@@ -115,7 +115,9 @@ TEST(StageMemory, EachStageRecordsItsOwnPeak) {
   const auto peaks = record.finish();
   ASSERT_TRUE(peaks.count("big") && peaks.count("small"));
   EXPECT_GE(peaks.at("big"), kBig);
-  if (record.resettable()) EXPECT_LT(peaks.at("small"), peaks.at("big") - kBig / 2);
+  if (record.resettable()) {
+    EXPECT_LT(peaks.at("small"), peaks.at("big") - kBig / 2);
+  }
   EXPECT_TRUE(record.finish().empty());
 }
 

@@ -1,0 +1,334 @@
+#include "radiosity/hierarchy/leaf_output.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <numeric>
+#include <utility>
+#include "radiosity/scene_solver.h"
+
+namespace rad::hierarchy_detail {
+
+namespace {
+
+// Where each vertex's radiosity is gathered: on each leaf around it, a
+// hundredth of the way to the centroid of the leaf's first patch there,
+// so off the edges that creases and contact edges share with other
+// surfaces (a ray from the edge itself would graze them). The vertex's
+// value is the mean of these weighted by the angle the leaf's patches
+// make at the vertex: where a shadow's outline starts at a vertex (the
+// corner of a block on the floor) the radiosity there depends on the
+// direction it is approached from, and one leaf's value was up to 78%
+// off at points 3 mm away.
+constexpr double kVertexSpread = 0.1;
+struct VertexPoints {
+  std::vector<GatherPoint> points;
+  std::vector<double> weight;      // per point
+  std::vector<std::size_t> start;  // vertex v's points: [start[v], start[v + 1])
+};
+
+double corner_angle(const mesh::PatchMesh& m, mesh::PatchId p, mesh::VertexId v) {
+  const std::array<mesh::VertexId, 3> c = m.corners(p);
+  const int k = c[0] == v ? 0 : c[1] == v ? 1 : 2;
+  const Vec3 x = m.position(v), a = m.position(c[(k + 1) % 3]) - x,
+             b = m.position(c[(k + 2) % 3]) - x;
+  return std::atan2(length(cross(a, b)), dot(a, b));
+}
+
+VertexPoints vertex_points(const mesh::PatchMesh& m,
+                           const std::vector<std::uint32_t>& leaf_of_patch,
+                           const std::vector<std::uint32_t>& element, Vec3 origin) {
+  VertexPoints out;
+  out.start.assign(1, 0);
+  std::vector<mesh::PatchId> around;
+  std::vector<double> angles;  // each patch's at the vertex
+  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
+    around = m.patches_around({v});
+    std::ranges::sort(around, [](mesh::PatchId a, mesh::PatchId b) { return a.index < b.index; });
+    const Vec3 x = m.position({v});
+    const std::size_t first = out.points.size();
+    // Where the patches around agree (within kVertexSpread of the
+    // brightest), one point on the one with the widest angle will do.
+    angles.clear();
+    double lo = INFINITY, hi = 0;
+    std::size_t wide = 0;
+    for (mesh::PatchId p : around) {
+      const double b = m.radiosity(p).max();
+      angles.push_back(corner_angle(m, p, {v}));
+      lo = std::min(lo, b);
+      hi = std::max(hi, b);
+      if (angles.back() > angles[wide]) wide = angles.size() - 1;
+    }
+    if (!around.empty() && hi - lo <= kVertexSpread * hi) {
+      around.assign(1, around[wide]);
+      angles.assign(1, angles[wide]);
+    }
+    for (std::size_t j = 0; j < around.size(); ++j) {
+      const mesh::PatchId p = around[j];
+      const std::uint32_t r = leaf_of_patch[p.index], leaf = element[r];
+      const double angle = angles[j];
+      std::size_t k = first;
+      while (k < out.points.size() && out.points[k].leaf != leaf) ++k;
+      if (k < out.points.size()) {
+        out.weight[k] += angle;
+        continue;
+      }
+      const Vec3 inside = x + (m.centroid(p) - x) * 0.01;
+      out.points.push_back({.leaf = leaf, .position = inside - origin});
+      out.weight.push_back(angle);
+    }
+    out.start.push_back(out.points.size());
+  }
+  return out;
+}
+
+// The vertices' radiosity from their points'.
+void set_vertex_radiosity(mesh::PatchMesh& m, const VertexPoints& points,
+                          const std::vector<Rgb>& radiosity) {
+  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
+    Rgb sum;
+    double weight = 0;
+    for (std::size_t k = points.start[v]; k < points.start[v + 1]; ++k) {
+      sum = sum + radiosity[k] * points.weight[k];
+      weight += points.weight[k];
+    }
+    m.set_vertex_radiosity({v}, weight > 0 ? sum * (1 / weight) : Rgb{});
+  }
+}
+
+// Points gathered once each across the rounds (a vertex away from the
+// split patches keeps its point): by leaf and position, in the order of
+// first use, each point's random stream the number gathered before it.
+class PointGathers {
+ public:
+  PointGathers(Hierarchy& h, double scale) : h_(h), grid_(1e-9 * scale) {}
+  std::vector<Rgb> gather(const std::vector<GatherPoint>& points) {
+    std::vector<GatherPoint> missing;
+    std::vector<std::size_t> slot(points.size());
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      const auto [it, inserted] =
+          index_.try_emplace(key_of(points[k]), values_.size() + missing.size());
+      if (inserted) missing.push_back(points[k]);
+      slot[k] = it->second;
+    }
+    const std::vector<Rgb> got =
+        h_.gather_points(missing, static_cast<std::uint32_t>(values_.size()));
+    values_.insert(values_.end(), got.begin(), got.end());
+    std::vector<Rgb> out(points.size());
+    for (std::size_t k = 0; k < points.size(); ++k) out[k] = values_[slot[k]];
+    return out;
+  }
+  std::size_t gathered() const { return values_.size(); }
+
+ private:
+  using Key = std::pair<std::uint32_t, std::array<long long, 3>>;
+  Key key_of(const GatherPoint& p) const {
+    return {p.leaf,
+            {std::llround(p.position.x / grid_), std::llround(p.position.y / grid_),
+             std::llround(p.position.z / grid_)}};
+  }
+  Hierarchy& h_;
+  double grid_;
+  std::map<Key, std::size_t> index_;  // into values_
+  std::vector<Rgb> values_;
+};
+
+double triangle_area(const std::array<Vec3, 3>& t) {
+  return 0.5 * length(cross(t[1] - t[0], t[2] - t[0]));
+}
+
+// The output's leaves: the hierarchy's, and the parts of those the
+// output's refinement split, each with its hierarchy leaf and, for a part,
+// the radiosity gathered at its centre.
+struct OutputLeaves {
+  static constexpr std::uint32_t kNoGroup = 0xffffffffu;
+  std::vector<Leaf> leaves;
+  std::vector<std::uint32_t> element;
+  std::vector<std::uint8_t> part;
+  std::vector<Rgb> centre;
+  // A part's siblings (the four parts of one split) share a group, whose
+  // target is the radiosity of the leaf (or part) they came from.
+  std::vector<std::uint32_t> group;
+  std::vector<Rgb> target;
+};
+
+// Per output leaf, its corners' vertex radiosity (the vertex of its
+// patches nearest each corner: on a discontinuity, the copy on its side).
+std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchMesh& m,
+                                                 const std::vector<Leaf>& leaves,
+                                                 const std::vector<std::uint32_t>& leaf_of_patch,
+                                                 Vec3 origin) {
+  std::vector<std::array<double, 3>> distance(leaves.size(), {INFINITY, INFINITY, INFINITY});
+  std::vector<std::array<Rgb, 3>> corner(leaves.size());
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const std::uint32_t r = leaf_of_patch[p];
+    for (mesh::VertexId v : m.corners({p})) {
+      const Vec3 x = m.position(v) - origin;
+      for (int k = 0; k < 3; ++k) {
+        const Vec3 d = x - leaves[r].triangle[k];
+        if (dot(d, d) >= distance[r][k]) continue;
+        distance[r][k] = dot(d, d);
+        corner[r][k] = m.vertex_radiosity(v);
+      }
+    }
+  }
+  return corner;
+}
+
+// Per output leaf, how far the mean of its corners' radiosity (the linear
+// interpolant's mean over it) is from its gathered radiosity (a part's:
+// at its centre), as a fraction of its surface's area-weighted mean
+// (largest channels). Emitters are left out: their emission dominates.
+std::vector<double> interpolation_error(const OutputLeaves& out,
+                                        const std::vector<std::array<Rgb, 3>>& corner) {
+  const std::vector<Leaf>& leaves = out.leaves;
+  std::vector<double> weighted, area;
+  for (const Leaf& leaf : leaves) {
+    if (leaf.surface >= weighted.size())
+      weighted.resize(leaf.surface + 1, 0.0), area.resize(leaf.surface + 1, 0.0);
+    const double a = triangle_area(leaf.triangle);
+    weighted[leaf.surface] += a * leaf.radiosity.max();
+    area[leaf.surface] += a;
+  }
+  std::vector<double> error(leaves.size(), 0.0);
+  for (std::size_t r = 0; r < leaves.size(); ++r) {
+    const Leaf& leaf = leaves[r];
+    const double mean = weighted[leaf.surface] / area[leaf.surface];
+    if (leaf.emission.max() > 0 || !(mean > 0)) continue;
+    const double gathered = out.part[r] ? out.centre[r].max() : leaf.radiosity.max();
+    const double interpolated = (corner[r][0].max() + corner[r][1].max() + corner[r][2].max()) / 3;
+    error[r] = std::fabs(gathered - interpolated) / mean;
+  }
+  return error;
+}
+
+// Those over the tolerance, worst first (by area times the error squared,
+// their part of the surface's mean square error), at most `room`.
+std::vector<std::uint32_t> worst_leaves(const OutputLeaves& out, const std::vector<double>& error,
+                                        double tolerance, std::size_t room) {
+  std::vector<std::uint32_t> marked;
+  for (std::uint32_t r = 0; r < error.size(); ++r)
+    if (error[r] > tolerance) marked.push_back(r);
+  auto score = [&](std::uint32_t r) {
+    return triangle_area(out.leaves[r].triangle) * error[r] * error[r];
+  };
+  std::ranges::stable_sort(marked,
+                           [&](std::uint32_t a, std::uint32_t b) { return score(a) > score(b); });
+  marked.resize(std::min(marked.size(), room));
+  return marked;
+}
+
+// Each marked leaf in four (quartered, as the hierarchy splits), in place,
+// each part's centre gathered.
+OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_t>& marked,
+                          PointGathers& gathers) {
+  std::vector<std::uint8_t> is_marked(in.leaves.size(), 0);
+  for (std::uint32_t r : marked) is_marked[r] = 1;
+  OutputLeaves out{.target = in.target};
+  std::vector<GatherPoint> centres;
+  std::vector<std::size_t> part_index;
+  for (std::size_t r = 0; r < in.leaves.size(); ++r) {
+    if (!is_marked[r]) {
+      out.leaves.push_back(in.leaves[r]);
+      out.element.push_back(in.element[r]);
+      out.part.push_back(in.part[r]);
+      out.centre.push_back(in.centre[r]);
+      out.group.push_back(in.group[r]);
+      continue;
+    }
+    const auto group = static_cast<std::uint32_t>(out.target.size());
+    out.target.push_back(in.leaves[r].radiosity);
+    for (const Quarter& q : quartered(in.leaves[r].triangle, in.leaves[r].discontinuities)) {
+      Leaf part = in.leaves[r];
+      part.triangle = q.triangle;
+      part.discontinuities = q.discontinuities;
+      part.centroid = (q.triangle[0] + q.triangle[1] + q.triangle[2]) / 3.0;
+      centres.push_back({.leaf = in.element[r], .position = part.centroid});
+      part_index.push_back(out.leaves.size());
+      out.leaves.push_back(part);
+      out.element.push_back(in.element[r]);
+      out.part.push_back(1);
+      out.centre.push_back({});
+      out.group.push_back(group);
+    }
+  }
+  const std::vector<Rgb> values = gathers.gather(centres);
+  for (std::size_t k = 0; k < values.size(); ++k) {
+    out.centre[part_index[k]] = values[k];
+    out.leaves[part_index[k]].radiosity = values[k];  // until its corners are gathered
+  }
+  return out;
+}
+
+// The parts' radiosity (their patches' flat value): each one's area mean
+// by the rule exact for quadratics, (sum of the corners) / 12 + 3/4 of the
+// centre's, scaled so that the four of a split keep the mean of what they
+// came from (a leaf's is the mean the final gather took over it, and the
+// rule alone lost a tenth of the spots above corridor.mgf's lamps, where
+// no quadratic fits). Where one of the four was split again, the others
+// keep their value and its parts keep its.
+void set_part_radiosity(OutputLeaves& out, const std::vector<std::array<Rgb, 3>>& corner) {
+  std::vector<Rgb> rule(out.leaves.size()), sum(out.target.size());
+  std::vector<int> members(out.target.size(), 0);
+  for (std::size_t r = 0; r < out.leaves.size(); ++r) {
+    if (!out.part[r]) continue;
+    rule[r] = (corner[r][0] + corner[r][1] + corner[r][2]) * (1.0 / 12) + out.centre[r] * 0.75;
+    sum[out.group[r]] = sum[out.group[r]] + rule[r];
+    ++members[out.group[r]];
+  }
+  for (std::size_t r = 0; r < out.leaves.size(); ++r) {
+    const std::uint32_t g = out.group[r];
+    if (!out.part[r] || members[g] != 4) continue;
+    Rgb value;
+    for (int ch = 0; ch < 3; ++ch)
+      value[ch] =
+          sum[g][ch] > 0 ? rule[r][ch] * 4 * out.target[g][ch] / sum[g][ch] : out.target[g][ch];
+    out.leaves[r].radiosity = value;
+  }
+}
+
+}  // namespace
+
+mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
+                            std::vector<std::uint32_t> element, Vec3 origin, double scale,
+                            const std::vector<std::string>& surface_names,
+                            const LeafOutputOptions& options, LeafOutputStats* stats) {
+  PointGathers gathers(h, scale);
+  const std::size_t budget =
+      static_cast<std::size_t>(options.max_growth * static_cast<double>(leaves.size()));
+  const std::size_t n = leaves.size();
+  OutputLeaves current{.leaves = std::move(leaves),
+                       .element = std::move(element),
+                       .part = std::vector<std::uint8_t>(n, 0),
+                       .centre = std::vector<Rgb>(n),
+                       .group = std::vector<std::uint32_t>(n, OutputLeaves::kNoGroup)};
+  std::size_t split = 0;
+  for (int round = 0;; ++round) {
+    std::vector<std::uint32_t> leaf_of_patch;
+    mesh::PatchMesh out = mesh::split_at_discontinuities(
+        conforming_leaf_mesh(current.leaves, origin, scale, surface_names, &leaf_of_patch));
+    const VertexPoints points = vertex_points(out, leaf_of_patch, current.element, origin);
+    set_vertex_radiosity(out, points, gathers.gather(points.points));
+    const auto corner = corner_radiosity(out, current.leaves, leaf_of_patch, origin);
+    set_part_radiosity(current, corner);
+    for (std::uint32_t p = 0; p < out.patch_count(); ++p)
+      out.set_radiosity({p}, current.leaves[leaf_of_patch[p]].radiosity);
+    // Each split makes four.
+    const std::size_t room =
+        budget > current.leaves.size() ? (budget - current.leaves.size()) / 3 : 0;
+    const std::vector<std::uint32_t> marked =
+        round < options.refine_rounds
+            ? worst_leaves(current, interpolation_error(current, corner), options.tolerance, room)
+            : std::vector<std::uint32_t>{};
+    if (marked.empty()) {
+      if (stats) *stats = {.split = split, .points = gathers.gathered()};
+      return out;
+    }
+    split += marked.size();
+    current = split_leaves(current, marked, gathers);
+  }
+}
+
+}  // namespace rad::hierarchy_detail
