@@ -152,7 +152,8 @@ mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalO
 
 // Solves the scene; returns the leaves as patches with their radiosity and
 // smooth vertex radiosity (with gather_vertices, split at the
-// discontinuities and gathered at each vertex; else the area mean).
+// discontinuities, gathered at each vertex and refined where the
+// interpolant misses the gather, output_rounds; else the area mean).
 // Leaves next to finer ones are split into fans through the finer corners
 // on their edges, so the mesh is conforming within each surface (no
 // T-junctions).
