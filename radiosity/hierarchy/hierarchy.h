@@ -1,9 +1,10 @@
 // The hierarchical solver's internals, shared by radiosity/hierarchical.cpp
-// (the solve, its variation passes, the output) and the files here that
-// implement the Hierarchy: refine.cpp (the oracle and the links'
-// refinement), transport.cpp (clusters, link factors and visibility),
-// gather.cpp (sweeps, push-pull) and final_gather.cpp (the final gather).
-// Not included anywhere else.
+// (the solve, its variation passes), leaf_output.cpp (the output mesh) and
+// the files here that implement the Hierarchy: refine.cpp (the oracle and
+// the links' refinement), transport.cpp (clusters, link factors and
+// visibility), gather.cpp (sweeps, push-pull), final_gather.cpp (the
+// final gather) and occluders.cpp (its correction behind occluders close
+// to a leaf). Not included anywhere else.
 #pragma once
 
 #include <algorithm>
