@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <numbers>
 #include <numeric>
 
@@ -94,49 +93,40 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
   double total = 0;
   for (const DirectTerm& t : terms) total += t.weight;
   if (!(total > 0)) return in;
-  int open = 0, n = 0;
+  const int n = kDirectRays;
+  Vec3 from[8], to[8];
+  std::uint32_t term_of[8];
+  std::uint8_t open_ray[8];
+  const StrataGrid grid(n);
+  int open = 0;
   Rgb sampled_light;
   double sampled_factor = 0;
-  // Rays to the terms by systematic sampling over their cumulative
-  // weights, from stratified points of the leaf (or from the point).
-  auto cast = [&](int count_rays) {
-    Vec3 from[8], to[8];
-    std::uint32_t term_of[8];
-    std::uint8_t open_ray[8];
-    const StrataGrid grid(count_rays);
-    std::size_t term = 0;
-    double below = 0;  // weight of the terms before `term`
-    const double offset = rng.next();
-    for (int base = 0; base < count_rays; base += 8) {
-      const int count = std::min(8, count_rays - base);
-      for (int q = 0; q < count; ++q) {
-        const int k = base + q;
-        const double at = (k + offset) / count_rays * total;
-        while (term + 1 < terms.size() && below + terms[term].weight <= at)
-          below += terms[term++].weight;
-        const Element& S = elements_[terms[term].source];
-        const auto u = grid.sample(k, rng);
-        from[q] = (point ? point->position : sample_triangle(L.triangle, u[0], u[1])) +
-                  L.normal * rays_.offset();
-        to[q] = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
-        term_of[q] = static_cast<std::uint32_t>(term);
-      }
-      open += rays_.open_segments(from, to, count, open_ray);
-      for (int q = 0; q < count; ++q) {
-        const DirectTerm& t = terms[term_of[q]];
-        if (!open_ray[q] || !(t.weight > 0)) continue;
-        const double per_weight = t.factor / t.weight;  // 1 / b_l
-        sampled_light = sampled_light + elements_[t.source].radiosity * per_weight;
-        sampled_factor += per_weight;
-      }
+  std::size_t term = 0;
+  double below = 0;  // weight of the terms before `term`
+  const double offset = rng.next();
+  for (int base = 0; base < n; base += 8) {
+    const int count = std::min(8, n - base);
+    for (int q = 0; q < count; ++q) {
+      const int k = base + q;
+      const double at = (k + offset) / n * total;
+      while (term + 1 < terms.size() && below + terms[term].weight <= at)
+        below += terms[term++].weight;
+      const Element& S = elements_[terms[term].source];
+      const auto u = grid.sample(k, rng);
+      from[q] = (point ? point->position : sample_triangle(L.triangle, u[0], u[1])) +
+                L.normal * rays_.offset();
+      to[q] = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
+      term_of[q] = static_cast<std::uint32_t>(term);
     }
-    n += count_rays;
-  };
-  cast(kDirectRays);
-  // Partly visible (a penumbra): as many rays again, a second systematic
-  // sample pooled with the first (the visible fraction's noise there,
-  // sqrt(v (1 - v) / n), is a tenth of the direct light at 32 rays).
-  if (open > 0 && open < n) cast(kPenumbraRays);
+    open += rays_.open_segments(from, to, count, open_ray);
+    for (int q = 0; q < count; ++q) {
+      const DirectTerm& t = terms[term_of[q]];
+      if (!open_ray[q] || !(t.weight > 0)) continue;
+      const double per_weight = t.factor / t.weight;  // 1 / b_l
+      sampled_light = sampled_light + elements_[t.source].radiosity * per_weight;
+      sampled_factor += per_weight;
+    }
+  }
   rays += static_cast<std::uint64_t>(n);
   const double v = static_cast<double>(open) / n;
   if (scale_unoccluded) {

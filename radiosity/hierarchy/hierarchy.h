@@ -199,13 +199,13 @@ constexpr std::uint8_t kGatherNear = 1, kGatherDirect = 2, kGatherHidden = 4;
 constexpr double kOccluderFactor = 0.02;
 constexpr std::uint64_t kOccludedStream = 0x9e3779b1ULL, kOccludedPointStream = 0x7f4a7c15ULL;
 // Rays per leaf (and gather point) for the visibility of its direct light.
-constexpr int kDirectRays = 32;
-// Where some of those came out open and some not (a penumbra), this many
-// more, pooled with them: the visible fraction's noise sqrt(v (1 - v) / n)
-// is a tenth of the direct light at 32 (the Cornell box's floor smooth RMS
-// 1.55% -> 1.33% over three seeds, 1.31% with 96 more; the walls 0.02-0.05
-// points lower).
-constexpr int kPenumbraRays = 32;
+// In a penumbra the visible fraction's noise, sqrt(v (1 - v) / n), was a
+// tenth of the direct light at 32: the Cornell box's floor smooth RMS
+// 1.55% -> 1.33% over three seeds at 64 (32 more only where the first 32
+// came out partly open did as well, 1.40% against 1.40% in the end, but
+// that stopping rule is biased by up to 0.6% of the direct light where
+// nearly all of it is seen: (1 - v) P(all open) / 2).
+constexpr int kDirectRays = 64;
 constexpr std::uint64_t kDirectStream = 0xc2b2ae35ULL;
 // Variation passes divide a marked leaf's thresholds by 4 (about a level
 // of subdivision under BF refinement), down to a 1024th at most.
