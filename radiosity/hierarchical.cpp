@@ -219,7 +219,6 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     }
     gathered_links += h.begin_final_gather();
     const std::vector<Rgb> radiosity = h.gather_leaves(leaves);
-    check_finite(radiosity, "hierarchical");
     if (gather_vertices) {
       std::vector<Leaf> records = as_leaves(leaves);
       for (std::size_t k = 0; k < leaves.size(); ++k) records[k].radiosity = radiosity[k];

@@ -17,6 +17,11 @@ std::array<Quarter, 4> quartered(const std::array<Vec3, 3>& t, std::uint8_t d) {
            {{m12, m20, m01}, 0}}};
 }
 
+std::array<long long, 3> snapped(Vec3 local, double scale) {
+  const double grid = 1e-9 * scale;
+  return {std::llround(local.x / grid), std::llround(local.y / grid), std::llround(local.z / grid)};
+}
+
 mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch) {
@@ -25,11 +30,8 @@ mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origi
   if (leaf_of_patch) leaf_of_patch->clear();
   using Key = std::pair<std::uint32_t, std::array<long long, 3>>;
   std::map<Key, mesh::VertexId> vertex_ids;
-  const double grid = 1e-9 * scale;
   auto key_of = [&](std::uint32_t surface, Vec3 local) {
-    return Key{
-        surface,
-        {std::llround(local.x / grid), std::llround(local.y / grid), std::llround(local.z / grid)}};
+    return Key{surface, snapped(local, scale)};
   };
   auto vertex_of = [&](std::uint32_t surface, Vec3 local) {
     auto [it, inserted] = vertex_ids.try_emplace(key_of(surface, local), mesh::VertexId{});

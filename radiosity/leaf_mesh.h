@@ -32,6 +32,10 @@ struct Quarter {
 };
 std::array<Quarter, 4> quartered(const std::array<Vec3, 3>& t, std::uint8_t discontinuities);
 
+// A position in the leaves' frame on a grid of 1e-9 of `scale`: where two
+// coincide (a vertex shared by leaves, a point gathered once).
+std::array<long long, 3> snapped(Vec3 local, double scale);
+
 // Vertices shared within a surface where they coincide (to 1e-9 of
 // `scale`). `leaf_of_patch` (if given): per patch, the index of its leaf.
 // The leaves' discontinuities mark the patches' edges on them (a fan's

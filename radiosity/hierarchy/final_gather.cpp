@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <numbers>
 #include <numeric>
 
@@ -29,6 +28,14 @@ bool Hierarchy::direct_hidden(const Link& l) const {
          elements_[l.source].emission.max() > 0;
 }
 
+double Hierarchy::factor_from_point(Vec3 x, Vec3 normal, const Element& S) {
+  const Vec3 d = S.centroid - x;
+  const double r2 = dot(d, d);
+  return r2 > 16 * S.area ? std::max(0.0, dot(normal, d)) * std::max(0.0, -dot(S.normal, d)) *
+                                S.area / (std::numbers::pi * r2 * r2)
+                          : point_triangle_form_factor(x, normal, S.triangle);
+}
+
 Rgb Hierarchy::source_radiosity(const Element& S, Vec3 x, Vec3 normal, int levels) const {
   // The mean of B over S weighted by the factor from x, from S's children:
   // F B_S is right only where B is even over S or F is.
@@ -43,14 +50,8 @@ Rgb Hierarchy::source_radiosity(const Element& S, Vec3 x, Vec3 normal, int level
   double factor = 0;
   for (int c = 0; c < 4; ++c) {
     const Element& child = elements_[static_cast<std::size_t>(S.first_child + c)];
-    // Only the children's relative weights matter: far from x the point
-    // kernel cos cos A / (pi r^2) at the child's centroid will do.
-    const Vec3 d = child.centroid - x;
-    const double r2 = dot(d, d);
-    const double u = r2 > 16 * child.area
-                         ? std::max(0.0, dot(normal, d)) * std::max(0.0, -dot(child.normal, d)) *
-                               child.area / (std::numbers::pi * r2 * r2)
-                         : point_triangle_form_factor(x, normal, child.triangle);
+    // Only the children's relative weights matter (factor_from_point).
+    const double u = factor_from_point(x, normal, child);
     light = light + source_radiosity(child, x, normal, levels - 1) * u;
     factor += u;
   }
@@ -215,9 +216,8 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
   return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
 }
 
-Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
-                                const std::vector<Incoming>& top_down, std::uint64_t& rays,
-                                const GatherPoint* point, std::uint32_t point_index) const {
+Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const GatherPoint* point,
+                                std::uint32_t point_index) const {
   const std::vector<std::size_t>& start = receiver_start_;
   const Element& L = elements_[leaf];
   const Vec3 at = point ? point->position : L.centroid;
@@ -324,10 +324,10 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, const Corners& corners,
     gather_partial(top, false);
     const Element& A = elements_[top];
     const std::array<double, 3> w = inner_weights(A.triangle, A.normal, at);
-    g += interpolated(corners.all[top], w);
-    open.unoccluded += interpolated(corners.direct[top], w);
+    g += interpolated(corners_.all[top], w);
+    open.unoccluded += interpolated(corners_.direct[top], w);
   }
-  if (!top_down.empty()) g += top_down[top];
+  if (!top_down_.empty()) g += top_down_[top];
   if (behind_start_[leaf + 1] > behind_start_[leaf]) {
     g += behind_occluders(leaf, at, point, point_index, rays);
     for (int ch = 0; ch < 3; ++ch) g.light[ch] = std::max(0.0, g.light[ch]);
@@ -376,11 +376,10 @@ std::uint64_t Hierarchy::begin_final_gather() {
 std::vector<Rgb> Hierarchy::gather_leaves(const std::vector<std::uint32_t>& leaf) {
   std::vector<Rgb> radiosity(leaf.size());
   std::vector<std::uint64_t> leaf_rays(leaf.size(), 0);
-
   std::vector<double> deviation(leaf.size(), -1.0);  // -1: not normalised
   parallel::for_each_index(leaf.size(), 64, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
-    const Incoming in = gather_leaf(leaf[k], corners_, top_down_, leaf_rays[k]);
+    const Incoming in = gather_leaf(leaf[k], leaf_rays[k]);
     if (L.enclosed && normalisable(in)) deviation[k] = std::fabs(in.factor - 1);
     radiosity[k] = reflected(L, in);
   });
@@ -401,8 +400,8 @@ std::vector<Rgb> Hierarchy::gather_points(const std::vector<GatherPoint>& points
   std::vector<std::uint64_t> point_rays(points.size(), 0);
   parallel::for_each_index(points.size(), 64, [&](std::size_t k) {
     const GatherPoint& p = points[k];
-    const Incoming in = gather_leaf(p.leaf, corners_, top_down_, point_rays[k], &p,
-                                    first_index + static_cast<std::uint32_t>(k));
+    const Incoming in =
+        gather_leaf(p.leaf, point_rays[k], &p, first_index + static_cast<std::uint32_t>(k));
     radiosity[k] = reflected(elements_[p.leaf], in);
   });
   rays_cast_ += std::accumulate(point_rays.begin(), point_rays.end(), std::uint64_t{0});
@@ -421,14 +420,10 @@ void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
   std::vector<Incoming>().swap(top_down_);
 }
 
-std::uint64_t Hierarchy::final_gather(const std::vector<GatherPoint>& points,
-                                      std::vector<Rgb>* point_radiosity) {
+std::uint64_t Hierarchy::final_gather() {
   const std::uint64_t evaluated = begin_final_gather();
   const std::vector<std::uint32_t> leaf = leaves();
-  const std::vector<Rgb> radiosity = gather_leaves(leaf);
-  // The points gather from the same (swept) sources as the leaves.
-  if (point_radiosity) *point_radiosity = gather_points(points);
-  end_final_gather(leaf, radiosity);
+  end_final_gather(leaf, gather_leaves(leaf));
   return evaluated;
 }
 

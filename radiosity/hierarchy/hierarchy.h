@@ -411,17 +411,14 @@ class Hierarchy {
   // against 3.8 s. Partly visible links bright enough to show their noise
   // are gathered per leaf with the leaf's own rays. Returns the number of
   // links evaluated at inner points.
-  // With `point_radiosity`, the radiosity at each of `points` too,
-  // gathered there from the same sources (vertex radiosity for smooth
-  // shading that is not a mean of the patches around a vertex).
-  std::uint64_t final_gather(const std::vector<GatherPoint>& points = {},
-                             std::vector<Rgb>* point_radiosity = nullptr);
-  // Its steps, for a caller that gathers points in rounds (the output's
-  // refinement, radiosity/hierarchy/leaf_output.h): what every gather
-  // reads (the corner interpolants; returns the links so evaluated), the
-  // leaves' radiosity and points' from the same sources (a point's random
-  // stream is first_index + its index), and the leaves' radiosity set at
-  // the end.
+  std::uint64_t final_gather();
+  // Its steps, for a caller that also gathers points, in rounds (the
+  // output's vertices and refinement, radiosity/hierarchy/leaf_output.h):
+  // what every gather reads (the corner interpolants; returns the links so
+  // evaluated), the leaves' radiosity and points' from the same sources (a
+  // point's random stream is first_index + its index: vertex radiosity for
+  // smooth shading that is not a mean of the patches around a vertex), and
+  // the leaves' radiosity set at the end.
   std::uint64_t begin_final_gather();
   std::vector<Rgb> gather_leaves(const std::vector<std::uint32_t>& leaves);
   std::vector<Rgb> gather_points(const std::vector<GatherPoint>& points,
@@ -452,11 +449,14 @@ class Hierarchy {
   // 0.78%; more levels there, or no spread at all, changed nothing more
   // (docs/accuracy.md).
   Rgb source_radiosity(const Element& S, Vec3 x, Vec3 normal, int levels = kSourceLevels) const;
+  // The unoccluded factor from x (normal `normal`) to S: far from x (over
+  // four times S's size) the point-to-point kernel cos cos A / (pi r^2)
+  // at S's centroid, else Lambert's formula.
+  static double factor_from_point(Vec3 x, Vec3 normal, const Element& S);
   // An interpolant (values at the inner points) at weights w (inner_weights).
   static Incoming interpolated(const std::array<Incoming, 3>& q, const std::array<double, 3>& w);
-  Incoming gather_leaf(std::uint32_t leaf, const Corners& corners,
-                       const std::vector<Incoming>& top_down, std::uint64_t& rays,
-                       const GatherPoint* point = nullptr, std::uint32_t point_index = 0) const;
+  Incoming gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const GatherPoint* point = nullptr,
+                       std::uint32_t point_index = 0) const;
   // E + rho times the light gathered (leaf_light).
   static Rgb reflected(const Element& leaf, const Incoming& in);
 

@@ -2,12 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <map>
-#include <numeric>
 #include <utility>
-#include "radiosity/scene_solver.h"
 
 namespace rad::hierarchy_detail {
 
@@ -103,7 +99,7 @@ void set_vertex_radiosity(mesh::PatchMesh& m, const VertexPoints& points,
 // first use, each point's random stream the number gathered before it.
 class PointGathers {
  public:
-  PointGathers(Hierarchy& h, double scale) : h_(h), grid_(1e-9 * scale) {}
+  PointGathers(Hierarchy& h, double scale) : h_(h), scale_(scale) {}
   std::vector<Rgb> gather(const std::vector<GatherPoint>& points) {
     std::vector<GatherPoint> missing;
     std::vector<std::size_t> slot(points.size());
@@ -124,13 +120,9 @@ class PointGathers {
 
  private:
   using Key = std::pair<std::uint32_t, std::array<long long, 3>>;
-  Key key_of(const GatherPoint& p) const {
-    return {p.leaf,
-            {std::llround(p.position.x / grid_), std::llround(p.position.y / grid_),
-             std::llround(p.position.z / grid_)}};
-  }
+  Key key_of(const GatherPoint& p) const { return {p.leaf, snapped(p.position, scale_)}; }
   Hierarchy& h_;
-  double grid_;
+  double scale_;
   std::map<Key, std::size_t> index_;  // into values_
   std::vector<Rgb> values_;
 };
@@ -146,12 +138,13 @@ struct OutputLeaves {
   static constexpr std::uint32_t kNoGroup = 0xffffffffu;
   std::vector<Leaf> leaves;
   std::vector<std::uint32_t> element;
-  std::vector<std::uint8_t> part;
   std::vector<Rgb> centre;
   // A part's siblings (the four parts of one split) share a group, whose
-  // target is the radiosity of the leaf (or part) they came from.
+  // target is the radiosity of the leaf (or part) they came from; a
+  // hierarchy leaf has none.
   std::vector<std::uint32_t> group;
   std::vector<Rgb> target;
+  bool part(std::size_t r) const { return group[r] != kNoGroup; }
 };
 
 // Per output leaf, its corners' vertex radiosity (the vertex of its
@@ -197,7 +190,7 @@ std::vector<double> interpolation_error(const OutputLeaves& out,
     const Leaf& leaf = leaves[r];
     const double mean = weighted[leaf.surface] / area[leaf.surface];
     if (leaf.emission.max() > 0 || !(mean > 0)) continue;
-    const double gathered = out.part[r] ? out.centre[r].max() : leaf.radiosity.max();
+    const double gathered = out.part(r) ? out.centre[r].max() : leaf.radiosity.max();
     const double interpolated = (corner[r][0].max() + corner[r][1].max() + corner[r][2].max()) / 3;
     error[r] = std::fabs(gathered - interpolated) / mean;
   }
@@ -233,7 +226,6 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
     if (!is_marked[r]) {
       out.leaves.push_back(in.leaves[r]);
       out.element.push_back(in.element[r]);
-      out.part.push_back(in.part[r]);
       out.centre.push_back(in.centre[r]);
       out.group.push_back(in.group[r]);
       continue;
@@ -249,7 +241,6 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
       part_index.push_back(out.leaves.size());
       out.leaves.push_back(part);
       out.element.push_back(in.element[r]);
-      out.part.push_back(1);
       out.centre.push_back({});
       out.group.push_back(group);
     }
@@ -273,14 +264,14 @@ void set_part_radiosity(OutputLeaves& out, const std::vector<std::array<Rgb, 3>>
   std::vector<Rgb> rule(out.leaves.size()), sum(out.target.size());
   std::vector<int> members(out.target.size(), 0);
   for (std::size_t r = 0; r < out.leaves.size(); ++r) {
-    if (!out.part[r]) continue;
+    if (!out.part(r)) continue;
     rule[r] = (corner[r][0] + corner[r][1] + corner[r][2]) * (1.0 / 12) + out.centre[r] * 0.75;
     sum[out.group[r]] = sum[out.group[r]] + rule[r];
     ++members[out.group[r]];
   }
   for (std::size_t r = 0; r < out.leaves.size(); ++r) {
     const std::uint32_t g = out.group[r];
-    if (!out.part[r] || members[g] != 4) continue;
+    if (!out.part(r) || members[g] != 4) continue;
     Rgb value;
     for (int ch = 0; ch < 3; ++ch)
       value[ch] =
@@ -301,7 +292,6 @@ mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
   const std::size_t n = leaves.size();
   OutputLeaves current{.leaves = std::move(leaves),
                        .element = std::move(element),
-                       .part = std::vector<std::uint8_t>(n, 0),
                        .centre = std::vector<Rgb>(n),
                        .group = std::vector<std::uint32_t>(n, OutputLeaves::kNoGroup)};
   std::size_t split = 0;

@@ -75,15 +75,8 @@ Incoming Hierarchy::behind_occluders(std::uint32_t leaf, Vec3 at, const GatherPo
   };
   for (std::size_t k = behind_start_[leaf]; k < behind_start_[leaf + 1]; ++k) {
     const Element& S = elements_[links_[behind_links_[k]].source];
-    // Far from the point (as source_radiosity's kernel) the point-to-
-    // point kernel will do: an error in u is an error in the correction
-    // u (seen - p) only.
-    const Vec3 d = S.centroid - at;
-    const double r2 = dot(d, d);
-    const double u = r2 > 16 * S.area
-                         ? std::max(0.0, dot(L.normal, d)) * std::max(0.0, -dot(S.normal, d)) *
-                               S.area / (std::numbers::pi * r2 * r2)
-                         : point_triangle_form_factor(at, L.normal, S.triangle);
+    // (An error in u is an error in the correction u (seen - p) only.)
+    const double u = factor_from_point(at, L.normal, S);
     if (!(u > 0)) continue;
     const double a = rng.next(), b = rng.next();
     from[count] =
