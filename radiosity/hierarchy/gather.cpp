@@ -114,8 +114,14 @@ void Hierarchy::ambient_step() {
   }
   // The radiosity before the sweep moves by c, the swept one by c K 1.
   const Rgb c = ambient_correction(areas, residual, constant_residual);
+  // Never below the leaf's emission (B = E + rho H, H >= 0): where c < 0
+  // a dark leaf's step took it below zero, and the final gather carried
+  // that negative light on to what it reaches (office2.mgf: 3,000 faces
+  // down to -2.5e-3).
   parallel::for_each_index(leaf.size(), 1024, [&](std::size_t k) {
-    for (int ch = 0; ch < 3; ++ch) elements_[leaf[k]].radiosity[ch] += c[ch] * gathered_one[k][ch];
+    Element& L = elements_[leaf[k]];
+    for (int ch = 0; ch < 3; ++ch)
+      L.radiosity[ch] = std::max(L.emission[ch], L.radiosity[ch] + c[ch] * gathered_one[k][ch]);
   });
   average_parents();
 }

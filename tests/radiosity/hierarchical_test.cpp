@@ -743,6 +743,37 @@ TEST(Hierarchical, DefaultSolvesOfTheClassicScenesConverge) {
 // top elements and converge. soda.mgf's sweeps diverged (the residual grew
 // 0.6% a sweep from the third pass on) where a small leaf's links summed to
 // F = 2.8, until each leaf's gain was capped (gathered_factor).
+// office2.mgf has surfaces with no red reflectance and dark corners: the
+// ambient step's correction (c < 0) took such leaves below zero, and the
+// final gather passed the negative light on (3,000 faces and 3,900
+// vertices down to -2.5e-3). What is exported is never below the
+// emission, faces and vertices alike.
+TEST(Hierarchical, NoExportedRadiosityIsBelowTheEmission) {
+  const std::string path =
+      std::string(RADIOSITY_SOURCE_DIR) + "/../shared/scenes/mgf/office2/office2.mgf";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no ../shared/scenes/mgf here";
+  const mesh::PatchMesh m =
+      solve_scene(mesh::load_scene(path), {.solve = {.solver = SolverKind::Hierarchical},
+                                           .hierarchical = {.epsilon = 1e-3}})
+          .mesh;
+  std::size_t below = 0;
+  double lowest = 0;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    const Rgb b = m.radiosity({p}), e = m.emission({p});
+    for (int c = 0; c < 3; ++c) {
+      below += b[c] < e[c];
+      lowest = std::min(lowest, b[c]);
+    }
+  }
+  for (std::uint32_t v = 0; v < m.vertex_count(); ++v)
+    for (int c = 0; c < 3; ++c) {
+      const double b = m.vertex_radiosity({v})[c];
+      below += b < 0;
+      lowest = std::min(lowest, b);
+    }
+  EXPECT_EQ(below, 0u) << "lowest " << lowest;
+}
+
 TEST(Hierarchical, TheClassicScenesSolveAtACoarseEpsilon) {
   const std::string root = std::string(RADIOSITY_SOURCE_DIR) + "/../shared/scenes/mgf/";
   if (!std::filesystem::exists(root + "soda.mgf")) GTEST_SKIP() << "no ../shared/scenes/mgf here";
