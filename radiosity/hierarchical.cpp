@@ -213,12 +213,12 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   if (options.final_gather) {
     Stopwatch clock;
     StageMemory::process().enter("solve");
-    for (int pass = 1; pass < options.final_gathers; ++pass) {
-      gathered_links += h.final_gather();
-      h.average_parents();
-    }
     gathered_links += h.begin_final_gather();
-    const std::vector<Rgb> radiosity = h.gather_leaves(leaves);
+    std::vector<Rgb> radiosity = h.gather_leaves(leaves);
+    for (int pass = 1; pass < options.final_gathers; ++pass) {
+      h.next_final_gather(leaves, radiosity);
+      radiosity = h.gather_leaves(leaves);
+    }
     if (gather_vertices) {
       std::vector<Leaf> records = as_leaves(leaves);
       for (std::size_t k = 0; k < leaves.size(); ++k) records[k].radiosity = radiosity[k];

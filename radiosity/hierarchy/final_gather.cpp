@@ -168,6 +168,14 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
   const std::vector<std::size_t>& start = receiver_start_;
   corners.all.assign(n, {});
   corners.direct.assign(n, {});
+  const bool kept = !corners.start.empty();
+  if (!kept) {
+    corners.start.assign(n + 1, 0);
+    for (std::size_t e = 0; e < n; ++e)
+      corners.start[e + 1] =
+          corners.start[e] + (elements_[e].first_child < 0 ? 0 : start[e + 1] - start[e]);
+    corners.factors.resize(corners.start[n]);
+  }
   std::vector<std::uint64_t> evaluated(n, 0);
   parallel::for_each_index(n, 16, [&](std::size_t e) {
     const Element& R = elements_[e];
@@ -179,7 +187,8 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
       // The factor at each inner point, scaled so that their mean (the
       // interpolant's) is `total`.
       auto factors_at_inner_points = [&](const Element& S, double total) {
-        std::array<double, 3> f;
+        std::array<double, 3>& f = corners.factors[corners.start[e] + (i - start[e])];
+        if (kept) return f;
         for (int k = 0; k < 3; ++k) f[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
         const double mean = (f[0] + f[1] + f[2]) / 3;
         for (double& fk : f) fk = mean > 0 ? fk * total / mean : total;
@@ -420,11 +429,11 @@ void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
   std::vector<Incoming>().swap(top_down_);
 }
 
-std::uint64_t Hierarchy::final_gather() {
-  const std::uint64_t evaluated = begin_final_gather();
-  const std::vector<std::uint32_t> leaf = leaves();
-  end_final_gather(leaf, gather_leaves(leaf));
-  return evaluated;
+void Hierarchy::next_final_gather(const std::vector<std::uint32_t>& leaf,
+                                  const std::vector<Rgb>& radiosity) {
+  for (std::size_t k = 0; k < leaf.size(); ++k) elements_[leaf[k]].radiosity = radiosity[k];
+  average_parents();
+  corner_interpolants(corners_);
 }
 
 }  // namespace rad::hierarchy_detail

@@ -289,6 +289,11 @@ struct DirectPool {
 // links unoccluded (Hierarchy::direct_open).
 struct Corners {
   std::vector<std::array<Incoming, 3>> all, direct;
+  // Each inner element's links' factors at its inner points (element e's
+  // k-th link: factors[start[e] + k]), kept for a later pass over new
+  // radiosities (only those change between the final gather's passes).
+  std::vector<std::size_t> start;
+  std::vector<std::array<double, 3>> factors;
 };
 
 class Hierarchy {
@@ -411,7 +416,6 @@ class Hierarchy {
   // against 3.8 s. Partly visible links bright enough to show their noise
   // are gathered per leaf with the leaf's own rays. Returns the number of
   // links evaluated at inner points.
-  std::uint64_t final_gather();
   // Its steps, for a caller that also gathers points, in rounds (the
   // output's vertices and refinement, radiosity/hierarchy/leaf_output.h):
   // what every gather reads (the corner interpolants; returns the links so
@@ -421,6 +425,11 @@ class Hierarchy {
   // the leaves' radiosity set at the end.
   std::uint64_t begin_final_gather();
   std::vector<Rgb> gather_leaves(const std::vector<std::uint32_t>& leaves);
+  // Between two passes (HierarchicalOptions::final_gathers): the leaves'
+  // radiosity set, their parents' averaged, and the interpolants summed
+  // again over the new radiosity (their factors kept).
+  void next_final_gather(const std::vector<std::uint32_t>& leaves,
+                         const std::vector<Rgb>& radiosity);
   std::vector<Rgb> gather_points(const std::vector<GatherPoint>& points,
                                  std::uint32_t first_index = 0);
   void end_final_gather(const std::vector<std::uint32_t>& leaves,

@@ -21,6 +21,7 @@ namespace {
 constexpr double kVertexSpread = 0.1;
 struct VertexPoints {
   std::vector<GatherPoint> points;
+  std::vector<Vec3> vertex;        // per point: where its vertex is
   std::vector<double> weight;      // per point
   std::vector<std::size_t> start;  // vertex v's points: [start[v], start[v + 1])
 };
@@ -73,6 +74,7 @@ VertexPoints vertex_points(const mesh::PatchMesh& m,
       }
       const Vec3 inside = x + (m.centroid(p) - x) * 0.01;
       out.points.push_back({.leaf = leaf, .position = inside - origin});
+      out.vertex.push_back(x - origin);
       out.weight.push_back(angle);
     }
     out.start.push_back(out.points.size());
@@ -94,18 +96,20 @@ void set_vertex_radiosity(mesh::PatchMesh& m, const VertexPoints& points,
   }
 }
 
-// Points gathered once each across the rounds (a vertex away from the
-// split patches keeps its point): by leaf and position, in the order of
-// first use, each point's random stream the number gathered before it.
+// Points gathered once each across the rounds: by leaf and the position
+// they stand for (a vertex's, whose point keeps the side it was first
+// gathered on, 1% of the way to the centroid of a patch there, when a
+// neighbour's split re-fans the patches around it), in the order of first
+// use, each point's random stream the number gathered before it.
 class PointGathers {
  public:
   PointGathers(Hierarchy& h, double scale) : h_(h), scale_(scale) {}
-  std::vector<Rgb> gather(const std::vector<GatherPoint>& points) {
+  std::vector<Rgb> gather(const std::vector<GatherPoint>& points, const std::vector<Vec3>& at) {
     std::vector<GatherPoint> missing;
     std::vector<std::size_t> slot(points.size());
     for (std::size_t k = 0; k < points.size(); ++k) {
-      const auto [it, inserted] =
-          index_.try_emplace(key_of(points[k]), values_.size() + missing.size());
+      const auto [it, inserted] = index_.try_emplace({points[k].leaf, snapped(at[k], scale_)},
+                                                     values_.size() + missing.size());
       if (inserted) missing.push_back(points[k]);
       slot[k] = it->second;
     }
@@ -120,7 +124,6 @@ class PointGathers {
 
  private:
   using Key = std::pair<std::uint32_t, std::array<long long, 3>>;
-  Key key_of(const GatherPoint& p) const { return {p.leaf, snapped(p.position, scale_)}; }
   Hierarchy& h_;
   double scale_;
   std::map<Key, std::size_t> index_;  // into values_
@@ -221,6 +224,7 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
   for (std::uint32_t r : marked) is_marked[r] = 1;
   OutputLeaves out{.target = in.target};
   std::vector<GatherPoint> centres;
+  std::vector<Vec3> at;
   std::vector<std::size_t> part_index;
   for (std::size_t r = 0; r < in.leaves.size(); ++r) {
     if (!is_marked[r]) {
@@ -238,6 +242,7 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
       part.discontinuities = q.discontinuities;
       part.centroid = (q.triangle[0] + q.triangle[1] + q.triangle[2]) / 3.0;
       centres.push_back({.leaf = in.element[r], .position = part.centroid});
+      at.push_back(part.centroid);
       part_index.push_back(out.leaves.size());
       out.leaves.push_back(part);
       out.element.push_back(in.element[r]);
@@ -245,7 +250,7 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
       out.group.push_back(group);
     }
   }
-  const std::vector<Rgb> values = gathers.gather(centres);
+  const std::vector<Rgb> values = gathers.gather(centres, at);
   for (std::size_t k = 0; k < values.size(); ++k) {
     out.centre[part_index[k]] = values[k];
     out.leaves[part_index[k]].radiosity = values[k];  // until its corners are gathered
@@ -300,7 +305,7 @@ mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
     mesh::PatchMesh out = mesh::split_at_discontinuities(
         conforming_leaf_mesh(current.leaves, origin, scale, surface_names, &leaf_of_patch));
     const VertexPoints points = vertex_points(out, leaf_of_patch, current.element, origin);
-    set_vertex_radiosity(out, points, gathers.gather(points.points));
+    set_vertex_radiosity(out, points, gathers.gather(points.points, points.vertex));
     const auto corner = corner_radiosity(out, current.leaves, leaf_of_patch, origin);
     set_part_radiosity(current, corner);
     for (std::uint32_t p = 0; p < out.patch_count(); ++p)
