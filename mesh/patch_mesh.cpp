@@ -4,7 +4,6 @@
 #include <OpenMesh/Core/System/omstream.hh>
 
 #include <algorithm>
-#include <map>
 
 namespace rad::mesh {
 
@@ -224,12 +223,15 @@ PatchMesh split_at_discontinuities(const PatchMesh& in) {
   // Per patch corner, the group of patches it shares its vertex with.
   std::vector<std::array<std::uint32_t, 3>> group(patches);
   std::vector<std::uint32_t> parent;
+  // Vertex v's copies: one per group of its ring, at ring_start[v] + group.
+  std::vector<std::size_t> ring_start(in.vertex_count() + 1, 0);
   auto find = [&](std::uint32_t x) {
     while (parent[x] != x) x = parent[x] = parent[parent[x]];
     return x;
   };
   for (std::uint32_t v = 0; v < in.vertex_count(); ++v) {
     const std::vector<PatchId> ring = in.patches_around({v});
+    ring_start[v + 1] = ring_start[v] + ring.size();
     parent.resize(ring.size());
     for (std::uint32_t k = 0; k < ring.size(); ++k) parent[k] = k;
     // Two patches of the ring joined by an edge v-w that neither marks.
@@ -263,14 +265,15 @@ PatchMesh split_at_discontinuities(const PatchMesh& in) {
   }
   PatchMesh out;
   out.surface_names = in.surface_names;
-  std::map<std::pair<std::uint32_t, std::uint32_t>, VertexId> copies;
+  constexpr std::uint32_t kNone = 0xffffffffu;
+  std::vector<std::uint32_t> copies(ring_start.back(), kNone);
   for (std::uint32_t p = 0; p < patches; ++p) {
     const auto c = in.corners({p});
     std::array<VertexId, 3> v;
     for (int q = 0; q < 3; ++q) {
-      auto [it, added] = copies.try_emplace({c[q].index, group[p][q]}, VertexId{});
-      if (added) it->second = out.add_vertex(in.position(c[q]));
-      v[q] = it->second;
+      std::uint32_t& copy = copies[ring_start[c[q].index] + group[p][q]];
+      if (copy == kNone) copy = out.add_vertex(in.position(c[q])).index;
+      v[q] = {copy};
     }
     const PatchId id =
         out.add_patch(v[0], v[1], v[2], {in.surface({p}), in.reflectance({p}), in.emission({p})},

@@ -2,7 +2,7 @@
 
 #include <cmath>
 #include <functional>
-#include <map>
+#include <unordered_map>
 
 namespace rad {
 
@@ -22,14 +22,29 @@ std::array<long long, 3> snapped(Vec3 local, double scale) {
   return {std::llround(local.x / grid), std::llround(local.y / grid), std::llround(local.z / grid)};
 }
 
+std::size_t SnappedKeyHash::operator()(const SnappedKey& k) const {
+  // splitmix64's finaliser over the four words, each folded in.
+  std::uint64_t h = k.first;
+  for (long long c : k.second) {
+    h ^= static_cast<std::uint64_t>(c) + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
+    h ^= h >> 30;
+    h *= 0xbf58476d1ce4e5b9ull;
+    h ^= h >> 27;
+    h *= 0x94d049bb133111ebull;
+    h ^= h >> 31;
+  }
+  return static_cast<std::size_t>(h);
+}
+
 mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch) {
   mesh::PatchMesh out;
   out.surface_names = std::move(surface_names);
   if (leaf_of_patch) leaf_of_patch->clear();
-  using Key = std::pair<std::uint32_t, std::array<long long, 3>>;
-  std::map<Key, mesh::VertexId> vertex_ids;
+  using Key = SnappedKey;
+  std::unordered_map<Key, mesh::VertexId, SnappedKeyHash> vertex_ids;
+  vertex_ids.reserve(2 * leaves.size());
   auto key_of = [&](std::uint32_t surface, Vec3 local) {
     return Key{surface, snapped(local, scale)};
   };

@@ -35,6 +35,13 @@ std::array<Quarter, 4> quartered(const std::array<Vec3, 3>& t, std::uint8_t disc
 // A position in the leaves' frame on a grid of 1e-9 of `scale`: where two
 // coincide (a vertex shared by leaves, a point gathered once).
 std::array<long long, 3> snapped(Vec3 local, double scale);
+// A key of (an index, a snapped position) for hash maps whose entries are
+// numbered in the order they are made (never iterated: the same ids and
+// bytes as an ordered map).
+using SnappedKey = std::pair<std::uint32_t, std::array<long long, 3>>;
+struct SnappedKeyHash {
+  std::size_t operator()(const SnappedKey& k) const;
+};
 
 // Vertices shared within a surface where they coincide (to 1e-9 of
 // `scale`). `leaf_of_patch` (if given): per patch, the index of its leaf.

@@ -2,7 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
+#include <unordered_map>
 #include <utility>
 
 namespace rad::hierarchy_detail {
@@ -123,10 +123,9 @@ class PointGathers {
   std::size_t gathered() const { return values_.size(); }
 
  private:
-  using Key = std::pair<std::uint32_t, std::array<long long, 3>>;
   Hierarchy& h_;
   double scale_;
-  std::map<Key, std::size_t> index_;  // into values_
+  std::unordered_map<SnappedKey, std::size_t, SnappedKeyHash> index_;  // into values_
   std::vector<Rgb> values_;
 };
 
