@@ -179,8 +179,6 @@ constexpr int kHiddenCheckRays = 16;
 constexpr double kHiddenCheckPower = 10;
 constexpr std::uint64_t kHiddenCheckStream = 0x27d4eb2fULL;
 constexpr std::uint64_t kCarriedStream = 0x165667b1ULL;
-// The rays of near_cluster_link.
-constexpr std::uint64_t kNearClusterStream = 0xd6e8feb8ULL;
 // Links that, unoccluded, add less than this share of a leaf's radiosity
 // keep their own visibility (the noise of their few rays is a fraction of it).
 constexpr double kFinalGatherShare = 0.01;
@@ -248,7 +246,6 @@ struct MemberSamples {
   std::array<std::uint32_t, kMaxClusterSamples> member{};
   std::array<float, kMaxClusterSamples> weight{};
   int count = 0;
-  int drawn = 0;  // samples drawn, where not the link's cluster_link_rays
 };
 
 // What an element sends, for the oracle's bounds: the largest channel of
@@ -534,35 +531,9 @@ class Hierarchy {
   // factor over the members, F_RS = A_S E[cos_r cos_s V / (pi r^2)] with one
   // point uniform (by area) on each end, at most 1. It needs no isotropic
   // cluster model (a wall's cluster facing the receiver would be four times
-  // too dark as A / 4), and members facing away contribute nothing. Near
-  // ends (near_pair) that choose_split keeps, from an element, are
-  // estimated by near_cluster_link instead.
+  // too dark as A / 4), and members facing away contribute nothing. Only
+  // used for ends far apart for their size: choose_split opens near ones.
   Link make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const;
-  // Up to n pairs of points, by area on each end (a cluster's members by
-  // area), that face each other: the kernel's terms, the member drawn,
-  // and which segments between them are open.
-  struct AreaPairs {
-    int count = 0, open = 0;
-    std::array<Vec3, kMaxClusterSamples> from, to;
-    std::array<double, kMaxClusterSamples> cos_r, cos_s, d2;
-    std::array<std::uint32_t, kMaxClusterSamples> member;
-    std::array<std::uint8_t, kMaxClusterSamples> clear;
-  };
-  AreaPairs area_pairs(std::uint32_t r, std::uint32_t s, int n, SampleStream& rng) const;
-  // Ends closer than twice the sum of their radii: the kernel 1 / r^2 is
-  // unbounded there, and refinement decides them by their bound.
-  bool near_pair(std::uint32_t r, std::uint32_t s) const;
-  // An element's factor to a near source cluster: make_cluster_link's
-  // points by area combined (multiple importance sampling, the balance
-  // heuristic) with cosine-weighted rays from R, whose first hits on a
-  // front face of one of S's members find the part of S right in front
-  // of R (Cohen & Wallace 1993, 4.9). Points by area alone miss it: the
-  // top of a lamp housing 2 cm under the classroom's ceiling gathered
-  // 0.01-0.03 of the ceiling that fills its hemisphere and came out 99%
-  // dark. Rays alone are noisy where S is small in R's view (each one 0
-  // or 1): the furnace's leaves gathered F = 0.85-1.2 and refined.
-  Link near_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const;
-  int near_cluster_samples() const;  // of each kind
 
   // F B of a link: the source element's radiosity, or a source cluster's
   // sampled members' (none where no sample saw the receiver: F = 0).
@@ -637,7 +608,6 @@ class Hierarchy {
   HierarchicalOptions options_;
   std::vector<Cluster> clusters_;
   std::vector<std::uint32_t> order_;   // top elements in cluster order
-  std::vector<std::uint32_t> place_;   // each top element's index in order_
   std::vector<double> area_prefix_;    // prefix sums of their areas
   HugeVector<MemberSamples> samples_;  // of the cluster-source links
   HugeVector<Element> elements_;

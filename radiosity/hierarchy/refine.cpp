@@ -61,8 +61,6 @@ void Hierarchy::link_top_level() {
     build_cluster(0, static_cast<std::uint32_t>(top_count_),
                   static_cast<std::uint32_t>(emitters_end - order_.begin()));
     update_brightest();
-    place_.resize(top_count_);
-    for (std::uint32_t k = 0; k < top_count_; ++k) place_[order_[k]] = k;
     area_prefix_.assign(top_count_ + 1, 0.0);
     for (std::size_t k = 0; k < top_count_; ++k)
       area_prefix_[k + 1] = area_prefix_[k] + elements_[order_[k]].area;
@@ -368,8 +366,7 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   // a later pass decides them with their radiosity.) Corridor.mgf at the
   // default epsilon: 7.0 M -> 5.4 M links, 10.3 s -> 6.9 s, the floor and
   // walls unchanged; adaptive Cornell meshes: the same error over seeds.
-  if (near_pair(l.receiver, l.source))
-    return std::min(area_r * brightest, power) > threshold ? open : 0;
+  if (distance < 2 * (rr + rs)) return std::min(area_r * brightest, power) > threshold ? open : 0;
   // A bound, not the sampled estimate: deciding on the estimate keeps
   // the links whose few samples came out low and refines the high ones,
   // a bias toward dark (measured: furnace 1% low). The kernel is at

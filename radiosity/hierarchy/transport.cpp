@@ -8,7 +8,6 @@
 
 #include "parallel/threading.h"
 #include "radiosity/form_factor.h"
-#include "radiosity/sampling.h"
 
 namespace rad::hierarchy_detail {
 
@@ -103,21 +102,14 @@ int Hierarchy::cluster_link_rays(bool to_cluster) const {
                     : std::clamp(options_.visibility_rays, 1, kMaxClusterSamples);
 }
 
-int Hierarchy::near_cluster_samples() const {
-  return std::min(cluster_link_rays(false), kMaxClusterSamples / 2);
-}
-
 HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
   HugeVector<Link> links(pairs.size());
   // Member samples only for the pairs from a source cluster, in pair order.
   HugeVector<std::uint32_t> slot(pairs.size(), kNoSamples);
-  std::size_t from_clusters = 0, to_clusters = 0, near = 0;
+  std::size_t from_clusters = 0, to_clusters = 0;
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (is_cluster(pairs[k].second)) slot[k] = static_cast<std::uint32_t>(from_clusters++);
-    if (is_cluster(pairs[k].first))
-      ++to_clusters;
-    else if (is_cluster(pairs[k].second) && near_pair(pairs[k].first, pairs[k].second))
-      ++near;  // near_cluster_link: twice the rays
+    if (is_cluster(pairs[k].first)) ++to_clusters;
   }
   // Written in place at the end of samples_ (a slot whose samples all
   // missed stays unused until the next compaction).
@@ -132,21 +124,19 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
   });
   const std::uint64_t rays = static_cast<std::uint64_t>(cluster_link_rays(false)),
                       receiver_rays = static_cast<std::uint64_t>(cluster_link_rays(true));
-  const std::uint64_t near_rays = 2 * static_cast<std::uint64_t>(near_cluster_samples());
-  rays_cast_ +=
-      (pairs.size() - to_clusters - near) * rays + near * near_rays + to_clusters * receiver_rays;
+  rays_cast_ += (pairs.size() - to_clusters) * rays + to_clusters * receiver_rays;
   return links;
 }
 
-bool Hierarchy::near_pair(std::uint32_t r, std::uint32_t s) const {
-  const double reach = 2 * (radius_of(r) + radius_of(s));
-  const Vec3 d = center_of(s) - center_of(r);
-  return dot(d, d) < reach * reach;
-}
-
-Hierarchy::AreaPairs Hierarchy::area_pairs(std::uint32_t r, std::uint32_t s, int n,
-                                           SampleStream& rng) const {
-  AreaPairs out;
+Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
+  SampleStream rng(options_.seed, r, static_cast<std::uint64_t>(s) + 1);
+  const int n = cluster_link_rays(is_cluster(r));
+  // The pairs that face each other, then their visibility in one packet.
+  std::array<Vec3, kMaxClusterSamples> from, to;
+  std::array<double, kMaxClusterSamples> terms;
+  std::array<std::uint32_t, kMaxClusterSamples> sampled;
+  std::array<std::uint8_t, kMaxClusterSamples> clear;
+  int facing_pairs = 0;
   for (int k = 0; k < n; ++k) {
     Vec3 na, nb;
     std::uint32_t member = 0;
@@ -155,94 +145,25 @@ Hierarchy::AreaPairs Hierarchy::area_pairs(std::uint32_t r, std::uint32_t s, int
     const Vec3 a = surface_point(r, rng, na, member, k, n);
     const Vec3 b = surface_point(s, rng, nb, member, (5 * k + 3) % n, n);
     const Vec3 d = b - a;
-    const double d2 = dot(d, d);
-    if (!(d2 > 0)) continue;
-    const double inv = 1 / std::sqrt(d2);
-    const double cos_r = dot(na, d) * inv, cos_s = -dot(nb, d) * inv;
-    if (cos_r <= 0 || cos_s <= 0) continue;
-    const int q = out.count++;
-    out.from[q] = a + na * rays_.offset();
-    out.to[q] = b + nb * rays_.offset();
-    out.cos_r[q] = cos_r;
-    out.cos_s[q] = cos_s;
-    out.d2[q] = d2;
-    out.member[q] = member;
+    const double r2 = dot(d, d);
+    if (!(r2 > 0)) continue;
+    const double inv = 1 / std::sqrt(r2);
+    const double cos_a = dot(na, d) * inv, cos_b = -dot(nb, d) * inv;
+    if (cos_a <= 0 || cos_b <= 0) continue;
+    from[facing_pairs] = a + na * rays_.offset();
+    to[facing_pairs] = b + nb * rays_.offset();
+    terms[facing_pairs] = cos_a * cos_b / (std::numbers::pi * r2);
+    sampled[facing_pairs] = member;
+    ++facing_pairs;
   }
-  out.open = rays_.open_segments(out.from.data(), out.to.data(), out.count, out.clear.data());
-  return out;
-}
-
-Link Hierarchy::near_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
-  SampleStream rng(options_.seed ^ kNearClusterStream, r, static_cast<std::uint64_t>(s) + 1);
-  const int n = near_cluster_samples();  // of each kind
-  const Element& R = elements_[r];
-  const Cluster& c = clusters_[s & ~kClusterBit];
-  // The balance heuristic's weight of a sample in direction w (Veach
-  // 1997, 9.2): f(w) / sum_t n p_t(w), with f = cos_r / pi and the two
-  // densities in solid angle, cos_r / pi for the cosine rays and
-  // d^2 / (A_S cos_s) for the points drawn by area.
-  auto weight = [&](double cos_r, double cos_s, double d2) {
-    const double by_direction = cos_r / std::numbers::pi, by_area = d2 / (c.area * cos_s);
-    return by_direction / (n * (by_direction + by_area));
-  };
-  auto add = [&](std::uint32_t member, double w) {
-    members.member[members.count] = member;
-    members.weight[members.count] = static_cast<float>(w);
-    ++members.count;
-  };
-  const StrataGrid grid(n);
-  std::array<Vec3, kMaxClusterSamples> from, to;
-  std::array<RayHit, kMaxClusterSamples> hits;
-  for (int k = 0; k < n; ++k) {
-    from[k] = sample_triangle(R.triangle, rng.next(), rng.next()) + R.normal * rays_.offset();
-    const auto u = grid.sample(k, rng);
-    to[k] = cosine_direction(R.normal, u[0], u[1]);
-  }
-  rays_.intersect_many(from.data(), to.data(), n, hits.data());
-  double f = 0;
-  int seen = 0;
-  for (int k = 0; k < n; ++k) {
-    if (!hits[k].hit) continue;
-    const std::uint32_t m = hits[k].patch, at = place_[m];
-    const double cos_s = -dot(to[k], elements_[m].normal);
-    if (at < c.begin || at >= c.end || !(cos_s > 0)) continue;
-    const double w = weight(dot(to[k], R.normal), cos_s, hits[k].distance * hits[k].distance);
-    add(m, w);
-    f += w;
-    ++seen;
-  }
-  // The points by area, as make_cluster_link's.
-  const AreaPairs pairs = area_pairs(r, s, n, rng);
-  for (int k = 0; k < pairs.count; ++k) {
-    if (!pairs.clear[k]) continue;
-    const double w = weight(pairs.cos_r[k], pairs.cos_s[k], pairs.d2[k]);
-    add(pairs.member[k], w);
-    f += w;
-    ++seen;
-  }
-  members.drawn = 2 * n;
-  const double f_max = std::min(1.0, area_of(s) / R.area), scale = f > f_max ? f_max / f : 1.0;
-  for (int k = 0; k < members.count; ++k) members.weight[k] *= static_cast<float>(scale);
-  return {r,
-          s,
-          static_cast<float>(f * scale),
-          {static_cast<std::uint8_t>(seen), static_cast<std::uint8_t>(2 * n)}};
-}
-
-Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
-  if (!is_cluster(r) && near_pair(r, s)) return near_cluster_link(r, s, members);
-  SampleStream rng(options_.seed, r, static_cast<std::uint64_t>(s) + 1);
-  const int n = cluster_link_rays(is_cluster(r));
-  // The pairs that face each other, then their visibility in one packet.
-  const AreaPairs pairs = area_pairs(r, s, n, rng);
+  const int open = rays_.open_segments(from.data(), to.data(), facing_pairs, clear.data());
   double sum = 0;
-  for (int k = 0; k < pairs.count; ++k) {
-    if (!pairs.clear[k]) continue;
-    const double term = pairs.cos_r[k] * pairs.cos_s[k] / (std::numbers::pi * pairs.d2[k]);
-    sum += term;
+  for (int k = 0; k < facing_pairs; ++k) {
+    if (!clear[k]) continue;
+    sum += terms[k];
     if (is_cluster(s)) {
-      members.member[members.count] = pairs.member[k];
-      members.weight[members.count] = static_cast<float>(area_of(s) * term / n);
+      members.member[members.count] = sampled[k];
+      members.weight[members.count] = static_cast<float>(area_of(s) * terms[k] / n);
       ++members.count;
     }
   }
@@ -254,7 +175,7 @@ Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSample
   return {r,
           s,
           static_cast<float>(f * scale),
-          {static_cast<std::uint8_t>(pairs.open), static_cast<std::uint8_t>(pairs.count)}};
+          {static_cast<std::uint8_t>(open), static_cast<std::uint8_t>(facing_pairs)}};
 }
 
 Rgb Hierarchy::transfer(const Link& l) const {
@@ -281,7 +202,7 @@ Incoming Hierarchy::carried(const Link& l) const {
     // F = mean of n samples X_j (X = n w at a sample that saw the
     // receiver, 0 elsewhere); its variance, sum_j (X_j - F)^2 / (n (n - 1)).
     const MemberSamples& m = samples_[l.samples];
-    const double n = m.drawn > 0 ? m.drawn : cluster_link_rays(is_cluster(l.receiver));
+    const double n = cluster_link_rays(is_cluster(l.receiver));
     double f = 0;
     for (int k = 0; k < m.count; ++k) f += m.weight[k];
     double spread = (n - m.count) * f * f;

@@ -191,10 +191,10 @@ TEST(Hierarchical, VertexRadiosityIsGatheredAtTheVertex) {
 // approached from: the vertex is split into one per patch there
 // (mesh::split_at_discontinuities), each with its own leaf's gather. Lit
 // points 2 and 4 mm from the corner against the path-traced reference
-// (16,384 paths, noise 0.5%): measured 1.4% RMS of the mean gathered, 4.1%
-// averaged, the patch values 3.1% (before near_cluster_link: 2.8%, 4.2%
-// and 5.3%; one vertex there, the mean of its leaves' gathers by angle:
-// 14.9%, and 11.0% before the second final gather).
+// (16,384 paths, noise 0.5%): measured 2.8% RMS of the mean gathered, 4.2%
+// averaged, the patch values 5.3% (one vertex there, the mean of its
+// leaves' gathers by angle: 14.9%, and 11.0% before the second final
+// gather).
 TEST(Hierarchical, SmoothShadingAtTheCornerOfAShadow) {
   const mesh::Scene scene = mesh::cornell_box();
   std::vector<SurfacePoint> points;
@@ -322,11 +322,8 @@ TEST(Hierarchical, TheFloorAtABlocksFootDoesNotSeeThroughIt) {
   }
   // Measured +5.7% -> +3.6% (the reference's noise on the mean: 0.1%).
   // Every far element link seen per leaf made it +3.3%: the rest is not
-  // theirs (docs/accuracy.md). Since near cluster links are estimated
-  // with rays from the receiver too (near_cluster_link), +4.7% -> +3.9%:
-  // their old estimates, low where a large cluster is near, had made the
-  // floor there darker without the occluders.
-  EXPECT_LT(bias[true], 0.9 * bias[false]);
+  // theirs (docs/accuracy.md).
+  EXPECT_LT(bias[true], 0.75 * bias[false]);
   EXPECT_LT(std::fabs(bias[true]), 0.045);
 }
 
