@@ -417,9 +417,14 @@ std::vector<Rgb> Hierarchy::gather_points(const std::vector<GatherPoint>& points
   return radiosity;
 }
 
+void Hierarchy::set_leaf_radiosity(const std::vector<std::uint32_t>& leaf,
+                                   const std::vector<Rgb>& radiosity) {
+  for (std::size_t k = 0; k < leaf.size(); ++k) elements_[leaf[k]].radiosity = radiosity[k];
+}
+
 void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
                                  const std::vector<Rgb>& radiosity) {
-  for (std::size_t k = 0; k < leaf.size(); ++k) elements_[leaf[k]].radiosity = radiosity[k];
+  set_leaf_radiosity(leaf, radiosity);
   std::vector<std::uint8_t>().swap(near_);
   std::vector<std::size_t>().swap(per_leaf_links_);
   std::vector<std::size_t>().swap(per_leaf_start_);
@@ -431,7 +436,7 @@ void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
 
 void Hierarchy::next_final_gather(const std::vector<std::uint32_t>& leaf,
                                   const std::vector<Rgb>& radiosity) {
-  for (std::size_t k = 0; k < leaf.size(); ++k) elements_[leaf[k]].radiosity = radiosity[k];
+  set_leaf_radiosity(leaf, radiosity);
   average_parents();
   corner_interpolants(corners_);
 }

@@ -414,15 +414,14 @@ class Hierarchy {
   // the leaf). Measured on the Cornell box against the exact per-leaf
   // quadrature of every ancestor link: 3.07% against 3.09% RMS, 0.1 s
   // against 3.8 s. Partly visible links bright enough to show their noise
-  // are gathered per leaf with the leaf's own rays. Returns the number of
-  // links evaluated at inner points.
+  // are gathered per leaf with the leaf's own rays.
   // Its steps, for a caller that also gathers points, in rounds (the
   // output's vertices and refinement, radiosity/hierarchy/leaf_output.h):
-  // what every gather reads (the corner interpolants; returns the links so
-  // evaluated), the leaves' radiosity and points' from the same sources (a
-  // point's random stream is first_index + its index: vertex radiosity for
-  // smooth shading that is not a mean of the patches around a vertex), and
-  // the leaves' radiosity set at the end.
+  // what every gather reads (the corner interpolants; returns the number
+  // of links evaluated at inner points), the leaves' radiosity and points'
+  // from the same sources (a point's random stream is first_index + its
+  // index: vertex radiosity for smooth shading that is not a mean of the
+  // patches around a vertex), and the leaves' radiosity set at the end.
   std::uint64_t begin_final_gather();
   std::vector<Rgb> gather_leaves(const std::vector<std::uint32_t>& leaves);
   // Between two passes (HierarchicalOptions::final_gathers): the leaves'
@@ -434,8 +433,11 @@ class Hierarchy {
                                  std::uint32_t first_index = 0);
   void end_final_gather(const std::vector<std::uint32_t>& leaves,
                         const std::vector<Rgb>& radiosity);
+  void set_leaf_radiosity(const std::vector<std::uint32_t>& leaves,
+                          const std::vector<Rgb>& radiosity);
   // Its steps: each inner element's links at its three inner points (the
-  // number of links so evaluated), and one leaf's gather over its own and
+  // number of links so evaluated; none where `corners` keeps the factors
+  // of an earlier call), and one leaf's gather over its own and
   // its ancestors' links (the rays it casts added to `rays`): over the
   // leaf, or at `point` on it, where its own element links are evaluated
   // at the point (Lambert's formula) and partly visible ones with rays
