@@ -288,7 +288,17 @@ bool Hierarchy::pair_may_exchange(std::uint32_t r, std::uint32_t s) const {
     return !(a.planar && b.planar && same_normal(a.normal, b.normal) &&
              std::fabs(a.offset - b.offset) < length_tolerance());
   }
-  if (is_cluster(r) || is_cluster(s)) return true;  // culled by the link's factor instead
+  if (is_cluster(r) || is_cluster(s)) {
+    // An element and a cluster in its plane see nothing of each other
+    // (their link's factor came out 0, and near ones were opened down to
+    // the elements all the same: the Cornell box's floor leaves each kept
+    // such a link to the floor beside them). Others are culled by the
+    // link's factor.
+    const Cluster& c = clusters_[(is_cluster(r) ? r : s) & ~kClusterBit];
+    const Element& e = elements_[is_cluster(r) ? s : r];
+    return !(c.planar && std::fabs(dot(c.normal, e.normal)) > 1 - 1e-9 &&
+             std::fabs(dot(c.normal, e.centroid) - c.offset) < length_tolerance());
+  }
   return r != s && facing(r, s);
 }
 
