@@ -58,6 +58,17 @@ Rgb Hierarchy::source_radiosity(const Element& S, Vec3 x, Vec3 normal, int level
   return factor > 0 ? light * (1 / factor) : S.radiosity;
 }
 
+Incoming Hierarchy::scaled(const Incoming& in, double s) {
+  // Each contribution's F B and F times s, its variance times s^2.
+  Incoming out;
+  out.light = in.light * s;
+  out.noisy_light = in.noisy_light * (s * s);
+  out.factor = in.factor * s;
+  out.noise = in.noise * (s * s);
+  out.noise_ratio = in.noise_ratio * s;
+  return out;
+}
+
 Incoming Hierarchy::interpolated(const std::array<Incoming, 3>& q, const std::array<double, 3>& w) {
   auto at = [&](auto field) {
     return std::max(0.0, w[0] * field(q[0]) + w[1] * field(q[1]) + w[2] * field(q[2]));
@@ -148,6 +159,10 @@ bool Hierarchy::near_link(const Link& l) const {
   const double reach = kNearLink * (radius_of(l.receiver) + radius_of(l.source));
   const Vec3 d = S.centroid - R.centroid;
   return R.first_child >= 0 && dot(d, d) < reach * reach;
+}
+
+bool Hierarchy::near_cluster(const Link& l) const {
+  return !is_cluster(l.receiver) && is_cluster(l.source) && near_pair(l.receiver, l.source);
 }
 
 std::array<Vec3, 3> Hierarchy::inner_points(const std::array<Vec3, 3>& t) {
@@ -249,6 +264,8 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
   // their rays to the open ones' (a furnace's floor under a block, which
   // sees none of the room, came out 3.9% bright with one pool).
   DirectPool open, doubtful;
+  std::vector<NearSource> near_sources;  // near_cluster links' sources
+  const double leaf_radius = radius_of(leaf);
   // The leaf's own links, all of them; an ancestor's, those not in its
   // interpolants (per_leaf_links_).
   auto gather_partial = [&](std::uint32_t e, bool own) {
@@ -257,6 +274,18 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
     for (std::size_t k = 0; k < count; ++k) {
       const std::size_t i = own ? start[e] + k : per_leaf_links_[per_leaf_start_[e] + k];
       const Link& l = links_[i];
+      if (near_[i] & kGatherNearCluster) {
+        // Near the leaf itself, not only its ancestor: the leaf's own
+        // estimate (none for one wholly behind its plane: it sends it
+        // nothing); else the link's.
+        const Cluster& c = clusters_[l.source & ~kClusterBit];
+        const Vec3 d = c.center - L.centroid;
+        if (!near_pair(length(d), leaf_radius, c.radius))
+          g += carried(l);
+        else if (dot(L.normal, d) > -c.radius)
+          near_sources.push_back({l.source, c.begin, c.end, c.power, c.area});
+        continue;
+      }
       const bool element_source = !is_cluster(l.source);
       // An emitter's link into the leaf's direct light, whose visibility
       // the leaf's (or point's) rays take: the open links' pool, or the
@@ -342,15 +371,39 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
     for (int ch = 0; ch < 3; ++ch) g.light[ch] = std::max(0.0, g.light[ch]);
     g.factor = std::max(0.0, g.factor);
   }
+  // Seen from the leaf (or point) itself: the direct light and the near
+  // clusters, with its own rays.
+  Incoming seen;
   std::uint64_t stream = 0;
   for (const DirectPool* pool : {&open, &doubtful}) {
     ++stream;
     if (pool->terms.empty()) continue;
     SampleStream rng = point ? SampleStream(options_.seed ^ kDirectStream, point_index, stream)
                              : SampleStream(options_.seed ^ kDirectStream, leaf, stream - 1);
-    g += gather_direct(L, point, *pool, pool == &open, rng, rays);
+    seen += gather_direct(L, point, *pool, pool == &open, rng, rays);
   }
-  return g;
+  if (near_sources.empty()) return g += seen;
+  SampleStream rng = point ? SampleStream(options_.seed ^ kNearClusterPointStream, point_index)
+                           : SampleStream(options_.seed ^ kNearClusterStream, leaf);
+  seen += near_cluster_light(L, point, near_sources, rng, rays);
+  return without_overlap(g, seen);
+}
+
+Incoming Hierarchy::without_overlap(const Incoming& links, const Incoming& seen) {
+  // No receiver sees more than its hemisphere. The links' rays, from all
+  // over their receivers (ancestors), did not see what the near clusters
+  // hide from this leaf: where the two add up to well over 1, the links
+  // overlap what it sees itself, and give up the excess. (The classroom's
+  // ceiling 2 cm over a lamp housing gathered F = 1.4-1.9, 0.6-1.0 of it
+  // from the housing, and came out twice as bright as its reference.)
+  // Sums just over 1 are the coarse estimates' error at a crease, balanced
+  // by neighbours under 1 (leaf_light): capped at 1, the re-meshed Cornell
+  // box came out 0.4-0.9% darker (flat RMS).
+  const double room = std::max(0.0, 1 - seen.factor);
+  Incoming out = links;
+  if (links.factor + seen.factor > 1 + kOverlapTolerance && links.factor > room)
+    out = scaled(links, room / links.factor);
+  return out += seen;
 }
 
 std::uint64_t Hierarchy::begin_final_gather() {
@@ -359,7 +412,8 @@ std::uint64_t Hierarchy::begin_final_gather() {
   parallel::for_each_index(links_.size(), 1024, [&](std::size_t i) {
     near_[i] = static_cast<std::uint8_t>((direct_open(links_[i]) ? kGatherDirect : 0) |
                                          (direct_hidden(links_[i]) ? kGatherHidden : 0) |
-                                         (near_link(links_[i]) ? kGatherNear : 0));
+                                         (near_link(links_[i]) ? kGatherNear : 0) |
+                                         (near_cluster(links_[i]) ? kGatherNearCluster : 0));
   });
   per_leaf_start_.assign(elements_.size() + 1, 0);
   per_leaf_links_.clear();

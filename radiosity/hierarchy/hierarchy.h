@@ -189,6 +189,16 @@ constexpr int kSourceLevels = 3;  // source_radiosity's depth below the source
 // interpolants, near (its factor per leaf), direct (direct_open), hidden
 // (direct_hidden), or near and one of those (bits).
 constexpr std::uint8_t kGatherNear = 1, kGatherDirect = 2, kGatherHidden = 4;
+// An element's link to a source cluster close by (Hierarchy::near_pair):
+// gathered per leaf and point by near_cluster_light, with these many
+// cosine rays (a multiple of 4: stratified) and points by power, each
+// kind one packet of eight rays.
+constexpr std::uint8_t kGatherNearCluster = 8;
+constexpr int kNearClusterRays = 8, kNearClusterPoints = 4;
+// How far a leaf's total factor may exceed 1 before the links its near
+// clusters overlap give up the excess (Hierarchy::without_overlap).
+constexpr double kOverlapTolerance = 0.2;
+constexpr std::uint64_t kNearClusterStream = 0xd6e8feb8ULL, kNearClusterPointStream = 0x1b873593ULL;
 // A leaf's link to a source close by (near_link's reach), out of its
 // plane, whose unoccluded factor is at least this is an occluder: the
 // leaf's ancestors' far links to sources behind it are seen with the
@@ -361,6 +371,10 @@ class Hierarchy {
   // An element link from an inner element to a source within kNearLink
   // times their radii: the final gather evaluates it per leaf.
   bool near_link(const Link& l) const;
+  // An element's link from a source cluster close by (near_pair): the
+  // final gather takes all such links of a leaf and its ancestors
+  // together, per leaf and point (near_cluster_light).
+  bool near_cluster(const Link& l) const;
   // An element link from an emitter whose rays came out all open (or some,
   // on the second look): the final gather takes the visibility of all such
   // links of a leaf and its ancestors together, with the leaf's own rays
@@ -390,6 +404,36 @@ class Hierarchy {
   // interpolants gave it is about u p B).
   Incoming behind_occluders(std::uint32_t leaf, Vec3 at, const GatherPoint* point,
                             std::uint32_t point_index, std::uint64_t& rays) const;
+
+  // Ends closer than twice the sum of their radii: the kernel 1 / r^2 is
+  // unbounded there, and refinement decides them by a bound
+  // (choose_cluster_split), keeping the dim ones whatever their estimate.
+  bool near_pair(std::uint32_t r, std::uint32_t s) const;
+  static bool near_pair(double distance, double radius_r, double radius_s) {
+    return distance < 2 * (radius_r + radius_s);
+  }
+  // The leaf under element e that holds the point with barycentrics
+  // (b1, b2) of e's corners 1 and 2.
+  std::uint32_t leaf_at(std::uint32_t e, double b1, double b2) const;
+  // What a leaf (or a point on it) gathers from the near source clusters
+  // of its own and its ancestors' links (disjoint: each part of the scene
+  // is one link's source along a leaf's chain), by multiple importance
+  // sampling (Veach 1997, 9.2, the balance heuristic): cosine rays from
+  // the leaf, whose first hits on a front face of those clusters' members
+  // find the part right in front of it, and points drawn on the clusters
+  // by their power (a bright small member, which the rays seldom hit).
+  // Each sample brings the radiosity of the leaf it lands on. The links'
+  // own estimates drew 4 points by area over their cluster from all over
+  // their receiver: the top of a lamp housing 2 cm under the classroom's
+  // ceiling gathered 0.01-0.03 of the ceiling that fills its hemisphere.
+  struct NearSource {
+    std::uint32_t node = 0, begin = 0, end = 0;  // the cluster, its range of order_
+    double power = 0, area = 0;
+    double power_below = 0;  // of those before it in cluster order
+  };
+  Incoming near_cluster_light(const Element& leaf, const GatherPoint* point,
+                              std::vector<NearSource>& sources, SampleStream& rng,
+                              std::uint64_t& rays) const;
 
   // The final gather's sample points q_i = centroid + (corner_i - centroid)
   // / 2 (off the corners, which creases share with sources), and the
@@ -466,6 +510,12 @@ class Hierarchy {
   static double factor_from_point(Vec3 x, Vec3 normal, const Element& S);
   // An interpolant (values at the inner points) at weights w (inner_weights).
   static Incoming interpolated(const std::array<Incoming, 3>& q, const std::array<double, 3>& w);
+  // Every contribution's F scaled by s.
+  static Incoming scaled(const Incoming& in, double s);
+  // What a leaf gathers through its links and what it sees itself (its
+  // direct light and near clusters, with its own rays), the links' share
+  // cut where the two overlap (kOverlapTolerance).
+  static Incoming without_overlap(const Incoming& links, const Incoming& seen);
   Incoming gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const GatherPoint* point = nullptr,
                        std::uint32_t point_index = 0) const;
   // E + rho times the light gathered (leaf_light).
@@ -609,7 +659,11 @@ class Hierarchy {
   const RayCaster& rays_;
   HierarchicalOptions options_;
   std::vector<Cluster> clusters_;
-  std::vector<std::uint32_t> order_;   // top elements in cluster order
+  std::vector<std::uint32_t> order_;  // top elements in cluster order
+  std::vector<std::uint32_t> place_;  // each top element's index in order_
+  // Each top patch's element (a ray's hit), or kNoElement (no area).
+  static constexpr std::uint32_t kNoElement = 0xffffffffu;
+  std::vector<std::uint32_t> element_of_patch_;
   std::vector<double> area_prefix_;    // prefix sums of their areas
   HugeVector<MemberSamples> samples_;  // of the cluster-source links
   HugeVector<Element> elements_;

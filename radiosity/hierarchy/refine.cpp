@@ -22,10 +22,12 @@ Hierarchy::Hierarchy(const PatchSet& top, const RayCaster& rays, const Hierarchi
   const std::vector<std::uint8_t> enclosed = o.normalize_enclosed
                                                  ? enclosed_patches(top, rays, {.seed = o.seed})
                                                  : std::vector<std::uint8_t>(top.size(), 0);
+  element_of_patch_.assign(top.size(), kNoElement);
   for (std::size_t i = 0; i < top.size(); ++i) {
     // A flat top element has no normal and divides by its zero area.
     const Vec3 n = top.normals[i];
     if (!(top.areas[i] > 0) || !std::isfinite(n.x + n.y + n.z)) continue;
+    element_of_patch_[i] = static_cast<std::uint32_t>(elements_.size());
     Element e;
     e.triangle = top.triangles[i];
     e.normal = top.normals[i];
@@ -61,6 +63,8 @@ void Hierarchy::link_top_level() {
     build_cluster(0, static_cast<std::uint32_t>(top_count_),
                   static_cast<std::uint32_t>(emitters_end - order_.begin()));
     update_brightest();
+    place_.resize(top_count_);
+    for (std::uint32_t k = 0; k < top_count_; ++k) place_[order_[k]] = k;
     area_prefix_.assign(top_count_ + 1, 0.0);
     for (std::size_t k = 0; k < top_count_; ++k)
       area_prefix_[k + 1] = area_prefix_[k] + elements_[order_[k]].area;
@@ -376,7 +380,8 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   // a later pass decides them with their radiosity.) Corridor.mgf at the
   // default epsilon: 7.0 M -> 5.4 M links, 10.3 s -> 6.9 s, the floor and
   // walls unchanged; adaptive Cornell meshes: the same error over seeds.
-  if (distance < 2 * (rr + rs)) return std::min(area_r * brightest, power) > threshold ? open : 0;
+  if (near_pair(distance, rr, rs))
+    return std::min(area_r * brightest, power) > threshold ? open : 0;
   // A bound, not the sampled estimate: deciding on the estimate keeps
   // the links whose few samples came out low and refines the high ones,
   // a bias toward dark (measured: furnace 1% low). The kernel is at

@@ -125,43 +125,105 @@ TEST(HardCases, FurnaceWithAnInnerOccluder) {
 // B = E + rho F_total (E + O(rho)) and F_total = (B - 1) / rho to 0.1%.
 // Its bottom's mean covered fraction is 1 - 0.19982 (parallel squares),
 // each side's 1 - 0.20004 (perpendicular squares).
+struct CoverageMatch {
+  double rms = 0, noise = 0, worst = 0;  // area RMS of F - c, its rays' share, worst beyond 4 sigma
+  double mean = 0;                       // the mean total factor of surface `mean_of`
+};
+
+// Each patch's total factor (B - 1) / rho (E = 1, rho small) against its
+// covered fraction from n cosine rays (coverage.h, on the solved mesh):
+// within 4 sigma and what the factors themselves may err by on one patch,
+// 4% of F. Every patch, or those of surface `only`.
+CoverageMatch expect_factors_match_coverage(const SceneSolution& s, double rho,
+                                            const std::string& what, const std::string& mean_of,
+                                            const std::string& only = "") {
+  const PatchSet patches = PatchSet::from_mesh(s.mesh);
+  const RayCaster rays(patches);
+  const int n = 2048;
+  const std::vector<Coverage> covered = coverage(patches, rays, {.rays = n, .seed = 99});
+  double sum_sq = 0, noise_sq = 0, area = 0, surface = 0, surface_area = 0;
+  CoverageMatch out;
+  for (std::uint32_t p = 0; p < patches.size(); ++p) {
+    const std::string& name = s.mesh.surface_names[patches.surface[p]];
+    const double total = (s.mesh.radiosity({p})[0] - 1) / rho;
+    if (name == mean_of) surface += total * patches.areas[p], surface_area += patches.areas[p];
+    if (!only.empty() && name != only) continue;
+    const double c = covered[p].covered_fraction();
+    // Binomial standard error (stratification only lowers it).
+    const double sigma = std::sqrt(std::max(c * (1 - c), 1.0 / n) / n);
+    EXPECT_LT(std::fabs(total - c), 4 * sigma + 0.04)
+        << what << " patch " << p << ": F " << total << ", covered " << c;
+    out.worst = std::max(out.worst, std::fabs(total - c) - 4 * sigma);
+    sum_sq += (total - c) * (total - c) * patches.areas[p];
+    noise_sq += sigma * sigma * patches.areas[p];
+    area += patches.areas[p];
+  }
+  out.rms = std::sqrt(sum_sq / area);
+  out.noise = std::sqrt(noise_sq / area);
+  out.mean = surface / surface_area;
+  std::printf(
+      "[ measured ] %s: total factor against covered fraction RMS %.2e (rays' noise %.2e), "
+      "worst %.3f beyond 4 sigma; %s's mean %.5f\n",
+      what.c_str(), out.rms, out.noise, out.worst, mean_of.c_str(), out.mean);
+  return out;
+}
+
 TEST(HardCases, OpenBoxFactorsAddUpToTheCoveredFraction) {
   const double rho = 1e-3;
   for (SolverKind solver : {SolverKind::Hierarchical, SolverKind::GaussSeidel}) {
     const SceneSolution s = solve_scene(
         test::open_box(1.0, {{rho, rho, rho}}, {{1, 1, 1}}),
         {.solve = {.solver = solver, .tolerance = 1e-10}, .hierarchical = {.tolerance = 1e-10}});
-    const PatchSet patches = PatchSet::from_mesh(s.mesh);
-    const RayCaster rays(patches);
-    const int n = 2048;
-    const std::vector<Coverage> covered = coverage(patches, rays, {.rays = n, .seed = 99});
-    double worst = 0, sum_sq = 0, bottom = 0, bottom_area = 0, noise_sq = 0;
-    for (std::uint32_t p = 0; p < patches.size(); ++p) {
-      const double total = (s.mesh.radiosity({p})[0] - 1) / rho;
-      const double c = covered[p].covered_fraction();
-      // Binomial standard error (stratification only lowers it).
-      const double sigma = std::sqrt(std::max(c * (1 - c), 1.0 / n) / n);
-      // The rays' noise, and what the factors themselves may err by on
-      // one patch, 4% of F (the largest measured beyond 4 sigma: 2.1% at
-      // a leaf next to the bottom crease, 0.6% with full rows).
-      EXPECT_LT(std::fabs(total - c), 4 * sigma + 0.04) << solver_name(solver) << " patch " << p;
-      worst = std::max(worst, std::fabs(total - c) - 4 * sigma);
-      sum_sq += (total - c) * (total - c) * patches.areas[p];
-      noise_sq += sigma * sigma * patches.areas[p];
-      if (s.mesh.surface_names[patches.surface[p]] == "z0")
-        bottom += total * patches.areas[p], bottom_area += patches.areas[p];
-    }
-    double area = 0;
-    for (double a : patches.areas) area += a;
-    std::printf(
-        "[ measured ] open box, %s: %zu patches, total factor against covered fraction RMS %.2e "
-        "(rays' noise %.2e), worst %.3f beyond 4 sigma; bottom mean %.5f against %.5f\n",
-        solver_name(solver).c_str(), patches.size(), std::sqrt(sum_sq / area),
-        std::sqrt(noise_sq / area), worst, bottom / bottom_area, 1 - 0.19982);
+    const CoverageMatch m =
+        expect_factors_match_coverage(s, rho, "open box, " + solver_name(solver), "z0");
     // The factors' own RMS error (the rays' noise taken out) within 1%.
-    EXPECT_LT(sum_sq / area - noise_sq / area, 1e-4) << solver_name(solver);
-    EXPECT_NEAR(bottom / bottom_area, 1 - 0.19982, 2e-3) << solver_name(solver);
+    EXPECT_LT(m.rms * m.rms - m.noise * m.noise, 1e-4) << solver_name(solver);
+    EXPECT_NEAR(m.mean, 1 - 0.19982, 2e-3) << solver_name(solver);
   }
+}
+
+// A strip 2 cm under a large plate, like the top of a lamp housing under
+// the classroom's ceiling: its top sees almost nothing but the plate.
+// The plate's cluster, sampled by area from the strip, put its few points
+// on the far part of the plate (the strip's top gathered 1-3% of its
+// hemisphere at a coarse epsilon, and the classroom's housings came out
+// 99% dark); the final gather's cosine rays from each leaf and point
+// (near_cluster_light, multiple importance sampling) find it.
+TEST(HardCases, AStripJustUnderAPlateGathersThePlate) {
+  const double rho = 1e-3;
+  mesh::Scene scene;
+  const std::uint32_t m = test::add_material(scene, {{rho, rho, rho}}, {{1, 1, 1}});
+  // The plate large, so that the strip's links to it carry little of
+  // the scene's power and stay at the clusters (the classroom's ceiling).
+  test::add_polygon(scene, {{0, 0, 1}, {0, 20, 1}, {20, 20, 1}, {20, 0, 1}}, m, "plate");
+  const double z = 0.98;
+  test::add_polygon(scene, {{9.96, 9.3, z}, {10.04, 9.3, z}, {10.04, 10.7, z}, {9.96, 10.7, z}}, m,
+                    "strip top");
+  test::add_polygon(scene, {{9.96, 9.3, z}, {9.96, 10.7, z}, {10.04, 10.7, z}, {10.04, 9.3, z}}, m,
+                    "strip bottom");
+  // Every patch of the strip's top at a coarse epsilon, where its links
+  // to the plate stay at the clusters (the plate over it is left out: its
+  // leaves end coarser than the strip's shadow on it, a limit of the
+  // refinement). Measured: the top's mean total factor 0.289 before,
+  // 1.0002 now; at the default epsilon 0.273 before, 1.0006 now.
+  const SceneSolution coarse =
+      solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical},
+                          .hierarchical = {.epsilon = 1e-3, .tolerance = 1e-10}});
+  EXPECT_GT(
+      expect_factors_match_coverage(coarse, rho, "strip, epsilon 1e-3", "strip top", "strip top")
+          .mean,
+      0.99);
+  const SceneSolution fine = solve_scene(
+      scene, {.solve = {.solver = SolverKind::Hierarchical}, .hierarchical = {.tolerance = 1e-10}});
+  double top = 0, area = 0;
+  for (std::uint32_t p = 0; p < fine.mesh.patch_count(); ++p)
+    if (fine.mesh.surface_names[fine.mesh.surface({p})] == "strip top") {
+      top += (fine.mesh.radiosity({p})[0] - 1) / rho * fine.mesh.area({p});
+      area += fine.mesh.area({p});
+    }
+  std::printf("[ measured ] strip, default epsilon: the top's mean total factor %.4f\n",
+              top / area);
+  EXPECT_GT(top / area, 0.97);
 }
 
 // A block standing on the furnace's floor (no bottom face): the floor
