@@ -43,6 +43,10 @@ class PatchMesh {
   PatchId add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes,
                     std::uint8_t discontinuities = 0);
 
+  // Room for this many vertices and patches (and the edges of a
+  // triangle mesh of them) without regrowing the arrays.
+  void reserve(std::size_t vertices, std::size_t patches);
+
   std::size_t patch_count() const;
   // The bytes of its arrays (half-edge structure and properties), computed
   // from the counts: for the report's memory accounting.

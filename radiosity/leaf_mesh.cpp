@@ -1,8 +1,9 @@
 #include "radiosity/leaf_mesh.h"
 
 #include <cmath>
-#include <functional>
 #include <unordered_map>
+
+#include "parallel/threading.h"
 
 namespace rad {
 
@@ -36,50 +37,109 @@ std::size_t SnappedKeyHash::operator()(const SnappedKey& k) const {
   return static_cast<std::size_t>(h);
 }
 
+namespace {
+
+using VertexIds = std::unordered_map<SnappedKey, mesh::VertexId, SnappedKeyHash>;
+
+// A leaf's outline: its corners and, on each of its edges, the corners of
+// finer neighbours there, which lie at the edge's dyadic points (the
+// neighbours halved it): found by looking up midpoints recursively.
+struct Outline {
+  std::vector<mesh::VertexId> vertex;
+  std::vector<std::uint8_t> on_edge;  // per point: the leaf edge that starts there
+  std::vector<std::size_t> start;     // leaf k's points: [start[k], start[k + 1])
+};
+
+class OutlineFinder {
+ public:
+  OutlineFinder(const VertexIds& ids, double scale) : ids_(ids), scale_(scale) {}
+  void add(const Leaf& e, Outline& out) const {
+    for (int k = 0; k < 3; ++k) {
+      push(ids_.at(key(e.surface, e.triangle[k])), k, out);
+      edge_points(e.surface, e.triangle[k], e.triangle[(k + 1) % 3], k, out);
+    }
+    out.start.push_back(out.vertex.size());
+  }
+
+ private:
+  SnappedKey key(std::uint32_t surface, Vec3 local) const {
+    return {surface, snapped(local, scale_)};
+  }
+  static void push(mesh::VertexId v, int edge, Outline& out) {
+    out.vertex.push_back(v);
+    out.on_edge.push_back(static_cast<std::uint8_t>(edge));
+  }
+  void edge_points(std::uint32_t surface, Vec3 a, Vec3 b, int edge, Outline& out) const {
+    const Vec3 m = (a + b) * 0.5;
+    const SnappedKey mid = key(surface, m);
+    // An edge shorter than the key's grid has its midpoint at an end's
+    // key (office2.mgf: the recursion never ended).
+    if (mid == key(surface, a) || mid == key(surface, b)) return;
+    const auto it = ids_.find(mid);
+    if (it == ids_.end()) return;
+    edge_points(surface, a, m, edge, out);
+    push(it->second, edge, out);
+    edge_points(surface, m, b, edge, out);
+  }
+  const VertexIds& ids_;
+  double scale_;
+};
+
+}  // namespace
+
 mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch) {
   mesh::PatchMesh out;
   out.surface_names = std::move(surface_names);
   if (leaf_of_patch) leaf_of_patch->clear();
-  using Key = SnappedKey;
-  std::unordered_map<Key, mesh::VertexId, SnappedKeyHash> vertex_ids;
+  // The corners' vertices first, numbered in the order met (added to the
+  // mesh once its size is known).
+  VertexIds vertex_ids;
   vertex_ids.reserve(2 * leaves.size());
-  auto key_of = [&](std::uint32_t surface, Vec3 local) {
-    return Key{surface, snapped(local, scale)};
-  };
+  std::vector<Vec3> corners;
+  for (const Leaf& leaf : leaves)
+    for (const Vec3& corner : leaf.triangle) {
+      const auto next = static_cast<std::uint32_t>(corners.size());
+      if (vertex_ids.try_emplace(SnappedKey{leaf.surface, snapped(corner, scale)}, next).second)
+        corners.push_back(corner);
+    }
+  // The outlines only look the corners up (a centroid, added below, lies
+  // inside its leaf, on no other leaf's edge): by fixed chunks of leaves in
+  // parallel.
+  constexpr std::size_t kGrain = 1024;
+  std::vector<Outline> outlines((leaves.size() + kGrain - 1) / kGrain);
+  const OutlineFinder finder(vertex_ids, scale);
+  parallel::for_chunks(leaves.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+    Outline& part = outlines[begin / kGrain];
+    part.start.assign(1, 0);
+    for (std::size_t k = begin; k < end; ++k) finder.add(leaves[k], part);
+  });
+  // A leaf with more than its corners on its outline is a fan around its
+  // centroid, a patch per outline point.
+  std::size_t fans = 0, patches = 0;
+  for (const Outline& part : outlines)
+    for (std::size_t k = 0; k + 1 < part.start.size(); ++k) {
+      const std::size_t count = part.start[k + 1] - part.start[k];
+      fans += count > 3;
+      patches += count > 3 ? count : 1;
+    }
+  out.reserve(corners.size() + fans, patches);
+  for (const Vec3& corner : corners) out.add_vertex(corner + origin);
   auto vertex_of = [&](std::uint32_t surface, Vec3 local) {
-    auto [it, inserted] = vertex_ids.try_emplace(key_of(surface, local), mesh::VertexId{});
+    auto [it, inserted] =
+        vertex_ids.try_emplace(SnappedKey{surface, snapped(local, scale)}, mesh::VertexId{});
     if (inserted) it->second = out.add_vertex(local + origin);
     return it->second;
   };
-  for (const Leaf& leaf : leaves)
-    for (const Vec3& corner : leaf.triangle) vertex_of(leaf.surface, corner);
-  // The finer neighbours' corners on an edge lie at its dyadic points (the
-  // neighbours halved it): found by looking up midpoints recursively.
-  std::function<void(std::uint32_t, Vec3, Vec3, std::vector<Vec3>&)> edge_points =
-      [&](std::uint32_t surface, Vec3 a, Vec3 b, std::vector<Vec3>& points) {
-        const Vec3 m = (a + b) * 0.5;
-        const Key mid = key_of(surface, m);
-        // An edge shorter than the key's grid has its midpoint at an end's
-        // key (office2.mgf: the recursion never ended).
-        if (mid == key_of(surface, a) || mid == key_of(surface, b) || !vertex_ids.contains(mid))
-          return;
-        edge_points(surface, a, m, points);
-        points.push_back(m);
-        edge_points(surface, m, b, points);
-      };
   for (std::uint32_t index = 0; index < leaves.size(); ++index) {
     const Leaf& e = leaves[index];
+    const Outline& part = outlines[index / kGrain];
+    const std::size_t first = part.start[index % kGrain],
+                      count = part.start[index % kGrain + 1] - first;
+    const mesh::VertexId* outline = part.vertex.data() + first;
+    const std::uint8_t* on_edge = part.on_edge.data() + first;
     const mesh::PatchAttributes attributes{e.surface, e.rho, e.emission};
-    // The outline's points, and for each the leaf edge that starts there.
-    std::vector<Vec3> outline;
-    std::vector<int> on_edge;
-    for (int k = 0; k < 3; ++k) {
-      outline.push_back(e.triangle[k]);
-      edge_points(e.surface, e.triangle[k], e.triangle[(k + 1) % 3], outline);
-      on_edge.resize(outline.size(), k);
-    }
     // Corners that share a vertex key (a sliver thinner than the grid)
     // make no patch: OpenMesh refuses a face with a repeated vertex.
     auto add = [&](mesh::VertexId a, mesh::VertexId b, mesh::VertexId c, std::uint8_t marks) {
@@ -87,15 +147,14 @@ mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origi
       out.set_radiosity(out.add_patch(a, b, c, attributes, marks), e.radiosity);
       if (leaf_of_patch) leaf_of_patch->push_back(index);
     };
-    if (outline.size() == 3) {
-      add(vertex_of(e.surface, e.triangle[0]), vertex_of(e.surface, e.triangle[1]),
-          vertex_of(e.surface, e.triangle[2]), e.discontinuities);
+    if (count == 3) {
+      add(outline[0], outline[1], outline[2], e.discontinuities);
       continue;
     }
     const mesh::VertexId center = vertex_of(e.surface, e.centroid);
-    for (std::size_t k = 0; k < outline.size(); ++k)
-      add(vertex_of(e.surface, outline[k]), vertex_of(e.surface, outline[(k + 1) % outline.size()]),
-          center, static_cast<std::uint8_t>((e.discontinuities >> on_edge[k]) & 1));
+    for (std::size_t k = 0; k < count; ++k)
+      add(outline[k], outline[(k + 1) % count], center,
+          static_cast<std::uint8_t>((e.discontinuities >> on_edge[k]) & 1));
   }
   return out;
 }

@@ -5,6 +5,8 @@
 #include <unordered_map>
 #include <utility>
 
+#include "parallel/threading.h"
+
 namespace rad::hierarchy_detail {
 
 namespace {
@@ -34,50 +36,70 @@ double corner_angle(const mesh::PatchMesh& m, mesh::PatchId p, mesh::VertexId v)
   return std::atan2(length(cross(a, b)), dot(a, b));
 }
 
+// Vertex v's points, appended to `out` (and its end to out.start).
+void add_vertex_points(const mesh::PatchMesh& m, mesh::VertexId v,
+                       const std::vector<std::uint32_t>& leaf_of_patch,
+                       const std::vector<std::uint32_t>& element, Vec3 origin, VertexPoints& out) {
+  std::vector<mesh::PatchId> around = m.patches_around(v);
+  std::ranges::sort(around, [](mesh::PatchId a, mesh::PatchId b) { return a.index < b.index; });
+  const Vec3 x = m.position(v);
+  const std::size_t first = out.points.size();
+  // Where the patches around agree (within kVertexSpread of the
+  // brightest), one point on the one with the widest angle will do.
+  std::vector<double> angles;  // each patch's at the vertex
+  double lo = INFINITY, hi = 0;
+  std::size_t wide = 0;
+  for (mesh::PatchId p : around) {
+    const double b = m.radiosity(p).max();
+    angles.push_back(corner_angle(m, p, v));
+    lo = std::min(lo, b);
+    hi = std::max(hi, b);
+    if (angles.back() > angles[wide]) wide = angles.size() - 1;
+  }
+  if (!around.empty() && hi - lo <= kVertexSpread * hi) {
+    around.assign(1, around[wide]);
+    angles.assign(1, angles[wide]);
+  }
+  for (std::size_t j = 0; j < around.size(); ++j) {
+    const mesh::PatchId p = around[j];
+    const std::uint32_t r = leaf_of_patch[p.index], leaf = element[r];
+    const double angle = angles[j];
+    std::size_t k = first;
+    while (k < out.points.size() && out.points[k].leaf != leaf) ++k;
+    if (k < out.points.size()) {
+      out.weight[k] += angle;
+      continue;
+    }
+    const Vec3 inside = x + (m.centroid(p) - x) * 0.01;
+    out.points.push_back({.leaf = leaf, .position = inside - origin});
+    out.vertex.push_back(x - origin);
+    out.weight.push_back(angle);
+  }
+  out.start.push_back(out.points.size());
+}
+
+// Every vertex's points, in vertex order: by fixed chunks of vertices in
+// parallel, joined in chunk order.
 VertexPoints vertex_points(const mesh::PatchMesh& m,
                            const std::vector<std::uint32_t>& leaf_of_patch,
                            const std::vector<std::uint32_t>& element, Vec3 origin) {
+  constexpr std::size_t kGrain = 1024;
+  const std::size_t n = m.vertex_count();
+  std::vector<VertexPoints> chunk((n + kGrain - 1) / kGrain);
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    VertexPoints& part = chunk[begin / kGrain];
+    part.start.assign(1, 0);
+    for (std::size_t v = begin; v < end; ++v)
+      add_vertex_points(m, {static_cast<std::uint32_t>(v)}, leaf_of_patch, element, origin, part);
+  });
   VertexPoints out;
   out.start.assign(1, 0);
-  std::vector<mesh::PatchId> around;
-  std::vector<double> angles;  // each patch's at the vertex
-  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
-    around = m.patches_around({v});
-    std::ranges::sort(around, [](mesh::PatchId a, mesh::PatchId b) { return a.index < b.index; });
-    const Vec3 x = m.position({v});
-    const std::size_t first = out.points.size();
-    // Where the patches around agree (within kVertexSpread of the
-    // brightest), one point on the one with the widest angle will do.
-    angles.clear();
-    double lo = INFINITY, hi = 0;
-    std::size_t wide = 0;
-    for (mesh::PatchId p : around) {
-      const double b = m.radiosity(p).max();
-      angles.push_back(corner_angle(m, p, {v}));
-      lo = std::min(lo, b);
-      hi = std::max(hi, b);
-      if (angles.back() > angles[wide]) wide = angles.size() - 1;
-    }
-    if (!around.empty() && hi - lo <= kVertexSpread * hi) {
-      around.assign(1, around[wide]);
-      angles.assign(1, angles[wide]);
-    }
-    for (std::size_t j = 0; j < around.size(); ++j) {
-      const mesh::PatchId p = around[j];
-      const std::uint32_t r = leaf_of_patch[p.index], leaf = element[r];
-      const double angle = angles[j];
-      std::size_t k = first;
-      while (k < out.points.size() && out.points[k].leaf != leaf) ++k;
-      if (k < out.points.size()) {
-        out.weight[k] += angle;
-        continue;
-      }
-      const Vec3 inside = x + (m.centroid(p) - x) * 0.01;
-      out.points.push_back({.leaf = leaf, .position = inside - origin});
-      out.vertex.push_back(x - origin);
-      out.weight.push_back(angle);
-    }
-    out.start.push_back(out.points.size());
+  for (const VertexPoints& part : chunk) {
+    const std::size_t offset = out.points.size();
+    out.points.insert(out.points.end(), part.points.begin(), part.points.end());
+    out.vertex.insert(out.vertex.end(), part.vertex.begin(), part.vertex.end());
+    out.weight.insert(out.weight.end(), part.weight.begin(), part.weight.end());
+    for (std::size_t k = 1; k < part.start.size(); ++k) out.start.push_back(offset + part.start[k]);
   }
   return out;
 }
@@ -85,15 +107,16 @@ VertexPoints vertex_points(const mesh::PatchMesh& m,
 // The vertices' radiosity from their points'.
 void set_vertex_radiosity(mesh::PatchMesh& m, const VertexPoints& points,
                           const std::vector<Rgb>& radiosity) {
-  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
+  parallel::for_each_index(m.vertex_count(), 1024, [&](std::size_t v) {
     Rgb sum;
     double weight = 0;
     for (std::size_t k = points.start[v]; k < points.start[v + 1]; ++k) {
       sum = sum + radiosity[k] * points.weight[k];
       weight += points.weight[k];
     }
-    m.set_vertex_radiosity({v}, weight > 0 ? sum * (1 / weight) : Rgb{});
-  }
+    m.set_vertex_radiosity({static_cast<std::uint32_t>(v)},
+                           weight > 0 ? sum * (1 / weight) : Rgb{});
+  });
 }
 
 // Points gathered once each across the rounds: by leaf and the position
@@ -155,20 +178,27 @@ std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchMesh& m,
                                                  const std::vector<Leaf>& leaves,
                                                  const std::vector<std::uint32_t>& leaf_of_patch,
                                                  Vec3 origin) {
-  std::vector<std::array<double, 3>> distance(leaves.size(), {INFINITY, INFINITY, INFINITY});
+  // Each leaf's patches, in patch order (a counting sort by leaf), so that
+  // the leaves can be taken in parallel.
+  std::vector<std::uint32_t> first(leaves.size() + 1, 0), patches(m.patch_count());
+  for (std::uint32_t r : leaf_of_patch) ++first[r + 1];
+  for (std::size_t r = 0; r < leaves.size(); ++r) first[r + 1] += first[r];
+  std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) patches[fill[leaf_of_patch[p]]++] = p;
   std::vector<std::array<Rgb, 3>> corner(leaves.size());
-  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-    const std::uint32_t r = leaf_of_patch[p];
-    for (mesh::VertexId v : m.corners({p})) {
-      const Vec3 x = m.position(v) - origin;
-      for (int k = 0; k < 3; ++k) {
-        const Vec3 d = x - leaves[r].triangle[k];
-        if (dot(d, d) >= distance[r][k]) continue;
-        distance[r][k] = dot(d, d);
-        corner[r][k] = m.vertex_radiosity(v);
+  parallel::for_each_index(leaves.size(), 256, [&](std::size_t r) {
+    std::array<double, 3> distance{INFINITY, INFINITY, INFINITY};
+    for (std::uint32_t j = first[r]; j < first[r + 1]; ++j)
+      for (mesh::VertexId v : m.corners({patches[j]})) {
+        const Vec3 x = m.position(v) - origin;
+        for (int k = 0; k < 3; ++k) {
+          const Vec3 d = x - leaves[r].triangle[k];
+          if (dot(d, d) >= distance[k]) continue;
+          distance[k] = dot(d, d);
+          corner[r][k] = m.vertex_radiosity(v);
+        }
       }
-    }
-  }
+  });
   return corner;
 }
 
@@ -307,8 +337,10 @@ mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
     set_vertex_radiosity(out, points, gathers.gather(points.points, points.vertex));
     const auto corner = corner_radiosity(out, current.leaves, leaf_of_patch, origin);
     set_part_radiosity(current, corner);
-    for (std::uint32_t p = 0; p < out.patch_count(); ++p)
-      out.set_radiosity({p}, current.leaves[leaf_of_patch[p]].radiosity);
+    parallel::for_each_index(out.patch_count(), 4096, [&](std::size_t p) {
+      out.set_radiosity({static_cast<std::uint32_t>(p)},
+                        current.leaves[leaf_of_patch[p]].radiosity);
+    });
     // Each split makes four.
     const std::size_t room =
         budget > current.leaves.size() ? (budget - current.leaves.size()) / 3 : 0;

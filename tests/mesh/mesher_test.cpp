@@ -377,6 +377,22 @@ TEST(Mesher, ConformingAcrossSharedEdge) {
 // Surfaces are meshed in parallel and added in order: the same mesh, ids
 // included, on any number of threads (the Cornell box with its contact
 // edges, fine enough that every surface is a task of its own).
+// The same ids, positions, corners, discontinuities and surfaces.
+void expect_same_mesh(const PatchMesh& one, const PatchMesh& other, int threads) {
+  ASSERT_EQ(other.patch_count(), one.patch_count()) << threads;
+  ASSERT_EQ(other.vertex_count(), one.vertex_count()) << threads;
+  for (std::uint32_t v = 0; v < one.vertex_count(); ++v) {
+    const Vec3 a = one.position({v}), b = other.position({v});
+    ASSERT_TRUE(a.x == b.x && a.y == b.y && a.z == b.z) << threads << " threads, vertex " << v;
+  }
+  for (std::uint32_t p = 0; p < one.patch_count(); ++p) {
+    ASSERT_TRUE(one.corners({p}) == other.corners({p})) << threads << " threads, patch " << p;
+    ASSERT_EQ(one.discontinuities({p}), other.discontinuities({p}));
+    ASSERT_EQ(one.surface({p}), other.surface({p}));
+  }
+  EXPECT_EQ(one.surface_names, other.surface_names);
+}
+
 TEST(Mesher, TheSameMeshOnAnyThreadCount) {
   const Scene scene = cornell_box();
   auto mesh_with = [&](int threads) {
@@ -387,21 +403,21 @@ TEST(Mesher, TheSameMeshOnAnyThreadCount) {
     return mesh;
   };
   const PatchMesh one = mesh_with(1);
-  for (const int threads : {2, 16}) {
-    const PatchMesh other = mesh_with(threads);
-    ASSERT_EQ(other.patch_count(), one.patch_count()) << threads;
-    ASSERT_EQ(other.vertex_count(), one.vertex_count()) << threads;
-    for (std::uint32_t v = 0; v < one.vertex_count(); ++v) {
-      const Vec3 a = one.position({v}), b = other.position({v});
-      ASSERT_TRUE(a.x == b.x && a.y == b.y && a.z == b.z) << threads << " threads, vertex " << v;
-    }
-    for (std::uint32_t p = 0; p < one.patch_count(); ++p) {
-      ASSERT_TRUE(one.corners({p}) == other.corners({p})) << threads << " threads, patch " << p;
-      ASSERT_EQ(one.discontinuities({p}), other.discontinuities({p}));
-      ASSERT_EQ(one.surface({p}), other.surface({p}));
-    }
-    EXPECT_EQ(one.surface_names, other.surface_names);
-  }
+  for (const int threads : {2, 16}) expect_same_mesh(one, mesh_with(threads), threads);
+}
+
+// Its vertices' rings are grouped in parallel: the copies are made in the
+// same order on any thread count.
+TEST(Mesher, SplitAtDiscontinuitiesTheSameOnAnyThreadCount) {
+  const PatchMesh mesh = mesh_scene(cornell_box(), {.max_edge = 25});
+  ASSERT_GT(mesh.vertex_count(), 1024u);  // many chunks of 256
+  auto split_with = [&](int threads) {
+    const parallel::ThreadLimit limit(threads);
+    return split_at_discontinuities(mesh);
+  };
+  const PatchMesh one = split_with(1);
+  EXPECT_GT(one.vertex_count(), mesh.vertex_count());  // the contact edges split
+  for (const int threads : {2, 16}) expect_same_mesh(one, split_with(threads), threads);
 }
 
 TEST(Mesher, DifferentMaterialsOrPlanesAreSeparateSurfaces) {
