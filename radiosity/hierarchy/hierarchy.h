@@ -328,19 +328,25 @@ class Hierarchy {
   // One refinement pass over all links with the current radiosities, in
   // rounds: decide every link's split in parallel, subdivide serially (in
   // link order, so element numbering is deterministic), create the child
-  // links in parallel. Links that are kept stay where they are (no copy of
-  // the whole set per round). Returns the number of links refined.
+  // links in parallel. The first round's kept links stay where they are
+  // (no copy of the whole set per round); each later round's go to an
+  // array of their own, exactly sized, until the grouping joins them all.
+  // Returns the number of links refined.
   std::size_t refine();
+  using LinkRounds = std::vector<HugeVector<Link>>;
+  // The links of `deciding` that are not split, in order.
+  static HugeVector<Link> kept_links(const HugeVector<Link>& deciding,
+                                     const HugeVector<std::int8_t>& split);
 
   // Cluttered scenes (many small polygons filling a volume, such as
   // classroom.mgf's 208,826 triangles) open far more source clusters per
   // receiver than surfaces do; stop with a clear error before memory runs
   // out rather than be killed.
-  void check_link_budget(std::size_t deciding, std::size_t new_pairs) const;
+  void check_link_budget(std::size_t deciding, std::size_t new_pairs, const LinkRounds& kept) const;
 
-  // Member samples only the links in links_ and `more` use, renumbered in
-  // their order, where those are under half of them.
-  void compact_samples(HugeVector<Link>& more);
+  // Member samples only the links in links_, `kept` and `more` use,
+  // renumbered in their order, where those are under half of them.
+  void compact_samples(LinkRounds& kept, HugeVector<Link>& more);
 
   // Independent visibility (Link::carried) for the element links whose
   // fate a decision on their own rays could have changed: once the links
@@ -349,8 +355,9 @@ class Hierarchy {
 
   // Links grouped by receiver for the parallel gather (a stable counting
   // sort: within a receiver, the order they were made in, a function of the
-  // input alone), and each receiver's first link in receiver_start_.
-  void group_by_receiver();
+  // input alone), and each receiver's first link in receiver_start_: the
+  // links of links_ and then of each of `kept`, which is emptied.
+  void group_by_receiver(LinkRounds& kept);
   // Each receiver's sums of its links' factors and variances (what the
   // sweeps normalise with), after any change of what the links carry.
   void sum_receiver_factors();

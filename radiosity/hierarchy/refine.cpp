@@ -6,6 +6,7 @@
 #include <cmath>
 #include <numbers>
 #include <string>
+#include <utility>
 
 #include <unistd.h>
 
@@ -84,6 +85,7 @@ std::size_t Hierarchy::refine() {
   bool first_round = true;
   HugeVector<std::int8_t> split;
   PairList pairs;
+  LinkRounds kept_later;
   while (first_round || !current.empty()) {
     HugeVector<Link>& deciding = first_round ? links_ : current;
     split.assign(deciding.size(), 0);
@@ -110,28 +112,48 @@ std::size_t Hierarchy::refine() {
       pairs.insert(pairs.end(), chunk.begin(), chunk.end());
       std::vector<std::pair<std::uint32_t, std::uint32_t>>().swap(chunk);
     }
-    std::size_t kept = first_round ? 0 : links_.size();
-    for (std::size_t k = 0; k < deciding.size(); ++k) {
-      if (split[k] != 0) {
-        ++refined;
-      } else if (first_round) {
-        links_[kept++] = deciding[k];
-      } else {
-        links_.push_back(deciding[k]);
-      }
+    if (first_round) {
+      std::size_t kept = 0;
+      for (std::size_t k = 0; k < deciding.size(); ++k)
+        if (split[k] == 0) links_[kept++] = deciding[k];
+      refined += deciding.size() - kept;
+      links_.resize(kept);
+    } else {
+      kept_later.push_back(kept_links(deciding, split));
+      refined += deciding.size() - kept_later.back().size();
     }
-    if (first_round) links_.resize(kept);
     first_round = false;
-    check_link_budget(current.capacity(), pairs.size());
+    check_link_budget(current.capacity(), pairs.size(), kept_later);
     current = make_links(pairs);
     // Within the rounds too: on corridor.mgf the refined cluster links'
     // samples reached 10.2 M (695 MB, the solve's peak) before the end of
     // the pass kept 1.3 M of them.
-    if (samples_.size() > kCompactSamplesFrom) compact_samples(current);
+    if (samples_.size() > kCompactSamplesFrom) compact_samples(kept_later, current);
   }
-  group_by_receiver();
-  compact_samples(current);
+  group_by_receiver(kept_later);
+  compact_samples(kept_later, current);
   return refined;
+}
+
+HugeVector<Link> Hierarchy::kept_links(const HugeVector<Link>& deciding,
+                                       const HugeVector<std::int8_t>& split) {
+  // Counted, then copied, by fixed chunks in parallel: in link order.
+  constexpr std::size_t kGrain = 4096;
+  const std::size_t chunks = (deciding.size() + kGrain - 1) / kGrain;
+  std::vector<std::size_t> start(chunks + 1, 0);
+  parallel::for_chunks(deciding.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+    start[begin / kGrain + 1] = static_cast<std::size_t>(
+        std::count(split.begin() + static_cast<std::ptrdiff_t>(begin),
+                   split.begin() + static_cast<std::ptrdiff_t>(end), std::int8_t{0}));
+  });
+  for (std::size_t c = 0; c < chunks; ++c) start[c + 1] += start[c];
+  HugeVector<Link> kept(start.back());
+  parallel::for_chunks(deciding.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+    std::size_t at = start[begin / kGrain];
+    for (std::size_t k = begin; k < end; ++k)
+      if (split[k] == 0) kept[at++] = deciding[k];
+  });
+  return kept;
 }
 
 void Hierarchy::pairs_of_split(const Link& l, int split,
@@ -149,16 +171,19 @@ void Hierarchy::pairs_of_split(const Link& l, int split,
   }
 }
 
-void Hierarchy::compact_samples(HugeVector<Link>& more) {
+void Hierarchy::compact_samples(LinkRounds& kept, HugeVector<Link>& more) {
   // Drop the member samples of refined links once they are most of them.
   auto live = [](const Link& l) { return is_cluster(l.source) && l.samples != kNoSamples; };
+  std::vector<HugeVector<Link>*> all{&links_};
+  for (HugeVector<Link>& round : kept) all.push_back(&round);
+  all.push_back(&more);
   std::size_t count = 0;
-  for (const HugeVector<Link>* links : {&links_, &more})
+  for (const HugeVector<Link>* links : all)
     for (const Link& l : *links) count += live(l) ? 1 : 0;
   if (2 * count >= samples_.size()) return;
   HugeVector<MemberSamples> compact;
   compact.reserve(count);
-  for (HugeVector<Link>* links : {&links_, &more})
+  for (HugeVector<Link>* links : all)
     for (Link& l : *links) {
       if (!live(l)) continue;
       compact.push_back(samples_[l.samples]);
@@ -182,7 +207,8 @@ void Hierarchy::draw_carried_visibility() {
   sum_receiver_factors();  // what the links now carry
 }
 
-void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs) const {
+void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs,
+                                  const LinkRounds& kept) const {
   const std::size_t budget = options_.max_link_bytes > 0
                                  ? options_.max_link_bytes
                                  : static_cast<std::size_t>(sysconf(_SC_PHYS_PAGES)) *
@@ -191,31 +217,63 @@ void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs) c
   // of this round, member samples) and what the new pairs will take
   // (their links, slots and samples, the pairs themselves), with room for
   // the arrays' doubling growth.
-  const std::size_t bytes = (links_.capacity() + deciding) * sizeof(Link) +
-                            samples_.capacity() * sizeof(MemberSamples) +
+  std::size_t held = links_.capacity() + deciding, count = links_.size();
+  for (const HugeVector<Link>& round : kept) held += round.capacity(), count += round.size();
+  const std::size_t bytes = held * sizeof(Link) + samples_.capacity() * sizeof(MemberSamples) +
                             2 * new_pairs *
                                 (sizeof(Link) + sizeof(std::pair<std::uint32_t, std::uint32_t>) +
                                  sizeof(std::uint32_t) + sizeof(MemberSamples));
   if (bytes > budget)
     throw InputError("--epsilon", "the hierarchy needs more than " + std::to_string(budget >> 20) +
-                                      " MB of links (" + std::to_string(links_.size() + new_pairs) +
+                                      " MB of links (" + std::to_string(count + new_pairs) +
                                       " and growing; " + std::to_string(top_count_) +
                                       " top elements): raise --epsilon, or a coarser --max-edge");
 }
 
-void Hierarchy::group_by_receiver() {
+void Hierarchy::group_by_receiver(LinkRounds& kept) {
   const std::size_t n = elements_.size(), receivers = n + clusters_.size();
   auto slot = [n](std::uint32_t r) { return is_cluster(r) ? n + (r & ~kClusterBit) : r; };
+  // A stable counting sort by receiver, its counting and its scattering
+  // by pieces of the arrays in parallel: a stable sort has one result, so
+  // the pieces (a few per thread, each with a count per receiver) may
+  // follow the thread count.
+  std::vector<const HugeVector<Link>*> arrays{&links_};
+  std::size_t links = links_.size();
+  for (const HugeVector<Link>& round : kept) arrays.push_back(&round), links += round.size();
+  const std::size_t wanted = std::clamp<std::size_t>(
+      links / (std::size_t{1} << 16), 1,
+      std::min<std::size_t>(8, 2 * static_cast<std::size_t>(parallel::active_threads())));
+  const std::size_t piece = (links + wanted - 1) / wanted;
+  struct Piece {
+    const Link* begin;
+    const Link* end;
+  };
+  std::vector<Piece> pieces;
+  for (const HugeVector<Link>* a : arrays)
+    for (std::size_t k = 0; k < a->size(); k += piece)
+      pieces.push_back({a->data() + k, a->data() + std::min(a->size(), k + piece)});
+  std::vector<std::vector<std::size_t>> next(pieces.size(), std::vector<std::size_t>(receivers, 0));
+  parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
+    for (const Link* l = pieces[c].begin; l != pieces[c].end; ++l) ++next[c][slot(l->receiver)];
+  });
+  // Piece c's links of receiver r go after the earlier pieces' of r.
   receiver_start_.assign(receivers + 1, 0);
-  for (const Link& l : links_) ++receiver_start_[slot(l.receiver) + 1];
-  for (std::size_t i = 0; i < receivers; ++i) receiver_start_[i + 1] += receiver_start_[i];
-  HugeVector<Link> grouped(links_.size());
-  std::vector<std::size_t> next(receiver_start_.begin(), receiver_start_.end() - 1);
-  for (const Link& l : links_) grouped[next[slot(l.receiver)]++] = l;
-  // The ungrouped array (with the refinement's growth room) goes: kept
-  // for the next pass it sat beside that pass's new links at the
-  // refinement's peak (corridor.mgf: 7.8 M links, 156 MB).
+  std::size_t at = 0;
+  for (std::size_t r = 0; r < receivers; ++r) {
+    receiver_start_[r] = at;
+    for (std::vector<std::size_t>& count : next) at += std::exchange(count[r], at);
+  }
+  receiver_start_[receivers] = at;
+  HugeVector<Link> grouped(links);
+  parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
+    for (const Link* l = pieces[c].begin; l != pieces[c].end; ++l)
+      grouped[next[c][slot(l->receiver)]++] = *l;
+  });
+  // The ungrouped arrays (with the first round's room) go: kept for the
+  // next pass they sat beside that pass's new links at the refinement's
+  // peak (corridor.mgf: 7.8 M links, 156 MB).
   links_.swap(grouped);
+  LinkRounds().swap(kept);
   sum_receiver_factors();
 }
 
