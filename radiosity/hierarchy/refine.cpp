@@ -171,24 +171,56 @@ void Hierarchy::pairs_of_split(const Link& l, int split,
   }
 }
 
+namespace {
+
+// The link arrays' concatenation cut every `size` links, into pieces to
+// take in parallel, each a list of stretches of the arrays, in order.
+using LinkPiece = std::vector<std::pair<Link*, Link*>>;
+std::vector<LinkPiece> link_pieces(const std::vector<HugeVector<Link>*>& arrays, std::size_t size) {
+  std::vector<LinkPiece> out;
+  std::size_t room = 0;  // left in the last piece
+  for (HugeVector<Link>* a : arrays)
+    for (std::size_t k = 0; k < a->size();) {
+      if (room == 0) out.emplace_back(), room = size;
+      const std::size_t take = std::min(room, a->size() - k);
+      out.back().push_back({a->data() + k, a->data() + k + take});
+      k += take;
+      room -= take;
+    }
+  return out;
+}
+template <class F>
+void for_links(const LinkPiece& piece, F&& f) {
+  for (const auto& [begin, end] : piece)
+    for (Link* l = begin; l != end; ++l) f(*l);
+}
+
+}  // namespace
+
 void Hierarchy::compact_samples(LinkRounds& kept, HugeVector<Link>& more) {
-  // Drop the member samples of refined links once they are most of them.
+  // Drop the member samples of refined links once they are most of them:
+  // the live ones counted by pieces in parallel, then copied and
+  // renumbered in link order, each piece from its count's offset.
   auto live = [](const Link& l) { return is_cluster(l.source) && l.samples != kNoSamples; };
   std::vector<HugeVector<Link>*> all{&links_};
   for (HugeVector<Link>& round : kept) all.push_back(&round);
   all.push_back(&more);
-  std::size_t count = 0;
-  for (const HugeVector<Link>* links : all)
-    for (const Link& l : *links) count += live(l) ? 1 : 0;
-  if (2 * count >= samples_.size()) return;
-  HugeVector<MemberSamples> compact;
-  compact.reserve(count);
-  for (HugeVector<Link>* links : all)
-    for (Link& l : *links) {
-      if (!live(l)) continue;
-      compact.push_back(samples_[l.samples]);
-      l.samples = static_cast<std::uint32_t>(compact.size() - 1);
-    }
+  const std::vector<LinkPiece> pieces = link_pieces(all, std::size_t{1} << 16);
+  std::vector<std::size_t> start(pieces.size() + 1, 0);
+  parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
+    for_links(pieces[c], [&](const Link& l) { start[c + 1] += live(l) ? 1 : 0; });
+  });
+  for (std::size_t c = 0; c < pieces.size(); ++c) start[c + 1] += start[c];
+  if (2 * start.back() >= samples_.size()) return;
+  HugeVector<MemberSamples> compact(start.back());
+  parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
+    std::size_t at = start[c];
+    for_links(pieces[c], [&](Link& l) {
+      if (!live(l)) return;
+      compact[at] = samples_[l.samples];
+      l.samples = static_cast<std::uint32_t>(at++);
+    });
+  });
   samples_.swap(compact);
 }
 
@@ -237,24 +269,17 @@ void Hierarchy::group_by_receiver(LinkRounds& kept) {
   // by pieces of the arrays in parallel: a stable sort has one result, so
   // the pieces (a few per thread, each with a count per receiver) may
   // follow the thread count.
-  std::vector<const HugeVector<Link>*> arrays{&links_};
+  std::vector<HugeVector<Link>*> arrays{&links_};
   std::size_t links = links_.size();
-  for (const HugeVector<Link>& round : kept) arrays.push_back(&round), links += round.size();
+  for (HugeVector<Link>& round : kept) arrays.push_back(&round), links += round.size();
   const std::size_t wanted = std::clamp<std::size_t>(
       links / (std::size_t{1} << 16), 1,
       std::min<std::size_t>(8, 2 * static_cast<std::size_t>(parallel::active_threads())));
-  const std::size_t piece = (links + wanted - 1) / wanted;
-  struct Piece {
-    const Link* begin;
-    const Link* end;
-  };
-  std::vector<Piece> pieces;
-  for (const HugeVector<Link>* a : arrays)
-    for (std::size_t k = 0; k < a->size(); k += piece)
-      pieces.push_back({a->data() + k, a->data() + std::min(a->size(), k + piece)});
+  const std::vector<LinkPiece> pieces =
+      link_pieces(arrays, std::max<std::size_t>(1, (links + wanted - 1) / wanted));
   std::vector<std::vector<std::size_t>> next(pieces.size(), std::vector<std::size_t>(receivers, 0));
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
-    for (const Link* l = pieces[c].begin; l != pieces[c].end; ++l) ++next[c][slot(l->receiver)];
+    for_links(pieces[c], [&](const Link& l) { ++next[c][slot(l.receiver)]; });
   });
   // Piece c's links of receiver r go after the earlier pieces' of r.
   receiver_start_.assign(receivers + 1, 0);
@@ -266,8 +291,7 @@ void Hierarchy::group_by_receiver(LinkRounds& kept) {
   receiver_start_[receivers] = at;
   HugeVector<Link> grouped(links);
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
-    for (const Link* l = pieces[c].begin; l != pieces[c].end; ++l)
-      grouped[next[c][slot(l->receiver)]++] = *l;
+    for_links(pieces[c], [&](const Link& l) { grouped[next[c][slot(l.receiver)]++] = l; });
   });
   // The ungrouped arrays (with the first round's room) go: kept for the
   // next pass they sat beside that pass's new links at the refinement's
