@@ -9,9 +9,12 @@
 
 #include <sys/mman.h>
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdlib>
 #include <new>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace rad {
@@ -48,5 +51,53 @@ struct HugePageAllocator {
 
 template <class T>
 using HugeVector = std::vector<T, HugePageAllocator<T>>;
+
+// An array that grows by blocks of at least 64 MB on huge pages and never
+// moves what it holds: growing copies nothing and leaves no doubling room
+// (the hierarchy's member samples grew to hundreds of MB by doubling, each
+// growth a serial copy of them all: office3.mgf 0.3 s at once). Growing
+// leaves the new elements for the caller to assign (in parallel, where
+// their pages are first touched: value-initialising 160 MB of new samples
+// at once took 0.25 s), so a block's pages past the size are never
+// touched; and blocks that large are mapped and unmapped by the C library
+// on their own (smaller ones came from its heap after the first was
+// freed, and stayed: office3's peak +35%).
+template <class T>
+class BlockVector {
+  // Objects of such a type begin their life in the allocated storage.
+  static_assert(std::is_trivially_copyable_v<T> && std::is_trivially_destructible_v<T>);
+
+ public:
+  static constexpr std::size_t kShift = [] {
+    std::size_t shift = 0;
+    while ((std::size_t{1} << shift) * sizeof(T) < (std::size_t{64} << 20)) ++shift;
+    return shift;
+  }();
+  static constexpr std::size_t kBlock = std::size_t{1} << kShift;
+
+  BlockVector() = default;
+  BlockVector(const BlockVector&) = delete;
+  BlockVector& operator=(const BlockVector&) = delete;
+  ~BlockVector() {
+    for (T* block : blocks_) HugePageAllocator<T>().deallocate(block, kBlock);
+  }
+  std::size_t size() const { return size_; }
+  std::size_t capacity() const { return blocks_.size() * kBlock; }
+  T& operator[](std::size_t i) { return blocks_[i >> kShift][i & (kBlock - 1)]; }
+  const T& operator[](std::size_t i) const { return blocks_[i >> kShift][i & (kBlock - 1)]; }
+  // Elements [size(), n) to be assigned before they are read.
+  void grow_uninitialized(std::size_t n) {
+    while (capacity() < n) blocks_.push_back(HugePageAllocator<T>().allocate(kBlock));
+    size_ = std::max(size_, n);
+  }
+  void swap(BlockVector& other) noexcept {
+    blocks_.swap(other.blocks_);
+    std::swap(size_, other.size_);
+  }
+
+ private:
+  std::vector<T*> blocks_;
+  std::size_t size_ = 0;
+};
 
 }  // namespace rad

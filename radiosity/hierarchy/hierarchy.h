@@ -264,6 +264,10 @@ inline double brightness(const Element& e) {
   return std::max(e.radiosity.max(), e.emission.max());
 }
 
+// A link from a source cluster that holds member samples.
+inline bool has_samples(const Link& l) {
+  return is_cluster(l.source) && l.samples != kNoSamples;
+}
 inline bool is_cluster_link(const Link& l) {
   return is_cluster(l.receiver) || is_cluster(l.source);
 }
@@ -672,7 +676,10 @@ class Hierarchy {
   static constexpr std::uint32_t kNoElement = 0xffffffffu;
   std::vector<std::uint32_t> element_of_patch_;
   std::vector<double> area_prefix_;    // prefix sums of their areas
-  HugeVector<MemberSamples> samples_;  // of the cluster-source links
+  BlockVector<MemberSamples> samples_;  // of the cluster-source links
+  // How many of samples_ a link uses (has_samples): counted as links are
+  // made and refined, so the compaction's test scans nothing.
+  std::size_t live_samples_ = 0;
   HugeVector<Element> elements_;
   HugeVector<Link> links_;
   std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
 #include <string>
 #include <utility>
 
@@ -89,9 +90,12 @@ std::size_t Hierarchy::refine() {
   while (first_round || !current.empty()) {
     HugeVector<Link>& deciding = first_round ? links_ : current;
     split.assign(deciding.size(), 0);
-    parallel::for_each_index(deciding.size(), 256, [&](std::size_t k) {
-      split[k] = static_cast<std::int8_t>(choose_split(deciding[k]));
-    });
+    // A refined link's samples die with it (an exact count in double).
+    live_samples_ -=
+        static_cast<std::size_t>(parallel::ordered_sum(deciding.size(), 256, [&](std::size_t k) {
+          split[k] = static_cast<std::int8_t>(choose_split(deciding[k]));
+          return split[k] != 0 && has_samples(deciding[k]) ? 1.0 : 0.0;
+        }));
     // The new elements first, in link order (their ids do not depend on
     // the thread count); then each chunk of links its pairs, in parallel,
     // joined in chunk order: the same pairs in the same order as one pass.
@@ -201,22 +205,25 @@ void Hierarchy::compact_samples(LinkRounds& kept, HugeVector<Link>& more) {
   // Drop the member samples of refined links once they are most of them:
   // the live ones counted by pieces in parallel, then copied and
   // renumbered in link order, each piece from its count's offset.
-  auto live = [](const Link& l) { return is_cluster(l.source) && l.samples != kNoSamples; };
+  if (2 * live_samples_ >= samples_.size()) return;
   std::vector<HugeVector<Link>*> all{&links_};
   for (HugeVector<Link>& round : kept) all.push_back(&round);
   all.push_back(&more);
   const std::vector<LinkPiece> pieces = link_pieces(all, std::size_t{1} << 16);
   std::vector<std::size_t> start(pieces.size() + 1, 0);
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
-    for_links(pieces[c], [&](const Link& l) { start[c + 1] += live(l) ? 1 : 0; });
+    for_links(pieces[c], [&](const Link& l) { start[c + 1] += has_samples(l) ? 1 : 0; });
   });
   for (std::size_t c = 0; c < pieces.size(); ++c) start[c + 1] += start[c];
-  if (2 * start.back() >= samples_.size()) return;
-  HugeVector<MemberSamples> compact(start.back());
+  if (start.back() != live_samples_)
+    throw std::logic_error("compact_samples: " + std::to_string(start.back()) +
+                           " links hold samples, " + std::to_string(live_samples_) + " counted");
+  BlockVector<MemberSamples> compact;
+  compact.grow_uninitialized(start.back());  // every slot copied below
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
     std::size_t at = start[c];
     for_links(pieces[c], [&](Link& l) {
-      if (!live(l)) return;
+      if (!has_samples(l)) return;
       compact[at] = samples_[l.samples];
       l.samples = static_cast<std::uint32_t>(at++);
     });

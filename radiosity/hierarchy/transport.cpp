@@ -112,16 +112,20 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
     if (is_cluster(pairs[k].first)) ++to_clusters;
   }
   // Written in place at the end of samples_ (a slot whose samples all
-  // missed stays unused until the next compaction).
+  // missed stays unused until the next compaction), each slot cleared by
+  // its link's task.
   const std::size_t base = samples_.size();
-  samples_.resize(base + from_clusters);
+  samples_.grow_uninitialized(base + from_clusters);
   parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) {
     MemberSamples scratch;
     const bool sampled = slot[k] != kNoSamples;
+    if (sampled) samples_[base + slot[k]] = MemberSamples{};
     MemberSamples& members = sampled ? samples_[base + slot[k]] : scratch;
     links[k] = make_link(pairs[k].first, pairs[k].second, members);
     if (sampled && members.count > 0) links[k].samples = static_cast<std::uint32_t>(base + slot[k]);
   });
+  live_samples_ += static_cast<std::size_t>(parallel::ordered_sum(
+      links.size(), 4096, [&](std::size_t k) { return has_samples(links[k]) ? 1.0 : 0.0; }));
   const std::uint64_t rays = static_cast<std::uint64_t>(cluster_link_rays(false)),
                       receiver_rays = static_cast<std::uint64_t>(cluster_link_rays(true));
   rays_cast_ += (pairs.size() - to_clusters) * rays + to_clusters * receiver_rays;
