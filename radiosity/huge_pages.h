@@ -21,6 +21,16 @@ namespace rad {
 
 inline constexpr std::size_t kHugePageBytes = std::size_t{2} << 20;
 
+// A type whose large arrays are always assigned element by element before
+// they are read (and may hold indeterminate values until then): a
+// HugeVector of it made or grown with a size leaves the new elements
+// unwritten, so their pages are first touched where they are assigned, in
+// parallel loops, not zeroed by one thread (each pass's 13 M grouped links
+// on office3.mgf: 0.10-0.14 s). It must be trivially copyable and
+// destructible (its objects then begin their life in the storage).
+template <class T>
+inline constexpr bool kAssignedBeforeRead = false;
+
 template <class T>
 struct HugePageAllocator {
   using value_type = T;
@@ -42,6 +52,20 @@ struct HugePageAllocator {
       ::operator delete(p);
     else
       std::free(p);
+  }
+  // Value-initialisation (a size given to the vector) of such a type
+  // writes nothing.
+  template <class U>
+  void construct(U* p) {
+    if constexpr (kAssignedBeforeRead<U>) {
+      static_assert(std::is_trivially_copyable_v<U> && std::is_trivially_destructible_v<U>);
+    } else {
+      ::new (static_cast<void*>(p)) U();
+    }
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
   }
   template <class U>
   bool operator==(const HugePageAllocator<U>&) const {

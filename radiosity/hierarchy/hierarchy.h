@@ -249,6 +249,15 @@ struct Link {
   std::uint32_t samples = kNoSamples;
 };
 
+}  // namespace rad::hierarchy_detail
+namespace rad {
+// Link arrays made with a size (a round's new links, its kept links, the
+// grouping's output) are filled in parallel loops, every element assigned.
+template <>
+inline constexpr bool kAssignedBeforeRead<hierarchy_detail::Link> = true;
+}  // namespace rad
+namespace rad::hierarchy_detail {
+
 // The Monte Carlo terms of a cluster-source link: F_RS B_S is estimated as
 // sum_k weight_k B(member_k), each member's own radiosity, so a bright
 // member is not averaged with dark ones and a member facing away weighs 0.
@@ -675,7 +684,7 @@ class Hierarchy {
   // Each top patch's element (a ray's hit), or kNoElement (no area).
   static constexpr std::uint32_t kNoElement = 0xffffffffu;
   std::vector<std::uint32_t> element_of_patch_;
-  std::vector<double> area_prefix_;    // prefix sums of their areas
+  std::vector<double> area_prefix_;     // prefix sums of their areas
   BlockVector<MemberSamples> samples_;  // of the cluster-source links
   // How many of samples_ a link uses (has_samples): counted as links are
   // made and refined, so the compaction's test scans nothing.
