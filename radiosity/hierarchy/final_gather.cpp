@@ -415,13 +415,21 @@ std::uint64_t Hierarchy::begin_final_gather() {
                                          (near_link(links_[i]) ? kGatherNear : 0) |
                                          (near_cluster(links_[i]) ? kGatherNearCluster : 0));
   });
+  // Each element's links gathered per leaf, counted and then listed per
+  // element in parallel (in link order).
+  auto per_leaf = [&](std::size_t i) { return partly_visible(links_[i]) || near_[i] != 0; };
   per_leaf_start_.assign(elements_.size() + 1, 0);
-  per_leaf_links_.clear();
-  for (std::size_t e = 0; e < elements_.size(); ++e) {
+  parallel::for_each_index(elements_.size(), 256, [&](std::size_t e) {
     for (std::size_t i = receiver_start_[e]; i < receiver_start_[e + 1]; ++i)
-      if (partly_visible(links_[i]) || near_[i] != 0) per_leaf_links_.push_back(i);
-    per_leaf_start_[e + 1] = per_leaf_links_.size();
-  }
+      per_leaf_start_[e + 1] += per_leaf(i) ? 1 : 0;
+  });
+  for (std::size_t e = 0; e < elements_.size(); ++e) per_leaf_start_[e + 1] += per_leaf_start_[e];
+  per_leaf_links_.resize(per_leaf_start_.back());
+  parallel::for_each_index(elements_.size(), 256, [&](std::size_t e) {
+    std::size_t at = per_leaf_start_[e];
+    for (std::size_t i = receiver_start_[e]; i < receiver_start_[e + 1]; ++i)
+      if (per_leaf(i)) per_leaf_links_[at++] = i;
+  });
   std::vector<std::vector<std::uint32_t>> behind(elements_.size());
   parallel::for_each_index(elements_.size(), 64, [&](std::size_t e) {
     if (options_.occluders && elements_[e].first_child < 0)
