@@ -6,6 +6,8 @@
 #include <numeric>
 #include <unordered_map>
 
+#include "parallel/threading.h"
+
 namespace rad::mesh {
 
 namespace {
@@ -59,13 +61,16 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
     for (Vec3 v : vs) mean += v - center;
     planes[i] = {n, dot(n, mean / static_cast<double>(vs.size()))};
   }
+  // The polygons on each edge, by the edges' keys and then by polygon (a
+  // sorted array: what an ordered map of lists gave, without its nodes).
   const EdgeKeys keys(scene);
-  std::map<EdgeKeys::Key, std::vector<std::uint32_t>> edges;
+  std::vector<std::pair<EdgeKeys::Key, std::uint32_t>> edges;
   for (std::uint32_t i = 0; i < count; ++i) {
     const auto& vs = scene.polygons[i].vertices;
     for (std::size_t k = 0; k < vs.size(); ++k)
-      edges[keys(vs[k], vs[(k + 1) % vs.size()])].push_back(i);
+      edges.push_back({keys(vs[k], vs[(k + 1) % vs.size()]), i});
   }
+  std::sort(edges.begin(), edges.end());
   auto same_surface = [&](std::uint32_t p, std::uint32_t q) {
     return scene.polygons[p].material == scene.polygons[q].material &&
            dot(planes[p].n, planes[q].n) >= 1.0 - 1e-6 &&
@@ -78,16 +83,15 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
   constexpr std::size_t kMaxSurfacesPerEdge = 64;
   DisjointSets sets(count);
   std::vector<std::uint32_t> representatives;
-  for (const auto& [edge, polys] : edges) {
-    representatives.clear();
-    for (const std::uint32_t p : polys) {
-      const auto match = std::find_if(representatives.begin(), representatives.end(),
-                                      [&](std::uint32_t r) { return same_surface(r, p); });
-      if (match != representatives.end())
-        sets.unite(*match, p);
-      else if (representatives.size() < kMaxSurfacesPerEdge)
-        representatives.push_back(p);
-    }
+  for (std::size_t e = 0; e < edges.size(); ++e) {
+    if (e == 0 || edges[e].first != edges[e - 1].first) representatives.clear();
+    const std::uint32_t p = edges[e].second;
+    const auto match = std::find_if(representatives.begin(), representatives.end(),
+                                    [&](std::uint32_t r) { return same_surface(r, p); });
+    if (match != representatives.end())
+      sets.unite(*match, p);
+    else if (representatives.size() < kMaxSurfacesPerEdge)
+      representatives.push_back(p);
   }
   std::vector<std::uint32_t> surface(count);
   std::unordered_map<std::uint32_t, std::uint32_t> ids;
@@ -163,9 +167,11 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
                                         std::pair{surface, keys(a, b)});
     return range.second - range.first > 1;
   };
-  std::size_t found = 0;
-  std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
-  for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
+  // Polygon p's edges' candidates, in edge order, at most `room` of them.
+  struct Candidate {
+    std::uint32_t surface, polygon, edge;
+  };
+  auto candidates = [&](std::uint32_t p, std::size_t room, std::vector<Candidate>& out) {
     const auto& vs = scene.polygons[p].vertices;
     for (std::size_t k = 0; k < vs.size(); ++k) {
       const Vec3 a = vs[k], b = vs[(k + 1) % vs.size()];
@@ -174,13 +180,37 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
       if (it == grid.end()) continue;
       for (std::uint32_t s : it->second) {
         if (s == surface_of[p] || !within(s, a) || !within(s, b)) continue;
+        if (out.size() >= room) return;
+        out.push_back({s, p, static_cast<std::uint32_t>(k)});
+      }
+    }
+  };
+  // By chunks of polygons in parallel, a window of chunks at a time, joined
+  // in polygon order: the first `limit` candidates are kept, as one pass in
+  // order keeps them. A chunk stops at what the window may still take, so
+  // a hostile file holds at most a window's worth (12 bytes each) beyond.
+  constexpr std::size_t kGrain = 256;
+  const std::size_t polygons = surface_of.size(), chunks = (polygons + kGrain - 1) / kGrain;
+  const std::size_t window = 4 * static_cast<std::size_t>(std::max(1, parallel::active_threads()));
+  std::size_t found = 0;
+  std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
+  for (std::size_t first = 0; first < chunks; first += window) {
+    const std::size_t last = std::min(chunks, first + window), room = limit + 1 - found;
+    std::vector<std::vector<Candidate>> got(last - first);
+    parallel::for_each_index(last - first, 1, [&](std::size_t w) {
+      const std::size_t begin = (first + w) * kGrain, end = std::min(polygons, begin + kGrain);
+      for (std::size_t p = begin; p < end && got[w].size() < room; ++p)
+        candidates(static_cast<std::uint32_t>(p), room, got[w]);
+    });
+    for (const std::vector<Candidate>& chunk : got)
+      for (const Candidate& c : chunk) {
         if (++found > limit) {
           *capped = true;
           return segments;
         }
-        segments[s].push_back({a, b});
+        const auto& vs = scene.polygons[c.polygon].vertices;
+        segments[c.surface].push_back({vs[c.edge], vs[(c.edge + 1) % vs.size()]});
       }
-    }
   }
   return segments;
 }

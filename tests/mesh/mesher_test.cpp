@@ -13,6 +13,7 @@
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
+#include "mesh/surfaces.h"
 #include "parallel/threading.h"
 #include "support/test_scenes.h"
 
@@ -575,6 +576,48 @@ TEST(Mesher, MaxEdgeBeyondThePatchLimitIsRefusedUpFront) {
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 0.5);
   EXPECT_GT(mesh_scene(scene, {.max_edge = 100.0, .max_patches = 100000}).patch_count(),
             static_cast<std::size_t>(least_patch_count(scene, 100.0)));
+}
+
+// The contact search runs by chunks of polygons in parallel, a window of
+// them at a time: the same segments in the same order on any thread count,
+// and where they are capped, the same first ones.
+TEST(Mesher, ContactSegmentsTheSameOnAnyThreadCount) {
+  Scene nested;
+  nested.source = "nested";
+  const auto m0 = test::add_material(nested, {{0.5, 0.5, 0.5}}, {});
+  for (int i = 0; i < 300; ++i) {  // 4 x 300^2 / 2 candidates, over the cap
+    const double r = 1 + 0.001 * i;
+    test::add_polygon(nested, {{-r, -r, 0}, {r, -r, 0}, {r, r, 0}, {-r, r, 0}}, m0);
+  }
+  const Scene cornell = cornell_box();
+  for (const Scene* scene : {static_cast<const Scene*>(&nested), &cornell}) {
+    const std::vector<std::uint32_t> surface_of = group_surfaces(*scene);
+    const auto surfaces = *std::max_element(surface_of.begin(), surface_of.end()) + 1;
+    auto contacts_with = [&](int threads, bool& capped) {
+      const parallel::ThreadLimit limit(threads);
+      capped = false;
+      return contact_segments(*scene, surface_of, surfaces, &capped);
+    };
+    bool capped_one = false, capped_other = false;
+    const auto one = contacts_with(1, capped_one);
+    std::size_t count = 0;
+    for (const auto& s : one) count += s.size();
+    EXPECT_GT(count, 0u) << scene->source;
+    EXPECT_EQ(capped_one, scene == &nested) << scene->source;
+    for (const int threads : {2, 16}) {
+      const auto other = contacts_with(threads, capped_other);
+      EXPECT_EQ(capped_other, capped_one);
+      ASSERT_EQ(other.size(), one.size());
+      for (std::size_t s = 0; s < one.size(); ++s) {
+        ASSERT_EQ(other[s].size(), one[s].size()) << scene->source << ", surface " << s;
+        for (std::size_t k = 0; k < one[s].size(); ++k)
+          for (int e = 0; e < 2; ++e)
+            ASSERT_TRUE(other[s][k][e].x == one[s][k][e].x && other[s][k][e].y == one[s][k][e].y &&
+                        other[s][k][e].z == one[s][k][e].z)
+                << scene->source << ", " << threads << " threads, surface " << s;
+      }
+    }
+  }
 }
 
 // Overlapping coplanar surfaces make contact candidates quadratically
