@@ -101,7 +101,9 @@ mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origi
   for (const Leaf& leaf : leaves)
     for (const Vec3& corner : leaf.triangle) {
       const auto next = static_cast<std::uint32_t>(corners.size());
-      if (vertex_ids.try_emplace(SnappedKey{leaf.surface, snapped(corner, scale)}, next).second)
+      if (vertex_ids
+              .try_emplace(SnappedKey{leaf.surface, snapped(corner, scale)}, mesh::VertexId{next})
+              .second)
         corners.push_back(corner);
     }
   // The outlines only look the corners up (a centroid, added below, lies
