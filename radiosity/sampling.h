@@ -38,6 +38,11 @@ class SampleStream {
 // Uniform point on a triangle from (u1, u2) in the unit square (the standard
 // square-root warp: Shirley & Chiu / Turk 1990), area-preserving, so
 // stratified squares give stratified triangle samples.
+// Its barycentrics of corners 1 and 2.
+inline std::array<double, 2> triangle_sample_barycentrics(double u1, double u2) {
+  const double s = std::sqrt(u1);
+  return {u2 * s, 1.0 - (1.0 - s) - u2 * s};
+}
 inline Vec3 sample_triangle(const std::array<Vec3, 3>& t, double u1, double u2) {
   const double s = std::sqrt(u1);
   const double b0 = 1.0 - s, b1 = u2 * s;

@@ -588,8 +588,9 @@ class Hierarchy {
   // is drawn by area from stratum `stratum` of `strata` equal parts of the
   // members' area (in cluster order, so spatially coherent): samples spread
   // over the whole cluster, and a shadow on part of it is seldom missed.
+  // `barycentrics` (if given): the point's, of the element's corners 1 and 2.
   Vec3 surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal, std::uint32_t& element,
-                     int stratum, int strata) const;
+                     int stratum, int strata, std::array<double, 2>* barycentrics = nullptr) const;
 
   // Rays (samples) per link; a cluster receiver spreads what its samples
   // saw over all its members: twice the samples there, so a partial shadow

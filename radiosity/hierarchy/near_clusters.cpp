@@ -2,7 +2,6 @@
 // leaf, by multiple importance sampling (near_cluster_light).
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <numbers>
 #include <vector>
 
@@ -35,15 +34,6 @@ std::uint32_t Hierarchy::leaf_at(std::uint32_t e, double b1, double b2) const {
 }
 
 namespace {
-
-// y's barycentrics of corners 1 and 2 in triangle t (y in its plane).
-std::array<double, 2> barycentrics(const std::array<Vec3, 3>& t, Vec3 y) {
-  const Vec3 a = t[1] - t[0], b = t[2] - t[0], d = y - t[0];
-  const double aa = dot(a, a), ab = dot(a, b), bb = dot(b, b), da = dot(d, a), db = dot(d, b);
-  const double det = aa * bb - ab * ab;
-  if (!(det > 0)) return {1.0 / 3, 1.0 / 3};
-  return {(bb * da - ab * db) / det, (aa * db - ab * da) / det};
-}
 
 // The sum of a strategy's sample terms and of their squares (misses
 // included, as zeros), for the estimate's variance.
@@ -122,7 +112,8 @@ Incoming Hierarchy::near_cluster_light(const Element& L, const GatherPoint* poin
   // The points by power, in packets of eight (RayCaster::open_segments).
   for (int base = 0; base < n_points; base += 8) {
     const int count = std::min(8, n_points - base);
-    Vec3 to[8], start[8], at[8];
+    Vec3 to[8], start[8];
+    std::array<double, 2> at[8];
     int source[8];
     std::uint32_t member[8];
     double cosines[8][2], d2[8];
@@ -135,7 +126,8 @@ Incoming Hierarchy::near_cluster_light(const Element& L, const GatherPoint* poin
           std::ranges::upper_bound(sources, u, {}, &NearSource::power_below) - sources.begin() - 1);
       Vec3 normal;
       std::uint32_t m = 0;
-      const Vec3 y = surface_point(sources[j].node, rng, normal, m, 0, 1);
+      std::array<double, 2> b;
+      const Vec3 y = surface_point(sources[j].node, rng, normal, m, 0, 1, &b);
       const Vec3 x = origin();
       const Vec3 d = y - x;
       const double r2 = dot(d, d), inv = r2 > 0 ? 1 / std::sqrt(r2) : 0.0;
@@ -146,7 +138,7 @@ Incoming Hierarchy::near_cluster_light(const Element& L, const GatherPoint* poin
       }
       start[facing] = x;
       to[facing] = y + normal * rays_.offset();
-      at[facing] = y;
+      at[facing] = b;
       source[facing] = static_cast<int>(j);
       member[facing] = m;
       cosines[facing][0] = cos_x, cosines[facing][1] = cos_y;
@@ -159,8 +151,7 @@ Incoming Hierarchy::near_cluster_light(const Element& L, const GatherPoint* poin
         by_points.add(0);
         continue;
       }
-      gather(member[q], barycentrics(elements_[member[q]].triangle, at[q]),
-             term(source[q], cosines[q][0], cosines[q][1], d2[q]), by_points);
+      gather(member[q], at[q], term(source[q], cosines[q][0], cosines[q][1], d2[q]), by_points);
     }
   }
   rays += static_cast<std::uint64_t>(n_rays + n_points);

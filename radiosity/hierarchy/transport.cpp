@@ -80,7 +80,8 @@ double Hierarchy::radius_of(std::uint32_t node) const {
 }
 
 Vec3 Hierarchy::surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal,
-                              std::uint32_t& element, int stratum, int strata) const {
+                              std::uint32_t& element, int stratum, int strata,
+                              std::array<double, 2>* barycentrics) const {
   element = node;
   if (is_cluster(node)) {
     const Cluster& c = clusters_[node & ~kClusterBit];
@@ -94,6 +95,7 @@ Vec3 Hierarchy::surface_point(std::uint32_t node, SampleStream& rng, Vec3& norma
   const Element& e = elements_[element];
   normal = e.normal;
   const double a = rng.next(), b = rng.next();
+  if (barycentrics) *barycentrics = triangle_sample_barycentrics(a, b);
   return sample_triangle(e.triangle, a, b);
 }
 
