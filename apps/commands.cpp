@@ -154,19 +154,21 @@ void check_threads(int threads) {
 struct MemoryAccount {
   std::size_t mesh = 0;      // the solved mesh (leaves, or patches)
   std::size_t links = 0;     // hierarchical links, or full form-factor rows
+  std::size_t samples = 0;   // hierarchical cluster links' member samples
   std::size_t elements = 0;  // hierarchical elements (clusters apart)
   std::size_t clusters = 0;
   std::size_t bvh = 0;  // Embree's
-  std::size_t total() const { return mesh + links + elements + clusters + bvh; }
+  std::size_t total() const { return mesh + links + samples + elements + clusters + bvh; }
 };
 
 MemoryAccount account_memory(const SceneSolution& s, SolverKind solver) {
   MemoryAccount m{.mesh = s.mesh.memory_bytes(), .bvh = s.bvh_bytes};
   if (solver == SolverKind::Hierarchical) {
     const HierarchicalStats& h = s.hierarchical;
-    m.links = h.links * h.link_bytes;
-    m.elements = h.elements * h.element_bytes;
-    m.clusters = h.clusters * h.cluster_bytes;
+    m.links = h.memory.links;
+    m.samples = h.memory.samples;
+    m.elements = h.memory.elements;
+    m.clusters = h.memory.clusters;
   } else {
     m.links = s.form_factor_bytes;
   }
@@ -177,6 +179,7 @@ nlohmann::json memory_report(const MemoryAccount& m,
                              const std::map<std::string, std::size_t>& stage_peaks) {
   nlohmann::json out = {{"mesh_bytes", m.mesh},
                         {"links_bytes", m.links},
+                        {"link_samples_bytes", m.samples},
                         {"elements_bytes", m.elements},
                         {"clusters_bytes", m.clusters},
                         {"bvh_bytes", m.bvh},
@@ -201,9 +204,10 @@ void print_memory(const MemoryAccount& m, const std::map<std::string, std::size_
                           it->second / 1e6);
   }
   fmt::print(
-      "memory: peak by stage {} MB; held: mesh {:.1f}, links {:.1f}, elements {:.1f}, clusters "
-      "{:.1f}, BVH {:.1f} MB\n",
-      stages, m.mesh / 1e6, m.links / 1e6, m.elements / 1e6, m.clusters / 1e6, m.bvh / 1e6);
+      "memory: peak by stage {} MB; held: mesh {:.1f}, links {:.1f} (their samples {:.1f}), "
+      "elements {:.1f}, clusters {:.1f}, BVH {:.1f} MB\n",
+      stages, m.mesh / 1e6, m.links / 1e6, m.samples / 1e6, m.elements / 1e6, m.clusters / 1e6,
+      m.bvh / 1e6);
 }
 
 void write_report(const std::string& path, const nlohmann::json& report) {

@@ -256,6 +256,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->element_bytes = sizeof(Element);
     stats->cluster_bytes = sizeof(Cluster);
     stats->bvh_bytes = rays.memory_bytes();
+    stats->memory = h.memory();
     stats->refine_seconds = refine_seconds;
     stats->sweep_seconds = sweep_seconds;
     stats->gather_seconds = gather_seconds;

@@ -111,6 +111,15 @@ struct HierarchicalOptions {
   std::uint64_t seed = 1;
 };
 
+// Bytes the hierarchy's arrays hold (their capacity; the member samples
+// their used blocks' part).
+struct HierarchyMemory {
+  std::size_t links = 0;    // the link array and the receivers' sums over it
+  std::size_t samples = 0;  // the cluster-source links' member samples
+  std::size_t elements = 0, clusters = 0;
+  std::size_t total() const { return links + samples + elements + clusters; }
+};
+
 struct HierarchicalStats {
   std::size_t top_elements = 0, clusters = 0, elements = 0, leaves = 0, links = 0;
   std::size_t output_patches = 0;  // of the returned mesh
@@ -123,6 +132,7 @@ struct HierarchicalStats {
   long long iterations = 0;  // gather + push-pull sweeps, all passes
   double residual = 0;       // relative change of the last sweep
   std::size_t link_bytes = 0, element_bytes = 0, cluster_bytes = 0;  // each
+  HierarchyMemory memory;     // what the hierarchy holds at the end
   std::size_t bvh_bytes = 0;  // Embree's, over the top elements
   double refine_seconds = 0, sweep_seconds = 0;
   double gather_seconds = 0;         // the final gather

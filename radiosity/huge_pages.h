@@ -76,6 +76,19 @@ struct HugePageAllocator {
 template <class T>
 using HugeVector = std::vector<T, HugePageAllocator<T>>;
 
+// Gives the pages of v's first `count` elements back to the system while
+// v is still being read past them (a merge that is done with its inputs'
+// fronts): those elements are then zero or garbage, and v is only to be
+// freed. Only arrays the allocator mapped apart (2 MB and more, page
+// aligned) are touched; smaller ones share the C library's heap.
+template <class T>
+void release_front(HugeVector<T>& v, std::size_t count) {
+  if (v.capacity() * sizeof(T) < kHugePageBytes) return;
+  constexpr std::size_t kPage = 4096;
+  const std::size_t bytes = std::min(count, v.size()) * sizeof(T) / kPage * kPage;
+  if (bytes > 0) madvise(static_cast<void*>(v.data()), bytes, MADV_DONTNEED);
+}
+
 // An array that grows by blocks of at least 64 MB on huge pages and never
 // moves what it holds: growing copies nothing and leaves no doubling room
 // (the hierarchy's member samples grew to hundreds of MB by doubling, each

@@ -72,7 +72,7 @@ void copy_hierarchical_stats(SceneSolution& solution, const HierarchicalOptions&
   const HierarchicalStats& st = solution.hierarchical;
   solution.links = st.links;
   solution.rays = st.rays;
-  solution.form_factor_bytes = st.links * st.link_bytes + st.elements * st.element_bytes;
+  solution.form_factor_bytes = st.memory.links + st.memory.samples + st.memory.elements;
   solution.bvh_bytes = st.bvh_bytes;
   solution.solve.iterations = st.iterations;
   solution.solve.residual = st.residual;

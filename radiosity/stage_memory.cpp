@@ -4,6 +4,10 @@
 #include <cstdio>
 #include <cstring>
 
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
 #include "parallel/trace.h"
 
 namespace rad {
@@ -50,10 +54,21 @@ StageMemory& StageMemory::process() {
   return record;
 }
 
+// Freed memory back to the system: glibc keeps the freed pages of its heap
+// resident (office3.mgf: CGAL's triangulations left 245 MB resident when
+// the links began, 136 MB after this), so without it one stage's garbage
+// is counted in the next stage's peak.
+void release_free_memory() {
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+}
+
 void StageMemory::close_current() {
   if (current_.empty()) return;
   std::size_t& peak = peaks_[current_];
   peak = std::max(peak, peak_resident_bytes());
+  release_free_memory();
   resettable_ = reset_peak() && resettable_;
 }
 

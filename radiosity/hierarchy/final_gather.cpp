@@ -181,10 +181,14 @@ std::array<double, 3> Hierarchy::inner_weights(const std::array<Vec3, 3>& t, Vec
 std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
   const std::size_t n = elements_.size();
   const std::vector<std::size_t>& start = receiver_start_;
-  corners.all.assign(n, {});
-  corners.direct.assign(n, {});
   const bool kept = !corners.start.empty();
   if (!kept) {
+    corners.row.assign(n, 0);
+    std::uint32_t rows = 0;
+    for (std::size_t e = 0; e < n; ++e)
+      if (elements_[e].first_child >= 0) corners.row[e] = rows++;
+    corners.all.resize(rows);
+    corners.direct.resize(rows);
     corners.start.assign(n + 1, 0);
     for (std::size_t e = 0; e < n; ++e)
       corners.start[e + 1] =
@@ -196,7 +200,9 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
     const Element& R = elements_[e];
     if (R.first_child < 0) return;
     const std::array<Vec3, 3> q = inner_points(R.triangle);
-    std::array<Incoming, 3>& g = corners.all[e];
+    std::array<Incoming, 3>& g = corners.all[corners.row[e]];
+    std::array<Incoming, 3>& direct = corners.direct[corners.row[e]];
+    g = direct = {};
     for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
       const Link& l = links_[i];
       // The factor at each inner point, scaled so that their mean (the
@@ -214,7 +220,7 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
         // Unoccluded: the leaves' own rays decide its visibility.
         const Element& S = elements_[l.source];
         const std::array<double, 3> f = factors_at_inner_points(S, l.form_factor);
-        for (int k = 0; k < 3; ++k) corners.direct[e][k].add(S.radiosity * f[k], f[k], 0);
+        for (int k = 0; k < 3; ++k) direct[k].add(S.radiosity * f[k], f[k], 0);
         continue;
       }
       // Gathered per leaf: with its own rays, or its own factor.
@@ -362,8 +368,8 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
     gather_partial(top, false);
     const Element& A = elements_[top];
     const std::array<double, 3> w = inner_weights(A.triangle, A.normal, at);
-    g += interpolated(corners_.all[top], w);
-    open.unoccluded += interpolated(corners_.direct[top], w);
+    g += interpolated(corners_.all[corners_.row[top]], w);
+    open.unoccluded += interpolated(corners_.direct[corners_.row[top]], w);
   }
   if (!top_down_.empty()) g += top_down_[top];
   if (behind_start_[leaf + 1] > behind_start_[leaf]) {
@@ -428,7 +434,7 @@ std::uint64_t Hierarchy::begin_final_gather() {
   parallel::for_each_index(elements_.size(), 256, [&](std::size_t e) {
     std::size_t at = per_leaf_start_[e];
     for (std::size_t i = receiver_start_[e]; i < receiver_start_[e + 1]; ++i)
-      if (per_leaf(i)) per_leaf_links_[at++] = i;
+      if (per_leaf(i)) per_leaf_links_[at++] = static_cast<std::uint32_t>(i);
   });
   std::vector<std::vector<std::uint32_t>> behind(elements_.size());
   parallel::for_each_index(elements_.size(), 64, [&](std::size_t e) {
@@ -488,7 +494,7 @@ void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
                                  const std::vector<Rgb>& radiosity) {
   set_leaf_radiosity(leaf, radiosity);
   std::vector<std::uint8_t>().swap(near_);
-  std::vector<std::size_t>().swap(per_leaf_links_);
+  std::vector<std::uint32_t>().swap(per_leaf_links_);
   std::vector<std::size_t>().swap(per_leaf_start_);
   corners_ = {};
   std::vector<std::size_t>().swap(behind_start_);

@@ -311,6 +311,10 @@ struct DirectPool {
 // three inner points) of its links taken that way, and of its direct
 // links unoccluded (Hierarchy::direct_open).
 struct Corners {
+  // Per inner element only, at row[e] (a leaf has no interpolant of its
+  // own: office3.mgf has 4,950 inner elements among 120,382, and the two
+  // arrays for all of them took 52 MB).
+  std::vector<std::uint32_t> row;
   std::vector<std::array<Incoming, 3>> all, direct;
   // Each inner element's links' factors at its inner points (element e's
   // k-th link: factors[start[e] + k]), kept for a later pass over new
@@ -331,6 +335,7 @@ class Hierarchy {
   std::uint64_t rays() const { return rays_cast_ + recheck_rays_.load(); }
 
   std::size_t cluster_count() const { return clusters_.size(); }
+  HierarchyMemory memory() const;
 
   // Initial links. With clusters, one self-link of the root cluster, which
   // the first refinement opens level by level where the oracle asks;
@@ -699,7 +704,8 @@ class Hierarchy {
   std::vector<std::uint8_t> near_;  // per link, near_link(), during the final gather
   // Per element, its links that are not in its interpolants (gathered per
   // leaf below it): per_leaf_links_[per_leaf_start_[e], ..[e + 1]).
-  std::vector<std::size_t> per_leaf_start_, per_leaf_links_;
+  std::vector<std::size_t> per_leaf_start_;
+  std::vector<std::uint32_t> per_leaf_links_;  // link indices (check_link_budget: under 2^32)
   // Per leaf during the final gather, its ancestors' links behind its
   // occluders (links_behind_occluders): behind_links_[behind_start_[e], ..[e + 1]).
   std::vector<std::size_t> behind_start_;

@@ -3,6 +3,7 @@
 // compaction and the link budget, all by pieces of the arrays in parallel
 // with results that do not depend on the thread count.
 #include <algorithm>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -92,6 +93,15 @@ void Hierarchy::compact_samples(LinkRounds& kept, HugeVector<Link>& more) {
   samples_.swap(compact);
 }
 
+HierarchyMemory Hierarchy::memory() const {
+  auto bytes = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
+  return {.links = bytes(links_) + bytes(receiver_start_) + bytes(receiver_factor_) +
+                   bytes(receiver_noise_) + bytes(receiver_noise_ratio_),
+          .samples = samples_.size() * sizeof(MemberSamples),
+          .elements = bytes(elements_),
+          .clusters = bytes(clusters_) + bytes(order_) + bytes(place_)};
+}
+
 void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs,
                                   const LinkRounds& kept) const {
   const std::size_t budget = options_.max_link_bytes > 0
@@ -108,6 +118,13 @@ void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs,
                             2 * new_pairs *
                                 (sizeof(Link) + sizeof(std::pair<std::uint32_t, std::uint32_t>) +
                                  sizeof(std::uint32_t) + sizeof(MemberSamples));
+  // Link indices are 32 bits wide (the final gather's per-leaf lists, the
+  // links behind occluders); a budget that large is only reachable with
+  // --max-link-bytes on a machine of over 200 GB.
+  constexpr std::size_t kMaxLinks = std::numeric_limits<std::uint32_t>::max();
+  if (count + new_pairs > kMaxLinks)
+    throw InputError("--epsilon", "the hierarchy needs more than " + std::to_string(kMaxLinks) +
+                                      " links: raise --epsilon, or a coarser --max-edge");
   if (bytes > budget)
     throw InputError("--epsilon", "the hierarchy needs more than " + std::to_string(budget >> 20) +
                                       " MB of links (" + std::to_string(count + new_pairs) +
@@ -115,42 +132,109 @@ void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs,
                                       " top elements): raise --epsilon, or a coarser --max-edge");
 }
 
-void Hierarchy::group_by_receiver(LinkRounds& kept) {
-  const std::size_t n = elements_.size(), receivers = n + clusters_.size();
-  auto slot = [n](std::uint32_t r) { return is_cluster(r) ? n + (r & ~kClusterBit) : r; };
-  // A stable counting sort by receiver, its counting and its scattering
-  // by pieces of the arrays in parallel: a stable sort has one result, so
-  // the pieces (a few per thread, each with a count per receiver) may
-  // follow the thread count.
-  std::vector<HugeVector<Link>*> arrays{&links_};
-  std::size_t links = links_.size();
-  for (HugeVector<Link>& round : kept) arrays.push_back(&round), links += round.size();
+namespace {
+
+// Links grouped by receiver slot: `start[r]` the first of slot r's.
+struct GroupedLinks {
+  HugeVector<Link> links;
+  std::vector<std::size_t> start;
+};
+
+// A stable counting sort of the arrays' concatenation by slot, its
+// counting and its scattering by pieces of the arrays in parallel: a
+// stable sort has one result, so the pieces (a few per thread, each with a
+// count per slot) may follow the thread count.
+template <class Slot>
+GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::size_t slots,
+                           Slot slot) {
+  std::size_t links = 0;
+  for (const HugeVector<Link>* a : arrays) links += a->size();
   const std::size_t wanted = std::clamp<std::size_t>(
       links / (std::size_t{1} << 16), 1,
       std::min<std::size_t>(8, 2 * static_cast<std::size_t>(parallel::active_threads())));
   const std::vector<LinkPiece> pieces =
       link_pieces(arrays, std::max<std::size_t>(1, (links + wanted - 1) / wanted));
-  std::vector<std::vector<std::size_t>> next(pieces.size(), std::vector<std::size_t>(receivers, 0));
+  std::vector<std::vector<std::size_t>> next(pieces.size(), std::vector<std::size_t>(slots, 0));
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
     for_links(pieces[c], [&](const Link& l) { ++next[c][slot(l.receiver)]; });
   });
-  // Piece c's links of receiver r go after the earlier pieces' of r.
-  receiver_start_.assign(receivers + 1, 0);
+  // Piece c's links of slot r go after the earlier pieces' of r.
+  GroupedLinks out{.links = HugeVector<Link>(links), .start = std::vector<std::size_t>(slots + 1)};
   std::size_t at = 0;
-  for (std::size_t r = 0; r < receivers; ++r) {
-    receiver_start_[r] = at;
+  for (std::size_t r = 0; r < slots; ++r) {
+    out.start[r] = at;
     for (std::vector<std::size_t>& count : next) at += std::exchange(count[r], at);
   }
-  receiver_start_[receivers] = at;
-  HugeVector<Link> grouped(links);
+  out.start[slots] = at;
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
-    for_links(pieces[c], [&](const Link& l) { grouped[next[c][slot(l.receiver)]++] = l; });
+    for_links(pieces[c], [&](const Link& l) { out.links[next[c][slot(l.receiver)]++] = l; });
   });
-  // The ungrouped arrays (with the first round's room) go: kept for the
-  // next pass they sat beside that pass's new links at the refinement's
-  // peak (corridor.mgf: 7.8 M links, 156 MB).
-  links_.swap(grouped);
+  return out;
+}
+
+// Where each slot's links begin in `links`, already grouped by slot, or
+// none (an empty vector) if they are not.
+template <class Slot>
+std::vector<std::size_t> group_starts(const HugeVector<Link>& links, std::size_t slots, Slot slot) {
+  const bool grouped =
+      parallel::ordered_sum(links.size(), 1 << 16, [&](std::size_t k) {
+        return k > 0 && slot(links[k - 1].receiver) > slot(links[k].receiver) ? 1.0 : 0.0;
+      }) == 0;
+  if (!grouped) return {};
+  std::vector<std::size_t> start(slots + 1);
+  parallel::for_each_index(slots + 1, 4096, [&](std::size_t r) {
+    start[r] = static_cast<std::size_t>(
+        std::partition_point(links.begin(), links.end(),
+                             [&](const Link& l) { return slot(l.receiver) < r; }) -
+        links.begin());
+  });
+  return start;
+}
+
+}  // namespace
+
+void Hierarchy::group_by_receiver(LinkRounds& kept) {
+  const std::size_t n = elements_.size(), slots = n + clusters_.size();
+  auto slot = [n](std::uint32_t r) { return is_cluster(r) ? n + (r & ~kClusterBit) : r; };
+  // The round's new links grouped on their own; the links kept from the
+  // last pass are grouped already (the first round keeps them in order;
+  // only the top level's links without clusters are not), and the two
+  // are merged slot by slot, the older first: what one stable sort of
+  // them all gives. The merge goes in windows, each window's slots in
+  // parallel, and the pages of both inputs a window has read go back to
+  // the system before the next: at most the output and the new links are
+  // resident together, where a sort of them all held the old links twice
+  // (office3.mgf's fourth pass: 13.2 M old links and 0.17 M new, a
+  // transient of 265 MB).
+  std::vector<HugeVector<Link>*> rounds;
+  for (HugeVector<Link>& round : kept) rounds.push_back(&round);
+  GroupedLinks fresh = counting_sort(rounds, slots, slot);
   LinkRounds().swap(kept);
+  std::vector<std::size_t> old_start = group_starts(links_, slots, slot);
+  if (old_start.empty()) {
+    GroupedLinks old = counting_sort({&links_}, slots, slot);
+    links_.swap(old.links);
+    old_start.swap(old.start);
+  }
+  receiver_start_.resize(slots + 1);
+  for (std::size_t r = 0; r <= slots; ++r) receiver_start_[r] = old_start[r] + fresh.start[r];
+  HugeVector<Link> grouped(receiver_start_[slots]);
+  constexpr std::size_t kWindowLinks = std::size_t{1} << 20;  // 20 MB of output
+  constexpr std::size_t kSlotGrain = 256;
+  for (std::size_t first = 0; first < slots;) {
+    std::size_t last = first + 1;
+    while (last < slots && receiver_start_[last] - receiver_start_[first] < kWindowLinks) ++last;
+    parallel::for_each_index(last - first, kSlotGrain, [&](std::size_t k) {
+      const std::size_t r = first + k;
+      Link* out = grouped.data() + receiver_start_[r];
+      out = std::copy(links_.data() + old_start[r], links_.data() + old_start[r + 1], out);
+      std::copy(fresh.links.data() + fresh.start[r], fresh.links.data() + fresh.start[r + 1], out);
+    });
+    release_front(links_, old_start[last]);
+    release_front(fresh.links, fresh.start[last]);
+    first = last;
+  }
+  links_.swap(grouped);
   sum_receiver_factors();
 }
 

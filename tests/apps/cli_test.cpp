@@ -79,6 +79,7 @@ TEST(Cli, SolveWritesEveryOutputAndAReport) {
             memory["links_bytes"].get<long long>() + memory["elements_bytes"].get<long long>());
   EXPECT_EQ(memory["accounted_bytes"].get<long long>(),
             memory["mesh_bytes"].get<long long>() + memory["links_bytes"].get<long long>() +
+                memory["link_samples_bytes"].get<long long>() +
                 memory["elements_bytes"].get<long long>() +
                 memory["clusters_bytes"].get<long long>() + memory["bvh_bytes"].get<long long>());
 }
