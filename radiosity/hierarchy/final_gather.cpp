@@ -178,6 +178,14 @@ std::array<double, 3> Hierarchy::inner_weights(const std::array<Vec3, 3>& t, Vec
   return {2 * l0 - 1.0 / 3, 2 * l1 - 1.0 / 3, 2 * l2 - 1.0 / 3};
 }
 
+bool Hierarchy::takes_inner_factors(std::size_t i) const {
+  // corner_interpolants' two cases: an unoccluded emitter's link, and an
+  // element's link that is neither gathered per leaf nor hidden.
+  const Link& l = links_[i];
+  if (near_[i] == kGatherDirect) return true;
+  return !partly_visible(l) && near_[i] == 0 && !is_cluster(l.source) && carried(l).factor > 0;
+}
+
 std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
   const std::size_t n = elements_.size();
   const std::vector<std::size_t>& start = receiver_start_;
@@ -189,10 +197,15 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
       if (elements_[e].first_child >= 0) corners.row[e] = rows++;
     corners.all.resize(rows);
     corners.direct.resize(rows);
+    // Room for the factors of the links that take them (office3.mgf: a
+    // fifth of its inner elements' links; all of them took 25 MB).
     corners.start.assign(n + 1, 0);
-    for (std::size_t e = 0; e < n; ++e)
-      corners.start[e + 1] =
-          corners.start[e] + (elements_[e].first_child < 0 ? 0 : start[e + 1] - start[e]);
+    parallel::for_each_index(n, 64, [&](std::size_t e) {
+      if (elements_[e].first_child < 0) return;
+      for (std::size_t i = start[e]; i < start[e + 1]; ++i)
+        corners.start[e + 1] += takes_inner_factors(i) ? 1 : 0;
+    });
+    for (std::size_t e = 0; e < n; ++e) corners.start[e + 1] += corners.start[e];
     corners.factors.resize(corners.start[n]);
   }
   std::vector<std::uint64_t> evaluated(n, 0);
@@ -203,12 +216,13 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
     std::array<Incoming, 3>& g = corners.all[corners.row[e]];
     std::array<Incoming, 3>& direct = corners.direct[corners.row[e]];
     g = direct = {};
+    std::size_t next_factors = corners.start[e];  // the links that take them, in order
     for (std::size_t i = start[e]; i < start[e + 1]; ++i) {
       const Link& l = links_[i];
       // The factor at each inner point, scaled so that their mean (the
       // interpolant's) is `total`.
       auto factors_at_inner_points = [&](const Element& S, double total) {
-        std::array<double, 3>& f = corners.factors[corners.start[e] + (i - start[e])];
+        std::array<double, 3>& f = corners.factors[next_factors++];
         if (kept) return f;
         for (int k = 0; k < 3; ++k) f[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
         const double mean = (f[0] + f[1] + f[2]) / 3;

@@ -512,6 +512,8 @@ class Hierarchy {
   // at the point (Lambert's formula) and partly visible ones with rays
   // from the point, from stream `point_index`.
   std::uint64_t corner_interpolants(Corners& corners) const;
+  // Whether link i's factors at its receiver's inner points are taken.
+  bool takes_inner_factors(std::size_t i) const;
   // What a source element sends to point x (normal `normal`): where its
   // four children's radiosities differ by more than kSourceSpread of the
   // brightest, their mean weighted by their factors at x (each child's

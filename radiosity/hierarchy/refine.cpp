@@ -130,6 +130,10 @@ std::size_t Hierarchy::refine() {
     // the pass kept 1.3 M of them.
     if (samples_.size() > kCompactSamplesFrom) compact_samples(kept_later, current);
   }
+  // The rounds' scratch goes before the grouping, the refinement's peak
+  // (office3.mgf: 33 MB of pairs and 13 MB of split marks).
+  PairList().swap(pairs);
+  HugeVector<std::int8_t>().swap(split);
   group_by_receiver(kept_later);
   compact_samples(kept_later, current);
   return refined;
