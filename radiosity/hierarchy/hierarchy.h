@@ -375,7 +375,7 @@ class Hierarchy {
   // sort: within a receiver, the order they were made in, a function of the
   // input alone), and each receiver's first link in receiver_start_: the
   // links of links_ and then of each of `kept`, which is emptied.
-  void group_by_receiver(LinkRounds& kept);
+  void group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& refined);
   // Each receiver's sums of its links' factors and variances (what the
   // sweeps normalise with), after any change of what the links carry.
   void sum_receiver_factors();

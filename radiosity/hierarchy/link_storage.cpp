@@ -193,7 +193,7 @@ std::vector<std::size_t> group_starts(const HugeVector<Link>& links, std::size_t
 
 }  // namespace
 
-void Hierarchy::group_by_receiver(LinkRounds& kept) {
+void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& refined) {
   const std::size_t n = elements_.size(), slots = n + clusters_.size();
   auto slot = [n](std::uint32_t r) { return is_cluster(r) ? n + (r & ~kClusterBit) : r; };
   // The round's new links grouped on their own; the links kept from the
@@ -205,19 +205,32 @@ void Hierarchy::group_by_receiver(LinkRounds& kept) {
   // the system before the next: at most the output and the new links are
   // resident together, where a sort of them all held the old links twice
   // (office3.mgf's fourth pass: 13.2 M old links and 0.17 M new, a
-  // transient of 265 MB).
+  // transient of 265 MB). The links the pass's first round refined are
+  // still among the old ones (`refined[k]` not 0) and are left out here.
   std::vector<HugeVector<Link>*> rounds;
   for (HugeVector<Link>& round : kept) rounds.push_back(&round);
   GroupedLinks fresh = counting_sort(rounds, slots, slot);
   LinkRounds().swap(kept);
   std::vector<std::size_t> old_start = group_starts(links_, slots, slot);
   if (old_start.empty()) {
+    std::size_t live = 0;
+    for (std::size_t k = 0; k < links_.size(); ++k)
+      if (refined.empty() || refined[k] == 0) links_[live++] = links_[k];
+    links_.resize(live);
+    HugeVector<std::int8_t>().swap(refined);
     GroupedLinks old = counting_sort({&links_}, slots, slot);
     links_.swap(old.links);
     old_start.swap(old.start);
   }
+  auto live = [&](std::size_t k) { return refined.empty() || refined[k] == 0; };
+  std::vector<std::size_t> old_live(slots, 0);  // per slot: old links not refined
+  parallel::for_each_index(slots, 4096, [&](std::size_t r) {
+    for (std::size_t k = old_start[r]; k < old_start[r + 1]; ++k) old_live[r] += live(k) ? 1 : 0;
+  });
   receiver_start_.resize(slots + 1);
-  for (std::size_t r = 0; r <= slots; ++r) receiver_start_[r] = old_start[r] + fresh.start[r];
+  receiver_start_[0] = 0;
+  for (std::size_t r = 0; r < slots; ++r)
+    receiver_start_[r + 1] = receiver_start_[r] + old_live[r] + fresh.start[r + 1] - fresh.start[r];
   HugeVector<Link> grouped(receiver_start_[slots]);
   constexpr std::size_t kWindowLinks = std::size_t{1} << 20;  // 20 MB of output
   constexpr std::size_t kSlotGrain = 256;
@@ -227,7 +240,8 @@ void Hierarchy::group_by_receiver(LinkRounds& kept) {
     parallel::for_each_index(last - first, kSlotGrain, [&](std::size_t k) {
       const std::size_t r = first + k;
       Link* out = grouped.data() + receiver_start_[r];
-      out = std::copy(links_.data() + old_start[r], links_.data() + old_start[r + 1], out);
+      for (std::size_t i = old_start[r]; i < old_start[r + 1]; ++i)
+        if (live(i)) *out++ = links_[i];
       std::copy(fresh.links.data() + fresh.start[r], fresh.links.data() + fresh.start[r + 1], out);
     });
     release_front(links_, old_start[last]);

@@ -80,7 +80,7 @@ std::size_t Hierarchy::refine() {
   HugeVector<Link> current;
   std::size_t refined = 0;
   bool first_round = true;
-  HugeVector<std::int8_t> split;
+  HugeVector<std::int8_t> split, first_split;
   PairList pairs;
   LinkRounds kept_later;
   while (first_round || !current.empty()) {
@@ -113,11 +113,15 @@ std::size_t Hierarchy::refine() {
       std::vector<std::pair<std::uint32_t, std::uint32_t>>().swap(chunk);
     }
     if (first_round) {
-      std::size_t kept = 0;
-      for (std::size_t k = 0; k < deciding.size(); ++k)
-        if (split[k] == 0) links_[kept++] = deciding[k];
-      refined += deciding.size() - kept;
-      links_.resize(kept);
+      // The refined links stay in links_ until the grouping leaves them
+      // out (no serial compaction of the kept ones, office3.mgf's 13 M a
+      // pass); their samples go now, as counted above.
+      refined += static_cast<std::size_t>(parallel::ordered_sum(
+          deciding.size(), 4096, [&](std::size_t k) { return split[k] != 0 ? 1.0 : 0.0; }));
+      parallel::for_each_index(deciding.size(), 4096, [&](std::size_t k) {
+        if (split[k] != 0 && has_samples(deciding[k])) deciding[k].samples = kNoSamples;
+      });
+      first_split.swap(split);
     } else {
       kept_later.push_back(kept_links(deciding, split));
       refined += deciding.size() - kept_later.back().size();
@@ -134,7 +138,7 @@ std::size_t Hierarchy::refine() {
   // (office3.mgf: 33 MB of pairs and 13 MB of split marks).
   PairList().swap(pairs);
   HugeVector<std::int8_t>().swap(split);
-  group_by_receiver(kept_later);
+  group_by_receiver(kept_later, first_split);
   compact_samples(kept_later, current);
   return refined;
 }
