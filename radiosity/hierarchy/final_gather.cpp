@@ -222,7 +222,7 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
       // The factor at each inner point, scaled so that their mean (the
       // interpolant's) is `total`.
       auto factors_at_inner_points = [&](const Element& S, double total) {
-        std::array<double, 3>& f = corners.factors[next_factors++];
+        std::array<double, 3>& f = corners.factors[next_factors++].at;
         if (kept) return f;
         for (int k = 0; k < 3; ++k) f[k] = point_triangle_form_factor(q[k], R.normal, S.triangle);
         const double mean = (f[0] + f[1] + f[2]) / 3;

@@ -249,12 +249,20 @@ struct Link {
   std::uint32_t samples = kNoSamples;
 };
 
+// A link's factors at its receiver's three inner points (Corners).
+struct InnerFactors {
+  std::array<double, 3> at;
+};
+
 }  // namespace rad::hierarchy_detail
 namespace rad {
 // Link arrays made with a size (a round's new links, its kept links, the
 // grouping's output) are filled in parallel loops, every element assigned.
 template <>
 inline constexpr bool kAssignedBeforeRead<hierarchy_detail::Link> = true;
+// Zeroed by one thread, the Cornell box's 0.6 M took 50 ms (page faults).
+template <>
+inline constexpr bool kAssignedBeforeRead<hierarchy_detail::InnerFactors> = true;
 }  // namespace rad
 namespace rad::hierarchy_detail {
 
@@ -320,7 +328,7 @@ struct Corners {
   // k-th link: factors[start[e] + k]), kept for a later pass over new
   // radiosities (only those change between the final gather's passes).
   std::vector<std::size_t> start;
-  std::vector<std::array<double, 3>> factors;
+  HugeVector<InnerFactors> factors;  // each written by the first pass, in parallel
 };
 
 class Hierarchy {

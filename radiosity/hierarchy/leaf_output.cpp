@@ -249,36 +249,61 @@ std::vector<std::uint32_t> worst_leaves(const OutputLeaves& out, const std::vect
 // each part's centre gathered.
 OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_t>& marked,
                           PointGathers& gathers) {
-  std::vector<std::uint8_t> is_marked(in.leaves.size(), 0);
+  const std::size_t n = in.leaves.size();
+  std::vector<std::uint8_t> is_marked(n, 0);
   for (std::uint32_t r : marked) is_marked[r] = 1;
-  OutputLeaves out{.target = in.target};
-  std::vector<GatherPoint> centres;
-  std::vector<Vec3> at;
-  std::vector<std::size_t> part_index;
-  for (std::size_t r = 0; r < in.leaves.size(); ++r) {
-    if (!is_marked[r]) {
-      out.leaves.push_back(in.leaves[r]);
-      out.element.push_back(in.element[r]);
-      out.centre.push_back(in.centre[r]);
-      out.group.push_back(in.group[r]);
-      continue;
+  // Each chunk's split leaves before it (a split leaf's four parts take its
+  // place, its group the next target), then the chunks filled in parallel.
+  constexpr std::size_t kGrain = 1024;
+  const std::size_t chunks = (n + kGrain - 1) / kGrain;
+  std::vector<std::size_t> splits_before(chunks + 1, 0);
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    splits_before[begin / kGrain + 1] = static_cast<std::size_t>(
+        std::count(is_marked.begin() + static_cast<std::ptrdiff_t>(begin),
+                   is_marked.begin() + static_cast<std::ptrdiff_t>(end), std::uint8_t{1}));
+  });
+  for (std::size_t c = 0; c < chunks; ++c) splits_before[c + 1] += splits_before[c];
+  const std::size_t splits = splits_before[chunks], groups = in.target.size();
+  OutputLeaves out{.leaves = std::vector<Leaf>(n + 3 * splits),
+                   .element = std::vector<std::uint32_t>(n + 3 * splits),
+                   .centre = std::vector<Rgb>(n + 3 * splits),
+                   .group = std::vector<std::uint32_t>(n + 3 * splits),
+                   .target = in.target};
+  out.target.resize(groups + splits);
+  std::vector<GatherPoint> centres(4 * splits);
+  std::vector<Vec3> at(4 * splits);
+  std::vector<std::size_t> part_index(4 * splits);
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    std::size_t split = splits_before[begin / kGrain];
+    for (std::size_t r = begin; r < end; ++r) {
+      const std::size_t slot = r + 3 * split;
+      if (!is_marked[r]) {
+        out.leaves[slot] = in.leaves[r];
+        out.element[slot] = in.element[r];
+        out.centre[slot] = in.centre[r];
+        out.group[slot] = in.group[r];
+        continue;
+      }
+      const auto group = static_cast<std::uint32_t>(groups + split);
+      out.target[group] = in.leaves[r].radiosity;
+      const std::array<Quarter, 4> quarters =
+          quartered(in.leaves[r].triangle, in.leaves[r].discontinuities);
+      for (std::size_t q = 0; q < 4; ++q) {
+        Leaf& part = out.leaves[slot + q];
+        part = in.leaves[r];
+        part.triangle = quarters[q].triangle;
+        part.discontinuities = quarters[q].discontinuities;
+        part.centroid = (part.triangle[0] + part.triangle[1] + part.triangle[2]) / 3.0;
+        centres[4 * split + q] = {.leaf = in.element[r], .position = part.centroid};
+        at[4 * split + q] = part.centroid;
+        part_index[4 * split + q] = slot + q;
+        out.element[slot + q] = in.element[r];
+        out.centre[slot + q] = {};
+        out.group[slot + q] = group;
+      }
+      ++split;
     }
-    const auto group = static_cast<std::uint32_t>(out.target.size());
-    out.target.push_back(in.leaves[r].radiosity);
-    for (const Quarter& q : quartered(in.leaves[r].triangle, in.leaves[r].discontinuities)) {
-      Leaf part = in.leaves[r];
-      part.triangle = q.triangle;
-      part.discontinuities = q.discontinuities;
-      part.centroid = (q.triangle[0] + q.triangle[1] + q.triangle[2]) / 3.0;
-      centres.push_back({.leaf = in.element[r], .position = part.centroid});
-      at.push_back(part.centroid);
-      part_index.push_back(out.leaves.size());
-      out.leaves.push_back(part);
-      out.element.push_back(in.element[r]);
-      out.centre.push_back({});
-      out.group.push_back(group);
-    }
-  }
+  });
   const std::vector<Rgb> values = gathers.gather(centres, at);
   for (std::size_t k = 0; k < values.size(); ++k) {
     out.centre[part_index[k]] = values[k];
@@ -352,8 +377,8 @@ mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
       if (stats) *stats = {.split = split, .points = gathers.gathered()};
       return out;
     }
-    split += marked.size();
     current = split_leaves(current, marked, gathers);
+    split += marked.size();
   }
 }
 
