@@ -68,7 +68,10 @@ void StageMemory::close_current() {
   if (current_.empty()) return;
   std::size_t& peak = peaks_[current_];
   peak = std::max(peak, peak_resident_bytes());
-  release_free_memory();
+  // After the mesher only: its triangulations are the one large garbage
+  // before the links; trimmed after every stage, the refinement's passes
+  // faulted their scratch in again (the Cornell box: +25 ms serial).
+  if (current_ == "mesh") release_free_memory();
   resettable_ = reset_peak() && resettable_;
 }
 
