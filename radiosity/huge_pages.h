@@ -89,6 +89,17 @@ void release_front(HugeVector<T>& v, std::size_t count) {
   if (bytes > 0) madvise(static_cast<void*>(v.data()), bytes, MADV_DONTNEED);
 }
 
+// Gives back the pages of v's room past its size (an array shrunk in
+// place that is not to grow again).
+template <class T>
+void release_back(HugeVector<T>& v) {
+  if (v.capacity() * sizeof(T) < kHugePageBytes) return;
+  constexpr std::size_t kPage = 4096;
+  const std::size_t from = (v.size() * sizeof(T) + kPage - 1) / kPage * kPage;
+  const std::size_t to = v.capacity() * sizeof(T) / kPage * kPage;
+  if (to > from) madvise(reinterpret_cast<char*>(v.data()) + from, to - from, MADV_DONTNEED);
+}
+
 // An array that grows by blocks of at least 64 MB on huge pages and never
 // moves what it holds: growing copies nothing and leaves no doubling room
 // (the hierarchy's member samples grew to hundreds of MB by doubling, each

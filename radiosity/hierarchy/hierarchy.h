@@ -360,9 +360,10 @@ class Hierarchy {
   // Returns the number of links refined.
   std::size_t refine();
   using LinkRounds = std::vector<HugeVector<Link>>;
-  // The links of `deciding` that are not split, in order.
-  static HugeVector<Link> kept_links(const HugeVector<Link>& deciding,
-                                     const HugeVector<std::int8_t>& split);
+  // Leaves in `links` those that `split` does not mark, in order (in
+  // place: a copy sat beside the round it came from, the Cornell box's
+  // links-stage peak, 1.1 M kept of 1.24 M in its fourth pass).
+  static void keep_unsplit(HugeVector<Link>& links, const HugeVector<std::int8_t>& split);
 
   // Cluttered scenes (many small polygons filling a volume, such as
   // classroom.mgf's 208,826 triangles) open far more source clusters per

@@ -3,6 +3,7 @@
 // compaction and the link budget, all by pieces of the arrays in parallel
 // with results that do not depend on the thread count.
 #include <algorithm>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -16,25 +17,34 @@
 
 namespace rad::hierarchy_detail {
 
-HugeVector<Link> Hierarchy::kept_links(const HugeVector<Link>& deciding,
-                                       const HugeVector<std::int8_t>& split) {
-  // Counted, then copied, by fixed chunks in parallel: in link order.
+void Hierarchy::keep_unsplit(HugeVector<Link>& links, const HugeVector<std::int8_t>& split) {
+  // In place, in link order: each chunk packs its kept links to its own
+  // front in parallel; then the chunks' blocks move down to their places,
+  // in waves whose destinations all lie below their sources (so a wave's
+  // blocks move in parallel); the pages past the kept ones go back.
   constexpr std::size_t kGrain = 4096;
-  const std::size_t chunks = (deciding.size() + kGrain - 1) / kGrain;
+  const std::size_t n = links.size(), chunks = (n + kGrain - 1) / kGrain;
   std::vector<std::size_t> start(chunks + 1, 0);
-  parallel::for_chunks(deciding.size(), kGrain, [&](std::size_t begin, std::size_t end) {
-    start[begin / kGrain + 1] = static_cast<std::size_t>(
-        std::count(split.begin() + static_cast<std::ptrdiff_t>(begin),
-                   split.begin() + static_cast<std::ptrdiff_t>(end), std::int8_t{0}));
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    std::size_t at = begin;
+    for (std::size_t k = begin; k < end; ++k)
+      if (split[k] == 0) links[at++] = links[k];
+    start[begin / kGrain + 1] = at - begin;
   });
   for (std::size_t c = 0; c < chunks; ++c) start[c + 1] += start[c];
-  HugeVector<Link> kept(start.back());
-  parallel::for_chunks(deciding.size(), kGrain, [&](std::size_t begin, std::size_t end) {
-    std::size_t at = start[begin / kGrain];
-    for (std::size_t k = begin; k < end; ++k)
-      if (split[k] == 0) kept[at++] = deciding[k];
-  });
-  return kept;
+  for (std::size_t first = 0; first < chunks;) {
+    std::size_t last = first + 1;
+    while (last < chunks && start[last + 1] <= first * kGrain) ++last;
+    parallel::for_each_index(last - first, 1, [&](std::size_t i) {
+      const std::size_t c = first + i, count = start[c + 1] - start[c];
+      if (start[c] != c * kGrain)
+        std::memmove(static_cast<void*>(links.data() + start[c]),
+                     static_cast<const void*>(links.data() + c * kGrain), count * sizeof(Link));
+    });
+    first = last;
+  }
+  links.resize(start[chunks]);
+  release_back(links);
 }
 
 namespace {
@@ -113,7 +123,8 @@ void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs,
   // (their links, slots and samples, the pairs themselves), with room for
   // the arrays' doubling growth.
   std::size_t held = links_.capacity() + deciding, count = links_.size();
-  for (const HugeVector<Link>& round : kept) held += round.capacity(), count += round.size();
+  // (A kept round's room past its size was given back: keep_unsplit.)
+  for (const HugeVector<Link>& round : kept) held += round.size(), count += round.size();
   const std::size_t bytes = held * sizeof(Link) + samples_.capacity() * sizeof(MemberSamples) +
                             2 * new_pairs *
                                 (sizeof(Link) + sizeof(std::pair<std::uint32_t, std::uint32_t>) +

@@ -123,8 +123,10 @@ std::size_t Hierarchy::refine() {
       });
       first_split.swap(split);
     } else {
-      kept_later.push_back(kept_links(deciding, split));
-      refined += deciding.size() - kept_later.back().size();
+      const std::size_t decided = deciding.size();
+      keep_unsplit(deciding, split);
+      refined += decided - deciding.size();
+      kept_later.push_back(std::move(current));
     }
     first_round = false;
     check_link_budget(current.capacity(), pairs.size(), kept_later);
