@@ -117,7 +117,6 @@ struct HierarchyMemory {
   std::size_t links = 0;    // the link array and the receivers' sums over it
   std::size_t samples = 0;  // the cluster-source links' member samples
   std::size_t elements = 0, clusters = 0;
-  std::size_t total() const { return links + samples + elements + clusters; }
 };
 
 struct HierarchicalStats {

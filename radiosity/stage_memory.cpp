@@ -40,6 +40,16 @@ bool reset_peak() {
   return std::fclose(f) == 0 && ok;
 }
 
+// Freed memory back to the system: glibc keeps the freed pages of its heap
+// resident (office3.mgf: CGAL's triangulations left 245 MB resident when
+// the links began, 136 MB after this), so without it one stage's garbage
+// is counted in the next stage's peak.
+void release_free_memory() {
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+}
+
 }  // namespace
 
 std::size_t resident_bytes() {
@@ -52,16 +62,6 @@ std::size_t peak_resident_bytes() {
 StageMemory& StageMemory::process() {
   static StageMemory record;
   return record;
-}
-
-// Freed memory back to the system: glibc keeps the freed pages of its heap
-// resident (office3.mgf: CGAL's triangulations left 245 MB resident when
-// the links began, 136 MB after this), so without it one stage's garbage
-// is counted in the next stage's peak.
-void release_free_memory() {
-#if defined(__GLIBC__)
-  malloc_trim(0);
-#endif
 }
 
 void StageMemory::close_current() {

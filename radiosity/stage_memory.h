@@ -37,8 +37,6 @@ class StageMemory {
 // Current resident memory and its high-water mark, in bytes (0 where
 // /proc/self/status cannot be read).
 std::size_t resident_bytes();
-// Returns the C library's free heap pages to the system (stage ends).
-void release_free_memory();
 std::size_t peak_resident_bytes();
 
 }  // namespace rad

@@ -325,8 +325,9 @@ struct Corners {
   std::vector<std::uint32_t> row;
   std::vector<std::array<Incoming, 3>> all, direct;
   // Each inner element's links' factors at its inner points (element e's
-  // k-th link: factors[start[e] + k]), kept for a later pass over new
-  // radiosities (only those change between the final gather's passes).
+  // k-th link that takes them, takes_inner_factors: factors[start[e] + k]),
+  // kept for a later pass over new radiosities (only those change between
+  // the final gather's passes).
   std::vector<std::size_t> start;
   HugeVector<InnerFactors> factors;  // each written by the first pass, in parallel
 };

@@ -224,10 +224,7 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   LinkRounds().swap(kept);
   std::vector<std::size_t> old_start = group_starts(links_, slots, slot);
   if (old_start.empty()) {
-    std::size_t live = 0;
-    for (std::size_t k = 0; k < links_.size(); ++k)
-      if (refined.empty() || refined[k] == 0) links_[live++] = links_[k];
-    links_.resize(live);
+    if (!refined.empty()) keep_unsplit(links_, refined);
     HugeVector<std::int8_t>().swap(refined);
     GroupedLinks old = counting_sort({&links_}, slots, slot);
     links_.swap(old.links);
