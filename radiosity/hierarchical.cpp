@@ -219,6 +219,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
       h.next_final_gather(leaves, radiosity);
       radiosity = h.gather_leaves(leaves);
     }
+    h.end_leaf_passes();
     if (gather_vertices) {
       std::vector<Leaf> records = as_leaves(leaves);
       for (std::size_t k = 0; k < leaves.size(); ++k) records[k].radiosity = radiosity[k];

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <cstdlib>
 #include <new>
 #include <type_traits>
@@ -31,8 +32,33 @@ inline constexpr std::size_t kHugePageBytes = std::size_t{2} << 20;
 template <class T>
 inline constexpr bool kAssignedBeforeRead = false;
 
+namespace huge_pages_detail {
+inline std::size_t rounded(std::size_t bytes) {
+  return (bytes + kHugePageBytes - 1) / kHugePageBytes * kHugePageBytes;
+}
+// Mapped apart, not taken from the C library's heap: glibc raises its mmap
+// threshold to the size of each mapped block it frees (up to 32 MB), after
+// which aligned_alloc of a few MB came from the heap, and freeing it gave
+// nothing back (the final gather's 16 MB of inner-point factors stayed
+// resident through the output).
+inline void* map_huge(std::size_t bytes) {
+  const std::size_t span = bytes + kHugePageBytes;
+  void* got = mmap(nullptr, span, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (got == MAP_FAILED) throw std::bad_alloc();
+  char* const base = static_cast<char*>(got);
+  const std::size_t head =
+      (kHugePageBytes - reinterpret_cast<std::uintptr_t>(base) % kHugePageBytes) % kHugePageBytes;
+  if (head > 0) munmap(base, head);
+  if (span - head > bytes) munmap(base + head + bytes, span - head - bytes);
+  madvise(base + head, bytes, MADV_HUGEPAGE);  // advice only: no huge pages is no error
+  return base + head;
+}
+}  // namespace huge_pages_detail
+
 template <class T>
 struct HugePageAllocator {
+  static std::size_t rounded(std::size_t bytes) { return huge_pages_detail::rounded(bytes); }
+  static void* map_huge(std::size_t bytes) { return huge_pages_detail::map_huge(bytes); }
   using value_type = T;
   HugePageAllocator() = default;
   template <class U>
@@ -41,17 +67,13 @@ struct HugePageAllocator {
   T* allocate(std::size_t n) {
     const std::size_t bytes = n * sizeof(T);
     if (bytes < kHugePageBytes) return static_cast<T*>(::operator new(bytes));
-    const std::size_t rounded = (bytes + kHugePageBytes - 1) / kHugePageBytes * kHugePageBytes;
-    void* p = std::aligned_alloc(kHugePageBytes, rounded);
-    if (p == nullptr) throw std::bad_alloc();
-    madvise(p, rounded, MADV_HUGEPAGE);  // advice only: no huge pages is no error
-    return static_cast<T*>(p);
+    return static_cast<T*>(map_huge(rounded(bytes)));
   }
   void deallocate(T* p, std::size_t n) {
     if (n * sizeof(T) < kHugePageBytes)
       ::operator delete(p);
     else
-      std::free(p);
+      munmap(p, rounded(n * sizeof(T)));
   }
   // Value-initialisation (a size given to the vector) of such a type
   // writes nothing.

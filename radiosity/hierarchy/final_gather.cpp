@@ -504,6 +504,13 @@ void Hierarchy::set_leaf_radiosity(const std::vector<std::uint32_t>& leaf,
   for (std::size_t k = 0; k < leaf.size(); ++k) elements_[leaf[k]].radiosity = radiosity[k];
 }
 
+void Hierarchy::end_leaf_passes() {
+  // (Not `= {}`: that is the initializer-list assignment, which keeps the
+  // capacity.)
+  HugeVector<InnerFactors>().swap(corners_.factors);
+  std::vector<std::size_t>().swap(corners_.start);
+}
+
 void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
                                  const std::vector<Rgb>& radiosity) {
   set_leaf_radiosity(leaf, radiosity);

@@ -508,6 +508,10 @@ class Hierarchy {
   // again over the new radiosity (their factors kept).
   void next_final_gather(const std::vector<std::uint32_t>& leaves,
                          const std::vector<Rgb>& radiosity);
+  // After the last pass: the interpolants' factors given back (the points
+  // read only the interpolants; the Cornell box's 0.6 M took 16 MB of the
+  // output's peak).
+  void end_leaf_passes();
   std::vector<Rgb> gather_points(const std::vector<GatherPoint>& points,
                                  std::uint32_t first_index = 0);
   void end_final_gather(const std::vector<std::uint32_t>& leaves,

@@ -339,6 +339,35 @@ void set_part_radiosity(OutputLeaves& out, const std::vector<std::array<Rgb, 3>>
   }
 }
 
+// One round of the output: the current leaves meshed (split at the
+// discontinuities), their vertices gathered, the parts' flat values set
+// from their corners; and the leaves to split next (none after the last
+// round or past the budget). Its scratch (the points, the corners) is gone
+// by the time the caller splits.
+struct OutputRound {
+  mesh::PatchMesh mesh;
+  std::vector<std::uint32_t> marked;
+};
+
+OutputRound output_round(OutputLeaves& current, PointGathers& gathers, Vec3 origin, double scale,
+                         const std::vector<std::string>& surface_names, bool refine,
+                         double tolerance, std::size_t room) {
+  std::vector<std::uint32_t> leaf_of_patch;
+  OutputRound round{.mesh = mesh::split_at_discontinuities(conforming_leaf_mesh(
+                        current.leaves, origin, scale, surface_names, &leaf_of_patch))};
+  mesh::PatchMesh& out = round.mesh;
+  const VertexPoints points = vertex_points(out, leaf_of_patch, current.element, origin);
+  set_vertex_radiosity(out, points, gathers.gather(points.points, points.vertex));
+  const auto corner = corner_radiosity(out, current.leaves, leaf_of_patch, origin);
+  set_part_radiosity(current, corner);
+  parallel::for_each_index(out.patch_count(), 4096, [&](std::size_t p) {
+    out.set_radiosity({static_cast<std::uint32_t>(p)}, current.leaves[leaf_of_patch[p]].radiosity);
+  });
+  if (refine)
+    round.marked = worst_leaves(current, interpolation_error(current, corner), tolerance, room);
+  return round;
+}
+
 }  // namespace
 
 mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
@@ -355,30 +384,21 @@ mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
                        .group = std::vector<std::uint32_t>(n, OutputLeaves::kNoGroup)};
   std::size_t split = 0;
   for (int round = 0;; ++round) {
-    std::vector<std::uint32_t> leaf_of_patch;
-    mesh::PatchMesh out = mesh::split_at_discontinuities(
-        conforming_leaf_mesh(current.leaves, origin, scale, surface_names, &leaf_of_patch));
-    const VertexPoints points = vertex_points(out, leaf_of_patch, current.element, origin);
-    set_vertex_radiosity(out, points, gathers.gather(points.points, points.vertex));
-    const auto corner = corner_radiosity(out, current.leaves, leaf_of_patch, origin);
-    set_part_radiosity(current, corner);
-    parallel::for_each_index(out.patch_count(), 4096, [&](std::size_t p) {
-      out.set_radiosity({static_cast<std::uint32_t>(p)},
-                        current.leaves[leaf_of_patch[p]].radiosity);
-    });
     // Each split makes four.
     const std::size_t room =
         budget > current.leaves.size() ? (budget - current.leaves.size()) / 3 : 0;
-    const std::vector<std::uint32_t> marked =
-        round < options.refine_rounds
-            ? worst_leaves(current, interpolation_error(current, corner), options.tolerance, room)
-            : std::vector<std::uint32_t>{};
-    if (marked.empty()) {
+    OutputRound r = output_round(current, gathers, origin, scale, surface_names,
+                                 round < options.refine_rounds, options.tolerance, room);
+    if (r.marked.empty()) {
       if (stats) *stats = {.split = split, .points = gathers.gathered()};
-      return out;
+      return std::move(r.mesh);
     }
-    current = split_leaves(current, marked, gathers);
-    split += marked.size();
+    // The next round meshes the split leaves anew: this round's mesh freed
+    // first (it and the split's two sets of leaves were the Cornell box's
+    // peak).
+    r.mesh = mesh::PatchMesh();
+    current = split_leaves(current, r.marked, gathers);
+    split += r.marked.size();
   }
 }
 
