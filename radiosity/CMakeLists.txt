@@ -9,7 +9,7 @@ add_library(radiosity STATIC
 add_library(rad::radiosity ALIAS radiosity)
 target_include_directories(radiosity PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(radiosity PUBLIC rad::mesh rad::parallel ${CMAKE_DL_LIBS}
-  PRIVATE embree Eigen3::Eigen)
+  PRIVATE embree Eigen3::Eigen PNG::PNG)
 
 # OpenImageIO behind a module that image_io.cpp loads on demand (image_codec.h):
 # linked into the program, its ~250 libraries cost every run 0.4 s.

@@ -2,7 +2,8 @@
 // from image_codec_oiio.cpp). OpenImageIO pulls in some 250 shared
 // libraries (OpenCV, FFmpeg, DCMTK, ...) that cost every process 0.4 s to
 // load and initialise, with or without an image to write; image_io.cpp
-// loads the module with dlopen only when an image is written or read.
+// loads the module with dlopen only when an EXR is written or an image
+// read (PNG is written with libpng: the module left 120 MB resident).
 #pragma once
 
 #include <cstddef>

@@ -1,6 +1,7 @@
-// Image files through OpenImageIO (PNG: 8-bit sRGB after exposure; EXR:
-// linear float radiosity, no exposure). Kept apart from rendering so that
-// tools that only solve need not link OpenImageIO.
+// Image files: PNG (8-bit sRGB after exposure) written with libpng; EXR
+// (linear float radiosity, no exposure) and reading through OpenImageIO,
+// in a module loaded on first use (image_codec.h). Kept apart from
+// rendering so that tools that only solve need not link either.
 #pragma once
 
 #include <string>

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "mesh/cornell.h"
+#include "mesh/display.h"
 #include "mesh/input_error.h"
 #include "radiosity/scene_solver.h"
 #include "support/test_scenes.h"
@@ -69,6 +70,14 @@ TEST(Render, PngAndExrAreWrittenAtomically) {
   ASSERT_EQ(exr.height, 24);
   for (std::size_t i = 0; i < img.pixels.size(); ++i)
     EXPECT_NEAR(exr.pixels[i], img.pixels[i], 1e-6);
+  // The PNG (libpng) read back through OpenImageIO: each byte the sRGB
+  // encoding of its pixel, rounded.
+  const Image png = read_image(dir.file("a.png"));
+  ASSERT_EQ(png.width, 32);
+  ASSERT_EQ(png.height, 24);
+  for (std::size_t i = 0; i < img.pixels.size(); ++i)
+    EXPECT_NEAR(png.pixels[i] * 255.0, std::lround(255.0 * mesh::srgb_encode(img.pixels[i])),
+                1e-3);
   EXPECT_THROW(write_image(img, dir.file("a.bmpx"), 1.0), InputError);
   EXPECT_THROW(write_image(img, dir.file("missing/a.png"), 1.0), InputError);
   EXPECT_EQ(dir.entries(), 2u);
