@@ -269,11 +269,24 @@ namespace rad::hierarchy_detail {
 // The Monte Carlo terms of a cluster-source link: F_RS B_S is estimated as
 // sum_k weight_k B(member_k), each member's own radiosity, so a bright
 // member is not averaged with dark ones and a member facing away weighs 0.
+// One per ray that came out open: a link's count is its seen.open.
+struct MemberSample {
+  std::uint32_t member;
+  float weight;
+};
+// A link's samples as make_cluster_link draws them.
 struct MemberSamples {
-  std::array<std::uint32_t, kMaxClusterSamples> member{};
-  std::array<float, kMaxClusterSamples> weight{};
+  std::array<MemberSample, kMaxClusterSamples> at{};
   int count = 0;
 };
+
+}  // namespace rad::hierarchy_detail
+namespace rad {
+// A round's drawn samples (make_links), one slot per source-cluster pair.
+template <>
+inline constexpr bool kAssignedBeforeRead<hierarchy_detail::MemberSamples> = true;
+}  // namespace rad
+namespace rad::hierarchy_detail {
 
 // What an element sends, for the oracle's bounds: the largest channel of
 // its radiosity or emission (before the first sweep only emitters shine).
@@ -375,6 +388,10 @@ class Hierarchy {
   // Member samples only the links in links_, `kept` and `more` use,
   // renumbered in their order, where those are under half of them.
   void compact_samples(LinkRounds& kept, HugeVector<Link>& more);
+  // New links' member samples (drawn[slot[k]] for link k, where slot[k]
+  // is not kNoSamples) packed at the end of samples_, in link order.
+  void append_samples(HugeVector<Link>& links, const HugeVector<std::uint32_t>& slot,
+                      const HugeVector<MemberSamples>& drawn);
 
   // Independent visibility (Link::carried) for the element links whose
   // fate a decision on their own rays could have changed: once the links
@@ -706,9 +723,13 @@ class Hierarchy {
   // Each top patch's element (a ray's hit), or kNoElement (no area).
   static constexpr std::uint32_t kNoElement = 0xffffffffu;
   std::vector<std::uint32_t> element_of_patch_;
-  std::vector<double> area_prefix_;     // prefix sums of their areas
-  BlockVector<MemberSamples> samples_;  // of the cluster-source links
-  // How many of samples_ a link uses (has_samples): counted as links are
+  std::vector<double> area_prefix_;  // prefix sums of their areas
+  // The cluster-source links' member samples, packed: link l's are
+  // samples_[l.samples + k] for k < l.seen.open (the default's element
+  // receivers use 1-4 of the 8 a fixed slot held: the classroom's took
+  // 258 MB).
+  BlockVector<MemberSample> samples_;
+  // How many of samples_ the links use (has_samples): counted as links are
   // made and refined, so the compaction's test scans nothing.
   std::size_t live_samples_ = 0;
   HugeVector<Element> elements_;

@@ -84,30 +84,64 @@ void Hierarchy::compact_samples(LinkRounds& kept, HugeVector<Link>& more) {
   const std::vector<LinkPiece> pieces = link_pieces(all, std::size_t{1} << 16);
   std::vector<std::size_t> start(pieces.size() + 1, 0);
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
-    for_links(pieces[c], [&](const Link& l) { start[c + 1] += has_samples(l) ? 1 : 0; });
+    for_links(pieces[c], [&](const Link& l) { start[c + 1] += has_samples(l) ? l.seen.open : 0; });
   });
   for (std::size_t c = 0; c < pieces.size(); ++c) start[c + 1] += start[c];
   if (start.back() != live_samples_)
-    throw std::logic_error("compact_samples: " + std::to_string(start.back()) +
-                           " links hold samples, " + std::to_string(live_samples_) + " counted");
-  BlockVector<MemberSamples> compact;
-  compact.grow_uninitialized(start.back());  // every slot copied below
+    throw std::logic_error("compact_samples: the links hold " + std::to_string(start.back()) +
+                           " samples, " + std::to_string(live_samples_) + " counted");
+  BlockVector<MemberSample> compact;
+  compact.grow_uninitialized(start.back());  // every entry copied below
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
     std::size_t at = start[c];
     for_links(pieces[c], [&](Link& l) {
       if (!has_samples(l)) return;
-      compact[at] = samples_[l.samples];
-      l.samples = static_cast<std::uint32_t>(at++);
+      for (int k = 0; k < l.seen.open; ++k) compact[at + k] = samples_[l.samples + k];
+      l.samples = static_cast<std::uint32_t>(at);
+      at += l.seen.open;
     });
   });
   samples_.swap(compact);
+}
+
+void Hierarchy::append_samples(HugeVector<Link>& links, const HugeVector<std::uint32_t>& slot,
+                               const HugeVector<MemberSamples>& drawn) {
+  // Counted by chunks in parallel, then each chunk copies its links' runs
+  // from its count's offset.
+  constexpr std::size_t kGrain = 4096;
+  const std::size_t n = links.size(), chunks = (n + kGrain - 1) / kGrain;
+  auto count = [&](std::size_t k) {
+    return slot[k] == kNoSamples ? 0 : static_cast<std::size_t>(drawn[slot[k]].count);
+  };
+  std::vector<std::size_t> start(chunks + 1, 0);
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) start[begin / kGrain + 1] += count(k);
+  });
+  for (std::size_t c = 0; c < chunks; ++c) start[c + 1] += start[c];
+  const std::size_t base = samples_.size(), total = start[chunks];
+  // Indices are 32 bits, under the two reserved values (kConfirmedHidden).
+  if (base + total >= kConfirmedHidden)
+    throw std::length_error("member samples: " + std::to_string(base + total) +
+                            " do not fit 32-bit indices");
+  samples_.grow_uninitialized(base + total);  // every entry copied below
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    std::size_t at = base + start[begin / kGrain];
+    for (std::size_t k = begin; k < end; ++k) {
+      const std::size_t m = count(k);
+      if (m == 0) continue;  // (m is the link's seen.open: compact_samples checks the sum)
+      for (std::size_t j = 0; j < m; ++j) samples_[at + j] = drawn[slot[k]].at[j];
+      links[k].samples = static_cast<std::uint32_t>(at);
+      at += m;
+    }
+  });
+  live_samples_ += total;
 }
 
 HierarchyMemory Hierarchy::memory() const {
   auto bytes = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
   return {.links = bytes(links_) + bytes(receiver_start_) + bytes(receiver_factor_) +
                    bytes(receiver_noise_) + bytes(receiver_noise_ratio_),
-          .samples = samples_.size() * sizeof(MemberSamples),
+          .samples = samples_.size() * sizeof(MemberSample),
           .elements = bytes(elements_),
           .clusters = bytes(clusters_) + bytes(order_) + bytes(place_)};
 }
@@ -125,7 +159,7 @@ void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs,
   std::size_t held = links_.capacity() + deciding, count = links_.size();
   // (A kept round's room past its size was given back: keep_unsplit.)
   for (const HugeVector<Link>& round : kept) held += round.size(), count += round.size();
-  const std::size_t bytes = held * sizeof(Link) + samples_.capacity() * sizeof(MemberSamples) +
+  const std::size_t bytes = held * sizeof(Link) + samples_.capacity() * sizeof(MemberSample) +
                             2 * new_pairs *
                                 (sizeof(Link) + sizeof(std::pair<std::uint32_t, std::uint32_t>) +
                                  sizeof(std::uint32_t) + sizeof(MemberSamples));

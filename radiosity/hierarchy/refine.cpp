@@ -90,7 +90,7 @@ std::size_t Hierarchy::refine() {
     live_samples_ -=
         static_cast<std::size_t>(parallel::ordered_sum(deciding.size(), 256, [&](std::size_t k) {
           split[k] = static_cast<std::int8_t>(choose_split(deciding[k]));
-          return split[k] != 0 && has_samples(deciding[k]) ? 1.0 : 0.0;
+          return split[k] != 0 && has_samples(deciding[k]) ? deciding[k].seen.open : 0.0;
         }));
     // The new elements first, in link order (their ids do not depend on
     // the thread count); then each chunk of links its pairs, in parallel,

@@ -113,21 +113,16 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
     if (is_cluster(pairs[k].second)) slot[k] = static_cast<std::uint32_t>(from_clusters++);
     if (is_cluster(pairs[k].first)) ++to_clusters;
   }
-  // Written in place at the end of samples_ (a slot whose samples all
-  // missed stays unused until the next compaction), each slot cleared by
-  // its link's task.
-  const std::size_t base = samples_.size();
-  samples_.grow_uninitialized(base + from_clusters);
+  // Drawn into a slot each, then packed at the end of samples_ in pair
+  // order (append_samples).
+  HugeVector<MemberSamples> drawn(from_clusters);
   parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) {
     MemberSamples scratch;
-    const bool sampled = slot[k] != kNoSamples;
-    if (sampled) samples_[base + slot[k]] = MemberSamples{};
-    MemberSamples& members = sampled ? samples_[base + slot[k]] : scratch;
+    MemberSamples& members = slot[k] != kNoSamples ? drawn[slot[k]] : scratch;
+    members = MemberSamples{};
     links[k] = make_link(pairs[k].first, pairs[k].second, members);
-    if (sampled && members.count > 0) links[k].samples = static_cast<std::uint32_t>(base + slot[k]);
   });
-  live_samples_ += static_cast<std::size_t>(parallel::ordered_sum(
-      links.size(), 4096, [&](std::size_t k) { return has_samples(links[k]) ? 1.0 : 0.0; }));
+  append_samples(links, slot, drawn);
   const std::uint64_t rays = static_cast<std::uint64_t>(cluster_link_rays(false)),
                       receiver_rays = static_cast<std::uint64_t>(cluster_link_rays(true));
   rays_cast_ += (pairs.size() - to_clusters) * rays + to_clusters * receiver_rays;
@@ -167,17 +162,14 @@ Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSample
   for (int k = 0; k < facing_pairs; ++k) {
     if (!clear[k]) continue;
     sum += terms[k];
-    if (is_cluster(s)) {
-      members.member[members.count] = sampled[k];
-      members.weight[members.count] = static_cast<float>(area_of(s) * terms[k] / n);
-      ++members.count;
-    }
+    if (is_cluster(s))
+      members.at[members.count++] = {sampled[k], static_cast<float>(area_of(s) * terms[k] / n)};
   }
   // At most 1 and at most A_S / A_R (reciprocity): scale the member
   // weights alike.
   const double f = area_of(s) * sum / n, f_max = std::min(1.0, area_of(s) / area_of(r)),
                scale = f > f_max ? f_max / f : 1.0;
-  for (int k = 0; k < members.count; ++k) members.weight[k] *= static_cast<float>(scale);
+  for (int k = 0; k < members.count; ++k) members.at[k].weight *= static_cast<float>(scale);
   return {r,
           s,
           static_cast<float>(f * scale),
@@ -193,10 +185,10 @@ Rgb Hierarchy::transfer(const Link& l) const {
     for (int c = 0; c < 3; ++c) t[c] = f * b[c];
     return t;
   }
-  const MemberSamples& m = samples_[l.samples];
-  for (int k = 0; k < m.count; ++k) {
-    const Rgb& b = elements_[m.member[k]].radiosity;
-    for (int c = 0; c < 3; ++c) t[c] += m.weight[k] * b[c];
+  for (int k = 0; k < l.seen.open; ++k) {
+    const MemberSample& m = samples_[l.samples + k];
+    const Rgb& b = elements_[m.member].radiosity;
+    for (int c = 0; c < 3; ++c) t[c] += m.weight * b[c];
   }
   return t;
 }
@@ -207,12 +199,15 @@ Incoming Hierarchy::carried(const Link& l) const {
     if (l.samples == kNoSamples) return in;
     // F = mean of n samples X_j (X = n w at a sample that saw the
     // receiver, 0 elsewhere); its variance, sum_j (X_j - F)^2 / (n (n - 1)).
-    const MemberSamples& m = samples_[l.samples];
     const double n = cluster_link_rays(is_cluster(l.receiver));
+    const int count = l.seen.open;
     double f = 0;
-    for (int k = 0; k < m.count; ++k) f += m.weight[k];
-    double spread = (n - m.count) * f * f;
-    for (int k = 0; k < m.count; ++k) spread += (n * m.weight[k] - f) * (n * m.weight[k] - f);
+    for (int k = 0; k < count; ++k) f += samples_[l.samples + k].weight;
+    double spread = (n - count) * f * f;
+    for (int k = 0; k < count; ++k) {
+      const double w = samples_[l.samples + k].weight;
+      spread += (n * w - f) * (n * w - f);
+    }
     in.add(transfer(l), f, n > 1 ? spread / (n * (n - 1)) : f * f);
     return in;
   }
