@@ -113,8 +113,10 @@ int run_command_line(int argc, const char* const* argv) {
                    "Block Gauss-Seidel: patches per block (rows of a block run in parallel)")
       ->capture_default_str();
   solve_cmd->add_option("--trace", solve.out.trace,
-                        "Record every parallel loop's chunks (start, end, worker) per stage as a "
-                        "Chrome trace (.json: Perfetto, chrome://tracing)");
+                        "Record every parallel loop's chunks (start, end, worker) and the named "
+                        "serial steps between them, per stage, as a Chrome trace (.json: "
+                        "Perfetto, chrome://tracing); with --report, each stage's work, span and "
+                        "serial time by step");
   solve_cmd->add_option("--threads", solve.threads,
                         "Worker threads (default: all cores); results do not depend on it");
   solve_cmd->add_option("--seed", solve.seed, "Seed of the jittered sampling")

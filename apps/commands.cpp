@@ -220,14 +220,22 @@ void write_report(const std::string& path, const nlohmann::json& report) {
 // stage on thread 0, each chunk on its worker + 1, named by its stage.
 nlohmann::json trace_events(const parallel::TraceLog& log) {
   nlohmann::json events = nlohmann::json::array();
-  for (const parallel::TraceEvent& e : log.events)
-    events.push_back({{"name", log.stages[e.stage]},
-                      {"cat", e.worker < 0 ? "stage" : "chunk"},
-                      {"ph", "X"},
-                      {"ts", static_cast<double>(e.begin_ns) * 1e-3},
-                      {"dur", static_cast<double>(e.end_ns - e.begin_ns) * 1e-3},
-                      {"pid", 1},
-                      {"tid", e.worker + 1}});
+  // Stages and their steps on thread 0 (the steps nested in their stage's
+  // span), each worker's chunks on its own.
+  for (const parallel::TraceEvent& e : log.events) {
+    const bool step = e.worker == parallel::kSpanWorker;
+    nlohmann::json event = {{"name", step ? log.names[e.name] : log.stages[e.stage]},
+                            {"cat", step                                 ? "step"
+                                    : e.worker == parallel::kStageWorker ? "stage"
+                                                                         : "chunk"},
+                            {"ph", "X"},
+                            {"ts", static_cast<double>(e.begin_ns) * 1e-3},
+                            {"dur", static_cast<double>(e.end_ns - e.begin_ns) * 1e-3},
+                            {"pid", 1},
+                            {"tid", e.worker < 0 ? 0 : e.worker + 1}};
+    if (step) event["args"] = {{"stage", log.stages[e.stage]}};
+    events.push_back(std::move(event));
+  }
   return {{"traceEvents", events}, {"displayTimeUnit", "ms"}};
 }
 
@@ -237,12 +245,16 @@ nlohmann::json trace_profile(const parallel::TraceLog& log) {
   const std::vector<int> workers = {1, 2, 4, 8, 16, 32, 64};
   nlohmann::json out = nlohmann::json::array();
   for (const parallel::StageProfile& p : parallel::profile(log, workers)) {
+    nlohmann::json serial_steps = nlohmann::json::array();
+    for (const auto& [step, seconds] : p.serial_steps)
+      serial_steps.push_back({{"step", step.empty() ? "(no step)" : step}, {"seconds", seconds}});
     nlohmann::json predicted;
     for (std::size_t k = 0; k < workers.size(); ++k)
       predicted[std::to_string(workers[k])] = p.predicted[k];
     out.push_back({{"stage", p.stage},
                    {"wall_seconds", p.wall},
                    {"serial_seconds", p.serial},
+                   {"serial_steps", serial_steps},
                    {"work_seconds", p.work},
                    {"span_seconds", p.span},
                    {"parallelism", p.parallelism()},
@@ -267,6 +279,7 @@ void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o,
   Stopwatch clock;
   if (!o.image.empty()) {
     StageMemory::process().enter("render");
+    const parallel::TraceSpan step("image rendered, written");
     const mesh::CameraSpec cam = o.camera.spec().value_or(camera.value_or(frame_camera(patches)));
     std::uint64_t rays = 0;
     const Image image =
@@ -283,6 +296,7 @@ void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o,
   }
   clock.restart();
   if (!o.ply.empty() || !o.off.empty()) StageMemory::process().enter("write");
+  const parallel::TraceSpan step("outputs written");
   const mesh::ExportOptions export_options{.ascii = o.ascii, .exposure = exposure};
   if (is_gltf(o.ply)) {
     mesh::write_gltf(patches, o.ply, export_options);
@@ -442,7 +456,10 @@ int run_solve(const SolveArgs& args) {
                args.scene, solution.hierarchical.epsilon, args.epsilon, args.max_links,
                solution.hierarchical.links);
   mesh::PatchMesh& patches = solution.mesh;
-  const double exposure = args.out.exposure > 0 ? args.out.exposure : auto_exposure(patches);
+  const double exposure = [&] {
+    const parallel::TraceSpan step("exposure");
+    return args.out.exposure > 0 ? args.out.exposure : auto_exposure(patches);
+  }();
   std::optional<mesh::CameraSpec> camera;
   if (args.scene == "cornell") camera = mesh::cornell_camera();
   write_outputs(patches, args.out, camera, exposure, bar, report);

@@ -8,6 +8,7 @@
 #include "mesh/monotonic_arena.h"
 #include "mesh/surfaces.h"
 #include "parallel/threading.h"
+#include "parallel/trace.h"
 #define CGAL_ALLOCATOR(T) rad::mesh::detail::ArenaAllocator<T>
 
 #include <CGAL/Constrained_Delaunay_triangulation_2.h>
@@ -632,7 +633,10 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
       throw InputError("--max-edge", message);
     }
   }
-  const std::vector<std::uint32_t> surface_of = group_surfaces(scene);
+  const std::vector<std::uint32_t> surface_of = [&] {
+    const parallel::TraceSpan step("surfaces grouped");
+    return group_surfaces(scene);
+  }();
   const std::uint32_t surface_count =
       surface_of.empty() ? 0 : *std::max_element(surface_of.begin(), surface_of.end()) + 1;
   std::vector<std::vector<std::uint32_t>> members(surface_count);
@@ -643,9 +647,12 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
   double min_angle = 180.0;
   std::size_t contact_edges = 0;
   bool contacts_capped = false;
-  const auto contacts = options.contact_edges
-                            ? contact_segments(scene, surface_of, surface_count, &contacts_capped)
-                            : std::vector<std::vector<std::array<Vec3, 2>>>(surface_count);
+  const auto contacts = [&] {
+    const parallel::TraceSpan step("contact edges");
+    return options.contact_edges
+               ? contact_segments(scene, surface_of, surface_count, &contacts_capped)
+               : std::vector<std::vector<std::array<Vec3, 2>>>(surface_count);
+  }();
   if (contacts_capped && stats)
     stats->warnings.push_back(
         "contact edges: far more edges lie on other surfaces than a scene of separate surfaces "
@@ -656,6 +663,7 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
   // thread) and added in surface order: the mesh is the serial one.
   std::vector<MeshedSurface> meshed(surface_count);
   std::vector<std::exception_ptr> failures(surface_count);
+  const parallel::TraceSpan step("surfaces meshed, then added in order");
   parallel::for_each_index(surface_count, 1, [&](std::size_t s) {
     try {
       meshed[s] = mesh_surface(scene, members[s], contacts[s], static_cast<std::uint32_t>(s),

@@ -24,6 +24,46 @@ double greedy_makespan(const std::vector<double>& durations, int workers) {
   return makespan;
 }
 
+namespace {
+
+using Interval = std::pair<std::int64_t, std::int64_t>;
+
+// [begin, end) less the loops' spans, each stretch cut at the steps' ends
+// and given to the innermost step around it (the one that began last).
+std::vector<std::pair<std::string, double>> serial_steps(
+    Interval stage, std::vector<Interval> loops, const std::vector<const TraceEvent*>& steps,
+    const TraceLog& log) {
+  std::ranges::sort(loops);
+  std::vector<Interval> stretches;
+  std::int64_t at = stage.first;
+  for (const Interval& l : loops) {
+    if (l.first > at) stretches.push_back({at, std::min(l.first, stage.second)});
+    at = std::max(at, l.second);
+  }
+  if (stage.second > at) stretches.push_back({at, stage.second});
+  std::vector<std::int64_t> cuts;
+  for (const TraceEvent* s : steps) cuts.push_back(s->begin_ns), cuts.push_back(s->end_ns);
+  std::ranges::sort(cuts);
+  std::map<std::string, double> seconds;
+  for (auto [from, to] : stretches) {
+    auto cut = std::ranges::upper_bound(cuts, from);
+    while (from < to) {
+      const std::int64_t until = cut != cuts.end() && *cut < to ? *cut++ : to;
+      const TraceEvent* inner = nullptr;
+      for (const TraceEvent* s : steps)
+        if (s->begin_ns <= from && s->end_ns >= until && (!inner || s->begin_ns >= inner->begin_ns))
+          inner = s;
+      seconds[inner ? log.names[inner->name] : ""] += static_cast<double>(until - from) * 1e-9;
+      from = until;
+    }
+  }
+  std::vector<std::pair<std::string, double>> out(seconds.begin(), seconds.end());
+  std::ranges::stable_sort(out, [](const auto& a, const auto& b) { return a.second > b.second; });
+  return out;
+}
+
+}  // namespace
+
 std::vector<StageProfile> profile(const TraceLog& log, const std::vector<int>& workers) {
   struct Loop {
     std::int64_t begin = INT64_MAX, end = INT64_MIN;
@@ -31,11 +71,18 @@ std::vector<StageProfile> profile(const TraceLog& log, const std::vector<int>& w
   };
   std::vector<std::uint32_t> order;  // the stages that appear
   std::map<std::uint32_t, double> wall;
-  std::map<std::uint32_t, std::map<std::uint32_t, Loop>> loops;  // stage: loop id: chunks
+  std::map<std::uint32_t, std::vector<Interval>> spans;           // a stage's own, each entry
+  std::map<std::uint32_t, std::vector<const TraceEvent*>> steps;  // named steps in it
+  std::map<std::uint32_t, std::map<std::uint32_t, Loop>> loops;   // stage: loop id: chunks
   for (const TraceEvent& e : log.events) {
     if (std::ranges::find(order, e.stage) == order.end()) order.push_back(e.stage);
-    if (e.worker < 0) {
+    if (e.worker == kSpanWorker) {  // a named step: inside the stage's time
+      steps[e.stage].push_back(&e);
+      continue;
+    }
+    if (e.worker == kStageWorker) {
       wall[e.stage] += static_cast<double>(e.end_ns - e.begin_ns) * 1e-9;
+      spans[e.stage].push_back({e.begin_ns, e.end_ns});
       continue;
     }
     Loop& l = loops[e.stage][e.loop];
@@ -63,6 +110,15 @@ std::vector<StageProfile> profile(const TraceLog& log, const std::vector<int>& w
       durations.push_back(std::move(d));
     }
     p.serial = std::max(0.0, p.wall - in_loops);
+    std::vector<Interval> loop_spans;
+    for (const auto& [id, l] : loops[s]) loop_spans.push_back({l.begin, l.end});
+    std::map<std::string, double> by_step;
+    for (const Interval& span : spans[s])
+      for (const auto& [name, seconds] : serial_steps(span, loop_spans, steps[s], log))
+        by_step[name] += seconds;
+    p.serial_steps.assign(by_step.begin(), by_step.end());
+    std::ranges::stable_sort(p.serial_steps,
+                             [](const auto& a, const auto& b) { return a.second > b.second; });
     p.work = p.serial + chunk_work;
     p.span = p.serial + longest_sum;
     for (int w : workers) {

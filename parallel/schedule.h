@@ -8,6 +8,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "parallel/trace.h"
@@ -18,6 +19,9 @@ struct StageProfile {
   std::string stage;
   double wall = 0, serial = 0, work = 0, span = 0;  // seconds
   std::vector<double> predicted;                    // per entry of `workers`
+  // The serial part by the innermost step (TraceSpan) around each stretch
+  // of it, largest first; "" for none.
+  std::vector<std::pair<std::string, double>> serial_steps;
   double parallelism() const { return span > 0 ? work / span : 1.0; }
 };
 

@@ -19,7 +19,7 @@ struct Recorder {
   std::atomic<std::uint32_t> stage{0};
   std::atomic<std::uint32_t> loops{0};
   std::mutex mutex;  // stages, overflow, start and stop
-  std::vector<std::string> stages;
+  std::vector<std::string> stages, names;
   std::int64_t stage_begin_ns = 0;
   std::int64_t origin_ns = 0;
   std::vector<std::vector<TraceEvent>> buffers;
@@ -75,6 +75,7 @@ void start_trace() {
   r.buffers.assign(kWorkerBuffers, {});
   r.overflow.clear();
   r.stages.assign(1, "start");
+  r.names.clear();
   r.stage = 0;
   r.loops = 0;
   r.origin_ns = steady_ns();
@@ -91,9 +92,24 @@ void trace_stage(const std::string& stage) {
   if (!tracing()) return;
   const std::lock_guard<std::mutex> lock(r.mutex);
   const std::int64_t now = detail::trace_clock_ns();
-  r.overflow.push_back({r.stage.load(), -1, r.stage_begin_ns, now});
+  r.overflow.push_back({r.stage.load(), kStageWorker, r.stage_begin_ns, now});
   r.stage = stage_index(r, stage);
   r.stage_begin_ns = now;
+}
+
+TraceSpan::TraceSpan(const char* name) : name_(name) {
+  if (tracing()) begin_ns_ = detail::trace_clock_ns();
+}
+
+TraceSpan::~TraceSpan() {
+  if (begin_ns_ < 0 || !tracing()) return;
+  Recorder& r = recorder();
+  const std::int64_t end = detail::trace_clock_ns();
+  const std::lock_guard<std::mutex> lock(r.mutex);
+  const auto it = std::find(r.names.begin(), r.names.end(), name_);
+  const auto name = static_cast<std::uint32_t>(it - r.names.begin());
+  if (it == r.names.end()) r.names.emplace_back(name_);
+  r.overflow.push_back({r.stage.load(), kSpanWorker, begin_ns_, end, 0, name});
 }
 
 TraceLog stop_trace() {
@@ -101,9 +117,10 @@ TraceLog stop_trace() {
   TraceLog log;
   if (!tracing()) return log;
   const std::lock_guard<std::mutex> lock(r.mutex);
-  r.overflow.push_back({r.stage.load(), -1, r.stage_begin_ns, detail::trace_clock_ns()});
+  r.overflow.push_back({r.stage.load(), kStageWorker, r.stage_begin_ns, detail::trace_clock_ns()});
   r.on = false;
   log.stages = r.stages;
+  log.names = r.names;
   for (std::vector<TraceEvent>& b : r.buffers)
     log.events.insert(log.events.end(), b.begin(), b.end());
   log.events.insert(log.events.end(), r.overflow.begin(), r.overflow.end());

@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "mesh/mesher.h"
+#include "parallel/trace.h"
 #include "radiosity/adaptive.h"
 #include "radiosity/hierarchy/hierarchy.h"
 #include "radiosity/hierarchy/leaf_output.h"
@@ -115,11 +117,17 @@ mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalO
 mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
                                    const HierarchicalOptions& options, HierarchicalStats* stats,
                                    const ProgressFn& progress) {
+  // The trace's steps (each emplace ends the last one).
+  std::optional<parallel::TraceSpan> step(std::in_place, "top patch set");
   const PatchSet top = PatchSet::from_mesh(top_mesh);
+  step.emplace("Embree BVH build");
   const RayCaster rays(top);
+  step.emplace("hierarchy and clusters");
   Hierarchy h(top, rays, options);
   if (progress) progress("hierarchical", 0.0);
+  step.emplace("top-level links");
   h.link_top_level();
+  step.reset();
   long long iterations = 0;
   double residual = 0;
   int passes = 0;
@@ -134,16 +142,21 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
       h.set_epsilon(schedule.epsilon);
       Stopwatch clock;
       StageMemory::process().enter("form_factors");  // links and their visibility
+      step.emplace("refine");
       const std::size_t refined = h.refine();
+      step.emplace("carried visibility");
       if (refined == 0 || pass + 1 == options.refine_passes) h.draw_carried_visibility();
+      step.reset();
       refine_seconds += clock.seconds();
       clock.restart();
       StageMemory::process().enter("solve");
+      step.emplace("sweeps");
       for (int it = 0; it < 500; ++it) {
         residual = h.sweep();
         ++iterations;
         if (residual < options.tolerance) break;
       }
+      step.reset();
       sweep_seconds += clock.seconds();
       if (progress)
         progress("hierarchical", progress_from + (progress_to - progress_from) * (pass + 1) /
@@ -213,16 +226,22 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   if (options.final_gather) {
     Stopwatch clock;
     StageMemory::process().enter("solve");
+    step.emplace("final gather: setup");
     gathered_links += h.begin_final_gather();
+    step.emplace("final gather: leaves");
     std::vector<Rgb> radiosity = h.gather_leaves(leaves);
     for (int pass = 1; pass < options.final_gathers; ++pass) {
+      step.emplace("final gather: next pass");
       h.next_final_gather(leaves, radiosity);
       radiosity = h.gather_leaves(leaves);
     }
     h.end_leaf_passes();
+    step.reset();
     if (gather_vertices) {
+      step.emplace("leaf records");
       std::vector<Leaf> records = as_leaves(leaves);
       for (std::size_t k = 0; k < leaves.size(); ++k) records[k].radiosity = radiosity[k];
+      step.reset();
       out = hierarchy_detail::leaf_output(h, std::move(records), leaves, top.origin, top.scale,
                                           top_mesh.surface_names,
                                           {.refine_rounds = options.output_rounds,
@@ -230,14 +249,18 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
                                            .max_growth = options.output_growth},
                                           &output_stats);
     }
+    step.emplace("final gather: end");
     h.end_final_gather(leaves, radiosity);
+    step.reset();
     gather_seconds = clock.seconds();
   }
   if (!gather_vertices) {
     out = conforming_leaf_mesh(as_leaves(leaves), top.origin, top.scale, top_mesh.surface_names);
     average_vertex_radiosity(out);
   }
+  step.emplace("output checked");
   check_output(out);
+  step.reset();
   if (stats) {
     stats->top_elements = h.top_count();
     stats->clusters = h.cluster_count();
@@ -267,6 +290,9 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->normalised_deviation = h.normalised_deviation();
     stats->variation_passes = std::move(variation_passes);
   }
+  // Ends after the hierarchy's arrays are given back (h is destroyed
+  // first: 4 ms of munmap on the Cornell box).
+  step.emplace("hierarchy freed");
   return out;
 }
 

@@ -77,7 +77,12 @@ void StageMemory::close_current() {
 
 void StageMemory::enter(const std::string& stage) {
   const std::lock_guard lock(mutex_);
-  close_current();
+  {
+    // Reading /proc and resetting the high-water mark walk the process's
+    // pages: about 1 ms on the Cornell box.
+    const parallel::TraceSpan step("stage memory: peak read, reset");
+    close_current();
+  }
   current_ = stage;
   parallel::trace_stage(stage);
 }

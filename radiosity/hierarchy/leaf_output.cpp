@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <unordered_map>
 #include <utility>
 
 #include "parallel/threading.h"
+#include "parallel/trace.h"
 
 namespace rad::hierarchy_detail {
 
@@ -353,11 +355,15 @@ OutputRound output_round(OutputLeaves& current, PointGathers& gathers, Vec3 orig
                          const std::vector<std::string>& surface_names, bool refine,
                          double tolerance, std::size_t room) {
   std::vector<std::uint32_t> leaf_of_patch;
+  std::optional<parallel::TraceSpan> step(std::in_place, "output: conforming mesh, split");
   OutputRound round{.mesh = mesh::split_at_discontinuities(conforming_leaf_mesh(
                         current.leaves, origin, scale, surface_names, &leaf_of_patch))};
   mesh::PatchMesh& out = round.mesh;
+  step.emplace("output: vertex points");
   const VertexPoints points = vertex_points(out, leaf_of_patch, current.element, origin);
+  step.emplace("output: vertices gathered");
   set_vertex_radiosity(out, points, gathers.gather(points.points, points.vertex));
+  step.emplace("output: corners, marks");
   const auto corner = corner_radiosity(out, current.leaves, leaf_of_patch, origin);
   set_part_radiosity(current, corner);
   parallel::for_each_index(out.patch_count(), 4096, [&](std::size_t p) {
@@ -374,6 +380,9 @@ mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
                             std::vector<std::uint32_t> element, Vec3 origin, double scale,
                             const std::vector<std::string>& surface_names,
                             const LeafOutputOptions& options, LeafOutputStats* stats) {
+  // The last step of the trace's: the end, its scratch freed (the point
+  // cache's map: 2 ms on the Cornell box), declared first to end last.
+  std::optional<parallel::TraceSpan> last_step;
   PointGathers gathers(h, scale);
   const std::size_t budget =
       static_cast<std::size_t>(options.max_growth * static_cast<double>(leaves.size()));
@@ -390,12 +399,14 @@ mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
     OutputRound r = output_round(current, gathers, origin, scale, surface_names,
                                  round < options.refine_rounds, options.tolerance, room);
     if (r.marked.empty()) {
+      last_step.emplace("output: parts' values, scratch freed");
       if (stats) *stats = {.split = split, .points = gathers.gathered()};
       return std::move(r.mesh);
     }
     // The next round meshes the split leaves anew: this round's mesh freed
     // first (it and the split's two sets of leaves were the Cornell box's
     // peak).
+    const parallel::TraceSpan step("output: leaves split, centres gathered");
     r.mesh = mesh::PatchMesh();
     current = split_leaves(current, r.marked, gathers);
     split += r.marked.size();

@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <string>
 #include <utility>
 
 #include "parallel/threading.h"
+#include "parallel/trace.h"
 #include "radiosity/coverage.h"
 #include "radiosity/form_factor.h"
 #include "radiosity/leaf_mesh.h"
@@ -85,6 +87,7 @@ std::size_t Hierarchy::refine() {
   LinkRounds kept_later;
   while (first_round || !current.empty()) {
     HugeVector<Link>& deciding = first_round ? links_ : current;
+    std::optional<parallel::TraceSpan> step(std::in_place, "refine: the oracle");
     split.assign(deciding.size(), 0);
     // A refined link's samples die with it (an exact count in double).
     live_samples_ -=
@@ -95,11 +98,13 @@ std::size_t Hierarchy::refine() {
     // The new elements first, in link order (their ids do not depend on
     // the thread count); then each chunk of links its pairs, in parallel,
     // joined in chunk order: the same pairs in the same order as one pass.
+    step.emplace("refine: elements split");
     for (std::size_t k = 0; k < deciding.size(); ++k)
       if (split[k] == 1 || split[k] == 2) {
         const std::uint32_t end = split_end(deciding[k], split[k]);
         if (!is_cluster(end)) subdivide(end);
       }
+    step.emplace("refine: pairs");
     const std::size_t chunks = (deciding.size() + kPairChunk - 1) / kPairChunk;
     std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> chunk_pairs(chunks);
     parallel::for_each_index(chunks, 1, [&](std::size_t c) {
@@ -112,6 +117,7 @@ std::size_t Hierarchy::refine() {
       pairs.insert(pairs.end(), chunk.begin(), chunk.end());
       std::vector<std::pair<std::uint32_t, std::uint32_t>>().swap(chunk);
     }
+    step.emplace("refine: kept links");
     if (first_round) {
       // The refined links stay in links_ until the grouping leaves them
       // out (no serial compaction of the kept ones, office3.mgf's 13 M a
@@ -130,7 +136,9 @@ std::size_t Hierarchy::refine() {
     }
     first_round = false;
     check_link_budget(current.capacity(), pairs.size(), kept_later);
+    step.emplace("refine: new links");
     current = make_links(pairs);
+    step.emplace("refine: samples compacted");
     // Within the rounds too: on corridor.mgf the refined cluster links'
     // samples reached 10.2 M (695 MB, the solve's peak) before the end of
     // the pass kept 1.3 M of them.
@@ -138,6 +146,7 @@ std::size_t Hierarchy::refine() {
   }
   // The rounds' scratch goes before the grouping, the refinement's peak
   // (office3.mgf: 33 MB of pairs and 13 MB of split marks).
+  const parallel::TraceSpan step("refine: grouped by receiver");
   PairList().swap(pairs);
   HugeVector<std::int8_t>().swap(split);
   group_by_receiver(kept_later, first_split);

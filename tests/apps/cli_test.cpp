@@ -135,6 +135,15 @@ TEST(Cli, TraceRecordsTheStagesAndTheirChunks) {
     found = true;
     EXPECT_GE(p["work_seconds"].get<double>(), p["span_seconds"].get<double>());
     EXPECT_GT(p["span_seconds"].get<double>(), 0);
+    // Its serial part by step, all of it (the refinement's steps named).
+    double by_steps = 0;
+    bool refinement_named = false;
+    for (const nlohmann::json& step : p["serial_steps"]) {
+      by_steps += step["seconds"].get<double>();
+      refinement_named = refinement_named || step["step"].get<std::string>().starts_with("refine");
+    }
+    EXPECT_NEAR(by_steps, p["serial_seconds"].get<double>(), 1e-6);
+    EXPECT_TRUE(refinement_named);
     double previous = INFINITY;
     for (const char* w : {"1", "2", "4", "8", "16", "32", "64"}) {
       EXPECT_LE(p["predicted_seconds"][w].get<double>(), previous * (1 + 1e-12)) << w;
@@ -148,6 +157,65 @@ TEST(Cli, TraceRecordsTheStagesAndTheirChunks) {
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.output.find("--trace"), std::string::npos) << bad.output;
   EXPECT_FALSE(std::filesystem::exists(dir.file("d.ply")));
+}
+
+// Where no loop's chunk runs, a named step (parallel::TraceSpan) says
+// what the thread that runs the stages is doing: on the Cornell box's
+// default solve no stretch of a stage over 1 ms is accounted for by
+// neither (issue 17). A step left out makes every run fail; a run that a
+// loaded machine preempted between two steps is tried again (3 runs).
+// Returns the largest unaccounted stretch of a traced run, and where.
+std::pair<double, std::string> largest_unaccounted(const nlohmann::json& trace) {
+  using Span = std::pair<double, double>;
+  std::vector<std::pair<Span, std::string>> stages;
+  std::vector<Span> covered;  // chunks and steps
+  std::vector<std::pair<Span, std::string>> steps;
+  for (const nlohmann::json& e : trace["traceEvents"]) {
+    const double begin = e["ts"], end = begin + e["dur"].get<double>();
+    if (e["cat"] == "stage") stages.push_back({{begin, end}, e["name"]});
+    if (e["cat"] == "chunk" || e["cat"] == "step") covered.push_back({begin, end});
+    if (e["cat"] == "step") steps.push_back({{begin, end}, e["name"]});
+  }
+  std::ranges::sort(covered);
+  std::pair<double, std::string> worst{0.0, ""};
+  for (const auto& [stage, name] : stages) {
+    double at = stage.first;
+    auto gap_to = [&](double until) {
+      if (until - at > worst.first) {
+        std::string before;  // the last step that ended before the gap
+        for (const auto& [span, step] : steps)
+          if (span.second <= at + 1e-3) before = step;
+        worst = {until - at, name + " at " + std::to_string(at) + " us, after '" + before + "'"};
+      }
+    };
+    for (const auto& [begin, end] : covered) {
+      if (end <= stage.first || begin >= stage.second) continue;
+      if (begin > at) gap_to(begin);
+      at = std::max(at, end);
+    }
+    if (stage.second > at) gap_to(stage.second);
+  }
+  return worst;
+}
+
+TEST(Cli, TraceStepsAccountForEveryGapBetweenLoops) {
+  test::TempDir dir;
+  std::pair<double, std::string> worst;
+  for (int run = 0; run < 3; ++run) {
+    const auto r =
+        run_cli("solve cornell -q -o " + dir.file("c.ply") + " --trace " + dir.file("t.json"));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    std::ifstream in(dir.file("t.json"));
+    const nlohmann::json trace = nlohmann::json::parse(in);
+    bool named = false;
+    for (const nlohmann::json& e : trace["traceEvents"])
+      named = named || (e["cat"] == "step" && e["name"] == "refine: new links" &&
+                        e["args"]["stage"] == "form_factors" && e["tid"] == 0);
+    EXPECT_TRUE(named);
+    worst = largest_unaccounted(trace);
+    if (worst.first <= 1000) break;  // microseconds
+  }
+  EXPECT_LE(worst.first, 1000) << worst.second;
 }
 
 TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {

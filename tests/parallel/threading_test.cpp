@@ -39,7 +39,10 @@ TEST(Trace, RecordsEveryChunkUnderItsStage) {
     sink += local;
   });
   trace_stage("second");
-  for_chunks(35, 8, [&](std::size_t b, std::size_t e) { sink += static_cast<long>(e - b); });
+  {
+    const TraceSpan step("a step");
+    for_chunks(35, 8, [&](std::size_t b, std::size_t e) { sink += static_cast<long>(e - b); });
+  }
   const TraceLog log = stop_trace();
   EXPECT_FALSE(tracing());
   std::map<std::string, std::pair<std::int64_t, std::int64_t>> span;  // stage: begin, end
@@ -47,8 +50,25 @@ TEST(Trace, RecordsEveryChunkUnderItsStage) {
   for (const TraceEvent& e : log.events) {
     ASSERT_LT(e.stage, log.stages.size());
     EXPECT_LE(e.begin_ns, e.end_ns);
-    if (e.worker < 0) span[log.stages[e.stage]] = {e.begin_ns, e.end_ns};
+    if (e.worker == kStageWorker) span[log.stages[e.stage]] = {e.begin_ns, e.end_ns};
   }
+  // The step: once, named, under its stage, around the loop it held.
+  int steps = 0;
+  for (const TraceEvent& e : log.events) {
+    if (e.worker != kSpanWorker) continue;
+    ++steps;
+    ASSERT_LT(e.name, log.names.size());
+    EXPECT_EQ(log.names[e.name], "a step");
+    EXPECT_EQ(log.stages[e.stage], "second");
+    EXPECT_GE(e.begin_ns, span.at("second").first);
+    EXPECT_LE(e.end_ns, span.at("second").second);
+    for (const TraceEvent& c : log.events)
+      if (c.worker >= 0 && log.stages[c.stage] == "second") {
+        EXPECT_GE(c.begin_ns, e.begin_ns);
+        EXPECT_LE(c.end_ns, e.end_ns);
+      }
+  }
+  EXPECT_EQ(steps, 1);
   for (const TraceEvent& e : log.events) {
     if (e.worker < 0) continue;
     const std::string& stage = log.stages[e.stage];
@@ -88,6 +108,11 @@ TEST(Schedule, ProfileOfAStageWithASerialPartAndALoop) {
                           .end_ns = (3 + k / 2) * s,
                           .loop = 1});
   log.events.push_back({.stage = 1, .worker = -1, .begin_ns = 10 * s, .end_ns = 13 * s});
+  // So do named steps inside "a"'s serial part, one in another.
+  log.names = {"step", "outer"};
+  log.events.push_back({.stage = 0, .worker = kSpanWorker, .begin_ns = 7 * s, .end_ns = 9 * s});
+  log.events.push_back(
+      {.stage = 0, .worker = kSpanWorker, .begin_ns = 13 * s / 2, .end_ns = 19 * s / 2, .name = 1});
   const std::vector<StageProfile> p = profile(log, {1, 2, 8});
   ASSERT_EQ(p.size(), 2u);
   EXPECT_EQ(p[0].stage, "a");
@@ -97,6 +122,15 @@ TEST(Schedule, ProfileOfAStageWithASerialPartAndALoop) {
   EXPECT_DOUBLE_EQ(p[0].predicted[0], 14.0);
   EXPECT_DOUBLE_EQ(p[0].predicted[1], 10.0);  // what was measured on 2
   EXPECT_DOUBLE_EQ(p[0].predicted[2], 7.0);
+  // Its serial part by the innermost step: 2 s in "step" (7-9 s), 1 s in
+  // "outer" around it (6.5-9.5 s), 3 s in none (0-2, 6-6.5, 9.5-10 s).
+  ASSERT_EQ(p[0].serial_steps.size(), 3u);
+  EXPECT_EQ(p[0].serial_steps[0].first, "");
+  EXPECT_DOUBLE_EQ(p[0].serial_steps[0].second, 3.0);
+  EXPECT_EQ(p[0].serial_steps[1].first, "step");
+  EXPECT_DOUBLE_EQ(p[0].serial_steps[1].second, 2.0);
+  EXPECT_EQ(p[0].serial_steps[2].first, "outer");
+  EXPECT_DOUBLE_EQ(p[0].serial_steps[2].second, 1.0);
   EXPECT_DOUBLE_EQ(p[1].work, 3.0);
   EXPECT_DOUBLE_EQ(p[1].span, 3.0);
   for (double t : p[1].predicted) EXPECT_DOUBLE_EQ(t, 3.0);
