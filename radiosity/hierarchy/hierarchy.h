@@ -152,7 +152,13 @@ inline bool is_cluster(std::uint32_t node) {
   return (node & kClusterBit) != 0;
 }
 
-using PairList = HugeVector<std::pair<std::uint32_t, std::uint32_t>>;
+// A receiver and a source to link. Trivially copyable (std::pair is
+// not), so that a round's pairs join into an array whose pages the
+// parallel copy touches first (kAssignedBeforeRead below).
+struct LinkPair {
+  std::uint32_t first, second;
+};
+using PairList = HugeVector<LinkPair>;
 // Links per chunk of a refinement round's pair building.
 constexpr std::size_t kPairChunk = 4096;
 
@@ -279,12 +285,24 @@ struct MemberSamples {
   std::array<MemberSample, kMaxClusterSamples> at{};
   int count = 0;
 };
+// A new pair's slot among a round's drawn samples, or kNoSamples.
+struct SampleSlot {
+  std::uint32_t index;
+};
 
 }  // namespace rad::hierarchy_detail
 namespace rad {
 // A round's drawn samples (make_links), one slot per source-cluster pair.
 template <>
 inline constexpr bool kAssignedBeforeRead<hierarchy_detail::MemberSamples> = true;
+// Elements are made by copying their parent (make_children).
+template <>
+inline constexpr bool kAssignedBeforeRead<hierarchy_detail::Element> = true;
+// A round's pairs, joined from its chunks in parallel, and their slots.
+template <>
+inline constexpr bool kAssignedBeforeRead<hierarchy_detail::LinkPair> = true;
+template <>
+inline constexpr bool kAssignedBeforeRead<hierarchy_detail::SampleSlot> = true;
 }  // namespace rad
 namespace rad::hierarchy_detail {
 
@@ -390,7 +408,7 @@ class Hierarchy {
   void compact_samples(LinkRounds& kept, HugeVector<Link>& more);
   // New links' member samples (drawn[slot[k]] for link k, where slot[k]
   // is not kNoSamples) packed at the end of samples_, in link order.
-  void append_samples(HugeVector<Link>& links, const HugeVector<std::uint32_t>& slot,
+  void append_samples(HugeVector<Link>& links, const HugeVector<SampleSlot>& slot,
                       const HugeVector<MemberSamples>& drawn);
 
   // Independent visibility (Link::carried) for the element links whose
@@ -615,8 +633,7 @@ class Hierarchy {
   }
   // The pairs a link's split (choose_split's 1, 2 or 3) makes, its ends'
   // children already made.
-  void pairs_of_split(const Link& l, int split,
-                      std::vector<std::pair<std::uint32_t, std::uint32_t>>& out) const;
+  void pairs_of_split(const Link& l, int split, std::vector<LinkPair>& out) const;
   bool pair_may_exchange(std::uint32_t r, std::uint32_t s) const;
 
   double area_of(std::uint32_t node) const;
@@ -687,6 +704,10 @@ class Hierarchy {
   int choose_cluster_split(const Link& l) const;
 
   void subdivide(std::uint32_t e);
+  // Element e's four children at elements_[first, first + 4).
+  void make_children(std::uint32_t e, std::size_t first);
+  // subdivide() at every element end that `split` opens, in link order.
+  void split_ends(const HugeVector<Link>& links, const HugeVector<std::int8_t>& split);
 
   // Push the gathered radiosity of the ancestors down, set leaves to
   // E + gathered, pull area-weighted means up (HSA91, section 4). An

@@ -104,14 +104,14 @@ void Hierarchy::compact_samples(LinkRounds& kept, HugeVector<Link>& more) {
   samples_.swap(compact);
 }
 
-void Hierarchy::append_samples(HugeVector<Link>& links, const HugeVector<std::uint32_t>& slot,
+void Hierarchy::append_samples(HugeVector<Link>& links, const HugeVector<SampleSlot>& slot,
                                const HugeVector<MemberSamples>& drawn) {
   // Counted by chunks in parallel, then each chunk copies its links' runs
   // from its count's offset.
   constexpr std::size_t kGrain = 4096;
   const std::size_t n = links.size(), chunks = (n + kGrain - 1) / kGrain;
   auto count = [&](std::size_t k) {
-    return slot[k] == kNoSamples ? 0 : static_cast<std::size_t>(drawn[slot[k]].count);
+    return slot[k].index == kNoSamples ? 0 : static_cast<std::size_t>(drawn[slot[k].index].count);
   };
   std::vector<std::size_t> start(chunks + 1, 0);
   parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
@@ -129,7 +129,7 @@ void Hierarchy::append_samples(HugeVector<Link>& links, const HugeVector<std::ui
     for (std::size_t k = begin; k < end; ++k) {
       const std::size_t m = count(k);
       if (m == 0) continue;  // (m is the link's seen.open: compact_samples checks the sum)
-      for (std::size_t j = 0; j < m; ++j) samples_[at + j] = drawn[slot[k]].at[j];
+      for (std::size_t j = 0; j < m; ++j) samples_[at + j] = drawn[slot[k].index].at[j];
       links[k].samples = static_cast<std::uint32_t>(at);
       at += m;
     }
@@ -159,10 +159,10 @@ void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs,
   std::size_t held = links_.capacity() + deciding, count = links_.size();
   // (A kept round's room past its size was given back: keep_unsplit.)
   for (const HugeVector<Link>& round : kept) held += round.size(), count += round.size();
-  const std::size_t bytes = held * sizeof(Link) + samples_.capacity() * sizeof(MemberSample) +
-                            2 * new_pairs *
-                                (sizeof(Link) + sizeof(std::pair<std::uint32_t, std::uint32_t>) +
-                                 sizeof(std::uint32_t) + sizeof(MemberSamples));
+  const std::size_t bytes =
+      held * sizeof(Link) + samples_.capacity() * sizeof(MemberSample) +
+      2 * new_pairs *
+          (sizeof(Link) + sizeof(LinkPair) + sizeof(std::uint32_t) + sizeof(MemberSamples));
   // Link indices are 32 bits wide (the final gather's per-leaf lists, the
   // links behind occluders); a budget that large is only reachable with
   // --max-link-bytes on a machine of over 200 GB.

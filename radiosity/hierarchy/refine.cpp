@@ -3,7 +3,9 @@
 #include "radiosity/hierarchy/hierarchy.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <string>
@@ -99,24 +101,26 @@ std::size_t Hierarchy::refine() {
     // the thread count); then each chunk of links its pairs, in parallel,
     // joined in chunk order: the same pairs in the same order as one pass.
     step.emplace("refine: elements split");
-    for (std::size_t k = 0; k < deciding.size(); ++k)
-      if (split[k] == 1 || split[k] == 2) {
-        const std::uint32_t end = split_end(deciding[k], split[k]);
-        if (!is_cluster(end)) subdivide(end);
-      }
+    split_ends(deciding, split);
     step.emplace("refine: pairs");
     const std::size_t chunks = (deciding.size() + kPairChunk - 1) / kPairChunk;
-    std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> chunk_pairs(chunks);
+    std::vector<std::vector<LinkPair>> chunk_pairs(chunks);
     parallel::for_each_index(chunks, 1, [&](std::size_t c) {
       const std::size_t end = std::min(deciding.size(), (c + 1) * kPairChunk);
       for (std::size_t k = c * kPairChunk; k < end; ++k)
         if (split[k] != 0) pairs_of_split(deciding[k], split[k], chunk_pairs[c]);
     });
+    // Joined in chunk order, each chunk copied (and freed) in parallel:
+    // appended one by one, a round's millions of pairs faulted their pages
+    // in on one thread.
+    std::vector<std::size_t> offset(chunks + 1, 0);
+    for (std::size_t c = 0; c < chunks; ++c) offset[c + 1] = offset[c] + chunk_pairs[c].size();
     pairs.clear();
-    for (auto& chunk : chunk_pairs) {
-      pairs.insert(pairs.end(), chunk.begin(), chunk.end());
-      std::vector<std::pair<std::uint32_t, std::uint32_t>>().swap(chunk);
-    }
+    pairs.resize(offset[chunks]);  // every entry copied below
+    parallel::for_each_index(chunks, 1, [&](std::size_t c) {
+      std::ranges::copy(chunk_pairs[c], pairs.begin() + static_cast<std::ptrdiff_t>(offset[c]));
+      std::vector<LinkPair>().swap(chunk_pairs[c]);
+    });
     step.emplace("refine: kept links");
     if (first_round) {
       // The refined links stay in links_ until the grouping leaves them
@@ -154,8 +158,7 @@ std::size_t Hierarchy::refine() {
   return refined;
 }
 
-void Hierarchy::pairs_of_split(const Link& l, int split,
-                               std::vector<std::pair<std::uint32_t, std::uint32_t>>& out) const {
+void Hierarchy::pairs_of_split(const Link& l, int split, std::vector<LinkPair>& out) const {
   if (split == 3) {  // a cluster's self-link: every ordered pair of its children
     const std::vector<std::uint32_t> children = children_of(l.receiver);
     for (std::uint32_t a : children)
@@ -361,14 +364,13 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   return transported > threshold ? open : 0;
 }
 
-void Hierarchy::subdivide(std::uint32_t e) {
-  if (elements_[e].first_child >= 0) return;
-  const Element parent = elements_[e];
+void Hierarchy::make_children(std::uint32_t e, std::size_t first) {
+  const Element& parent = elements_[e];
   const std::array<Quarter, 4> children = quartered(parent.triangle, parent.discontinuities);
-  elements_[e].first_child = static_cast<std::int32_t>(elements_.size());
   for (std::size_t k = 0; k < children.size(); ++k) {
     const auto& tri = children[k].triangle;
-    Element c = parent;
+    Element& c = elements_[first + k];
+    c = parent;
     c.triangle = tri;
     c.discontinuities = children[k].discontinuities;
     c.centroid = (tri[0] + tri[1] + tri[2]) / 3.0;
@@ -376,8 +378,61 @@ void Hierarchy::subdivide(std::uint32_t e) {
     c.parent = static_cast<std::int32_t>(e);
     c.first_child = -1;
     c.gathered = {};
-    elements_.push_back(c);
   }
+  elements_[e].first_child = static_cast<std::int32_t>(first);
+}
+
+void Hierarchy::subdivide(std::uint32_t e) {
+  if (elements_[e].first_child >= 0) return;
+  const std::size_t first = elements_.size();
+  elements_.resize(first + 4);  // make_children assigns them
+  make_children(e, first);
+}
+
+void Hierarchy::split_ends(const HugeVector<Link>& links, const HugeVector<std::int8_t>& split) {
+  // As subdivide() at each split element end in link order (the element
+  // ids do not depend on the thread count), in parallel: each element
+  // split at the first link that splits it (an atomic minimum of the link
+  // index), its children numbered by the chunks' counts, made in parallel.
+  constexpr std::size_t kGrain = 4096;
+  const std::size_t n = links.size(), chunks = (n + kGrain - 1) / kGrain;
+  auto end_split = [&](std::size_t k) -> std::int64_t {
+    if (split[k] != 1 && split[k] != 2) return -1;
+    const std::uint32_t end = split_end(links[k], split[k]);
+    return is_cluster(end) || elements_[end].first_child >= 0 ? std::int64_t{-1}
+                                                              : std::int64_t{end};
+  };
+  std::vector<std::atomic<std::uint32_t>> first_link(elements_.size());
+  parallel::for_each_index(first_link.size(), 4096, [&](std::size_t e) {
+    first_link[e].store(std::numeric_limits<std::uint32_t>::max(), std::memory_order_relaxed);
+  });
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) {
+      const std::int64_t e = end_split(k);
+      if (e < 0) continue;
+      std::atomic<std::uint32_t>& at = first_link[static_cast<std::size_t>(e)];
+      std::uint32_t seen = at.load(std::memory_order_relaxed);
+      while (k < seen && !at.compare_exchange_weak(seen, static_cast<std::uint32_t>(k),
+                                                   std::memory_order_relaxed)) {
+      }
+    }
+  });
+  std::vector<std::vector<std::uint32_t>> split_here(chunks);  // per chunk, in link order
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) {
+      const std::int64_t e = end_split(k);
+      if (e >= 0 && first_link[static_cast<std::size_t>(e)].load(std::memory_order_relaxed) == k)
+        split_here[begin / kGrain].push_back(static_cast<std::uint32_t>(e));
+    }
+  });
+  std::vector<std::size_t> before(chunks + 1, 0);
+  for (std::size_t c = 0; c < chunks; ++c) before[c + 1] = before[c] + split_here[c].size();
+  const std::size_t base = elements_.size();
+  elements_.resize(base + 4 * before[chunks]);  // every child assigned below
+  parallel::for_each_index(chunks, 1, [&](std::size_t c) {
+    for (std::size_t j = 0; j < split_here[c].size(); ++j)
+      make_children(split_here[c][j], base + 4 * (before[c] + j));
+  });
 }
 
 }  // namespace rad::hierarchy_detail

@@ -107,18 +107,35 @@ int Hierarchy::cluster_link_rays(bool to_cluster) const {
 HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
   HugeVector<Link> links(pairs.size());
   // Member samples only for the pairs from a source cluster, in pair order.
-  HugeVector<std::uint32_t> slot(pairs.size(), kNoSamples);
-  std::size_t from_clusters = 0, to_clusters = 0;
-  for (std::size_t k = 0; k < pairs.size(); ++k) {
-    if (is_cluster(pairs[k].second)) slot[k] = static_cast<std::uint32_t>(from_clusters++);
-    if (is_cluster(pairs[k].first)) ++to_clusters;
+  // (Counted by chunks in parallel, then each chunk numbers its own from
+  // its count's offset: the same slots as one pass in pair order.)
+  constexpr std::size_t kGrain = 4096;
+  const std::size_t n = pairs.size(), chunks = (n + kGrain - 1) / kGrain;
+  std::vector<std::size_t> from_before(chunks + 1, 0), to_in(chunks, 0);
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k) {
+      from_before[begin / kGrain + 1] += is_cluster(pairs[k].second) ? 1 : 0;
+      to_in[begin / kGrain] += is_cluster(pairs[k].first) ? 1 : 0;
+    }
+  });
+  std::size_t to_clusters = 0;
+  for (std::size_t c = 0; c < chunks; ++c) {
+    from_before[c + 1] += from_before[c];
+    to_clusters += to_in[c];
   }
+  const std::size_t from_clusters = from_before[chunks];
+  HugeVector<SampleSlot> slot(n);  // every entry assigned below
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    std::size_t next = from_before[begin / kGrain];
+    for (std::size_t k = begin; k < end; ++k)
+      slot[k].index = is_cluster(pairs[k].second) ? static_cast<std::uint32_t>(next++) : kNoSamples;
+  });
   // Drawn into a slot each, then packed at the end of samples_ in pair
   // order (append_samples).
   HugeVector<MemberSamples> drawn(from_clusters);
   parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) {
     MemberSamples scratch;
-    MemberSamples& members = slot[k] != kNoSamples ? drawn[slot[k]] : scratch;
+    MemberSamples& members = slot[k].index != kNoSamples ? drawn[slot[k].index] : scratch;
     members = MemberSamples{};
     links[k] = make_link(pairs[k].first, pairs[k].second, members);
   });
