@@ -4,8 +4,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "parallel/threading.h"
+#include "parallel/trace.h"
 #include "radiosity/solver.h"
 
 namespace rad::hierarchy_detail {
@@ -67,6 +69,7 @@ double Hierarchy::sweep() {
     else
       clusters_[i - n].gathered = g;
   });
+  std::optional<parallel::TraceSpan> step(std::in_place, "sweep: push-pull");
   const std::vector<Incoming> top_down = cluster_light_of_top_elements();
   previous_.resize(n);
   parallel::for_each_index(n, 4096, [&](std::size_t e) { previous_[e] = elements_[e].radiosity; });
@@ -80,7 +83,9 @@ double Hierarchy::sweep() {
   });
   double change = 0, power = 0;
   for (std::uint32_t k = 0; k < top_count_; ++k) change += top_change[k], power += top_power[k];
+  step.emplace("sweep: ambient step");
   ambient_step();
+  step.emplace("sweep: brightest");
   update_brightest();
   return emitted_ > 0 ? change / std::max(power, emitted_) : 0;
 }
@@ -173,9 +178,23 @@ Rgb Hierarchy::reflected(const Element& L, const Incoming& in) {
 }
 
 std::vector<std::uint32_t> Hierarchy::leaves() const {
-  std::vector<std::uint32_t> out;
-  for (std::uint32_t i = 0; i < elements_.size(); ++i)
-    if (elements_[i].first_child < 0) out.push_back(i);
+  // In element order: counted by chunks in parallel, each chunk filling
+  // its part (every sweep lists them: office3.mgf's 0.2 M, serially, were
+  // a tenth of its sweeps' serial time).
+  constexpr std::size_t kGrain = 8192;
+  const std::size_t n = elements_.size(), chunks = (n + kGrain - 1) / kGrain;
+  std::vector<std::size_t> before(chunks + 1, 0);
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i)
+      before[begin / kGrain + 1] += elements_[i].first_child < 0;
+  });
+  for (std::size_t c = 0; c < chunks; ++c) before[c + 1] += before[c];
+  std::vector<std::uint32_t> out(before[chunks]);
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    std::size_t at = before[begin / kGrain];
+    for (std::size_t i = begin; i < end; ++i)
+      if (elements_[i].first_child < 0) out[at++] = static_cast<std::uint32_t>(i);
+  });
   return out;
 }
 

@@ -278,19 +278,14 @@ Visibility Hierarchy::visible_rays(const Element& R, const Element& S, int n, Sa
 }
 
 void Hierarchy::update_brightest() {
-  for (std::size_t i = clusters_.size(); i-- > 0;) {
+  // The leaf clusters from their members, in parallel; then the inner
+  // ones from their children, children first (they come after their
+  // parent): the same sums as one pass from the last cluster.
+  parallel::for_each_index(clusters_.size(), 16, [&](std::size_t i) {
     Cluster& c = clusters_[i];
+    if (c.first_child >= 0) return;
     c.brightest = c.power = 0;
     c.darkest = INFINITY;
-    if (c.first_child >= 0) {
-      for (std::int32_t child : {c.first_child, c.second_child}) {
-        const Cluster& sub = clusters_[static_cast<std::size_t>(child)];
-        c.brightest = std::max(c.brightest, sub.brightest);
-        c.darkest = std::min(c.darkest, sub.darkest);
-        c.power += sub.power;
-      }
-      continue;
-    }
     for (std::uint32_t k = c.begin; k < c.end; ++k) {
       const Element& e = elements_[order_[k]];
       const double b = brightness(e);
@@ -298,6 +293,18 @@ void Hierarchy::update_brightest() {
       for (int ch = 0; ch < 3; ++ch)
         c.darkest = std::min(c.darkest, std::max(e.radiosity[ch], e.emission[ch]));
       c.power += e.area * b;
+    }
+  });
+  for (std::size_t i = clusters_.size(); i-- > 0;) {
+    Cluster& c = clusters_[i];
+    if (c.first_child < 0) continue;
+    c.brightest = c.power = 0;
+    c.darkest = INFINITY;
+    for (std::int32_t child : {c.first_child, c.second_child}) {
+      const Cluster& sub = clusters_[static_cast<std::size_t>(child)];
+      c.brightest = std::max(c.brightest, sub.brightest);
+      c.darkest = std::min(c.darkest, sub.darkest);
+      c.power += sub.power;
     }
   }
 }
