@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <unordered_map>
 #include <utility>
@@ -130,11 +131,21 @@ class PointGathers {
  public:
   PointGathers(Hierarchy& h, double scale) : h_(h), scale_(scale) {}
   std::vector<Rgb> gather(const std::vector<GatherPoint>& points, const std::vector<Vec3>& at) {
-    std::vector<GatherPoint> missing;
+    // The keys, and the points gathered in earlier rounds found, in
+    // parallel (the map only read meanwhile); then the new ones numbered
+    // in order of first use.
+    constexpr std::size_t kNew = std::numeric_limits<std::size_t>::max();
+    std::vector<SnappedKey> keys(points.size());
     std::vector<std::size_t> slot(points.size());
+    parallel::for_each_index(points.size(), 1024, [&](std::size_t k) {
+      keys[k] = {points[k].leaf, snapped(at[k], scale_)};
+      const auto it = index_.find(keys[k]);
+      slot[k] = it == index_.end() ? kNew : it->second;
+    });
+    std::vector<GatherPoint> missing;
     for (std::size_t k = 0; k < points.size(); ++k) {
-      const auto [it, inserted] = index_.try_emplace({points[k].leaf, snapped(at[k], scale_)},
-                                                     values_.size() + missing.size());
+      if (slot[k] != kNew) continue;
+      const auto [it, inserted] = index_.try_emplace(keys[k], values_.size() + missing.size());
       if (inserted) missing.push_back(points[k]);
       slot[k] = it->second;
     }
