@@ -26,4 +26,17 @@ double ordered_sum(std::size_t n, std::size_t grain,
   return total;
 }
 
+std::vector<std::size_t> chunk_offsets(
+    std::size_t n, std::size_t grain,
+    const std::function<std::size_t(std::size_t begin, std::size_t end)>& count) {
+  grain = std::max<std::size_t>(grain, 1);
+  const std::size_t chunks = (n + grain - 1) / grain;
+  std::vector<std::size_t> offsets(chunks + 1, 0);
+  for_chunks(n, grain, [&](std::size_t begin, std::size_t end) {
+    offsets[begin / grain + 1] = count(begin, end);
+  });
+  for (std::size_t c = 0; c < chunks; ++c) offsets[c + 1] += offsets[c];
+  return offsets;
+}
+
 }  // namespace rad::parallel

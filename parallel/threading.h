@@ -48,4 +48,12 @@ void for_each_index(std::size_t n, std::size_t grain, const std::function<void(s
 double ordered_sum(std::size_t n, std::size_t grain,
                    const std::function<double(std::size_t)>& term);
 
+// Where each fixed chunk of `grain` indices starts its output in a pack in
+// index order: count(begin, end) per chunk in parallel, then their prefix
+// sums in chunk order (chunk c writes from offsets[c]; offsets.back() is
+// the total). A second for_chunks with the same grain fills the output.
+std::vector<std::size_t> chunk_offsets(
+    std::size_t n, std::size_t grain,
+    const std::function<std::size_t(std::size_t begin, std::size_t end)>& count);
+
 }  // namespace rad::parallel

@@ -57,8 +57,6 @@ inline void* map_huge(std::size_t bytes) {
 
 template <class T>
 struct HugePageAllocator {
-  static std::size_t rounded(std::size_t bytes) { return huge_pages_detail::rounded(bytes); }
-  static void* map_huge(std::size_t bytes) { return huge_pages_detail::map_huge(bytes); }
   using value_type = T;
   HugePageAllocator() = default;
   template <class U>
@@ -67,13 +65,13 @@ struct HugePageAllocator {
   T* allocate(std::size_t n) {
     const std::size_t bytes = n * sizeof(T);
     if (bytes < kHugePageBytes) return static_cast<T*>(::operator new(bytes));
-    return static_cast<T*>(map_huge(rounded(bytes)));
+    return static_cast<T*>(huge_pages_detail::map_huge(huge_pages_detail::rounded(bytes)));
   }
   void deallocate(T* p, std::size_t n) {
     if (n * sizeof(T) < kHugePageBytes)
       ::operator delete(p);
     else
-      munmap(p, rounded(n * sizeof(T)));
+      munmap(p, huge_pages_detail::rounded(n * sizeof(T)));
   }
   // Value-initialisation (a size given to the vector) of such a type
   // writes nothing.

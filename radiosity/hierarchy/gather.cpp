@@ -182,14 +182,14 @@ std::vector<std::uint32_t> Hierarchy::leaves() const {
   // its part (every sweep lists them: office3.mgf's 0.2 M, serially, were
   // a tenth of its sweeps' serial time).
   constexpr std::size_t kGrain = 8192;
-  const std::size_t n = elements_.size(), chunks = (n + kGrain - 1) / kGrain;
-  std::vector<std::size_t> before(chunks + 1, 0);
-  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t i = begin; i < end; ++i)
-      before[begin / kGrain + 1] += elements_[i].first_child < 0;
-  });
-  for (std::size_t c = 0; c < chunks; ++c) before[c + 1] += before[c];
-  std::vector<std::uint32_t> out(before[chunks]);
+  const std::size_t n = elements_.size();
+  const std::vector<std::size_t> before =
+      parallel::chunk_offsets(n, kGrain, [&](std::size_t begin, std::size_t end) {
+        std::size_t count = 0;
+        for (std::size_t i = begin; i < end; ++i) count += elements_[i].first_child < 0;
+        return count;
+      });
+  std::vector<std::uint32_t> out(before.back());
   parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
     std::size_t at = before[begin / kGrain];
     for (std::size_t i = begin; i < end; ++i)

@@ -260,18 +260,6 @@ struct InnerFactors {
   std::array<double, 3> at;
 };
 
-}  // namespace rad::hierarchy_detail
-namespace rad {
-// Link arrays made with a size (a round's new links, its kept links, the
-// grouping's output) are filled in parallel loops, every element assigned.
-template <>
-inline constexpr bool kAssignedBeforeRead<hierarchy_detail::Link> = true;
-// Zeroed by one thread, the Cornell box's 0.6 M took 50 ms (page faults).
-template <>
-inline constexpr bool kAssignedBeforeRead<hierarchy_detail::InnerFactors> = true;
-}  // namespace rad
-namespace rad::hierarchy_detail {
-
 // The Monte Carlo terms of a cluster-source link: F_RS B_S is estimated as
 // sum_k weight_k B(member_k), each member's own radiosity, so a bright
 // member is not averaged with dark ones and a member facing away weighs 0.
@@ -292,7 +280,15 @@ struct SampleSlot {
 
 }  // namespace rad::hierarchy_detail
 namespace rad {
-// A round's drawn samples (make_links), one slot per source-cluster pair.
+// Arrays of these made with a size are filled in parallel loops, every
+// element assigned before it is read: link arrays (a round's new links,
+// its kept links, the grouping's output); the inner-point factors (zeroed
+// by one thread, the Cornell box's 0.6 M took 50 ms of page faults); a
+// round's drawn samples (make_links), one slot per source-cluster pair.
+template <>
+inline constexpr bool kAssignedBeforeRead<hierarchy_detail::Link> = true;
+template <>
+inline constexpr bool kAssignedBeforeRead<hierarchy_detail::InnerFactors> = true;
 template <>
 inline constexpr bool kAssignedBeforeRead<hierarchy_detail::MemberSamples> = true;
 // Elements are made by copying their parent (make_children).
@@ -703,10 +699,10 @@ class Hierarchy {
   // refinement as for elements.
   int choose_cluster_split(const Link& l) const;
 
-  void subdivide(std::uint32_t e);
   // Element e's four children at elements_[first, first + 4).
   void make_children(std::uint32_t e, std::size_t first);
-  // subdivide() at every element end that `split` opens, in link order.
+  // Four children for every element end that `split` opens and that has
+  // none, numbered in link order.
   void split_ends(const HugeVector<Link>& links, const HugeVector<std::int8_t>& split);
 
   // Push the gathered radiosity of the ancestors down, set leaves to

@@ -268,15 +268,13 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
   // Each chunk's split leaves before it (a split leaf's four parts take its
   // place, its group the next target), then the chunks filled in parallel.
   constexpr std::size_t kGrain = 1024;
-  const std::size_t chunks = (n + kGrain - 1) / kGrain;
-  std::vector<std::size_t> splits_before(chunks + 1, 0);
-  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
-    splits_before[begin / kGrain + 1] = static_cast<std::size_t>(
-        std::count(is_marked.begin() + static_cast<std::ptrdiff_t>(begin),
-                   is_marked.begin() + static_cast<std::ptrdiff_t>(end), std::uint8_t{1}));
-  });
-  for (std::size_t c = 0; c < chunks; ++c) splits_before[c + 1] += splits_before[c];
-  const std::size_t splits = splits_before[chunks], groups = in.target.size();
+  const std::vector<std::size_t> splits_before =
+      parallel::chunk_offsets(n, kGrain, [&](std::size_t begin, std::size_t end) {
+        return static_cast<std::size_t>(
+            std::count(is_marked.begin() + static_cast<std::ptrdiff_t>(begin),
+                       is_marked.begin() + static_cast<std::ptrdiff_t>(end), std::uint8_t{1}));
+      });
+  const std::size_t splits = splits_before.back(), groups = in.target.size();
   OutputLeaves out{.leaves = std::vector<Leaf>(n + 3 * splits),
                    .element = std::vector<std::uint32_t>(n + 3 * splits),
                    .centre = std::vector<Rgb>(n + 3 * splits),

@@ -109,16 +109,17 @@ void Hierarchy::append_samples(HugeVector<Link>& links, const HugeVector<SampleS
   // Counted by chunks in parallel, then each chunk copies its links' runs
   // from its count's offset.
   constexpr std::size_t kGrain = 4096;
-  const std::size_t n = links.size(), chunks = (n + kGrain - 1) / kGrain;
+  const std::size_t n = links.size();
   auto count = [&](std::size_t k) {
     return slot[k].index == kNoSamples ? 0 : static_cast<std::size_t>(drawn[slot[k].index].count);
   };
-  std::vector<std::size_t> start(chunks + 1, 0);
-  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t k = begin; k < end; ++k) start[begin / kGrain + 1] += count(k);
-  });
-  for (std::size_t c = 0; c < chunks; ++c) start[c + 1] += start[c];
-  const std::size_t base = samples_.size(), total = start[chunks];
+  const std::vector<std::size_t> start =
+      parallel::chunk_offsets(n, kGrain, [&](std::size_t begin, std::size_t end) {
+        std::size_t sum = 0;
+        for (std::size_t k = begin; k < end; ++k) sum += count(k);
+        return sum;
+      });
+  const std::size_t base = samples_.size(), total = start.back();
   // Indices are 32 bits, under the two reserved values (kConfirmedHidden).
   if (base + total >= kConfirmedHidden)
     throw std::length_error("member samples: " + std::to_string(base + total) +

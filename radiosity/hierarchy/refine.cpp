@@ -382,16 +382,10 @@ void Hierarchy::make_children(std::uint32_t e, std::size_t first) {
   elements_[e].first_child = static_cast<std::int32_t>(first);
 }
 
-void Hierarchy::subdivide(std::uint32_t e) {
-  if (elements_[e].first_child >= 0) return;
-  const std::size_t first = elements_.size();
-  elements_.resize(first + 4);  // make_children assigns them
-  make_children(e, first);
-}
-
 void Hierarchy::split_ends(const HugeVector<Link>& links, const HugeVector<std::int8_t>& split) {
-  // As subdivide() at each split element end in link order (the element
-  // ids do not depend on the thread count), in parallel: each element
+  // Children for each split element end that has none, as one pass in
+  // link order would number them (the element ids do not depend on the
+  // thread count), in parallel: each element
   // split at the first link that splits it (an atomic minimum of the link
   // index), its children numbered by the chunks' counts, made in parallel.
   constexpr std::size_t kGrain = 4096;

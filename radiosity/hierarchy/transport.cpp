@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <numeric>
 
 #include "parallel/threading.h"
 #include "radiosity/form_factor.h"
@@ -110,20 +111,19 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
   // (Counted by chunks in parallel, then each chunk numbers its own from
   // its count's offset: the same slots as one pass in pair order.)
   constexpr std::size_t kGrain = 4096;
-  const std::size_t n = pairs.size(), chunks = (n + kGrain - 1) / kGrain;
-  std::vector<std::size_t> from_before(chunks + 1, 0), to_in(chunks, 0);
-  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t k = begin; k < end; ++k) {
-      from_before[begin / kGrain + 1] += is_cluster(pairs[k].second) ? 1 : 0;
-      to_in[begin / kGrain] += is_cluster(pairs[k].first) ? 1 : 0;
-    }
-  });
-  std::size_t to_clusters = 0;
-  for (std::size_t c = 0; c < chunks; ++c) {
-    from_before[c + 1] += from_before[c];
-    to_clusters += to_in[c];
-  }
-  const std::size_t from_clusters = from_before[chunks];
+  const std::size_t n = pairs.size();
+  std::vector<std::size_t> to_in((n + kGrain - 1) / kGrain, 0);  // cluster receivers per chunk
+  const std::vector<std::size_t> from_before =
+      parallel::chunk_offsets(n, kGrain, [&](std::size_t begin, std::size_t end) {
+        std::size_t from = 0;
+        for (std::size_t k = begin; k < end; ++k) {
+          from += is_cluster(pairs[k].second) ? 1 : 0;
+          to_in[begin / kGrain] += is_cluster(pairs[k].first) ? 1 : 0;
+        }
+        return from;
+      });
+  const std::size_t to_clusters = std::accumulate(to_in.begin(), to_in.end(), std::size_t{0});
+  const std::size_t from_clusters = from_before.back();
   HugeVector<SampleSlot> slot(n);  // every entry assigned below
   parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
     std::size_t next = from_before[begin / kGrain];
