@@ -421,8 +421,14 @@ void Hierarchy::split_ends(const HugeVector<Link>& links, const HugeVector<std::
   });
   std::vector<std::size_t> before(chunks + 1, 0);
   for (std::size_t c = 0; c < chunks; ++c) before[c + 1] = before[c] + split_here[c].size();
-  const std::size_t base = elements_.size();
-  elements_.resize(base + 4 * before[chunks]);  // every child assigned below
+  const std::size_t base = elements_.size(), needed = base + 4 * before[chunks];
+  // Grown by doubling, as push_back grew it one element at a time: the
+  // capacity (the report's elements_bytes) as before, not resize's size +
+  // max(size, n).
+  std::size_t capacity = std::max<std::size_t>(elements_.capacity(), 1);
+  while (capacity < needed) capacity *= 2;
+  elements_.reserve(capacity);
+  elements_.resize(needed);  // every child assigned below
   parallel::for_each_index(chunks, 1, [&](std::size_t c) {
     for (std::size_t j = 0; j < split_here[c].size(); ++j)
       make_children(split_here[c][j], base + 4 * (before[c] + j));
