@@ -4,10 +4,9 @@
 #include <OpenMesh/Core/System/omstream.hh>
 
 #include <algorithm>
-#include <tuple>
 #include <utility>
 
-#include "parallel/threading.h"
+#include "mesh/patch_soup.h"
 
 namespace rad::mesh {
 
@@ -203,112 +202,8 @@ std::size_t PatchMesh::boundary_edge_count() const {
   return count;
 }
 
-namespace {
-// Do discontinuity edges at v leave it in two directions that are not one
-// line (a corner of a block's footprint, or of a lamp's outline)?
-bool outline_corner(const PatchMesh& in, VertexId v, const std::vector<PatchId>& ring) {
-  std::vector<Vec3> directions;
-  const Vec3 x = in.position(v);
-  for (PatchId p : ring) {
-    const auto c = in.corners(p);
-    const std::uint8_t bits = in.discontinuities(p);
-    for (int k = 0; k < 3; ++k) {
-      if (!((bits >> k) & 1)) continue;
-      const VertexId a = c[k], b = c[(k + 1) % 3];
-      if (a != v && b != v) continue;
-      const Vec3 d = in.position(a == v ? b : a) - x;
-      const double l = length(d);
-      if (l > 0) directions.push_back(d / l);
-    }
-  }
-  constexpr double kSinAngle = 0.087;  // 5 degrees
-  for (std::size_t i = 0; i < directions.size(); ++i)
-    for (std::size_t j = i + 1; j < directions.size(); ++j)
-      if (length(cross(directions[i], directions[j])) > kSinAngle) return true;
-  return false;
-}
-
-// Which of its ring's groups each patch corner at v joins (the patches
-// around v grouped by the edges at v that are not discontinuities; a
-// patch of its own at an outline corner), writing only v's corners' slots
-// of `group`; returns the ring's size and its number of groups.
-std::pair<std::size_t, std::size_t> group_ring(const PatchMesh& in, VertexId v,
-                                               std::vector<std::array<std::uint32_t, 3>>& group) {
-  const std::vector<PatchId> ring = in.patches_around(v);
-  std::vector<std::uint32_t> parent(ring.size());
-  for (std::uint32_t k = 0; k < ring.size(); ++k) parent[k] = k;
-  auto find = [&](std::uint32_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  };
-  // Two patches of the ring joined by an edge v-w that neither marks.
-  auto edge_flags = [&](PatchId p, VertexId w, bool& has, bool& cut) {
-    const auto c = in.corners(p);
-    const std::uint8_t bits = in.discontinuities(p);
-    for (int k = 0; k < 3; ++k) {
-      const VertexId a = c[k], b = c[(k + 1) % 3];
-      if ((a == v && b == w) || (b == v && a == w)) {
-        has = true;
-        cut = cut || ((bits >> k) & 1);
-      }
-    }
-  };
-  for (std::uint32_t i = 0; i < ring.size(); ++i)
-    for (VertexId w : in.corners(ring[i])) {
-      if (w == v) continue;
-      for (std::uint32_t j = i + 1; j < ring.size(); ++j) {
-        bool has_i = false, has_j = false, cut = false;
-        edge_flags(ring[i], w, has_i, cut);
-        edge_flags(ring[j], w, has_j, cut);
-        if (has_i && has_j && !cut) parent[find(i)] = find(j);
-      }
-    }
-  const bool corner = outline_corner(in, v, ring);
-  std::size_t groups = 0;
-  for (std::uint32_t k = 0; k < ring.size(); ++k) {
-    const auto c = in.corners(ring[k]);
-    for (int q = 0; q < 3; ++q)
-      if (c[q] == v) group[ring[k].index][q] = corner ? k : find(k);
-    groups += corner || find(k) == k;
-  }
-  return {ring.size(), groups};
-}
-}  // namespace
-
 PatchMesh split_at_discontinuities(const PatchMesh& in) {
-  const std::size_t patches = in.patch_count();
-  // Per patch corner, the group of patches it shares its vertex with; each
-  // vertex's ring on its own (in parallel: every slot has one writer).
-  std::vector<std::array<std::uint32_t, 3>> group(patches);
-  // Vertex v's copies: one per group of its ring, at ring_start[v] + group.
-  std::vector<std::size_t> ring_start(in.vertex_count() + 1, 0), groups(in.vertex_count(), 0);
-  parallel::for_each_index(in.vertex_count(), 256, [&](std::size_t v) {
-    std::tie(ring_start[v + 1], groups[v]) = group_ring(in, {static_cast<std::uint32_t>(v)}, group);
-  });
-  std::size_t copies_made = 0;
-  for (std::size_t v = 0; v < in.vertex_count(); ++v) {
-    ring_start[v + 1] += ring_start[v];
-    copies_made += groups[v];
-  }
-  PatchMesh out;
-  out.surface_names = in.surface_names;
-  out.reserve(copies_made, patches);
-  constexpr std::uint32_t kNone = 0xffffffffu;
-  std::vector<std::uint32_t> copies(ring_start.back(), kNone);
-  for (std::uint32_t p = 0; p < patches; ++p) {
-    const auto c = in.corners({p});
-    std::array<VertexId, 3> v;
-    for (int q = 0; q < 3; ++q) {
-      std::uint32_t& copy = copies[ring_start[c[q].index] + group[p][q]];
-      if (copy == kNone) copy = out.add_vertex(in.position(c[q])).index;
-      v[q] = {copy};
-    }
-    const PatchId id =
-        out.add_patch(v[0], v[1], v[2], {in.surface({p}), in.reflectance({p}), in.emission({p})},
-                      in.discontinuities({p}));
-    out.set_radiosity(id, in.radiosity({p}));
-  }
-  return out;
+  return split_at_discontinuities(PatchSoup::from(in)).to_patch_mesh();
 }
 
 }  // namespace rad::mesh

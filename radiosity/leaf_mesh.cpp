@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <unordered_map>
+#include <utility>
 
 #include "parallel/threading.h"
 
@@ -87,10 +88,10 @@ class OutlineFinder {
 
 }  // namespace
 
-mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
+mesh::PatchSoup conforming_leaf_soup(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch) {
-  mesh::PatchMesh out;
+  mesh::PatchSoup out;
   out.surface_names = std::move(surface_names);
   if (leaf_of_patch) leaf_of_patch->clear();
   // The corners' vertices first, numbered in the order met (added to the
@@ -143,7 +144,7 @@ mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origi
     const std::uint8_t* on_edge = part.on_edge.data() + first;
     const mesh::PatchAttributes attributes{e.surface, e.rho, e.emission};
     // Corners that share a vertex key (a sliver thinner than the grid)
-    // make no patch: OpenMesh refuses a face with a repeated vertex.
+    // make no patch: OpenMesh would refuse a face with a repeated vertex.
     auto add = [&](mesh::VertexId a, mesh::VertexId b, mesh::VertexId c, std::uint8_t marks) {
       if (a == b || b == c || c == a) return;
       out.set_radiosity(out.add_patch(a, b, c, attributes, marks), e.radiosity);
@@ -159,6 +160,13 @@ mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origi
           static_cast<std::uint8_t>((e.discontinuities >> on_edge[k]) & 1));
   }
   return out;
+}
+
+mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
+                                     std::vector<std::string> surface_names,
+                                     std::vector<std::uint32_t>* leaf_of_patch) {
+  return conforming_leaf_soup(leaves, origin, scale, std::move(surface_names), leaf_of_patch)
+      .to_patch_mesh();
 }
 
 }  // namespace rad

@@ -12,6 +12,7 @@
 
 #include "mesh/geometry.h"
 #include "mesh/patch_mesh.h"
+#include "mesh/patch_soup.h"
 
 namespace rad {
 
@@ -48,6 +49,10 @@ struct SnappedKeyHash {
 // The leaves' discontinuities mark the patches' edges on them (a fan's
 // spokes are inside its leaf). Vertex radiosity is left unset.
 mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
+                                     std::vector<std::string> surface_names,
+                                     std::vector<std::uint32_t>* leaf_of_patch = nullptr);
+// The same as a soup (the output rounds', mesh/patch_soup.h).
+mesh::PatchSoup conforming_leaf_soup(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch = nullptr);
 

@@ -27,6 +27,7 @@ endfunction()
 
 radiosity_test(threading_test parallel/threading_test.cpp rad::parallel)
 radiosity_test(mesher_test mesh/mesher_test.cpp)
+radiosity_test(patch_soup_test mesh/patch_soup_test.cpp)
 radiosity_test(obj_loader_test mesh/obj_loader_test.cpp)
 radiosity_test(mgf_loader_test mesh/mgf_loader_test.cpp)
 radiosity_test(ply_io_test mesh/ply_io_test.cpp)

@@ -36,22 +36,35 @@ double Hierarchy::factor_from_point(Vec3 x, Vec3 normal, const Element& S) {
                           : point_triangle_form_factor(x, normal, S.triangle);
 }
 
-Rgb Hierarchy::source_radiosity(const Element& S, Vec3 x, Vec3 normal, int levels) const {
+void Hierarchy::mark_spread_sources() {
+  // The test source_radiosity would make at every call, once a pass: the
+  // Cornell box's final gather made it 27 M times, each reading four
+  // children (336 bytes apart) for the 6 M that spread.
+  spread_.assign(elements_.size(), 0);
+  if (!options_.source_children) return;
+  parallel::for_each_index(elements_.size(), 1024, [&](std::size_t e) {
+    const std::int32_t first = elements_[e].first_child;
+    if (first < 0) return;
+    double lo = INFINITY, hi = 0;
+    for (int c = 0; c < 4; ++c) {
+      const double v = elements_[static_cast<std::size_t>(first + c)].radiosity.max();
+      lo = std::min(lo, v), hi = std::max(hi, v);
+    }
+    spread_[e] = hi - lo > kSourceSpread * hi ? 1 : 0;
+  });
+}
+
+Rgb Hierarchy::source_radiosity(std::uint32_t source, Vec3 x, Vec3 normal, int levels) const {
   // The mean of B over S weighted by the factor from x, from S's children:
   // F B_S is right only where B is even over S or F is.
-  if (levels <= 0 || S.first_child < 0 || !options_.source_children) return S.radiosity;
-  double lo = INFINITY, hi = 0;
-  for (int c = 0; c < 4; ++c) {
-    const double v = elements_[static_cast<std::size_t>(S.first_child + c)].radiosity.max();
-    lo = std::min(lo, v), hi = std::max(hi, v);
-  }
-  if (!(hi - lo > kSourceSpread * hi)) return S.radiosity;
+  const Element& S = elements_[source];
+  if (levels <= 0 || !spread_[source]) return S.radiosity;
   Rgb light;
   double factor = 0;
   for (int c = 0; c < 4; ++c) {
-    const Element& child = elements_[static_cast<std::size_t>(S.first_child + c)];
+    const auto child = static_cast<std::uint32_t>(S.first_child + c);
     // Only the children's relative weights matter (factor_from_point).
-    const double u = factor_from_point(x, normal, child);
+    const double u = factor_from_point(x, normal, elements_[child]);
     light = light + source_radiosity(child, x, normal, levels - 1) * u;
     factor += u;
   }
@@ -253,7 +266,7 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
       // (At the receiver's centroid: the interpolant's slope is the
       // factor's; at each inner point cost three times as much for the
       // same answer.)
-      const Rgb b = source_radiosity(S, R.centroid, R.normal);
+      const Rgb b = source_radiosity(l.source, R.centroid, R.normal);
       for (int k = 0; k < 3; ++k) g[k].add(b * f[k], f[k], whole.noise + spread * spread / 12);
     }
   });
@@ -273,7 +286,7 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
     const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
     if (v.fraction() <= 0) return;  // hidden: transfers nothing
     const double u = point_triangle_form_factor(at, L.normal, S.triangle), p = v.fraction();
-    g.add(source_radiosity(S, at, L.normal, 1) * (u * p), u * p,
+    g.add(source_radiosity(l.source, at, L.normal, 1) * (u * p), u * p,
           u * u * p * (1 - p) / std::max(1, int{v.rays}));
   };
   // Partly visible links of the leaf and its ancestors, with the leaf's
@@ -371,7 +384,7 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
           visible_rays(L, S, kFinalGatherRays, rng, point ? &point->position : nullptr).fraction();
       rays += kFinalGatherRays;
       const double f = unoccluded * p;
-      g.add(source_radiosity(S, at, L.normal, 1) * f, f,
+      g.add(source_radiosity(l.source, at, L.normal, 1) * f, f,
             unoccluded * unoccluded * p * (1 - p) / kFinalGatherRays);
     }
   };
@@ -461,6 +474,7 @@ std::uint64_t Hierarchy::begin_final_gather() {
     behind_links_.insert(behind_links_.end(), behind[e].begin(), behind[e].end());
     behind_start_[e + 1] = behind_links_.size();
   }
+  mark_spread_sources();
   return corner_interpolants(corners_);
 }
 
@@ -515,6 +529,7 @@ void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
                                  const std::vector<Rgb>& radiosity) {
   set_leaf_radiosity(leaf, radiosity);
   std::vector<std::uint8_t>().swap(near_);
+  std::vector<std::uint8_t>().swap(spread_);
   std::vector<std::uint32_t>().swap(per_leaf_links_);
   std::vector<std::size_t>().swap(per_leaf_start_);
   corners_ = {};
@@ -527,6 +542,7 @@ void Hierarchy::next_final_gather(const std::vector<std::uint32_t>& leaf,
                                   const std::vector<Rgb>& radiosity) {
   set_leaf_radiosity(leaf, radiosity);
   average_parents();
+  mark_spread_sources();
   corner_interpolants(corners_);
 }
 

@@ -575,7 +575,9 @@ class Hierarchy {
   // vertex: the ceiling's smooth bias -0.48% -> -0.33%, its RMS 0.94% ->
   // 0.78%; more levels there, or no spread at all, changed nothing more
   // (docs/accuracy.md).
-  Rgb source_radiosity(const Element& S, Vec3 x, Vec3 normal, int levels = kSourceLevels) const;
+  Rgb source_radiosity(std::uint32_t source, Vec3 x, Vec3 normal, int levels = kSourceLevels) const;
+  // Which elements' children spread (spread_), from their radiosity now.
+  void mark_spread_sources();
   // The unoccluded factor from x (normal `normal`) to S: far from x (over
   // four times S's size) the point-to-point kernel cos cos A / (pi r^2)
   // at S's centroid, else Lambert's formula.
@@ -756,6 +758,9 @@ class Hierarchy {
   std::vector<double> receiver_factor_, receiver_noise_, receiver_noise_ratio_;
   std::vector<Rgb> previous_;       // leaves' radiosity before a sweep
   std::vector<std::uint8_t> near_;  // per link, near_link(), during the final gather
+  // Per element during the final gather: whether its children's radiosity
+  // spreads by more than kSourceSpread of the brightest (source_radiosity).
+  std::vector<std::uint8_t> spread_;
   // Per element, its links that are not in its interpolants (gathered per
   // leaf below it): per_leaf_links_[per_leaf_start_[e], ..[e + 1]).
   std::vector<std::size_t> per_leaf_start_;

@@ -31,7 +31,7 @@ struct VertexPoints {
   std::vector<std::size_t> start;  // vertex v's points: [start[v], start[v + 1])
 };
 
-double corner_angle(const mesh::PatchMesh& m, mesh::PatchId p, mesh::VertexId v) {
+double corner_angle(const mesh::PatchSoup& m, mesh::PatchId p, mesh::VertexId v) {
   const std::array<mesh::VertexId, 3> c = m.corners(p);
   const int k = c[0] == v ? 0 : c[1] == v ? 1 : 2;
   const Vec3 x = m.position(v), a = m.position(c[(k + 1) % 3]) - x,
@@ -40,7 +40,7 @@ double corner_angle(const mesh::PatchMesh& m, mesh::PatchId p, mesh::VertexId v)
 }
 
 // Vertex v's points, appended to `out` (and its end to out.start).
-void add_vertex_points(const mesh::PatchMesh& m, mesh::VertexId v,
+void add_vertex_points(const mesh::PatchSoup& m, mesh::VertexId v,
                        const std::vector<std::uint32_t>& leaf_of_patch,
                        const std::vector<std::uint32_t>& element, Vec3 origin, VertexPoints& out) {
   std::vector<mesh::PatchId> around = m.patches_around(v);
@@ -83,7 +83,7 @@ void add_vertex_points(const mesh::PatchMesh& m, mesh::VertexId v,
 
 // Every vertex's points, in vertex order: by fixed chunks of vertices in
 // parallel, joined in chunk order.
-VertexPoints vertex_points(const mesh::PatchMesh& m,
+VertexPoints vertex_points(const mesh::PatchSoup& m,
                            const std::vector<std::uint32_t>& leaf_of_patch,
                            const std::vector<std::uint32_t>& element, Vec3 origin) {
   constexpr std::size_t kGrain = 1024;
@@ -108,7 +108,7 @@ VertexPoints vertex_points(const mesh::PatchMesh& m,
 }
 
 // The vertices' radiosity from their points'.
-void set_vertex_radiosity(mesh::PatchMesh& m, const VertexPoints& points,
+void set_vertex_radiosity(mesh::PatchSoup& m, const VertexPoints& points,
                           const std::vector<Rgb>& radiosity) {
   parallel::for_each_index(m.vertex_count(), 1024, [&](std::size_t v) {
     Rgb sum;
@@ -187,7 +187,7 @@ struct OutputLeaves {
 
 // Per output leaf, its corners' vertex radiosity (the vertex of its
 // patches nearest each corner: on a discontinuity, the copy on its side).
-std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchMesh& m,
+std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchSoup& m,
                                                  const std::vector<Leaf>& leaves,
                                                  const std::vector<std::uint32_t>& leaf_of_patch,
                                                  Vec3 origin) {
@@ -356,7 +356,7 @@ void set_part_radiosity(OutputLeaves& out, const std::vector<std::array<Rgb, 3>>
 // round or past the budget). Its scratch (the points, the corners) is gone
 // by the time the caller splits.
 struct OutputRound {
-  mesh::PatchMesh mesh;
+  mesh::PatchSoup mesh;
   std::vector<std::uint32_t> marked;
 };
 
@@ -365,9 +365,10 @@ OutputRound output_round(OutputLeaves& current, PointGathers& gathers, Vec3 orig
                          double tolerance, std::size_t room) {
   std::vector<std::uint32_t> leaf_of_patch;
   std::optional<parallel::TraceSpan> step(std::in_place, "output: conforming mesh, split");
-  OutputRound round{.mesh = mesh::split_at_discontinuities(conforming_leaf_mesh(
+  OutputRound round{.mesh = mesh::split_at_discontinuities(conforming_leaf_soup(
                         current.leaves, origin, scale, surface_names, &leaf_of_patch))};
-  mesh::PatchMesh& out = round.mesh;
+  mesh::PatchSoup& out = round.mesh;
+  out.index_rings();
   step.emplace("output: vertex points");
   const VertexPoints points = vertex_points(out, leaf_of_patch, current.element, origin);
   step.emplace("output: vertices gathered");
@@ -408,15 +409,15 @@ mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
     OutputRound r = output_round(current, gathers, origin, scale, surface_names,
                                  round < options.refine_rounds, options.tolerance, room);
     if (r.marked.empty()) {
-      last_step.emplace("output: parts' values, scratch freed");
+      last_step.emplace("output: OpenMesh mesh built, scratch freed");
       if (stats) *stats = {.split = split, .points = gathers.gathered()};
-      return std::move(r.mesh);
+      return r.mesh.to_patch_mesh();
     }
     // The next round meshes the split leaves anew: this round's mesh freed
     // first (it and the split's two sets of leaves were the Cornell box's
     // peak).
     const parallel::TraceSpan step("output: leaves split, centres gathered");
-    r.mesh = mesh::PatchMesh();
+    r.mesh = mesh::PatchSoup();
     current = split_leaves(current, r.marked, gathers);
     split += r.marked.size();
   }
