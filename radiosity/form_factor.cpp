@@ -179,6 +179,17 @@ double receiver_mean_form_factor(const std::array<Vec3, 3>& receiver, Vec3 recei
   return f;
 }
 
+double receiver_mean_form_factor_far(const std::array<Vec3, 3>& receiver, Vec3 receiver_normal,
+                                     const std::array<Vec3, 3>& source) {
+  double f = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const Vec3 x =
+        receiver[k] * (2.0 / 3) + (receiver[(k + 1) % 3] + receiver[(k + 2) % 3]) * (1.0 / 6);
+    f += point_triangle_form_factor(x, receiver_normal, source);
+  }
+  return f / 3;
+}
+
 namespace {
 
 // FormFactorMethod::Raytrace, see compute_form_factors. The shadow rays

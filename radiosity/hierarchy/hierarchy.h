@@ -191,6 +191,9 @@ constexpr double kFinalGatherShare = 0.01;
 constexpr double kNearLink = 1.5;
 constexpr double kSourceSpread = 0.02;
 constexpr int kSourceLevels = 3;  // source_radiosity's depth below the source
+// An unoccluded factor takes the 3-point rule (receiver_mean_form_factor_far)
+// where the larger end is this many of the smaller one's radii away.
+constexpr double kFarRule = 8;
 // Per link during the final gather (Hierarchy::near_): in its receiver's
 // interpolants, near (its factor per leaf), direct (direct_open), hidden
 // (direct_hidden), or near and one of those (bits).
@@ -637,6 +640,7 @@ class Hierarchy {
   double area_of(std::uint32_t node) const;
   Vec3 center_of(std::uint32_t node) const;
   double radius_of(std::uint32_t node) const;
+  static double element_radius(const Element& e);  // from its centroid to its farthest corner
   // A point on the node's surfaces and the normal there; a cluster's member
   // is drawn by area from stratum `stratum` of `strata` equal parts of the
   // members' area (in cluster order, so spatially coherent): samples spread

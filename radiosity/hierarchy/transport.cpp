@@ -74,7 +74,10 @@ Vec3 Hierarchy::center_of(std::uint32_t node) const {
 
 double Hierarchy::radius_of(std::uint32_t node) const {
   if (is_cluster(node)) return clusters_[node & ~kClusterBit].radius;
-  const Element& e = elements_[node];
+  return element_radius(elements_[node]);
+}
+
+double Hierarchy::element_radius(const Element& e) {
   double r = 0;
   for (const Vec3& v : e.triangle) r = std::max(r, length(v - e.centroid));
   return r;
@@ -242,9 +245,23 @@ Incoming Hierarchy::carried(const Link& l) const {
 }
 
 double Hierarchy::unoccluded_factor(const Element& R, const Element& S) {
-  return S.area < R.area
-             ? S.area / R.area * receiver_mean_form_factor(S.triangle, S.normal, R.triangle)
-             : receiver_mean_form_factor(R.triangle, R.normal, S.triangle);
+  // Over the smaller end (reciprocity), by the cheaper rule where the other
+  // is far from it (its nearest possible point over kFarRule of its radii
+  // away) and wholly in front of it, and it in front of the other.
+  const bool source_smaller = S.area < R.area;
+  const Element& small = source_smaller ? S : R;
+  const Element& large = source_smaller ? R : S;
+  const double reach = length(large.centroid - small.centroid) - element_radius(large);
+  auto in_front = [](const Element& of, const Element& other) {
+    for (const Vec3& v : other.triangle)
+      if (!(dot(of.normal, v - of.centroid) > 0)) return false;
+    return true;
+  };
+  const bool far =
+      reach > kFarRule * element_radius(small) && in_front(small, large) && in_front(large, small);
+  const double f = far ? receiver_mean_form_factor_far(small.triangle, small.normal, large.triangle)
+                       : receiver_mean_form_factor(small.triangle, small.normal, large.triangle);
+  return source_smaller ? S.area / R.area * f : f;
 }
 
 Link Hierarchy::make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
