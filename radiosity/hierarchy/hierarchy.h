@@ -238,6 +238,30 @@ struct Visibility {
   bool drawn() const { return rays > 0; }
 };
 
+// Visibility rays of consecutive links in shared packets of eight
+// (RayCaster::open_segments), each drawn as Hierarchy::visible_rays draws
+// it: a link's four default rays had filled half a packet, which costs
+// Embree about as much as a full one. Each ray counts for its own link
+// alone, so the results are those of a packet per link.
+class PackedVisibility {
+ public:
+  explicit PackedVisibility(const RayCaster& rays) : rays_(rays) {}
+  ~PackedVisibility() { flush(); }
+  PackedVisibility(const PackedVisibility&) = delete;
+  PackedVisibility& operator=(const PackedVisibility&) = delete;
+  // n rays from R (or from `from_point` on it) to S into *out, which must
+  // stay put until flush(); n is clamped to [1, 255].
+  void add(const std::array<Vec3, 3>& R, Vec3 r_normal, const std::array<Vec3, 3>& S, Vec3 s_normal,
+           int n, SampleStream& rng, Visibility* out, const Vec3* from_point = nullptr);
+  void flush();
+
+ private:
+  const RayCaster& rays_;
+  Vec3 from_[8], to_[8];
+  Visibility* owner_[8] = {};
+  int count_ = 0;
+};
+
 struct Link {
   std::uint32_t receiver, source;
   // Between elements the unoccluded factor, so that a link whose few rays
@@ -646,6 +670,9 @@ class Hierarchy {
   // members' area (in cluster order, so spatially coherent): samples spread
   // over the whole cluster, and a shadow on part of it is seldom missed.
   // `barycentrics` (if given): the point's, of the element's corners 1 and 2.
+  // The member of a cluster whose area in cluster order spans fraction t
+  // of the cluster's (an element: itself).
+  std::uint32_t member_at(std::uint32_t node, double t) const;
   Vec3 surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal, std::uint32_t& element,
                      int stratum, int strata, std::array<double, 2>* barycentrics = nullptr) const;
 
@@ -679,7 +706,9 @@ class Hierarchy {
   // nearby source (measured: leaf errors of 25-50% in the furnace).
   static double unoccluded_factor(const Element& R, const Element& S);
 
-  Link make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const;
+  // Into `out`, which must stay put until `packed` is flushed (its rays).
+  void make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members, PackedVisibility& packed,
+                 Link& out) const;
 
   // Of n rays between stratified points of the two, those no surface
   // blocks; the source's strata in another order (5 is prime to the grid

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <numeric>
 #include <optional>
 #include <string>
 #include <utility>
@@ -173,17 +174,24 @@ void Hierarchy::pairs_of_split(const Link& l, int split, std::vector<LinkPair>& 
 }
 
 void Hierarchy::draw_carried_visibility() {
-  // Each link's draw is a function of its ends alone; the sum of the
-  // counts is exact in double.
-  rays_cast_ +=
-      static_cast<std::uint64_t>(parallel::ordered_sum(links_.size(), 256, [&](std::size_t k) {
-        Link& l = links_[k];
-        if (is_cluster_link(l) || l.carried.drawn()) return 0.0;
-        SampleStream rng(options_.seed ^ kCarriedStream, l.receiver, l.source + 1);
-        l.carried =
-            visible_rays(elements_[l.receiver], elements_[l.source], options_.visibility_rays, rng);
-        return static_cast<double>(l.carried.rays);
-      }));
+  // Each link's draw is a function of its ends alone; consecutive links
+  // share packets (PackedVisibility).
+  constexpr std::size_t kGrain = 256;
+  std::vector<std::uint64_t> rays((links_.size() + kGrain - 1) / kGrain, 0);
+  parallel::for_chunks(links_.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+    PackedVisibility packed(rays_);
+    for (std::size_t k = begin; k < end; ++k) {
+      Link& l = links_[k];
+      if (is_cluster_link(l) || l.carried.drawn()) continue;
+      SampleStream rng(options_.seed ^ kCarriedStream, l.receiver, l.source + 1);
+      const Element& R = elements_[l.receiver];
+      const Element& S = elements_[l.source];
+      packed.add(R.triangle, R.normal, S.triangle, S.normal, options_.visibility_rays, rng,
+                 &l.carried);
+      rays[begin / kGrain] += l.carried.rays;
+    }
+  });
+  rays_cast_ += std::accumulate(rays.begin(), rays.end(), std::uint64_t{0});
   sum_receiver_factors();  // what the links now carry
 }
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <numbers>
 #include <numeric>
 
@@ -83,19 +84,20 @@ double Hierarchy::element_radius(const Element& e) {
   return r;
 }
 
+std::uint32_t Hierarchy::member_at(std::uint32_t node, double t) const {
+  if (!is_cluster(node)) return node;
+  const Cluster& c = clusters_[node & ~kClusterBit];
+  const double u = area_prefix_[c.begin] + t * (area_prefix_[c.end] - area_prefix_[c.begin]);
+  const auto k =
+      std::upper_bound(area_prefix_.begin() + c.begin + 1, area_prefix_.begin() + c.end, u) -
+      area_prefix_.begin() - 1;
+  return order_[static_cast<std::size_t>(k)];
+}
+
 Vec3 Hierarchy::surface_point(std::uint32_t node, SampleStream& rng, Vec3& normal,
                               std::uint32_t& element, int stratum, int strata,
                               std::array<double, 2>* barycentrics) const {
-  element = node;
-  if (is_cluster(node)) {
-    const Cluster& c = clusters_[node & ~kClusterBit];
-    const double t = (stratum + rng.next()) / strata;
-    const double u = area_prefix_[c.begin] + t * (area_prefix_[c.end] - area_prefix_[c.begin]);
-    const auto k =
-        std::upper_bound(area_prefix_.begin() + c.begin + 1, area_prefix_.begin() + c.end, u) -
-        area_prefix_.begin() - 1;
-    element = order_[static_cast<std::size_t>(k)];
-  }
+  element = is_cluster(node) ? member_at(node, (stratum + rng.next()) / strata) : node;
   const Element& e = elements_[element];
   normal = e.normal;
   const double a = rng.next(), b = rng.next();
@@ -136,11 +138,14 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
   // Drawn into a slot each, then packed at the end of samples_ in pair
   // order (append_samples).
   HugeVector<MemberSamples> drawn(from_clusters);
-  parallel::for_each_index(pairs.size(), 64, [&](std::size_t k) {
-    MemberSamples scratch;
-    MemberSamples& members = slot[k].index != kNoSamples ? drawn[slot[k].index] : scratch;
-    members = MemberSamples{};
-    links[k] = make_link(pairs[k].first, pairs[k].second, members);
+  parallel::for_chunks(pairs.size(), 64, [&](std::size_t begin, std::size_t end) {
+    PackedVisibility packed(rays_);  // the element links' rays
+    for (std::size_t k = begin; k < end; ++k) {
+      MemberSamples scratch;
+      MemberSamples& members = slot[k].index != kNoSamples ? drawn[slot[k].index] : scratch;
+      members = MemberSamples{};
+      make_link(pairs[k].first, pairs[k].second, members, packed, links[k]);
+    }
   });
   append_samples(links, slot, drawn);
   const std::uint64_t rays = static_cast<std::uint64_t>(cluster_link_rays(false)),
@@ -157,14 +162,33 @@ Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSample
   std::array<double, kMaxClusterSamples> terms;
   std::array<std::uint32_t, kMaxClusterSamples> sampled;
   std::array<std::uint8_t, kMaxClusterSamples> clear;
+  // The members first, as surface_point draws them (the source's strata
+  // in another order, 5 being prime to 4 and 8, so that the pairs do not
+  // join like parts of the two ends), their elements fetched ahead: a
+  // large scene's members are scattered over its elements (office3.mgf:
+  // the cluster links' points were a seventh of its time, most of it
+  // waiting for them).
+  std::array<std::uint32_t, kMaxClusterSamples> member_r, member_s;
+  std::array<std::array<double, 2>, kMaxClusterSamples> at_r, at_s;
+  for (int k = 0; k < n; ++k) {
+    member_r[k] = is_cluster(r) ? member_at(r, (k + rng.next()) / n) : r;
+    at_r[k] = {rng.next(), rng.next()};
+    member_s[k] = is_cluster(s) ? member_at(s, ((5 * k + 3) % n + rng.next()) / n) : s;
+    at_s[k] = {rng.next(), rng.next()};
+    for (const std::uint32_t m : {member_r[k], member_s[k]}) {
+      const char* e = reinterpret_cast<const char*>(&elements_[m]);
+      __builtin_prefetch(e);
+      __builtin_prefetch(e + offsetof(Element, normal));
+    }
+  }
   int facing_pairs = 0;
   for (int k = 0; k < n; ++k) {
-    Vec3 na, nb;
-    std::uint32_t member = 0;
-    // The source's strata in another order (5 is prime to 4 and 8), so
-    // the pairs do not join like parts of the two ends.
-    const Vec3 a = surface_point(r, rng, na, member, k, n);
-    const Vec3 b = surface_point(s, rng, nb, member, (5 * k + 3) % n, n);
+    const Element& er = elements_[member_r[k]];
+    const Element& es = elements_[member_s[k]];
+    const Vec3 na = er.normal, nb = es.normal;
+    const std::uint32_t member = member_s[k];
+    const Vec3 a = sample_triangle(er.triangle, at_r[k][0], at_r[k][1]);
+    const Vec3 b = sample_triangle(es.triangle, at_s[k][0], at_s[k][1]);
     const Vec3 d = b - a;
     const double r2 = dot(d, d);
     if (!(r2 > 0)) continue;
@@ -264,34 +288,51 @@ double Hierarchy::unoccluded_factor(const Element& R, const Element& S) {
   return source_smaller ? S.area / R.area * f : f;
 }
 
-Link Hierarchy::make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
-  if (is_cluster(r) || is_cluster(s)) return make_cluster_link(r, s, members);
+void Hierarchy::make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members,
+                          PackedVisibility& packed, Link& out) const {
+  if (is_cluster(r) || is_cluster(s)) {
+    out = make_cluster_link(r, s, members);
+    return;
+  }
   const Element& R = elements_[r];
   const Element& S = elements_[s];
-  const double f = unoccluded_factor(R, S);
+  out = {r, s, static_cast<float>(unoccluded_factor(R, S)), {}};
+  // Its rays go out with the next links' (`packed` counts them into out.seen).
   SampleStream rng(options_.seed, r, s + 1);
-  return {r, s, static_cast<float>(f), visible_rays(R, S, options_.visibility_rays, rng)};
+  packed.add(R.triangle, R.normal, S.triangle, S.normal, options_.visibility_rays, rng, &out.seen);
 }
 
 Visibility Hierarchy::visible_rays(const Element& R, const Element& S, int n, SampleStream& rng,
                                    const Vec3* from_point) const {
+  Visibility v;
+  PackedVisibility packed(rays_);
+  packed.add(R.triangle, R.normal, S.triangle, S.normal, n, rng, &v, from_point);
+  packed.flush();
+  return v;
+}
+
+void PackedVisibility::add(const std::array<Vec3, 3>& R, Vec3 r_normal,
+                           const std::array<Vec3, 3>& S, Vec3 s_normal, int n, SampleStream& rng,
+                           Visibility* out, const Vec3* from_point) {
   n = std::clamp(n, 1, 255);
-  // Packets of eight (RayCaster::open_segments).
-  Vec3 from[8], to[8];
+  *out = {0, static_cast<std::uint8_t>(n)};
   const StrataGrid grid(n);
-  int open = 0;
-  for (int base = 0; base < n; base += 8) {
-    const int count = std::min(8, n - base);
-    for (int q = 0; q < count; ++q) {
-      const int k = base + q;
-      const auto u = grid.sample(k, rng), w = grid.sample((5 * k + 3) % n, rng);
-      from[q] = (from_point ? *from_point : sample_triangle(R.triangle, u[0], u[1])) +
-                R.normal * rays_.offset();
-      to[q] = sample_triangle(S.triangle, w[0], w[1]) + S.normal * rays_.offset();
-    }
-    open += rays_.open_segments(from, to, count);
+  for (int k = 0; k < n; ++k) {
+    const auto u = grid.sample(k, rng), w = grid.sample((5 * k + 3) % n, rng);
+    from_[count_] =
+        (from_point ? *from_point : sample_triangle(R, u[0], u[1])) + r_normal * rays_.offset();
+    to_[count_] = sample_triangle(S, w[0], w[1]) + s_normal * rays_.offset();
+    owner_[count_] = out;
+    if (++count_ == 8) flush();
   }
-  return {static_cast<std::uint8_t>(open), static_cast<std::uint8_t>(n)};
+}
+
+void PackedVisibility::flush() {
+  if (count_ == 0) return;
+  std::uint8_t open[8];
+  rays_.open_segments(from_, to_, count_, open);
+  for (int q = 0; q < count_; ++q) owner_[q]->open += open[q];
+  count_ = 0;
 }
 
 void Hierarchy::update_brightest() {

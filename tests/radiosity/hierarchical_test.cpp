@@ -12,6 +12,9 @@
 #include "mesh/input_error.h"
 #include "mesh/mesher.h"
 #include "radiosity/bench.h"
+#include "radiosity/hierarchy/hierarchy.h"
+#include "radiosity/patch_set.h"
+#include "radiosity/ray_caster.h"
 #include "radiosity/reference.h"
 #include "radiosity/sampling.h"
 #include "radiosity/scene_solver.h"
@@ -802,4 +805,47 @@ TEST(Hierarchical, TheClassicScenesSolveAtACoarseEpsilon) {
 }
 
 }  // namespace
+
+// Links' visibility rays share packets of eight (PackedVisibility): each
+// ray counts for its own link. Over a unit square at z = 0 a plate at
+// z = 0.5 covers x > 1: links of three rays each (so packets hold parts
+// of three links) between strips at z = 0 and z = 1 are open where both
+// ends lie at x < 1, hidden where both lie at x > 1.
+TEST(Hierarchical, SharedPacketsKeepEachLinksRays) {
+  mesh::PatchMesh m;
+  const mesh::PatchAttributes grey{0, {{0.5, 0.5, 0.5}}, {}};
+  const mesh::VertexId a = m.add_vertex({1, -1, 0.5}), b = m.add_vertex({3, -1, 0.5}),
+                       c = m.add_vertex({3, 2, 0.5}), d = m.add_vertex({1, 2, 0.5});
+  m.add_patch(a, b, c, grey);
+  m.add_patch(a, c, d, grey);
+  const PatchSet patches = PatchSet::from_mesh(m);
+  const RayCaster rays(patches);
+  // In the ray caster's frame (PatchSet::origin).
+  auto strip = [&](double x0, double z) {
+    const Vec3 o = patches.origin;
+    return std::array<Vec3, 3>{Vec3{x0, 0, z} - o, Vec3{x0 + 0.4, 0, z} - o, Vec3{x0, 0.4, z} - o};
+  };
+  const Vec3 up{0, 0, 1}, down{0, 0, -1};
+  // Open, hidden, open, hidden, ...: seven links, 21 rays.
+  std::vector<hierarchy_detail::Visibility> shared(7), alone(7);
+  {
+    hierarchy_detail::PackedVisibility packed(rays);
+    for (int k = 0; k < 7; ++k) {
+      const double x = k % 2 == 0 ? 0.1 : 1.5;
+      SampleStream rng(5, static_cast<std::uint64_t>(k));
+      packed.add(strip(x, 0), up, strip(x, 1), down, 3, rng, &shared[k]);
+    }
+  }
+  for (int k = 0; k < 7; ++k) {
+    const double x = k % 2 == 0 ? 0.1 : 1.5;
+    SampleStream rng(5, static_cast<std::uint64_t>(k));
+    hierarchy_detail::PackedVisibility packed(rays);
+    packed.add(strip(x, 0), up, strip(x, 1), down, 3, rng, &alone[k]);
+    packed.flush();
+    EXPECT_EQ(shared[k].rays, 3) << k;
+    EXPECT_EQ(shared[k].open, k % 2 == 0 ? 3 : 0) << k;
+    EXPECT_EQ(shared[k].open, alone[k].open) << k;
+  }
+}
+
 }  // namespace rad
