@@ -295,10 +295,20 @@ struct MemberSample {
   std::uint32_t member;
   float weight;
 };
-// A link's samples as make_cluster_link draws them.
+// A link's samples as draw_cluster_link and finish_cluster_link make them.
 struct MemberSamples {
   std::array<MemberSample, kMaxClusterSamples> at{};
   int count = 0;
+};
+// A cluster link between its draw and its finish (make_links): its facing
+// pairs' terms and source members, its rays' first index in the batch.
+struct PendingClusterLink {
+  std::uint32_t r = 0, s = 0;
+  int n = 0, facing = 0, first = 0;
+  std::array<double, kMaxClusterSamples> terms{};
+  std::array<std::uint32_t, kMaxClusterSamples> sampled{};
+  MemberSamples* members = nullptr;  // where the source is a cluster
+  Link* out = nullptr;
 };
 // A new pair's slot among a round's drawn samples, or kNoSamples.
 struct SampleSlot {
@@ -690,7 +700,11 @@ class Hierarchy {
   // cluster model (a wall's cluster facing the receiver would be four times
   // too dark as A / 4), and members facing away contribute nothing. Only
   // used for ends far apart for their size: choose_split opens near ones.
-  Link make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const;
+  // Drawn first (its facing pairs' rays written to from/to), then finished
+  // from their visibility (make_links traces several links' together).
+  void draw_cluster_link(std::uint32_t r, std::uint32_t s, Vec3* from, Vec3* to,
+                         PendingClusterLink& p) const;
+  void finish_cluster_link(const PendingClusterLink& p, const std::uint8_t* clear) const;
 
   // F B of a link: the source element's radiosity, or a source cluster's
   // sampled members' (none where no sample saw the receiver: F = 0).
@@ -706,9 +720,10 @@ class Hierarchy {
   // nearby source (measured: leaf errors of 25-50% in the furnace).
   static double unoccluded_factor(const Element& R, const Element& S);
 
-  // Into `out`, which must stay put until `packed` is flushed (its rays).
-  void make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members, PackedVisibility& packed,
-                 Link& out) const;
+  // A link between elements into `out`, which must stay put until
+  // `packed` is flushed (its rays).
+  void make_element_link(std::uint32_t r, std::uint32_t s, PackedVisibility& packed,
+                         Link& out) const;
 
   // Of n rays between stratified points of the two, those no surface
   // blocks; the source's strata in another order (5 is prime to the grid

@@ -140,12 +140,35 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
   HugeVector<MemberSamples> drawn(from_clusters);
   parallel::for_chunks(pairs.size(), 64, [&](std::size_t begin, std::size_t end) {
     PackedVisibility packed(rays_);  // the element links' rays
+    // The cluster links', several links' in a batch of packets, each link
+    // finished once they are traced.
+    constexpr int kBatch = 32;
+    std::array<PendingClusterLink, kBatch> pending;
+    std::array<Vec3, kBatch + kMaxClusterSamples> from, to;
+    std::array<std::uint8_t, kBatch + kMaxClusterSamples> clear;
+    int links_pending = 0, rays_pending = 0;
+    auto trace = [&] {
+      rays_.open_segments(from.data(), to.data(), rays_pending, clear.data());
+      for (int q = 0; q < links_pending; ++q)
+        finish_cluster_link(pending[q], clear.data() + pending[q].first);
+      links_pending = rays_pending = 0;
+    };
     for (std::size_t k = begin; k < end; ++k) {
-      MemberSamples scratch;
-      MemberSamples& members = slot[k].index != kNoSamples ? drawn[slot[k].index] : scratch;
-      members = MemberSamples{};
-      make_link(pairs[k].first, pairs[k].second, members, packed, links[k]);
+      const auto [r, s] = pairs[k];
+      if (!is_cluster(r) && !is_cluster(s)) {
+        make_element_link(r, s, packed, links[k]);
+        continue;
+      }
+      PendingClusterLink& p = pending[static_cast<std::size_t>(links_pending++)];
+      p.members = slot[k].index != kNoSamples ? &drawn[slot[k].index] : nullptr;
+      if (p.members) *p.members = MemberSamples{};
+      p.out = &links[k];
+      p.first = rays_pending;
+      draw_cluster_link(r, s, from.data() + rays_pending, to.data() + rays_pending, p);
+      rays_pending += p.facing;
+      if (rays_pending >= kBatch || links_pending == kBatch) trace();
     }
+    if (links_pending > 0) trace();
   });
   append_samples(links, slot, drawn);
   const std::uint64_t rays = static_cast<std::uint64_t>(cluster_link_rays(false)),
@@ -154,14 +177,11 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
   return links;
 }
 
-Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSamples& members) const {
+void Hierarchy::draw_cluster_link(std::uint32_t r, std::uint32_t s, Vec3* from, Vec3* to,
+                                  PendingClusterLink& p) const {
   SampleStream rng(options_.seed, r, static_cast<std::uint64_t>(s) + 1);
   const int n = cluster_link_rays(is_cluster(r));
-  // The pairs that face each other, then their visibility in one packet.
-  std::array<Vec3, kMaxClusterSamples> from, to;
-  std::array<double, kMaxClusterSamples> terms;
-  std::array<std::uint32_t, kMaxClusterSamples> sampled;
-  std::array<std::uint8_t, kMaxClusterSamples> clear;
+  p.r = r, p.s = s, p.n = n;
   // The members first, as surface_point draws them (the source's strata
   // in another order, 5 being prime to 4 and 8, so that the pairs do not
   // join like parts of the two ends), their elements fetched ahead: a
@@ -181,7 +201,7 @@ Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSample
       __builtin_prefetch(e + offsetof(Element, normal));
     }
   }
-  int facing_pairs = 0;
+  p.facing = 0;
   for (int k = 0; k < n; ++k) {
     const Element& er = elements_[member_r[k]];
     const Element& es = elements_[member_s[k]];
@@ -195,29 +215,36 @@ Link Hierarchy::make_cluster_link(std::uint32_t r, std::uint32_t s, MemberSample
     const double inv = 1 / std::sqrt(r2);
     const double cos_a = dot(na, d) * inv, cos_b = -dot(nb, d) * inv;
     if (cos_a <= 0 || cos_b <= 0) continue;
-    from[facing_pairs] = a + na * rays_.offset();
-    to[facing_pairs] = b + nb * rays_.offset();
-    terms[facing_pairs] = cos_a * cos_b / (std::numbers::pi * r2);
-    sampled[facing_pairs] = member;
-    ++facing_pairs;
+    from[p.facing] = a + na * rays_.offset();
+    to[p.facing] = b + nb * rays_.offset();
+    p.terms[p.facing] = cos_a * cos_b / (std::numbers::pi * r2);
+    p.sampled[p.facing] = member;
+    ++p.facing;
   }
-  const int open = rays_.open_segments(from.data(), to.data(), facing_pairs, clear.data());
+}
+
+void Hierarchy::finish_cluster_link(const PendingClusterLink& p, const std::uint8_t* clear) const {
   double sum = 0;
-  for (int k = 0; k < facing_pairs; ++k) {
+  int open = 0;
+  MemberSamples* members = p.members;
+  for (int k = 0; k < p.facing; ++k) {
     if (!clear[k]) continue;
-    sum += terms[k];
-    if (is_cluster(s))
-      members.at[members.count++] = {sampled[k], static_cast<float>(area_of(s) * terms[k] / n)};
+    ++open;
+    sum += p.terms[k];
+    if (members)
+      members->at[members->count++] = {p.sampled[k],
+                                       static_cast<float>(area_of(p.s) * p.terms[k] / p.n)};
   }
   // At most 1 and at most A_S / A_R (reciprocity): scale the member
   // weights alike.
-  const double f = area_of(s) * sum / n, f_max = std::min(1.0, area_of(s) / area_of(r)),
+  const double f = area_of(p.s) * sum / p.n, f_max = std::min(1.0, area_of(p.s) / area_of(p.r)),
                scale = f > f_max ? f_max / f : 1.0;
-  for (int k = 0; k < members.count; ++k) members.at[k].weight *= static_cast<float>(scale);
-  return {r,
-          s,
-          static_cast<float>(f * scale),
-          {static_cast<std::uint8_t>(open), static_cast<std::uint8_t>(facing_pairs)}};
+  if (members)
+    for (int k = 0; k < members->count; ++k) members->at[k].weight *= static_cast<float>(scale);
+  *p.out = {p.r,
+            p.s,
+            static_cast<float>(f * scale),
+            {static_cast<std::uint8_t>(open), static_cast<std::uint8_t>(p.facing)}};
 }
 
 Rgb Hierarchy::transfer(const Link& l) const {
@@ -288,12 +315,8 @@ double Hierarchy::unoccluded_factor(const Element& R, const Element& S) {
   return source_smaller ? S.area / R.area * f : f;
 }
 
-void Hierarchy::make_link(std::uint32_t r, std::uint32_t s, MemberSamples& members,
-                          PackedVisibility& packed, Link& out) const {
-  if (is_cluster(r) || is_cluster(s)) {
-    out = make_cluster_link(r, s, members);
-    return;
-  }
+void Hierarchy::make_element_link(std::uint32_t r, std::uint32_t s, PackedVisibility& packed,
+                                  Link& out) const {
   const Element& R = elements_[r];
   const Element& S = elements_[s];
   out = {r, s, static_cast<float>(unoccluded_factor(R, S)), {}};
