@@ -27,8 +27,8 @@ void write_ply(const PatchMesh& mesh, const std::string& path, const ExportOptio
   AtomicFile file(path);
   std::ofstream& out = file.stream();
   out << "ply\nformat " << (options.ascii ? "ascii" : "binary_little_endian") << " 1.0\n"
-      << "comment radiosity engine: vertex radiosity_* = smooth (area-weighted vertex average), "
-         "face radiosity_* = patch value; linear, scene units\n"
+      << "comment radiosity engine: vertex radiosity_* = smooth shading (a value per vertex and "
+         "side of a discontinuity), face radiosity_* = patch value; linear, scene units\n"
       << "comment exposure " << options.exposure
       << " (red/green/blue = sRGB(clamp(exposure * radiosity)))\n"
       << "element vertex " << mesh.vertex_count() << "\n"
