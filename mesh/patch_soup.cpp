@@ -1,6 +1,9 @@
 #include "mesh/patch_soup.h"
 
 #include <algorithm>
+#include <cstddef>
+#include <stdexcept>
+#include <string>
 #include <tuple>
 #include <utility>
 
@@ -21,6 +24,27 @@ PatchId PatchSoup::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttr
   discontinuities_.push_back(discontinuities & 7);
   radiosity_.push_back(attributes.emission);  // as PatchMesh: the emission until solved
   return {static_cast<std::uint32_t>(corners_.size() - 1)};
+}
+
+void PatchSoup::resize(std::size_t vertices, std::size_t patches) {
+  positions_.resize(vertices);
+  vertex_radiosity_.assign(vertices, {});
+  resize_patches(patches);
+}
+
+void PatchSoup::resize_patches(std::size_t patches) {
+  corners_.resize(patches);
+  attributes_.resize(patches);
+  discontinuities_.resize(patches);
+  radiosity_.resize(patches);
+}
+
+void PatchSoup::set_patch(PatchId p, const std::array<VertexId, 3>& corners,
+                          const PatchAttributes& attributes, std::uint8_t discontinuities) {
+  corners_[p.index] = {corners[0].index, corners[1].index, corners[2].index};
+  attributes_[p.index] = attributes;
+  discontinuities_[p.index] = discontinuities & 7;
+  radiosity_[p.index] = attributes.emission;
 }
 
 void PatchSoup::reserve(std::size_t vertices, std::size_t patches) {
@@ -109,6 +133,12 @@ PatchSoup PatchSoup::from(const PatchMesh& mesh) {
 }
 
 namespace {
+void check_copies(std::size_t numbered, std::size_t counted) {
+  if (numbered != counted)
+    throw std::logic_error("split_at_discontinuities: " + std::to_string(numbered) +
+                           " copies numbered, " + std::to_string(counted) + " counted");
+}
+
 // Do discontinuity edges at v leave it in two directions that are not one
 // line (a corner of a block's footprint, or of a lamp's outline)?
 bool outline_corner(const PatchSoup& in, VertexId v, const std::vector<PatchId>& ring) {
@@ -196,22 +226,47 @@ PatchSoup split_at_discontinuities(PatchSoup in) {
     ring_start[v + 1] += ring_start[v];
     copies_made += groups[v];
   }
+  // The copies numbered in order of first use by the patches in order (as
+  // one pass adding them would): each used slot's first corner (3 p + q)
+  // from its vertex's ring, which lists the patches in order; then the
+  // first corners' ranks among all corners. Every step in parallel.
+  constexpr std::uint32_t kNone = 0xffffffffu;
+  const std::size_t corners = 3 * patches;
+  std::vector<std::uint32_t> first(ring_start.back(), kNone);
+  std::vector<std::uint8_t> starts(corners, 0);
+  parallel::for_each_index(in.vertex_count(), 256, [&](std::size_t v) {
+    for (const PatchId p : in.patches_around({static_cast<std::uint32_t>(v)})) {
+      const auto c = in.corners(p);
+      for (std::uint32_t q = 0; q < 3; ++q) {
+        if (c[q].index != v) continue;
+        std::uint32_t& f = first[ring_start[v] + group[p.index][q]];
+        if (f == kNone) f = 3 * p.index + q, starts[f] = 1;
+      }
+    }
+  });
+  constexpr std::size_t kGrain = 4096;
+  const std::vector<std::size_t> before = parallel::flag_offsets(starts, kGrain);
+  check_copies(before.back(), copies_made);
+  std::vector<std::uint32_t> id(corners, kNone);  // a copy's number, at its first corner
+  parallel::for_chunks(corners, kGrain, [&](std::size_t begin, std::size_t end) {
+    auto next = static_cast<std::uint32_t>(before[begin / kGrain]);
+    for (std::size_t k = begin; k < end; ++k)
+      if (starts[k]) id[k] = next++;
+  });
   PatchSoup out;
   out.surface_names = std::move(in.surface_names);
-  out.reserve(copies_made, patches);
-  constexpr std::uint32_t kNone = 0xffffffffu;
-  std::vector<std::uint32_t> copies(ring_start.back(), kNone);
-  for (std::uint32_t p = 0; p < patches; ++p) {
-    const auto c = in.corners({p});
+  out.resize(copies_made, patches);
+  parallel::for_each_index(patches, 1024, [&](std::size_t p) {
+    const auto c = in.corners({static_cast<std::uint32_t>(p)});
     std::array<VertexId, 3> v;
-    for (int q = 0; q < 3; ++q) {
-      std::uint32_t& copy = copies[ring_start[c[q].index] + group[p][q]];
-      if (copy == kNone) copy = out.add_vertex(in.position(c[q])).index;
-      v[q] = {copy};
+    for (std::size_t q = 0; q < 3; ++q) {
+      v[q] = {id[first[ring_start[c[q].index] + group[p][q]]]};
+      if (starts[3 * p + q]) out.set_vertex(v[q], in.position(c[q]));
     }
-    const PatchId id = out.add_patch(v[0], v[1], v[2], in.attributes({p}), in.discontinuities({p}));
-    out.set_radiosity(id, in.radiosity({p}));
-  }
+    const PatchId to{static_cast<std::uint32_t>(p)};
+    out.set_patch(to, v, in.attributes(to), in.discontinuities(to));
+    out.set_radiosity(to, in.radiosity(to));
+  });
   return out;
 }
 

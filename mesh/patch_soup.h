@@ -23,6 +23,13 @@ class PatchSoup {
   PatchId add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes,
                     std::uint8_t discontinuities = 0);
   void reserve(std::size_t vertices, std::size_t patches);
+  // Room made for exactly these counts, then each vertex and patch set by
+  // index (from any thread, each index by one).
+  void resize(std::size_t vertices, std::size_t patches);
+  void resize_patches(std::size_t patches);  // the vertices kept
+  void set_vertex(VertexId v, Vec3 position) { positions_[v.index] = position; }
+  void set_patch(PatchId p, const std::array<VertexId, 3>& corners,
+                 const PatchAttributes& attributes, std::uint8_t discontinuities = 0);
 
   std::size_t patch_count() const { return corners_.size(); }
   std::size_t vertex_count() const { return positions_.size(); }

@@ -39,4 +39,12 @@ std::vector<std::size_t> chunk_offsets(
   return offsets;
 }
 
+std::vector<std::size_t> flag_offsets(const std::vector<std::uint8_t>& flags, std::size_t grain) {
+  return chunk_offsets(flags.size(), grain, [&](std::size_t begin, std::size_t end) {
+    std::size_t n = 0;
+    for (std::size_t i = begin; i < end; ++i) n += flags[i] != 0 ? 1 : 0;
+    return n;
+  });
+}
+
 }  // namespace rad::parallel

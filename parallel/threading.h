@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <vector>
@@ -55,5 +56,7 @@ double ordered_sum(std::size_t n, std::size_t grain,
 std::vector<std::size_t> chunk_offsets(
     std::size_t n, std::size_t grain,
     const std::function<std::size_t(std::size_t begin, std::size_t end)>& count);
+// The same where the output takes index i when flags[i] is nonzero (ones).
+std::vector<std::size_t> flag_offsets(const std::vector<std::uint8_t>& flags, std::size_t grain);
 
 }  // namespace rad::parallel

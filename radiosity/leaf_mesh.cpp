@@ -1,10 +1,11 @@
 #include "radiosity/leaf_mesh.h"
 
 #include <cmath>
-#include <unordered_map>
+#include <tuple>
 #include <utility>
 
 #include "parallel/threading.h"
+#include "radiosity/snapped_index.h"
 
 namespace rad {
 
@@ -40,7 +41,7 @@ std::size_t SnappedKeyHash::operator()(const SnappedKey& k) const {
 
 namespace {
 
-using VertexIds = std::unordered_map<SnappedKey, mesh::VertexId, SnappedKeyHash>;
+using VertexIds = SnappedIndex<mesh::VertexId>;
 
 // A leaf's outline: its corners and, on each of its edges, the corners of
 // finer neighbours there, which lie at the edge's dyadic points (the
@@ -56,7 +57,7 @@ class OutlineFinder {
   OutlineFinder(const VertexIds& ids, double scale) : ids_(ids), scale_(scale) {}
   void add(const Leaf& e, Outline& out) const {
     for (int k = 0; k < 3; ++k) {
-      push(ids_.at(key(e.surface, e.triangle[k])), k, out);
+      push(*ids_.find(key(e.surface, e.triangle[k])), k, out);  // every corner is in
       edge_points(e.surface, e.triangle[k], e.triangle[(k + 1) % 3], k, out);
     }
     out.start.push_back(out.vertex.size());
@@ -76,10 +77,10 @@ class OutlineFinder {
     // An edge shorter than the key's grid has its midpoint at an end's
     // key (office2.mgf: the recursion never ended).
     if (mid == key(surface, a) || mid == key(surface, b)) return;
-    const auto it = ids_.find(mid);
-    if (it == ids_.end()) return;
+    const mesh::VertexId* it = ids_.find(mid);
+    if (!it) return;
     edge_points(surface, a, m, edge, out);
-    push(it->second, edge, out);
+    push(*it, edge, out);
     edge_points(surface, m, b, edge, out);
   }
   const VertexIds& ids_;
@@ -120,45 +121,61 @@ mesh::PatchSoup conforming_leaf_soup(const std::vector<Leaf>& leaves, Vec3 origi
   });
   // A leaf with more than its corners on its outline is a fan around its
   // centroid, a patch per outline point.
-  std::size_t fans = 0, patches = 0;
-  for (const Outline& part : outlines)
-    for (std::size_t k = 0; k + 1 < part.start.size(); ++k) {
-      const std::size_t count = part.start[k + 1] - part.start[k];
-      fans += count > 3;
-      patches += count > 3 ? count : 1;
-    }
-  out.reserve(corners.size() + fans, patches);
   for (const Vec3& corner : corners) out.add_vertex(corner + origin);
-  auto vertex_of = [&](std::uint32_t surface, Vec3 local) {
-    auto [it, inserted] =
-        vertex_ids.try_emplace(SnappedKey{surface, snapped(local, scale)}, mesh::VertexId{});
-    if (inserted) it->second = out.add_vertex(local + origin);
-    return it->second;
-  };
-  for (std::uint32_t index = 0; index < leaves.size(); ++index) {
-    const Leaf& e = leaves[index];
+  // The fans' centres numbered in leaf order (a centre on a key already
+  // met takes its vertex), the only serial part; then each leaf's patches
+  // counted, numbered and written in parallel.
+  auto outline_of = [&](std::size_t index) {
     const Outline& part = outlines[index / kGrain];
-    const std::size_t first = part.start[index % kGrain],
-                      count = part.start[index % kGrain + 1] - first;
-    const mesh::VertexId* outline = part.vertex.data() + first;
-    const std::uint8_t* on_edge = part.on_edge.data() + first;
-    const mesh::PatchAttributes attributes{e.surface, e.rho, e.emission};
-    // Corners that share a vertex key (a sliver thinner than the grid)
-    // make no patch: OpenMesh would refuse a face with a repeated vertex.
-    auto add = [&](mesh::VertexId a, mesh::VertexId b, mesh::VertexId c, std::uint8_t marks) {
-      if (a == b || b == c || c == a) return;
-      out.set_radiosity(out.add_patch(a, b, c, attributes, marks), e.radiosity);
-      if (leaf_of_patch) leaf_of_patch->push_back(index);
-    };
-    if (count == 3) {
-      add(outline[0], outline[1], outline[2], e.discontinuities);
-      continue;
-    }
-    const mesh::VertexId center = vertex_of(e.surface, e.centroid);
-    for (std::size_t k = 0; k < count; ++k)
-      add(outline[k], outline[(k + 1) % count], center,
-          static_cast<std::uint8_t>((e.discontinuities >> on_edge[k]) & 1));
+    const std::size_t first = part.start[index % kGrain];
+    return std::tuple{part.vertex.data() + first, part.on_edge.data() + first,
+                      part.start[index % kGrain + 1] - first};
+  };
+  std::vector<mesh::VertexId> center(leaves.size());
+  for (std::size_t index = 0; index < leaves.size(); ++index) {
+    if (std::get<2>(outline_of(index)) == 3) continue;
+    const Leaf& e = leaves[index];
+    auto [id, inserted] =
+        vertex_ids.try_emplace(SnappedKey{e.surface, snapped(e.centroid, scale)}, mesh::VertexId{});
+    if (inserted) *id = out.add_vertex(e.centroid + origin);
+    center[index] = *id;
   }
+  // Leaf `index`'s k-th patch's corners and marks (a fan's spokes are
+  // inside its leaf). Corners that share a vertex key (a sliver thinner
+  // than the grid) make no patch: OpenMesh would refuse a face with a
+  // repeated vertex.
+  auto each_patch = [&](std::size_t index, auto&& take) {
+    const auto [outline, on_edge, count] = outline_of(index);
+    const Leaf& e = leaves[index];
+    auto add = [&](mesh::VertexId a, mesh::VertexId b, mesh::VertexId c, std::uint8_t marks) {
+      if (!(a == b || b == c || c == a)) take(std::array{a, b, c}, marks);
+    };
+    if (count == 3) return add(outline[0], outline[1], outline[2], e.discontinuities);
+    for (std::size_t k = 0; k < count; ++k)
+      add(outline[k], outline[(k + 1) % count], center[index],
+          static_cast<std::uint8_t>((e.discontinuities >> on_edge[k]) & 1));
+  };
+  const std::vector<std::size_t> before =
+      parallel::chunk_offsets(leaves.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+        std::size_t n = 0;
+        for (std::size_t index = begin; index < end; ++index)
+          each_patch(index, [&](const auto&, std::uint8_t) { ++n; });
+        return n;
+      });
+  out.resize_patches(before.back());
+  if (leaf_of_patch) leaf_of_patch->resize(before.back());
+  parallel::for_chunks(leaves.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+    auto next = static_cast<std::uint32_t>(before[begin / kGrain]);
+    for (std::size_t index = begin; index < end; ++index) {
+      const Leaf& e = leaves[index];
+      each_patch(index, [&](const std::array<mesh::VertexId, 3>& c, std::uint8_t marks) {
+        const mesh::PatchId p{next++};
+        out.set_patch(p, c, {e.surface, e.rho, e.emission}, marks);
+        out.set_radiosity(p, e.radiosity);
+        if (leaf_of_patch) (*leaf_of_patch)[p.index] = static_cast<std::uint32_t>(index);
+      });
+    }
+  });
   return out;
 }
 

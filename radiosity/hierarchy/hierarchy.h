@@ -778,13 +778,20 @@ class Hierarchy {
   static double source_weight(const Element& R, const Element& S);
   static double source_weight(const Element& R, double brightest, double darkest);
 
-  // Each cluster's brightest member, for the BF bound of links from it.
-  // Children come after their parent (built depth first): one backward pass.
+  // Each cluster's brightest member, for the BF bound of links from it:
+  // the leaf clusters from their members, the inner ones by height.
   void update_brightest();
+  // The inner clusters grouped by height above the leaf clusters
+  // (inner_by_height_), made once the clusters are built.
+  void index_inner_clusters_by_height();
 
   const RayCaster& rays_;
   HierarchicalOptions options_;
   std::vector<Cluster> clusters_;
+  // Inner clusters of height h (1 = over leaf clusters only):
+  // inner_by_height_[inner_by_height_start_[h - 1], ..[h]).
+  std::vector<std::uint32_t> inner_by_height_;
+  std::vector<std::size_t> inner_by_height_start_;
   std::vector<std::uint32_t> order_;  // top elements in cluster order
   std::vector<std::uint32_t> place_;  // each top element's index in order_
   // Each top patch's element (a ray's hit), or kNoElement (no area).

@@ -4,11 +4,11 @@
 #include <cmath>
 #include <limits>
 #include <optional>
-#include <unordered_map>
 #include <utility>
 
 #include "parallel/threading.h"
 #include "parallel/trace.h"
+#include "radiosity/snapped_index.h"
 
 namespace rad::hierarchy_detail {
 
@@ -95,15 +95,23 @@ VertexPoints vertex_points(const mesh::PatchSoup& m,
     for (std::size_t v = begin; v < end; ++v)
       add_vertex_points(m, {static_cast<std::uint32_t>(v)}, leaf_of_patch, element, origin, part);
   });
+  // Joined in chunk order: each chunk's offset, then the copies in parallel.
+  std::vector<std::size_t> offset(chunk.size() + 1, 0);
+  for (std::size_t c = 0; c < chunk.size(); ++c) offset[c + 1] = offset[c] + chunk[c].points.size();
   VertexPoints out;
-  out.start.assign(1, 0);
-  for (const VertexPoints& part : chunk) {
-    const std::size_t offset = out.points.size();
-    out.points.insert(out.points.end(), part.points.begin(), part.points.end());
-    out.vertex.insert(out.vertex.end(), part.vertex.begin(), part.vertex.end());
-    out.weight.insert(out.weight.end(), part.weight.begin(), part.weight.end());
-    for (std::size_t k = 1; k < part.start.size(); ++k) out.start.push_back(offset + part.start[k]);
-  }
+  out.points.resize(offset.back());
+  out.vertex.resize(offset.back());
+  out.weight.resize(offset.back());
+  out.start.resize(n + 1);
+  out.start[0] = 0;
+  parallel::for_each_index(chunk.size(), 1, [&](std::size_t c) {
+    const VertexPoints& part = chunk[c];
+    std::ranges::copy(part.points, out.points.begin() + static_cast<std::ptrdiff_t>(offset[c]));
+    std::ranges::copy(part.vertex, out.vertex.begin() + static_cast<std::ptrdiff_t>(offset[c]));
+    std::ranges::copy(part.weight, out.weight.begin() + static_cast<std::ptrdiff_t>(offset[c]));
+    for (std::size_t k = 1; k < part.start.size(); ++k)
+      out.start[c * kGrain + k] = offset[c] + part.start[k];
+  });
   return out;
 }
 
@@ -139,15 +147,15 @@ class PointGathers {
     std::vector<std::size_t> slot(points.size());
     parallel::for_each_index(points.size(), 1024, [&](std::size_t k) {
       keys[k] = {points[k].leaf, snapped(at[k], scale_)};
-      const auto it = index_.find(keys[k]);
-      slot[k] = it == index_.end() ? kNew : it->second;
+      const std::size_t* found = index_.find(keys[k]);
+      slot[k] = found ? *found : kNew;
     });
     std::vector<GatherPoint> missing;
     for (std::size_t k = 0; k < points.size(); ++k) {
       if (slot[k] != kNew) continue;
-      const auto [it, inserted] = index_.try_emplace(keys[k], values_.size() + missing.size());
+      const auto [at, inserted] = index_.try_emplace(keys[k], values_.size() + missing.size());
       if (inserted) missing.push_back(points[k]);
-      slot[k] = it->second;
+      slot[k] = *at;
     }
     const std::vector<Rgb> got =
         h_.gather_points(missing, static_cast<std::uint32_t>(values_.size()));
@@ -161,7 +169,7 @@ class PointGathers {
  private:
   Hierarchy& h_;
   double scale_;
-  std::unordered_map<SnappedKey, std::size_t, SnappedKeyHash> index_;  // into values_
+  SnappedIndex<std::size_t> index_;  // into values_
   std::vector<Rgb> values_;
 };
 
@@ -268,12 +276,7 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
   // Each chunk's split leaves before it (a split leaf's four parts take its
   // place, its group the next target), then the chunks filled in parallel.
   constexpr std::size_t kGrain = 1024;
-  const std::vector<std::size_t> splits_before =
-      parallel::chunk_offsets(n, kGrain, [&](std::size_t begin, std::size_t end) {
-        return static_cast<std::size_t>(
-            std::count(is_marked.begin() + static_cast<std::ptrdiff_t>(begin),
-                       is_marked.begin() + static_cast<std::ptrdiff_t>(end), std::uint8_t{1}));
-      });
+  const std::vector<std::size_t> splits_before = parallel::flag_offsets(is_marked, kGrain);
   const std::size_t splits = splits_before.back(), groups = in.target.size();
   OutputLeaves out{.leaves = std::vector<Leaf>(n + 3 * splits),
                    .element = std::vector<std::uint32_t>(n + 3 * splits),

@@ -376,18 +376,46 @@ void Hierarchy::update_brightest() {
       c.power += e.area * b;
     }
   });
-  for (std::size_t i = clusters_.size(); i-- > 0;) {
-    Cluster& c = clusters_[i];
-    if (c.first_child < 0) continue;
-    c.brightest = c.power = 0;
-    c.darkest = INFINITY;
-    for (std::int32_t child : {c.first_child, c.second_child}) {
-      const Cluster& sub = clusters_[static_cast<std::size_t>(child)];
-      c.brightest = std::max(c.brightest, sub.brightest);
-      c.darkest = std::min(c.darkest, sub.darkest);
-      c.power += sub.power;
-    }
+  // The inner ones by height (each from its two children, which are
+  // lower), a parallel loop per height: the same values as one pass from
+  // the last cluster (each sum is over the same two children in order).
+  for (std::size_t h = 0; h + 1 < inner_by_height_start_.size(); ++h) {
+    const std::size_t begin = inner_by_height_start_[h];
+    parallel::for_each_index(inner_by_height_start_[h + 1] - begin, 256, [&](std::size_t k) {
+      Cluster& c = clusters_[inner_by_height_[begin + k]];
+      c.brightest = c.power = 0;
+      c.darkest = INFINITY;
+      for (std::int32_t child : {c.first_child, c.second_child}) {
+        const Cluster& sub = clusters_[static_cast<std::size_t>(child)];
+        c.brightest = std::max(c.brightest, sub.brightest);
+        c.darkest = std::min(c.darkest, sub.darkest);
+        c.power += sub.power;
+      }
+    });
   }
+}
+
+void Hierarchy::index_inner_clusters_by_height() {
+  // Heights from the last cluster back (children come after their
+  // parent), then a counting sort of the inner clusters by height.
+  std::vector<std::uint32_t> height(clusters_.size(), 0);
+  std::uint32_t tallest = 0;
+  for (std::size_t i = clusters_.size(); i-- > 0;) {
+    const Cluster& c = clusters_[i];
+    if (c.first_child < 0) continue;
+    height[i] = 1 + std::max(height[static_cast<std::size_t>(c.first_child)],
+                             height[static_cast<std::size_t>(c.second_child)]);
+    tallest = std::max(tallest, height[i]);
+  }
+  inner_by_height_start_.assign(tallest + 1, 0);  // heights 1..tallest at [h - 1, h)
+  for (std::size_t i = 0; i < clusters_.size(); ++i)
+    if (height[i] > 0) ++inner_by_height_start_[height[i]];
+  for (std::uint32_t h = 1; h <= tallest; ++h)
+    inner_by_height_start_[h] += inner_by_height_start_[h - 1];
+  inner_by_height_.resize(inner_by_height_start_.back());
+  std::vector<std::size_t> fill(inner_by_height_start_.begin(), inner_by_height_start_.end() - 1);
+  for (std::size_t i = 0; i < clusters_.size(); ++i)
+    if (height[i] > 0) inner_by_height_[fill[height[i] - 1]++] = static_cast<std::uint32_t>(i);
 }
 
 }  // namespace rad::hierarchy_detail
