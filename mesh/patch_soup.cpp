@@ -7,6 +7,7 @@
 #include <tuple>
 #include <utility>
 
+#include "parallel/buckets.h"
 #include "parallel/threading.h"
 
 namespace rad::mesh {
@@ -72,22 +73,17 @@ Vec3 PatchSoup::centroid(PatchId p) const {
 }
 
 void PatchSoup::index_rings() {
-  // A counting sort of the patch corners by vertex.
-  ring_start_.assign(positions_.size() + 1, 0);
-  for (const auto& c : corners_)
-    for (std::uint32_t v : c) ++ring_start_[v + 1];
-  for (std::size_t v = 0; v < positions_.size(); ++v) ring_start_[v + 1] += ring_start_[v];
-  ring_.resize(ring_start_.back());
-  std::vector<std::uint32_t> fill(ring_start_.begin(), ring_start_.end() - 1);
-  for (std::uint32_t p = 0; p < corners_.size(); ++p)
-    for (std::uint32_t v : corners_[p]) ring_[fill[v]++] = p;
+  // The patch corners (3 p + q) by vertex, each ring in patch order.
+  rings_ = parallel::bucket_by(3 * corners_.size(), positions_.size(),
+                               [&](std::size_t k) { return corners_[k / 3][k % 3]; });
+  for (std::uint32_t& k : rings_.items) k /= 3;
 }
 
 std::vector<PatchId> PatchSoup::patches_around(VertexId v) const {
   std::vector<PatchId> out;
-  out.reserve(ring_start_[v.index + 1] - ring_start_[v.index]);
-  for (std::size_t k = ring_start_[v.index]; k < ring_start_[v.index + 1]; ++k)
-    out.push_back({ring_[k]});
+  out.reserve(rings_.size(v.index));
+  for (std::size_t k = rings_.start[v.index]; k < rings_.start[v.index + 1]; ++k)
+    out.push_back({rings_.items[k]});
   return out;
 }
 

@@ -13,6 +13,7 @@
 
 #include "mesh/geometry.h"
 #include "mesh/patch_mesh.h"
+#include "parallel/buckets.h"
 
 namespace rad::mesh {
 
@@ -66,7 +67,7 @@ class PatchSoup {
   std::vector<PatchAttributes> attributes_;
   std::vector<std::uint8_t> discontinuities_;
   std::vector<Rgb> radiosity_;
-  std::vector<std::uint32_t> ring_start_, ring_;  // vertex v's: ring_[ring_start_[v], ..[v + 1])
+  parallel::Buckets rings_;  // each vertex's patches (index_rings)
 };
 
 // PatchMesh's split_at_discontinuities (patch_mesh.h) on a soup; its

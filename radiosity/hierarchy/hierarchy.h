@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "mesh/geometry.h"
+#include "parallel/buckets.h"
 #include "radiosity/hierarchical.h"
 #include "radiosity/huge_pages.h"
 #include "radiosity/patch_set.h"
@@ -781,17 +782,15 @@ class Hierarchy {
   // Each cluster's brightest member, for the BF bound of links from it:
   // the leaf clusters from their members, the inner ones by height.
   void update_brightest();
-  // The inner clusters grouped by height above the leaf clusters
-  // (inner_by_height_), made once the clusters are built.
-  void index_inner_clusters_by_height();
+  // The clusters grouped by height above the leaf clusters
+  // (clusters_by_height_), made once the clusters are built.
+  void index_clusters_by_height();
 
   const RayCaster& rays_;
   HierarchicalOptions options_;
   std::vector<Cluster> clusters_;
-  // Inner clusters of height h (1 = over leaf clusters only):
-  // inner_by_height_[inner_by_height_start_[h - 1], ..[h]).
-  std::vector<std::uint32_t> inner_by_height_;
-  std::vector<std::size_t> inner_by_height_start_;
+  // The clusters by height (0: leaf clusters; 1: over leaf clusters only).
+  parallel::Buckets clusters_by_height_;
   std::vector<std::uint32_t> order_;  // top elements in cluster order
   std::vector<std::uint32_t> place_;  // each top element's index in order_
   // Each top patch's element (a ray's hit), or kNoElement (no area).

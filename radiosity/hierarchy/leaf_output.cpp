@@ -6,6 +6,7 @@
 #include <optional>
 #include <utility>
 
+#include "parallel/buckets.h"
 #include "parallel/threading.h"
 #include "parallel/trace.h"
 #include "radiosity/snapped_index.h"
@@ -201,16 +202,13 @@ std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchSoup& m,
                                                  Vec3 origin) {
   // Each leaf's patches, in patch order (a counting sort by leaf), so that
   // the leaves can be taken in parallel.
-  std::vector<std::uint32_t> first(leaves.size() + 1, 0), patches(m.patch_count());
-  for (std::uint32_t r : leaf_of_patch) ++first[r + 1];
-  for (std::size_t r = 0; r < leaves.size(); ++r) first[r + 1] += first[r];
-  std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
-  for (std::uint32_t p = 0; p < m.patch_count(); ++p) patches[fill[leaf_of_patch[p]]++] = p;
+  const parallel::Buckets by_leaf = parallel::bucket_by(
+      m.patch_count(), leaves.size(), [&](std::size_t p) { return leaf_of_patch[p]; });
   std::vector<std::array<Rgb, 3>> corner(leaves.size());
   parallel::for_each_index(leaves.size(), 256, [&](std::size_t r) {
     std::array<double, 3> distance{INFINITY, INFINITY, INFINITY};
-    for (std::uint32_t j = first[r]; j < first[r + 1]; ++j)
-      for (mesh::VertexId v : m.corners({patches[j]})) {
+    for (std::size_t j = by_leaf.start[r]; j < by_leaf.start[r + 1]; ++j)
+      for (mesh::VertexId v : m.corners({by_leaf.items[j]})) {
         const Vec3 x = m.position(v) - origin;
         for (int k = 0; k < 3; ++k) {
           const Vec3 d = x - leaves[r].triangle[k];

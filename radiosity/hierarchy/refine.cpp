@@ -65,7 +65,7 @@ void Hierarchy::link_top_level() {
                               [&](std::uint32_t i) { return elements_[i].emission.max() > 0; });
     build_cluster(0, static_cast<std::uint32_t>(top_count_),
                   static_cast<std::uint32_t>(emitters_end - order_.begin()));
-    index_inner_clusters_by_height();
+    index_clusters_by_height();
     update_brightest();
     place_.resize(top_count_);
     for (std::uint32_t k = 0; k < top_count_; ++k) place_[order_[k]] = k;

@@ -379,10 +379,11 @@ void Hierarchy::update_brightest() {
   // The inner ones by height (each from its two children, which are
   // lower), a parallel loop per height: the same values as one pass from
   // the last cluster (each sum is over the same two children in order).
-  for (std::size_t h = 0; h + 1 < inner_by_height_start_.size(); ++h) {
-    const std::size_t begin = inner_by_height_start_[h];
-    parallel::for_each_index(inner_by_height_start_[h + 1] - begin, 256, [&](std::size_t k) {
-      Cluster& c = clusters_[inner_by_height_[begin + k]];
+  const parallel::Buckets& by_height = clusters_by_height_;
+  for (std::size_t h = 1; h + 1 < by_height.start.size(); ++h) {
+    const std::size_t begin = by_height.start[h];
+    parallel::for_each_index(by_height.size(h), 256, [&](std::size_t k) {
+      Cluster& c = clusters_[by_height.items[begin + k]];
       c.brightest = c.power = 0;
       c.darkest = INFINITY;
       for (std::int32_t child : {c.first_child, c.second_child}) {
@@ -395,9 +396,9 @@ void Hierarchy::update_brightest() {
   }
 }
 
-void Hierarchy::index_inner_clusters_by_height() {
+void Hierarchy::index_clusters_by_height() {
   // Heights from the last cluster back (children come after their
-  // parent), then a counting sort of the inner clusters by height.
+  // parent; a leaf cluster's is 0).
   std::vector<std::uint32_t> height(clusters_.size(), 0);
   std::uint32_t tallest = 0;
   for (std::size_t i = clusters_.size(); i-- > 0;) {
@@ -407,15 +408,8 @@ void Hierarchy::index_inner_clusters_by_height() {
                              height[static_cast<std::size_t>(c.second_child)]);
     tallest = std::max(tallest, height[i]);
   }
-  inner_by_height_start_.assign(tallest + 1, 0);  // heights 1..tallest at [h - 1, h)
-  for (std::size_t i = 0; i < clusters_.size(); ++i)
-    if (height[i] > 0) ++inner_by_height_start_[height[i]];
-  for (std::uint32_t h = 1; h <= tallest; ++h)
-    inner_by_height_start_[h] += inner_by_height_start_[h - 1];
-  inner_by_height_.resize(inner_by_height_start_.back());
-  std::vector<std::size_t> fill(inner_by_height_start_.begin(), inner_by_height_start_.end() - 1);
-  for (std::size_t i = 0; i < clusters_.size(); ++i)
-    if (height[i] > 0) inner_by_height_[fill[height[i] - 1]++] = static_cast<std::uint32_t>(i);
+  clusters_by_height_ = parallel::bucket_by(clusters_.size(), std::size_t{tallest} + 1,
+                                            [&](std::size_t i) { return height[i]; });
 }
 
 }  // namespace rad::hierarchy_detail
