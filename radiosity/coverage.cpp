@@ -20,6 +20,10 @@ std::vector<Coverage> coverage(const PatchSet& patches, const RayCaster& rays,
     Coverage& c = out[i];
     c.rays = static_cast<std::uint32_t>(n);
     const StrataGrid grid(n);
+    // Shifted at random: each point stratum then meets each direction
+    // stratum with probability 1/n (a fixed pairing is a biased sample of
+    // the pairs).
+    const int shift = static_cast<int>(rng.next() * n) % n;
     Vec3 origin[8], direction[8];
     RayHit hit[8];
     for (int base = 0; base < n; base += 8) {
@@ -28,7 +32,7 @@ std::vector<Coverage> coverage(const PatchSet& patches, const RayCaster& rays,
         // Points and directions in their own strata, paired in another
         // order (a stride prime to n) so that the two do not join up.
         const int k = base + q;
-        const auto p = grid.sample(k, rng), d = grid.sample((stride * k + 3) % n, rng);
+        const auto p = grid.sample(k, rng), d = grid.sample((stride * k + 3 + shift) % n, rng);
         origin[q] = sample_triangle(patches.triangles[i], p[0], p[1]) + normal * rays.offset();
         direction[q] = cosine_direction(normal, d[0], d[1]);
       }

@@ -2,6 +2,7 @@
 // Cohen & Wallace, Radiosity and Realistic Image Synthesis, ch. 4).
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <string>
@@ -20,6 +21,14 @@ namespace rad {
 // above x. Zero when the triangle faces away from x. Exact, and bounded as x
 // approaches the triangle, so it stays accurate for touching patches.
 double point_triangle_form_factor(Vec3 x, Vec3 n, const std::array<Vec3, 3>& triangle);
+
+// The form factor's kernel between points x and y (unit normals nx, ny)
+// without its 1 / pi: cos_x cos_y / r^2, 0 where either faces away.
+inline double form_factor_kernel(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny) {
+  const Vec3 d = y - x;
+  const double r2 = dot(d, d);
+  return r2 > 0 ? std::max(0.0, dot(nx, d)) * std::max(0.0, -dot(ny, d)) / (r2 * r2) : 0.0;
+}
 // atan2(y, x) for y >= 0, in [0, pi], to about 1e-13 without libm (the
 // angle an edge subtends in Lambert's formula: three per triangle, and
 // libm's atan2 took a third of a Cornell box solve).

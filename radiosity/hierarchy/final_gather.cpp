@@ -121,9 +121,11 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
   const int n = kDirectRays;
   Vec3 from[8], to[8];
   std::uint32_t term_of[8];
+  double kernel[8];
   std::uint8_t open_ray[8];
   const StrataGrid grid(n);
   int open = 0;
+  double open_kernel = 0, kernel_sum = 0;
   Rgb sampled_light;
   double sampled_factor = 0;
   std::size_t term = 0;
@@ -138,22 +140,36 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
         below += terms[term++].weight;
       const Element& S = elements_[terms[term].source];
       const auto u = grid.sample(k, rng);
-      from[q] = (point ? point->position : sample_triangle(L.triangle, u[0], u[1])) +
-                L.normal * rays_.offset();
-      to[q] = sample_triangle(S.triangle, rng.next(), rng.next()) + S.normal * rays_.offset();
+      const Vec3 x = point ? point->position : sample_triangle(L.triangle, u[0], u[1]);
+      const Vec3 y = sample_triangle(S.triangle, rng.next(), rng.next());
+      from[q] = x + L.normal * rays_.offset();
+      to[q] = y + S.normal * rays_.offset();
       term_of[q] = static_cast<std::uint32_t>(term);
+      // The kernel at the ray's ends over its mean over the pair, pi u / A_S
+      // (WeightedVisibility): the occluded factor is int K V, not u times
+      // the fraction of uniform rays.
+      const double f = terms[term].factor;
+      kernel[q] =
+          f > 0 ? form_factor_kernel(x, L.normal, y, S.normal) * S.area / (std::numbers::pi * f)
+                : 0.0;
     }
-    open += rays_.open_segments(from, to, count, open_ray);
+    rays_.open_segments(from, to, count, open_ray);
     for (int q = 0; q < count; ++q) {
+      kernel_sum += kernel[q];
       const DirectTerm& t = terms[term_of[q]];
-      if (!open_ray[q] || !(t.weight > 0)) continue;
-      const double per_weight = t.factor / t.weight;  // 1 / b_l
+      if (!open_ray[q]) continue;
+      ++open;
+      open_kernel += kernel[q];
+      if (!(t.weight > 0)) continue;
+      const double per_weight = kernel[q] * t.factor / t.weight;  // K / (mean K b_l)
       sampled_light = sampled_light + elements_[t.source].radiosity * per_weight;
       sampled_factor += per_weight;
     }
   }
   rays += static_cast<std::uint64_t>(n);
-  const double v = static_cast<double>(open) / n;
+  // The open pool's visibility self-normalised: an ancestor's term's u is
+  // its mean factor, not the leaf's, so its kernel's mean is not 1 here.
+  const double v = kernel_sum > 0 ? open_kernel / kernel_sum : static_cast<double>(open) / n;
   if (scale_unoccluded) {
     const double f = pool.unoccluded.factor;
     in.add(pool.unoccluded.light * v, f * v, f * f * v * (1 - v) / n);
@@ -283,11 +299,11 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
   // link's visibility.
   auto gather_at_point = [&](const Link& l) {
     const Element& S = elements_[l.source];
-    const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
-    if (v.fraction() <= 0) return;  // hidden: transfers nothing
-    const double u = point_triangle_form_factor(at, L.normal, S.triangle), p = v.fraction();
+    const double p = visible_fraction(l);
+    if (p <= 0) return;  // hidden: transfers nothing
+    const double u = point_triangle_form_factor(at, L.normal, S.triangle);
     g.add(source_radiosity(l.source, at, L.normal, 1) * (u * p), u * p,
-          u * u * p * (1 - p) / std::max(1, int{v.rays}));
+          u * u * p * (1 - p) / std::max(1, visibility_sample_count(l)));
   };
   // Partly visible links of the leaf and its ancestors, with the leaf's
   // own stratified rays (from the point, where gathering at one): a

@@ -239,6 +239,23 @@ struct Visibility {
   bool drawn() const { return rays > 0; }
 };
 
+// The visibility a link transports: its rays' open fraction weighted by
+// the form factor's kernel at their ends, sum_k K_k V_k / sum_k K_k with
+// K = cos_R cos_S / r^2, in 255ths. F = F_unoccluded times this is the
+// ray-traced estimate of the occluded factor, int K V / int K (Wallace,
+// Elmquist & Haines 1989; Cohen & Wallace 1993, sec. 4.9), with its
+// unoccluded part exact. The plain fraction of the rays is the visibility
+// of uniformly drawn point pairs: where the occluded pairs are those with
+// the larger kernel (a block face and the far floor the other block hides,
+// the tall block's front and the floor before it) it took 0.3-0.7% off the
+// total factor of every block face on the Cornell box (against rays from
+// its leaves), and the blocks came out 0.3% dark.
+struct WeightedVisibility {
+  std::uint8_t level = 0, rays = 0;
+  double fraction() const { return level / 255.0; }
+  bool drawn() const { return rays > 0; }
+};
+
 // Visibility rays of consecutive links in shared packets of eight
 // (RayCaster::open_segments), each drawn as Hierarchy::visible_rays draws
 // it: a link's four default rays had filled half a packet, which costs
@@ -254,12 +271,31 @@ class PackedVisibility {
   // stay put until flush(); n is clamped to [1, 255].
   void add(const std::array<Vec3, 3>& R, Vec3 r_normal, const std::array<Vec3, 3>& S, Vec3 s_normal,
            int n, SampleStream& rng, Visibility* out, const Vec3* from_point = nullptr);
+  // The same rays (the same draws from rng), weighted by the kernel.
+  void add_weighted(const std::array<Vec3, 3>& R, Vec3 r_normal, const std::array<Vec3, 3>& S,
+                    Vec3 s_normal, int n, SampleStream& rng, WeightedVisibility* out);
   void flush();
 
  private:
+  // A weighted link whose rays are not all back yet.
+  struct Pending {
+    WeightedVisibility* out;
+    double weight = 0, open_weight = 0;
+    int open = 0, left = 0;
+  };
+  template <class Record>
+  void draw(const std::array<Vec3, 3>& R, Vec3 r_normal, const std::array<Vec3, 3>& S,
+            Vec3 s_normal, int n, SampleStream& rng, const Vec3* from_point, Record record);
+  void finish_pending();
+
   const RayCaster& rays_;
   Vec3 from_[8], to_[8];
-  Visibility* owner_[8] = {};
+  Visibility* owner_[8] = {};  // counted rays' links
+  int pending_of_[8] = {};     // weighted rays' links (-1: counted)
+  double weight_[8] = {};
+  // At most eight links finish in a packet, and one more is under way.
+  std::array<Pending, 9> pending_;
+  int pending_count_ = 0;
   int count_ = 0;
 };
 
@@ -273,11 +309,13 @@ struct Link {
   // the final gather's choice of links to gather again). `carried`:
   // independent rays, drawn once the links are final, for the element
   // links whose fate a decision on `seen` could have changed; factor()
-  // transports them. A link is kept when its rays came out all open or
+  // transports them, weighted by the kernel (WeightedVisibility). A link
+  // is kept when its rays came out all open or
   // all blocked and refined when they came out partial, so the kept links'
   // own rays are a biased sample of their visibility (Monte Carlo
   // selection): the Cornell box came out 0.2-0.8% dark on every surface.
-  Visibility seen, carried;
+  Visibility seen;
+  WeightedVisibility carried;
   // From a source cluster: its sampled members (MemberSamples) or
   // kNoSamples; between elements kNoSamples or kConfirmedHidden.
   std::uint32_t samples = kNoSamples;
@@ -353,9 +391,17 @@ inline bool has_samples(const Link& l) {
 inline bool is_cluster_link(const Link& l) {
   return is_cluster(l.receiver) || is_cluster(l.source);
 }
+// What an element link transports of its unoccluded factor: its carried
+// visibility once drawn, else its seen one; and from how many rays.
+inline double visible_fraction(const Link& l) {
+  return l.carried.drawn() ? l.carried.fraction() : l.seen.fraction();
+}
+inline int visibility_sample_count(const Link& l) {
+  return l.carried.drawn() ? l.carried.rays : l.seen.rays;
+}
 inline double factor(const Link& l) {
   if (is_cluster_link(l)) return l.form_factor;
-  return static_cast<double>(l.form_factor) * (l.carried.drawn() ? l.carried : l.seen).fraction();
+  return static_cast<double>(l.form_factor) * visible_fraction(l);
 }
 
 // A point where the final gather evaluates the radiosity: on a leaf, in

@@ -66,7 +66,7 @@ Incoming Hierarchy::behind_occluders(std::uint32_t leaf, Vec3 at, const GatherPo
     rays += static_cast<std::uint64_t>(count);
     for (int q = 0; q < count; ++q) {
       const Link& l = links_[link_of[q]];
-      const double p = (l.carried.drawn() ? l.carried : l.seen).fraction(), u = factor_of[q];
+      const double p = visible_fraction(l), u = factor_of[q];
       const double seen = open[q] ? 1.0 : 0.0;
       // (The ancestors' interpolants gave it about u p at the point.)
       in.add(elements_[l.source].radiosity * (u * (seen - p)), u * (seen - p), u * u * p * (1 - p));

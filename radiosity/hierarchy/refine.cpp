@@ -187,8 +187,8 @@ void Hierarchy::draw_carried_visibility() {
       SampleStream rng(options_.seed ^ kCarriedStream, l.receiver, l.source + 1);
       const Element& R = elements_[l.receiver];
       const Element& S = elements_[l.source];
-      packed.add(R.triangle, R.normal, S.triangle, S.normal, options_.visibility_rays, rng,
-                 &l.carried);
+      packed.add_weighted(R.triangle, R.normal, S.triangle, S.normal, options_.visibility_rays, rng,
+                          &l.carried);
       rays[begin / kGrain] += l.carried.rays;
     }
   });

@@ -182,18 +182,20 @@ void Hierarchy::draw_cluster_link(std::uint32_t r, std::uint32_t s, Vec3* from, 
   SampleStream rng(options_.seed, r, static_cast<std::uint64_t>(s) + 1);
   const int n = cluster_link_rays(is_cluster(r));
   p.r = r, p.s = s, p.n = n;
-  // The members first, as surface_point draws them (the source's strata
-  // in another order, 5 being prime to 4 and 8, so that the pairs do not
-  // join like parts of the two ends), their elements fetched ahead: a
+  // The members first (the source's strata in another order, 5 being
+  // prime to 4 and 8, so that the pairs do not join like parts of the two
+  // ends), their elements fetched ahead: a
   // large scene's members are scattered over its elements (office3.mgf:
   // the cluster links' points were a seventh of its time; fetching ahead
   // took 2% off its links stage).
   std::array<std::uint32_t, kMaxClusterSamples> member_r, member_s;
   std::array<std::array<double, 2>, kMaxClusterSamples> at_r, at_s;
+  // Shifted at random, as PackedVisibility::draw pairs strata.
+  const int shift = static_cast<int>(rng.next() * n) % n;
   for (int k = 0; k < n; ++k) {
     member_r[k] = is_cluster(r) ? member_at(r, (k + rng.next()) / n) : r;
     at_r[k] = {rng.next(), rng.next()};
-    member_s[k] = is_cluster(s) ? member_at(s, ((5 * k + 3) % n + rng.next()) / n) : s;
+    member_s[k] = is_cluster(s) ? member_at(s, ((5 * k + 3 + shift) % n + rng.next()) / n) : s;
     at_s[k] = {rng.next(), rng.next()};
     for (const std::uint32_t m : {member_r[k], member_s[k]}) {
       const char* e = reinterpret_cast<const char*>(&elements_[m]);
@@ -287,9 +289,9 @@ Incoming Hierarchy::carried(const Link& l) const {
   if (is_cluster(l.receiver)) {
     variance = f * f / cluster_link_rays(true);  // sampled with the visibility
   } else {
-    const Visibility& v = l.carried.drawn() ? l.carried : l.seen;
-    const double p = v.fraction(), u = l.form_factor;
-    variance = v.rays > 0 ? u * u * p * (1 - p) / v.rays : 0.0;
+    const double p = visible_fraction(l), u = l.form_factor;
+    const int rays = visibility_sample_count(l);
+    variance = rays > 0 ? u * u * p * (1 - p) / rays : 0.0;
   }
   in.add(elements_[l.source].radiosity * f, f, variance);
   return in;
@@ -334,28 +336,88 @@ Visibility Hierarchy::visible_rays(const Element& R, const Element& S, int n, Sa
   return v;
 }
 
+template <class Record>
+void PackedVisibility::draw(const std::array<Vec3, 3>& R, Vec3 r_normal,
+                            const std::array<Vec3, 3>& S, Vec3 s_normal, int n, SampleStream& rng,
+                            const Vec3* from_point, Record record) {
+  const StrataGrid grid(n);
+  // The ends' strata paired in another order (5 is prime to the square
+  // counts used), shifted by a random amount: each of R's strata then
+  // meets each of S's with probability 1/n, so the rays are uniform pairs
+  // on average. A fixed pairing was not: over 1,000 links of 64 rays
+  // between two facing triangles it read 0.035 too open past a plate
+  // (Hierarchical.CarriedVisibilityIsWeightedByTheKernel).
+  const int shift = static_cast<int>(rng.next() * n) % n;
+  for (int k = 0; k < n; ++k) {
+    const auto u = grid.sample(k, rng), w = grid.sample((5 * k + 3 + shift) % n, rng);
+    const Vec3 x = from_point ? *from_point : sample_triangle(R, u[0], u[1]);
+    const Vec3 y = sample_triangle(S, w[0], w[1]);
+    from_[count_] = x + r_normal * rays_.offset();
+    to_[count_] = y + s_normal * rays_.offset();
+    record(x, y);
+    if (++count_ == 8) flush();
+  }
+}
+
 void PackedVisibility::add(const std::array<Vec3, 3>& R, Vec3 r_normal,
                            const std::array<Vec3, 3>& S, Vec3 s_normal, int n, SampleStream& rng,
                            Visibility* out, const Vec3* from_point) {
   n = std::clamp(n, 1, 255);
   *out = {0, static_cast<std::uint8_t>(n)};
-  const StrataGrid grid(n);
-  for (int k = 0; k < n; ++k) {
-    const auto u = grid.sample(k, rng), w = grid.sample((5 * k + 3) % n, rng);
-    from_[count_] =
-        (from_point ? *from_point : sample_triangle(R, u[0], u[1])) + r_normal * rays_.offset();
-    to_[count_] = sample_triangle(S, w[0], w[1]) + s_normal * rays_.offset();
+  draw(R, r_normal, S, s_normal, n, rng, from_point, [&](Vec3, Vec3) {
     owner_[count_] = out;
-    if (++count_ == 8) flush();
-  }
+    pending_of_[count_] = -1;
+  });
+}
+
+void PackedVisibility::add_weighted(const std::array<Vec3, 3>& R, Vec3 r_normal,
+                                    const std::array<Vec3, 3>& S, Vec3 s_normal, int n,
+                                    SampleStream& rng, WeightedVisibility* out) {
+  n = std::clamp(n, 1, 255);
+  *out = {0, static_cast<std::uint8_t>(n)};
+  pending_[pending_count_++] = {.out = out, .left = n};
+  draw(R, r_normal, S, s_normal, n, rng, nullptr, [&](Vec3 x, Vec3 y) {
+    // This link is the last pending one (a flush keeps it, moved first).
+    weight_[count_] = form_factor_kernel(x, r_normal, y, s_normal);
+    pending_of_[count_] = pending_count_ - 1;
+  });
 }
 
 void PackedVisibility::flush() {
   if (count_ == 0) return;
   std::uint8_t open[8];
   rays_.open_segments(from_, to_, count_, open);
-  for (int q = 0; q < count_; ++q) owner_[q]->open += open[q];
+  for (int q = 0; q < count_; ++q) {
+    if (pending_of_[q] < 0) {
+      owner_[q]->open += open[q];
+      continue;
+    }
+    Pending& p = pending_[static_cast<std::size_t>(pending_of_[q])];
+    p.weight += weight_[q];
+    if (open[q]) p.open_weight += weight_[q], ++p.open;
+    --p.left;
+  }
   count_ = 0;
+  finish_pending();
+}
+
+void PackedVisibility::finish_pending() {
+  // Rays go out in the order their links were added: the finished links
+  // are the first ones.
+  int kept = 0;
+  for (int i = 0; i < pending_count_; ++i) {
+    const Pending& p = pending_[static_cast<std::size_t>(i)];
+    if (p.left > 0) {
+      pending_[static_cast<std::size_t>(kept++)] = p;
+      continue;
+    }
+    // Where no ray's ends face each other the kernel says nothing: the
+    // plain fraction.
+    const double f =
+        p.weight > 0 ? p.open_weight / p.weight : static_cast<double>(p.open) / p.out->rays;
+    p.out->level = static_cast<std::uint8_t>(std::lround(255 * std::clamp(f, 0.0, 1.0)));
+  }
+  pending_count_ = kept;
 }
 
 void Hierarchy::update_brightest() {

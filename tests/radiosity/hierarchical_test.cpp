@@ -848,4 +848,107 @@ TEST(Hierarchical, SharedPacketsKeepEachLinksRays) {
   }
 }
 
+namespace {
+
+// Two facing triangles, R at z = 0 and S at z = 1 (in the ray caster's
+// frame), and a plate at z = 0.5 over [0.3, 0.9]^2 between them.
+struct PlateBetweenTriangles {
+  static PatchSet plate() {
+    mesh::PatchMesh m;
+    const mesh::PatchAttributes grey{0, {{0.5, 0.5, 0.5}}, {}};
+    const mesh::VertexId a = m.add_vertex({0.3, 0.3, 0.5}), b = m.add_vertex({0.9, 0.3, 0.5}),
+                         c = m.add_vertex({0.9, 0.9, 0.5}), d = m.add_vertex({0.3, 0.9, 0.5});
+    m.add_patch(a, b, c, grey);
+    m.add_patch(a, c, d, grey);
+    return PatchSet::from_mesh(m);
+  }
+  const PatchSet patches = plate();
+  const RayCaster rays{patches};
+  const Vec3 o = patches.origin;
+  const std::array<Vec3, 3> R{Vec3{0, 0, 0} - o, Vec3{2, 0, 0} - o, Vec3{0, 2, 0} - o};
+  const std::array<Vec3, 3> S{Vec3{0, 0, 1} - o, Vec3{0, 2, 1} - o, Vec3{2, 0, 1} - o};
+  const Vec3 up{0, 0, 1}, down{0, 0, -1};
+};
+
+}  // namespace
+
+// A link's carried visibility weights each ray by the factor's kernel
+// (WeightedVisibility): a plate half-way between two facing triangles
+// hides the pairs straight across, whose kernel is the largest, and lets
+// the slanted ones by. Against int K V / int K and int V / A^2 by a
+// million point pairs here (the plate's shadow test: the pair's midpoint
+// in it), over 1,000 links of 64 rays: the weighted fraction matches the
+// first; the plain fraction of the same rays, the second, which is 0.06
+// higher.
+TEST(Hierarchical, CarriedVisibilityIsWeightedByTheKernel) {
+  const PlateBetweenTriangles t;
+  const std::array<Vec3, 3>&R = t.R, &S = t.S;
+  const Vec3 o = t.o, up = t.up, down = t.down;
+  double kernel = 0, kernel_open = 0, open = 0;
+  const int pairs = 1'000'000;
+  SampleStream reference(17, 0);
+  for (int k = 0; k < pairs; ++k) {
+    const Vec3 x = sample_triangle(R, reference.next(), reference.next()) + o;
+    const Vec3 y = sample_triangle(S, reference.next(), reference.next()) + o;
+    const Vec3 mid = (x + y) * 0.5, dxy = y - x;
+    const bool hidden = mid.x > 0.3 && mid.x < 0.9 && mid.y > 0.3 && mid.y < 0.9;
+    const double r2 = dot(dxy, dxy), w = dxy.z * dxy.z / (r2 * r2);
+    kernel += w;
+    if (!hidden) kernel_open += w, open += 1;
+  }
+  const double weighted_reference = kernel_open / kernel, plain_reference = open / pairs;
+  double weighted = 0, plain = 0;
+  const int links = 1000;
+  std::vector<hierarchy_detail::WeightedVisibility> carried(links);
+  std::vector<hierarchy_detail::Visibility> counted(links);
+  {
+    hierarchy_detail::PackedVisibility packed(t.rays);
+    for (int k = 0; k < links; ++k) {
+      SampleStream rng(3, static_cast<std::uint64_t>(k)), same(3, static_cast<std::uint64_t>(k));
+      packed.add_weighted(R, up, S, down, 64, rng, &carried[k]);
+      packed.add(R, up, S, down, 64, same, &counted[k]);
+    }
+  }
+  for (int k = 0; k < links; ++k) {
+    EXPECT_EQ(carried[k].rays, 64);
+    weighted += carried[k].fraction() / links;
+    plain += counted[k].fraction() / links;
+  }
+  std::printf(
+      "[ measured ] visible fraction: kernel-weighted %.4f (reference %.4f), plain %.4f "
+      "(reference %.4f)\n",
+      weighted, weighted_reference, plain, plain_reference);
+  ASSERT_GT(std::fabs(plain_reference - weighted_reference), 0.03);  // the case tells them apart
+  EXPECT_NEAR(weighted, weighted_reference, 0.012);
+  EXPECT_NEAR(plain, plain_reference, 0.012);
+}
+
+// Weighted links sharing packets get what each would alone.
+TEST(Hierarchical, SharedPacketsKeepEachWeightedLinksRays) {
+  const PlateBetweenTriangles t;
+  const std::array<Vec3, 3>&R = t.R, &S = t.S;
+  const Vec3 up = t.up, down = t.down;
+  // Links of 1 to 13 rays, so that packets hold parts of several and a
+  // link spans packets.
+  std::vector<hierarchy_detail::WeightedVisibility> shared(13), alone(13);
+  {
+    hierarchy_detail::PackedVisibility packed(t.rays);
+    for (int k = 0; k < 13; ++k) {
+      SampleStream rng(9, static_cast<std::uint64_t>(k));
+      packed.add_weighted(R, up, S, down, k + 1, rng, &shared[k]);
+    }
+  }
+  int partial = 0;
+  for (int k = 0; k < 13; ++k) {
+    SampleStream rng(9, static_cast<std::uint64_t>(k));
+    hierarchy_detail::PackedVisibility packed(t.rays);
+    packed.add_weighted(R, up, S, down, k + 1, rng, &alone[k]);
+    packed.flush();
+    EXPECT_EQ(shared[k].rays, k + 1) << k;
+    EXPECT_EQ(shared[k].level, alone[k].level) << k;
+    partial += shared[k].level > 0 && shared[k].level < 255;
+  }
+  EXPECT_GT(partial, 3);  // the weights were tested, not only all-or-nothing
+}
+
 }  // namespace rad
