@@ -319,15 +319,17 @@ SolveResult direct(const System& s, const SolveOptions& o) {
 
 Rgb ambient_correction(const std::vector<double>& areas, const std::vector<Rgb>& residual,
                        const std::vector<Rgb>& constant_residual) {
-  Rgb c;
-  for (int k = 0; k < 3; ++k) {
-    double rd = 0, dd = 0;
-    for (std::size_t i = 0; i < areas.size(); ++i) {
-      rd += areas[i] * residual[i][k] * constant_residual[i][k];
-      dd += areas[i] * constant_residual[i][k] * constant_residual[i][k];
+  // The three channels in one pass (each channel's sums in the same order
+  // as a pass per channel): three passes over the leaves were most of the
+  // hierarchy's ambient step, on one thread every sweep.
+  std::array<double, 3> rd{}, dd{};
+  for (std::size_t i = 0; i < areas.size(); ++i)
+    for (int k = 0; k < 3; ++k) {
+      rd[k] += areas[i] * residual[i][k] * constant_residual[i][k];
+      dd[k] += areas[i] * constant_residual[i][k] * constant_residual[i][k];
     }
-    c[k] = dd > 0 ? rd / dd : 0.0;
-  }
+  Rgb c;
+  for (int k = 0; k < 3; ++k) c[k] = dd[k] > 0 ? rd[k] / dd[k] : 0.0;
   return c;
 }
 

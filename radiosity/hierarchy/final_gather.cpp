@@ -456,6 +456,7 @@ Incoming Hierarchy::without_overlap(const Incoming& links, const Incoming& seen)
 }
 
 std::uint64_t Hierarchy::begin_final_gather() {
+  scratch_ = SweepScratch{};  // the sweeps are over: freed, not kept
   top_down_ = cluster_light_of_top_elements();
   near_.assign(links_.size(), 0);
   parallel::for_each_index(links_.size(), 1024, [&](std::size_t i) {

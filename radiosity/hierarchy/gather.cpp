@@ -76,9 +76,13 @@ double Hierarchy::sweep() {
   // Each top element's tree apart (it writes only its own elements), its
   // change and power added afterwards in cluster order where there are
   // clusters: a fixed order on any thread count.
-  std::vector<double> top_change(top_count_, 0.0), top_power(top_count_, 0.0);
-  parallel::for_each_index(top_count_, 4, [&](std::size_t k) {
+  scratch_.top_change.resize(top_count_);
+  scratch_.top_power.resize(top_count_);
+  std::vector<double>& top_change = scratch_.top_change;
+  std::vector<double>& top_power = scratch_.top_power;
+  parallel::for_each_index(top_count_, top_grain(), [&](std::size_t k) {
     const std::uint32_t e = order_.empty() ? static_cast<std::uint32_t>(k) : order_[k];
+    top_change[k] = top_power[k] = 0;
     push_pull(e, top_down.empty() ? Incoming{} : top_down[e], top_change[k], top_power[k]);
   });
   double change = 0, power = 0;
@@ -97,9 +101,12 @@ void Hierarchy::ambient_step() {
   const std::vector<std::uint32_t> leaf = leaves();
   normalised_leaves_ = 0;
   normalised_deviation_ = 0;
-  std::vector<double> areas(leaf.size());
-  std::vector<Rgb> residual(leaf.size()), constant_residual(leaf.size()), gathered_one(leaf.size());
-  std::vector<std::uint8_t> normalised(leaf.size(), 0);
+  scratch_.resize_leaves(leaf.size());
+  std::vector<double>& areas = scratch_.areas;
+  std::vector<Rgb>& residual = scratch_.residual;
+  std::vector<Rgb>& constant_residual = scratch_.constant_residual;
+  std::vector<Rgb>& gathered_one = scratch_.gathered_one;
+  std::vector<std::uint8_t>& normalised = scratch_.normalised;
   parallel::for_each_index(leaf.size(), 1024, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
     normalised[k] = L.enclosed && normalisable({.factor = L.total_factor, .noise = L.factor_noise});
@@ -131,6 +138,15 @@ void Hierarchy::ambient_step() {
   average_parents();
 }
 
+std::size_t Hierarchy::top_grain() const {
+  // Top elements per chunk of the loops over their trees: about 4,096
+  // chunks. At 4 each, office3.mgf's 294,334 made 73,000 chunks a loop,
+  // two loops a sweep, and their scheduling was most of what its sweeps'
+  // trace counted as serial; a few fine top elements still share a chunk
+  // with big trees apart (the Cornell box's 413: 4 each).
+  return std::clamp<std::size_t>(top_count_ / 4096, 4, 256);
+}
+
 Rgb Hierarchy::average_subtree(std::uint32_t e) {
   Element& el = elements_[e];
   if (el.first_child < 0) return el.radiosity;
@@ -145,7 +161,7 @@ void Hierarchy::average_parents() {
   // Each top element's tree apart, children before their parent: the same
   // sums as one pass over all elements from the last (children are made
   // after their parent).
-  parallel::for_each_index(top_count_, 4,
+  parallel::for_each_index(top_count_, top_grain(),
                            [&](std::size_t k) { average_subtree(static_cast<std::uint32_t>(k)); });
 }
 

@@ -595,6 +595,8 @@ class Hierarchy {
   // Each parent's radiosity the mean of its children's (equal areas).
   void average_parents();
   Rgb average_subtree(std::uint32_t e);  // average_parents under e; e's radiosity
+  // Top elements per chunk of the loops over their trees.
+  std::size_t top_grain() const;
 
   // Final gather (Lischinski, Tampieri & Greenberg 1993; Smits 1994): once
   // the sources' radiosities have converged, each leaf gathers again. The
@@ -856,7 +858,22 @@ class Hierarchy {
   std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
   // Per receiver, the sums of its links' factors and of their variance.
   std::vector<double> receiver_factor_, receiver_noise_, receiver_noise_ratio_;
-  std::vector<Rgb> previous_;       // leaves' radiosity before a sweep
+  std::vector<Rgb> previous_;  // leaves' radiosity before a sweep
+  // A sweep's arrays, kept from sweep to sweep (each entry written before
+  // it is read): allocated and zeroed on one thread every sweep, the
+  // ambient step's per leaf were a third of office2.mgf's sweeps' serial
+  // time, and freed they made the next sweep's arrays fault their pages
+  // in again.
+  struct SweepScratch {
+    std::vector<double> top_change, top_power;  // per top element (push-pull)
+    std::vector<double> areas;                  // per leaf (the ambient step)
+    std::vector<Rgb> residual, constant_residual, gathered_one;
+    std::vector<std::uint8_t> normalised;
+    void resize_leaves(std::size_t n) {
+      areas.resize(n), residual.resize(n), constant_residual.resize(n), gathered_one.resize(n);
+      normalised.resize(n);
+    }
+  } scratch_;
   std::vector<std::uint8_t> near_;  // per link, near_link(), during the final gather
   // Per element during the final gather: whether its children's radiosity
   // spreads by more than kSourceSpread of the brightest (source_radiosity).

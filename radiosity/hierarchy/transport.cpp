@@ -424,7 +424,10 @@ void Hierarchy::update_brightest() {
   // The leaf clusters from their members, in parallel; then the inner
   // ones from their children, children first (they come after their
   // parent): the same sums as one pass from the last cluster.
-  parallel::for_each_index(clusters_.size(), 16, [&](std::size_t i) {
+  // About 4,096 chunks (office3.mgf's clusters in chunks of 16 were
+  // 19,000 a sweep, their scheduling counted as serial).
+  const std::size_t grain = std::max<std::size_t>(16, clusters_.size() / 4096);
+  parallel::for_each_index(clusters_.size(), grain, [&](std::size_t i) {
     Cluster& c = clusters_[i];
     if (c.first_child >= 0) return;
     c.brightest = c.power = 0;
