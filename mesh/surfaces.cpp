@@ -4,9 +4,12 @@
 #include <cmath>
 #include <map>
 #include <numeric>
+#include <optional>
 #include <unordered_map>
 
+#include "parallel/buckets.h"
 #include "parallel/threading.h"
+#include "parallel/trace.h"
 
 namespace rad::mesh {
 
@@ -112,6 +115,7 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
 std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
     const Scene& scene, const std::vector<std::uint32_t>& surface_of, std::uint32_t surface_count,
     bool* capped) {
+  std::optional<parallel::TraceSpan> step(std::in_place, "contact edges: surfaces' boxes, grid");
   const Box3 bounds = scene.bounds();
   const double diagonal = std::max(bounds.diagonal(), 1e-300);
   const double tol = 1e-3 * diagonal, cell = diagonal / 32;
@@ -154,6 +158,7 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   const std::size_t limit = 16 * edges + 100000;
   // An edge two polygons of its surface share lies inside that surface
   // (a triangulated floor's diagonal): the light does not jump there.
+  step.emplace("contact edges: edges sorted by surface");
   const EdgeKeys keys(scene);
   std::vector<std::pair<std::uint32_t, EdgeKeys::Key>> surface_edges;
   for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
@@ -194,6 +199,7 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   const std::size_t window = 4 * static_cast<std::size_t>(std::max(1, parallel::active_threads()));
   std::size_t found = 0;
   std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
+  step.emplace("contact edges: candidates joined");
   for (std::size_t first = 0; first < chunks; first += window) {
     const std::size_t last = std::min(chunks, first + window), room = limit + 1 - found;
     std::vector<std::vector<Candidate>> got(last - first);
@@ -202,15 +208,32 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
       for (std::size_t p = begin; p < end && got[w].size() < room; ++p)
         candidates(static_cast<std::uint32_t>(p), room, got[w]);
     });
+    // The window's candidates in order, up to the limit; then each
+    // surface's appended in parallel, in that order (one push per
+    // candidate in order, on one thread, was office3.mgf's 0.22 s).
+    std::vector<Candidate> taken;
+    bool full = false;
     for (const std::vector<Candidate>& chunk : got)
       for (const Candidate& c : chunk) {
-        if (++found > limit) {
-          *capped = true;
-          return segments;
+        if (full || ++found > limit) {
+          full = true;
+          break;
         }
-        const auto& vs = scene.polygons[c.polygon].vertices;
-        segments[c.surface].push_back({vs[c.edge], vs[(c.edge + 1) % vs.size()]});
+        taken.push_back(c);
       }
+    const parallel::Buckets by_surface = parallel::bucket_by(
+        taken.size(), surface_count, [&](std::size_t i) { return taken[i].surface; });
+    parallel::for_each_index(surface_count, 64, [&](std::size_t surface) {
+      for (std::size_t j = by_surface.start[surface]; j < by_surface.start[surface + 1]; ++j) {
+        const Candidate& c = taken[by_surface.items[j]];
+        const auto& vs = scene.polygons[c.polygon].vertices;
+        segments[surface].push_back({vs[c.edge], vs[(c.edge + 1) % vs.size()]});
+      }
+    });
+    if (full) {
+      *capped = true;
+      return segments;
+    }
   }
   return segments;
 }

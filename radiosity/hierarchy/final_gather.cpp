@@ -8,8 +8,10 @@
 #include <cmath>
 #include <numbers>
 #include <numeric>
+#include <optional>
 
 #include "parallel/threading.h"
+#include "parallel/trace.h"
 #include "radiosity/form_factor.h"
 
 namespace rad::hierarchy_detail {
@@ -455,7 +457,39 @@ Incoming Hierarchy::without_overlap(const Incoming& links, const Incoming& seen)
   return out += seen;
 }
 
+void Hierarchy::list_links_behind_occluders() {
+  // By chunks of elements in parallel, each chunk's lists joined in
+  // element order: a vector per element (office3.mgf: 0.6 M) and their
+  // concatenation on one thread had been most of the final gather's setup.
+  constexpr std::size_t kGrain = 1024;
+  const std::size_t n = elements_.size(), chunks = (n + kGrain - 1) / kGrain;
+  std::vector<std::vector<std::uint32_t>> links(chunks);
+  std::vector<std::vector<std::size_t>> ends(chunks);  // per element, its end in its chunk
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    const std::size_t c = begin / kGrain;
+    for (std::size_t e = begin; e < end; ++e) {
+      if (options_.occluders && elements_[e].first_child < 0) {
+        const std::vector<std::uint32_t> behind =
+            links_behind_occluders(static_cast<std::uint32_t>(e));
+        links[c].insert(links[c].end(), behind.begin(), behind.end());
+      }
+      ends[c].push_back(links[c].size());
+    }
+  });
+  std::vector<std::size_t> offset(chunks + 1, 0);
+  for (std::size_t c = 0; c < chunks; ++c) offset[c + 1] = offset[c] + links[c].size();
+  behind_links_.resize(offset[chunks]);
+  behind_start_.resize(n + 1);
+  behind_start_[0] = 0;
+  parallel::for_each_index(chunks, 1, [&](std::size_t c) {
+    std::ranges::copy(links[c], behind_links_.begin() + static_cast<std::ptrdiff_t>(offset[c]));
+    for (std::size_t k = 0; k < ends[c].size(); ++k)
+      behind_start_[c * kGrain + k + 1] = offset[c] + ends[c][k];
+  });
+}
+
 std::uint64_t Hierarchy::begin_final_gather() {
+  std::optional<parallel::TraceSpan> step(std::in_place, "final gather: link kinds");
   scratch_ = SweepScratch{};  // the sweeps are over: freed, not kept
   top_down_ = cluster_light_of_top_elements();
   near_.assign(links_.size(), 0);
@@ -467,6 +501,7 @@ std::uint64_t Hierarchy::begin_final_gather() {
   });
   // Each element's links gathered per leaf, counted and then listed per
   // element in parallel (in link order).
+  step.emplace("final gather: per-leaf links");
   auto per_leaf = [&](std::size_t i) { return partly_visible(links_[i]) || near_[i] != 0; };
   per_leaf_start_.assign(elements_.size() + 1, 0);
   parallel::for_each_index(elements_.size(), 256, [&](std::size_t e) {
@@ -480,17 +515,9 @@ std::uint64_t Hierarchy::begin_final_gather() {
     for (std::size_t i = receiver_start_[e]; i < receiver_start_[e + 1]; ++i)
       if (per_leaf(i)) per_leaf_links_[at++] = static_cast<std::uint32_t>(i);
   });
-  std::vector<std::vector<std::uint32_t>> behind(elements_.size());
-  parallel::for_each_index(elements_.size(), 64, [&](std::size_t e) {
-    if (options_.occluders && elements_[e].first_child < 0)
-      behind[e] = links_behind_occluders(static_cast<std::uint32_t>(e));
-  });
-  behind_start_.assign(elements_.size() + 1, 0);
-  behind_links_.clear();
-  for (std::size_t e = 0; e < elements_.size(); ++e) {
-    behind_links_.insert(behind_links_.end(), behind[e].begin(), behind[e].end());
-    behind_start_[e + 1] = behind_links_.size();
-  }
+  step.emplace("final gather: links behind occluders");
+  list_links_behind_occluders();
+  step.emplace("final gather: interpolants");
   mark_spread_sources();
   return corner_interpolants(corners_);
 }

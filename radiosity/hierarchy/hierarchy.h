@@ -548,6 +548,8 @@ class Hierarchy {
   // whose sources lie behind the plane of one of its occluders (only those
   // can it hide from the leaf; none behind a room's wall at a crease).
   std::vector<std::uint32_t> links_behind_occluders(std::uint32_t leaf) const;
+  // behind_links_ and behind_start_: links_behind_occluders of every leaf.
+  void list_links_behind_occluders();
   // The correction to a leaf's (or point's) gather for those links: each
   // one's visibility from one ray of the leaf's (from the point) in place
   // of its link's, u (seen - p) B with u its factor at `at` (what the
@@ -704,8 +706,13 @@ class Hierarchy {
 
   // Median split of order_[begin, end) along the longest axis of the
   // centroids' box, down to at most four elements per cluster; or at
-  // `split` where that lies inside the range.
-  std::uint32_t build_cluster(std::uint32_t begin, std::uint32_t end, std::uint32_t split = 0);
+  // `split` where that lies inside the range. The clusters in depth-first
+  // order from `index` (clusters_ sized for them: cluster_tree_size), the
+  // two halves of a large range in parallel.
+  void build_cluster(std::uint32_t index, std::uint32_t begin, std::uint32_t end,
+                     std::uint32_t split = 0);
+  // Clusters in build_cluster's tree over `size` elements (no split).
+  static std::uint32_t cluster_tree_size(std::uint32_t size);
 
   // What a link end opens into: an element's four children (the element
   // already subdivided), a cluster's two sub-clusters or its elements.

@@ -63,8 +63,13 @@ void Hierarchy::link_top_level() {
     const auto emitters_end =
         std::stable_partition(order_.begin(), order_.end(),
                               [&](std::uint32_t i) { return elements_[i].emission.max() > 0; });
-    build_cluster(0, static_cast<std::uint32_t>(top_count_),
-                  static_cast<std::uint32_t>(emitters_end - order_.begin()));
+    const auto n = static_cast<std::uint32_t>(top_count_),
+               split = static_cast<std::uint32_t>(emitters_end - order_.begin());
+    clusters_.assign(split > 0 && split < n
+                         ? 1 + cluster_tree_size(split) + cluster_tree_size(n - split)
+                         : cluster_tree_size(n),
+                     Cluster{});
+    build_cluster(0, 0, n, split);
     index_clusters_by_height();
     update_brightest();
     place_.resize(top_count_);

@@ -13,10 +13,12 @@
 
 namespace rad::hierarchy_detail {
 
-std::uint32_t Hierarchy::build_cluster(std::uint32_t begin, std::uint32_t end,
-                                       std::uint32_t split) {
-  const std::uint32_t index = static_cast<std::uint32_t>(clusters_.size());
-  clusters_.emplace_back();
+std::uint32_t Hierarchy::cluster_tree_size(std::uint32_t size) {
+  return size <= 4 ? 1 : 1 + cluster_tree_size(size / 2) + cluster_tree_size(size - size / 2);
+}
+
+void Hierarchy::build_cluster(std::uint32_t index, std::uint32_t begin, std::uint32_t end,
+                              std::uint32_t split) {
   Box3 box, centroids;
   double area = 0;
   for (std::uint32_t k = begin; k < end; ++k) {
@@ -41,10 +43,13 @@ std::uint32_t Hierarchy::build_cluster(std::uint32_t begin, std::uint32_t end,
     for (const Vec3& v : e.triangle)
       c.planar = c.planar && std::fabs(dot(c.normal, v) - c.offset) < length_tolerance();
   }
-  clusters_[index] = c;
+  c.parent = clusters_[index].parent;
   std::uint32_t middle = split;
   if (!(split > begin && split < end)) {
-    if (end - begin <= 4) return index;  // a leaf cluster: its children are the elements
+    if (end - begin <= 4) {  // a leaf cluster: its children are the elements
+      clusters_[index] = c;
+      return;
+    }
     const Vec3 extent = centroids.hi - centroids.lo;
     const int axis =
         extent.x >= extent.y && extent.x >= extent.z ? 0 : (extent.y >= extent.z ? 1 : 2);
@@ -57,12 +62,27 @@ std::uint32_t Hierarchy::build_cluster(std::uint32_t begin, std::uint32_t end,
                        return ca != cb ? ca < cb : a < b;
                      });
   }
-  const std::uint32_t left = build_cluster(begin, middle);
-  const std::uint32_t right = build_cluster(middle, end);
-  clusters_[index].first_child = static_cast<std::int32_t>(left);
-  clusters_[index].second_child = static_cast<std::int32_t>(right);
+  // Depth first: the left half's clusters, then the right half's.
+  const std::uint32_t left = index + 1, right = left + cluster_tree_size(middle - begin);
+  c.first_child = static_cast<std::int32_t>(left);
+  c.second_child = static_cast<std::int32_t>(right);
+  clusters_[index] = c;
   clusters_[left].parent = clusters_[right].parent = static_cast<std::int32_t>(index);
-  return index;
+  // The halves apart (disjoint ranges of order_ and of clusters_): in
+  // parallel where large (office3.mgf's 294,334 top elements took 0.1 s on
+  // one thread).
+  constexpr std::uint32_t kParallelBelow = 4096;
+  if (end - begin < kParallelBelow) {
+    build_cluster(left, begin, middle);
+    build_cluster(right, middle, end);
+    return;
+  }
+  parallel::for_each_index(2, 1, [&](std::size_t half) {
+    if (half == 0)
+      build_cluster(left, begin, middle);
+    else
+      build_cluster(right, middle, end);
+  });
 }
 
 double Hierarchy::area_of(std::uint32_t node) const {

@@ -873,13 +873,15 @@ struct PlateBetweenTriangles {
 }  // namespace
 
 // A link's carried visibility weights each ray by the factor's kernel
-// (WeightedVisibility): a plate half-way between two facing triangles
-// hides the pairs straight across, whose kernel is the largest, and lets
-// the slanted ones by. Against int K V / int K and int V / A^2 by a
-// million point pairs here (the plate's shadow test: the pair's midpoint
-// in it), over 1,000 links of 64 rays: the weighted fraction matches the
-// first; the plain fraction of the same rays, the second, which is 0.06
-// higher.
+// (WeightedVisibility), and its rays pair the two ends' strata shifted at
+// random. A plate half-way between two facing triangles hides the pairs
+// whose midpoint lies over it: more of the uniform pairs (many long and
+// slanted, with a small kernel) than of the kernel's. Against int K V /
+// int K (0.658) and int V / A^2 (0.617) by a million independent point
+// pairs (the plate's shadow test: the pair's midpoint in it), over 1,000
+// links of 64 rays, the weighted fraction matches the first and the plain
+// fraction of the same rays the second. With the strata paired in a fixed
+// order both read 0.035 high (0.689, 0.655).
 TEST(Hierarchical, CarriedVisibilityIsWeightedByTheKernel) {
   const PlateBetweenTriangles t;
   const std::array<Vec3, 3>&R = t.R, &S = t.S;
