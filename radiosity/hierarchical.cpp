@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "mesh/mesher.h"
+#include "parallel/threading.h"
 #include "parallel/trace.h"
 #include "radiosity/adaptive.h"
 #include "radiosity/hierarchy/hierarchy.h"
@@ -165,13 +166,13 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     }
   };
   auto as_leaves = [&](const std::vector<std::uint32_t>& ids) {
-    std::vector<Leaf> out;
-    out.reserve(ids.size());
-    for (std::uint32_t id : ids) {
-      const auto& e = h.elements()[id];
-      out.push_back(
-          {e.triangle, e.centroid, e.surface, e.rho, e.emission, e.radiosity, e.discontinuities});
-    }
+    // In parallel (on one thread, office3.mgf's 0.13 M took 0.055 s).
+    std::vector<Leaf> out(ids.size());
+    parallel::for_each_index(ids.size(), 4096, [&](std::size_t k) {
+      const auto& e = h.elements()[ids[k]];
+      out[k] = {e.triangle, e.centroid,  e.surface,        e.rho,
+                e.emission, e.radiosity, e.discontinuities};
+    });
     return out;
   };
   const int solves = 1 + std::max(0, options.variation_passes);
