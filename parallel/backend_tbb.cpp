@@ -43,32 +43,26 @@ void for_chunks(std::size_t n, std::size_t grain,
   grain = std::max<std::size_t>(grain, 1);
   const std::size_t chunks = (n + grain - 1) / grain;
   const std::uint32_t loop = detail::next_loop();
-  if (chunks == 1) {
-    // On this thread, without a TBB task: the sweeps' loops over one
-    // height of the cluster tree are mostly this small, and each had cost
-    // a task's start and end.
-    const std::int64_t begin = tracing() ? detail::trace_clock_ns() : 0;
-    body(0, n);
-    if (tracing())
-      detail::record_chunk(loop, tbb::this_task_arena::current_thread_index(), begin,
-                           detail::trace_clock_ns());
-    return;
-  }
+  auto run = [&](std::size_t c) {
+    if (!tracing()) {
+      body(c * grain, std::min(n, (c + 1) * grain));
+      return;
+    }
+    const std::int64_t begin = detail::trace_clock_ns();
+    body(c * grain, std::min(n, (c + 1) * grain));
+    detail::record_chunk(loop, tbb::this_task_arena::current_thread_index(), begin,
+                         detail::trace_clock_ns());
+  };
+  // One chunk on this thread, without a TBB task: the sweeps' loops over
+  // one height of the cluster tree are mostly this small, and each had
+  // cost a task's start and end.
+  if (chunks == 1) return run(0);
   // simple_partitioner with grain 1 over chunk indices: TBB never merges or
   // splits our chunks, so their boundaries are fixed by (n, grain) alone.
   tbb::parallel_for(
       tbb::blocked_range<std::size_t>(0, chunks, 1),
       [&](const tbb::blocked_range<std::size_t>& range) {
-        for (std::size_t c = range.begin(); c != range.end(); ++c) {
-          if (!tracing()) {
-            body(c * grain, std::min(n, (c + 1) * grain));
-            continue;
-          }
-          const std::int64_t begin = detail::trace_clock_ns();
-          body(c * grain, std::min(n, (c + 1) * grain));
-          detail::record_chunk(loop, tbb::this_task_arena::current_thread_index(), begin,
-                               detail::trace_clock_ns());
-        }
+        for (std::size_t c = range.begin(); c != range.end(); ++c) run(c);
       },
       tbb::simple_partitioner());
 }

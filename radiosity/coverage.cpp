@@ -20,10 +20,7 @@ std::vector<Coverage> coverage(const PatchSet& patches, const RayCaster& rays,
     Coverage& c = out[i];
     c.rays = static_cast<std::uint32_t>(n);
     const StrataGrid grid(n);
-    // Shifted at random: each point stratum then meets each direction
-    // stratum with probability 1/n (a fixed pairing is a biased sample of
-    // the pairs).
-    const int shift = static_cast<int>(rng.next() * n) % n;
+    const int shift = pairing_offset(n, rng);
     Vec3 origin[8], direction[8];
     RayHit hit[8];
     for (int base = 0; base < n; base += 8) {

@@ -264,10 +264,7 @@ std::uint64_t raytrace_row(const RowContext& ctx, std::size_t i, std::vector<Ent
     for (int k = 0; k < samples; ++k) {
       const auto u = stratified_2d(k, samples, pair_rng);
       const Vec3 y = sample_triangle(patches.triangles[j], u[0], u[1]);
-      const Vec3 d = y - points[k];
-      const double r2 = dot(d, d);
-      const double cos_i = dot(ni, d), cos_j = -dot(nj, d);
-      if (cos_i > 0.0 && cos_j > 0.0) kernel_sum += cos_i * cos_j / (r2 * r2);
+      kernel_sum += form_factor_kernel(points[k], ni, y, nj);
       if (k == shadow_k) shadow_target = y + nj * ctx.lift;
     }
     if (kernel_sum <= 0.0) continue;

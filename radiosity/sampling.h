@@ -69,6 +69,14 @@ inline Vec3 cosine_direction(Vec3 n, double u1, double u2) {
          n * std::sqrt(std::max(0.0, 1 - u1));
 }
 
+// A uniform offset in [0, n) for pairing two stratifications: sample k
+// of one with sample (a k + b + offset) mod n of the other (a prime to n)
+// meets each of its strata with probability 1/n, so that the pairs are
+// uniform on average. A fixed pairing is a biased sample of the pairs.
+inline int pairing_offset(int n, SampleStream& rng) {
+  return static_cast<int>(rng.next() * n) % n;
+}
+
 // The ceil(sqrt(n)) x ceil(sqrt(n)) grid of n strata (n a square number or
 // not), and sample k jittered in its stratum.
 struct StrataGrid {

@@ -203,15 +203,13 @@ void Hierarchy::draw_cluster_link(std::uint32_t r, std::uint32_t s, Vec3* from, 
   const int n = cluster_link_rays(is_cluster(r));
   p.r = r, p.s = s, p.n = n;
   // The members first (the source's strata in another order, 5 being
-  // prime to 4 and 8, so that the pairs do not join like parts of the two
-  // ends), their elements fetched ahead: a
-  // large scene's members are scattered over its elements (office3.mgf:
-  // the cluster links' points were a seventh of its time; fetching ahead
-  // took 2% off its links stage).
+  // prime to 4 and 8, shifted at random: pairing_offset), their elements
+  // fetched ahead: a large scene's members are scattered over its
+  // elements (office3.mgf: the cluster links' points were a seventh of its
+  // time; fetching ahead took 2% off its links stage).
   std::array<std::uint32_t, kMaxClusterSamples> member_r, member_s;
   std::array<std::array<double, 2>, kMaxClusterSamples> at_r, at_s;
-  // Shifted at random, as PackedVisibility::draw pairs strata.
-  const int shift = static_cast<int>(rng.next() * n) % n;
+  const int shift = pairing_offset(n, rng);
   for (int k = 0; k < n; ++k) {
     member_r[k] = is_cluster(r) ? member_at(r, (k + rng.next()) / n) : r;
     at_r[k] = {rng.next(), rng.next()};
@@ -362,12 +360,10 @@ void PackedVisibility::draw(const std::array<Vec3, 3>& R, Vec3 r_normal,
                             const Vec3* from_point, Record record) {
   const StrataGrid grid(n);
   // The ends' strata paired in another order (5 is prime to the square
-  // counts used), shifted by a random amount: each of R's strata then
-  // meets each of S's with probability 1/n, so the rays are uniform pairs
-  // on average. A fixed pairing was not: over 1,000 links of 64 rays
-  // between two facing triangles it read 0.035 too open past a plate
-  // (Hierarchical.CarriedVisibilityIsWeightedByTheKernel).
-  const int shift = static_cast<int>(rng.next() * n) % n;
+  // counts used), shifted at random (pairing_offset). A fixed pairing read
+  // 0.035 too open past a plate between two facing triangles over 1,000
+  // links of 64 rays (Hierarchical.CarriedVisibilityIsWeightedByTheKernel).
+  const int shift = pairing_offset(n, rng);
   for (int k = 0; k < n; ++k) {
     const auto u = grid.sample(k, rng), w = grid.sample((5 * k + 3 + shift) % n, rng);
     const Vec3 x = from_point ? *from_point : sample_triangle(R, u[0], u[1]);
