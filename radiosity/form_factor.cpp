@@ -26,6 +26,22 @@ double atan_over_t(double t2) {
 }
 constexpr double kTan15 = 0.26794919243112270;
 
+// One edge's term of Lambert's formula, F = 1/(2 pi) sum_k beta_k cos
+// gamma_k, with beta_k the angle the edge a -> b (relative to x) subtends
+// at x and gamma_k the angle between n and the edge's plane normal (Cohen &
+// Wallace 1993, eq. 4.23): beta (n . g) / |g|, g = a x b.
+double lambert_edge_term(Vec3 n, Vec3 a, Vec3 b) {
+  const Vec3 g = cross(a, b);
+  const double gg = dot(g, g), c = dot(a, b);
+  if (gg <= 0.0) return 0.0;
+  // beta / |g| with beta = atan(|g| / c): for an edge that subtends under
+  // 15 degrees (a far source's), atan(t) / t / c from t^2, without the
+  // square root.
+  if (c > 0 && gg < kTan15 * kTan15 * c * c) return dot(n, g) * atan_over_t(gg / (c * c)) / c;
+  const double g_length = std::sqrt(gg);
+  return edge_angle(g_length, c) * dot(n, g) / g_length;
+}
+
 }  // namespace
 
 double edge_angle(double y, double x) {
@@ -49,44 +65,32 @@ double edge_angle(double y, double x) {
 }
 
 double point_triangle_form_factor(Vec3 x, Vec3 n, const std::array<Vec3, 3>& triangle) {
-  const Vec3 triangle_normal = cross(triangle[1] - triangle[0], triangle[2] - triangle[0]);
+  const std::array<Vec3, 3> a = {triangle[0] - x, triangle[1] - x, triangle[2] - x};
   // One-sided patches: only the front side sends or receives light.
-  if (dot(triangle_normal, x - triangle[0]) <= 0.0) return 0.0;
-
+  const Vec3 triangle_normal = cross(triangle[1] - triangle[0], triangle[2] - triangle[0]);
+  if (dot(triangle_normal, a[0]) >= 0.0) return 0.0;
+  const std::array<double, 3> h = {dot(n, a[0]), dot(n, a[1]), dot(n, a[2])};
+  double sum = 0.0;
+  if (h[0] > 0 && h[1] > 0 && h[2] > 0) {
+    // Wholly above x's tangent plane, as most sources are: no clipping
+    // (the clip below would keep the same three corners).
+    for (int k = 0; k < 3; ++k) sum += lambert_edge_term(n, a[k], a[(k + 1) % 3]);
+    return std::fabs(sum) / (2.0 * std::numbers::pi);
+  }
   // Sutherland-Hodgman clip against the tangent plane of x: only the part of
   // the triangle above the hemisphere's base contributes.
   std::array<Vec3, 4> clipped;
   int count = 0;
   for (int k = 0; k < 3; ++k) {
-    const Vec3 a = triangle[k] - x, b = triangle[(k + 1) % 3] - x;
-    const double ha = dot(n, a), hb = dot(n, b);
-    if (ha > 0) clipped[count++] = a;
-    if ((ha > 0) != (hb > 0) && ha != hb) {
-      const double t = ha / (ha - hb);
-      if (count < 4) clipped[count++] = a + (b - a) * t;
+    const int next = (k + 1) % 3;
+    if (h[k] > 0) clipped[count++] = a[k];
+    if ((h[k] > 0) != (h[next] > 0) && h[k] != h[next]) {
+      const double t = h[k] / (h[k] - h[next]);
+      if (count < 4) clipped[count++] = a[k] + (a[next] - a[k]) * t;
     }
   }
   if (count < 3) return 0.0;
-
-  // Lambert: F = 1/(2 pi) sum_k beta_k cos gamma_k, with beta_k the angle the
-  // edge subtends at x and gamma_k the angle between n and the edge's plane
-  // normal (Cohen & Wallace 1993, eq. 4.23).
-  double sum = 0.0;
-  for (int k = 0; k < count; ++k) {
-    const Vec3 a = clipped[k], b = clipped[(k + 1) % count];
-    const Vec3 g = cross(a, b);
-    const double gg = dot(g, g), c = dot(a, b);
-    if (gg <= 0.0) continue;
-    // beta / |g| with beta = atan(|g| / c): for an edge that subtends
-    // under 15 degrees (a far source's), atan(t) / t / c from t^2, without
-    // the square root.
-    if (c > 0 && gg < kTan15 * kTan15 * c * c) {
-      sum += dot(n, g) * atan_over_t(gg / (c * c)) / c;
-      continue;
-    }
-    const double g_length = std::sqrt(gg);
-    sum += edge_angle(g_length, c) * dot(n, g) / g_length;
-  }
+  for (int k = 0; k < count; ++k) sum += lambert_edge_term(n, clipped[k], clipped[(k + 1) % count]);
   return std::fabs(sum) / (2.0 * std::numbers::pi);
 }
 
