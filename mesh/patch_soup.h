@@ -14,6 +14,7 @@
 #include "mesh/geometry.h"
 #include "mesh/patch_mesh.h"
 #include "parallel/buckets.h"
+#include "parallel/huge_pages.h"
 
 namespace rad::mesh {
 
@@ -61,12 +62,15 @@ class PatchSoup {
   std::vector<std::string> surface_names;  // by surface id, for reports
 
  private:
-  std::vector<Vec3> positions_;
-  std::vector<Rgb> vertex_radiosity_;
-  std::vector<std::array<std::uint32_t, 3>> corners_;
-  std::vector<PatchAttributes> attributes_;
-  std::vector<std::uint8_t> discontinuities_;
-  std::vector<Rgb> radiosity_;
+  // On huge pages (from 2 MB): each round's soups are fresh arrays, and
+  // each 4 KB page's first touch was a page fault (zeroing them on one
+  // thread: 20 ms a round for the adaptive Cornell box's 100 k patches).
+  HugeVector<Vec3> positions_;
+  HugeVector<Rgb> vertex_radiosity_;
+  HugeVector<std::array<std::uint32_t, 3>> corners_;
+  HugeVector<PatchAttributes> attributes_;
+  HugeVector<std::uint8_t> discontinuities_;
+  HugeVector<Rgb> radiosity_;
   parallel::Buckets rings_;  // each vertex's patches (index_rings)
 };
 

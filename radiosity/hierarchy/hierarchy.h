@@ -17,7 +17,7 @@
 #include "mesh/geometry.h"
 #include "parallel/buckets.h"
 #include "radiosity/hierarchical.h"
-#include "radiosity/huge_pages.h"
+#include "parallel/huge_pages.h"
 #include "radiosity/patch_set.h"
 #include "radiosity/ray_caster.h"
 #include "radiosity/sampling.h"
