@@ -72,6 +72,11 @@ Vec3 PatchSoup::centroid(PatchId p) const {
   return (t[0] + t[1] + t[2]) / 3.0;
 }
 
+double PatchSoup::area(PatchId p) const {
+  const auto t = triangle(p);
+  return 0.5 * length(cross(t[1] - t[0], t[2] - t[0]));
+}
+
 void PatchSoup::index_rings() {
   // The patch corners (3 p + q) by vertex, each ring in patch order.
   rings_ = parallel::bucket_by(3 * corners_.size(), positions_.size(),

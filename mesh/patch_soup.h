@@ -40,6 +40,7 @@ class PatchSoup {
   Vec3 position(VertexId v) const { return positions_[v.index]; }
   std::array<Vec3, 3> triangle(PatchId p) const;
   Vec3 centroid(PatchId p) const;
+  double area(PatchId p) const;
   const PatchAttributes& attributes(PatchId p) const { return attributes_[p.index]; }
   std::uint8_t discontinuities(PatchId p) const { return discontinuities_[p.index]; }
 

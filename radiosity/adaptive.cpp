@@ -1,8 +1,11 @@
 #include "radiosity/adaptive.h"
 
 #include <algorithm>
+#include <cmath>
 #include <memory>
 #include <numeric>
+
+#include "parallel/threading.h"
 
 namespace rad {
 
@@ -24,7 +27,10 @@ std::int64_t SurfaceLocator::patch_near(Vec3 point, std::uint32_t surface) const
   return hit.triangle < 0 ? -1 : patches_[surface][static_cast<std::size_t>(hit.triangle)];
 }
 
-std::vector<double> lighting_variation(const mesh::PatchMesh& mesh) {
+namespace {
+
+template <class Mesh>
+std::vector<double> variation_of(const Mesh& mesh) {
   const std::size_t n = mesh.patch_count();
   double mean = 0, area = 0;
   for (std::uint32_t p = 0; p < n; ++p) {
@@ -34,14 +40,27 @@ std::vector<double> lighting_variation(const mesh::PatchMesh& mesh) {
   mean = area > 0 ? mean / area : 0;
   std::vector<double> variation(n, 0.0);
   if (!(mean > 0)) return variation;
-  for (std::uint32_t p = 0; p < n; ++p) {
-    const double own = mesh.radiosity({p}).luminance();
-    for (mesh::VertexId v : mesh.corners({p}))
-      for (mesh::PatchId q : mesh.patches_around(v))
-        variation[p] = std::max(variation[p], std::fabs(mesh.radiosity(q).luminance() - own));
-    variation[p] /= mean;
-  }
+  // Each patch's from its own rings (read only): in parallel.
+  parallel::for_each_index(n, 1024, [&](std::size_t index) {
+    const mesh::PatchId p{static_cast<std::uint32_t>(index)};
+    const double own = mesh.radiosity(p).luminance();
+    double v = 0;
+    for (mesh::VertexId corner : mesh.corners(p))
+      for (mesh::PatchId q : mesh.patches_around(corner))
+        v = std::max(v, std::fabs(mesh.radiosity(q).luminance() - own));
+    variation[index] = v / mean;
+  });
   return variation;
+}
+
+}  // namespace
+
+std::vector<double> lighting_variation(const mesh::PatchMesh& mesh) {
+  return variation_of(mesh);
+}
+
+std::vector<double> lighting_variation(const mesh::PatchSoup& mesh) {
+  return variation_of(mesh);
 }
 
 RefinementPlan plan_refinement(const mesh::PatchMesh& solved, const std::vector<double>& target,

@@ -14,6 +14,7 @@
 
 #include "mesh/mesher.h"
 #include "mesh/patch_mesh.h"
+#include "mesh/patch_soup.h"
 #include "mesh/triangle_locator.h"
 
 namespace rad {
@@ -57,7 +58,9 @@ struct AdaptivePass {
 
 // Per patch: the largest luminance difference to a patch sharing a corner,
 // over the area-weighted mean luminance of the mesh (0 for a black scene).
+// A soup's rings must be indexed (PatchSoup::index_rings).
 std::vector<double> lighting_variation(const mesh::PatchMesh& mesh);
+std::vector<double> lighting_variation(const mesh::PatchSoup& mesh);
 
 // The indices whose variation is over `threshold` (and that `eligible`
 // accepts, where given), worst first; ties in index order.

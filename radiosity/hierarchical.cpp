@@ -191,8 +191,11 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
       leaf_budget =
           static_cast<std::size_t>(options.max_leaf_growth * static_cast<double>(ids.size()));
     std::vector<std::uint32_t> leaf_of_patch;
-    const mesh::PatchMesh solved =
-        conforming_leaf_mesh(as_leaves(ids), top.origin, top.scale, {}, &leaf_of_patch);
+    // A soup, not a PatchMesh: OpenMesh adds faces on one thread (30 ms a
+    // pass on the adaptive Cornell box), and only the rings are read.
+    mesh::PatchSoup solved =
+        conforming_leaf_soup(as_leaves(ids), top.origin, top.scale, {}, &leaf_of_patch);
+    solved.index_rings();
     const std::vector<double> patch_variation = lighting_variation(solved);
     std::vector<double> variation(ids.size(), 0.0);
     for (std::size_t p = 0; p < patch_variation.size(); ++p)
