@@ -184,12 +184,15 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   // of links ending at coarse levels), the links that reach the worst
   // leaves are refined further; everything else keeps its links.
   std::vector<AdaptivePass> variation_passes;
-  std::size_t leaf_budget = 0;  // max_leaf_growth times the uniform solve's leaves
+  std::size_t leaf_budget = 0;     // max_leaf_growth times the uniform solve's leaves
+  std::size_t uniform_leaves = 0;  // the first solve's (0: no variation passes)
   for (int pass = 0; pass < solves && options.variation_passes > 0; ++pass) {
     const std::vector<std::uint32_t> ids = h.leaves();
-    if (pass == 0)
+    if (pass == 0) {
+      uniform_leaves = ids.size();
       leaf_budget =
           static_cast<std::size_t>(options.max_leaf_growth * static_cast<double>(ids.size()));
+    }
     std::vector<std::uint32_t> leaf_of_patch;
     // A soup, not a PatchMesh: OpenMesh adds faces on one thread (30 ms a
     // pass on the adaptive Cornell box), and only the rings are read.
@@ -250,7 +253,8 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
                                           top_mesh.surface_names,
                                           {.refine_rounds = options.output_rounds,
                                            .tolerance = options.output_tolerance,
-                                           .max_growth = options.output_growth},
+                                           .max_growth = options.output_growth,
+                                           .growth_base = uniform_leaves},
                                           &output_stats);
     }
     step.emplace("final gather: end");

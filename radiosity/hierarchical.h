@@ -79,7 +79,11 @@ struct HierarchicalOptions {
   // misses its gathered radiosity by more than `output_tolerance` of its
   // surface's mean is split in four, its parts and new vertices gathered
   // (no new links), the worst first, up to `output_growth` times the
-  // leaves.
+  // leaves of the first solve: the variation passes' leaves count against
+  // it, as both refine where the light varies (on the adaptive Cornell
+  // box, whose leaves grow 2.2 times, splitting the output as well moved
+  // each surface's smooth RMS by at most 0.06 points over 8 seeds, and
+  // took 12% of the time: docs/accuracy.md).
   int output_rounds = 2;
   double output_tolerance = 0.01;
   double output_growth = 1.5;

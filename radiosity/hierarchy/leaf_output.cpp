@@ -395,8 +395,9 @@ mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
   // cache's map: 2 ms on the Cornell box), declared first to end last.
   std::optional<parallel::TraceSpan> last_step;
   PointGathers gathers(h, scale);
+  const std::size_t base = options.growth_base > 0 ? options.growth_base : leaves.size();
   const std::size_t budget =
-      static_cast<std::size_t>(options.max_growth * static_cast<double>(leaves.size()));
+      static_cast<std::size_t>(options.max_growth * static_cast<double>(base));
   const std::size_t n = leaves.size();
   OutputLeaves current{.leaves = std::move(leaves),
                        .element = std::move(element),

@@ -21,10 +21,11 @@ struct LeafOutputOptions {
   // fraction of its surface's mean radiosity.
   int refine_rounds = 2;
   double tolerance = 0.01;
-  // Patches at most this many times the leaves, the worst (by area times
-  // the error squared, their part of the surface's mean square error)
-  // split first.
+  // Patches at most this many times `growth_base` leaves (0: the leaves
+  // given), the worst (by area times the error squared, their part of the
+  // surface's mean square error) split first.
   double max_growth = 1.5;
+  std::size_t growth_base = 0;
 };
 
 struct LeafOutputStats {

@@ -76,6 +76,23 @@ TEST(Hierarchical, VariationPassesKeepTheAnalyticMean) {
   EXPECT_NEAR(means.at("bottom")[0], 0.5 * 0.19982, 0.01 * 0.5 * 0.19982);
 }
 
+// The output's own refinement shares the variation passes' budget: the
+// leaves and the split patches' parts stay within output_growth times the
+// first solve's leaves. (With the leaves' growth held at 1.3 there is room
+// left, which the Cornell box's shadows use.)
+TEST(Hierarchical, TheOutputsRefinementSharesTheVariationPassesBudget) {
+  HierarchicalStats stats;
+  solve_hierarchical(mesh::cornell_box(),
+                     {.epsilon = 1e-4, .variation_passes = 1, .max_leaf_growth = 1.3}, &stats);
+  ASSERT_FALSE(stats.variation_passes.empty());
+  const std::size_t first = stats.variation_passes.front().leaves;
+  EXPECT_GT(stats.leaves, first);
+  EXPECT_GT(stats.output_splits, 0u);
+  // A split makes four of one.
+  EXPECT_LE(static_cast<double>(stats.leaves + 3 * stats.output_splits),
+            HierarchicalOptions{}.output_growth * static_cast<double>(first));
+}
+
 // Point (x, y) below the unit square at height c: the four rectangles the
 // point splits it into, each by Howell's corner form.
 double point_below_unit_square_factor(double x, double y, double c) {
