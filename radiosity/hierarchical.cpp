@@ -236,7 +236,8 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     step.emplace("final gather: setup");
     gathered_links += h.begin_final_gather();
     step.emplace("final gather: leaves");
-    std::vector<Rgb> radiosity = h.gather_leaves(leaves);
+    std::vector<Rgb> radiosity =
+        h.gather_leaves(leaves, options.final_gathers > 1 && options.replay_gather_rays);
     for (int pass = 1; pass < options.final_gathers; ++pass) {
       step.emplace("final gather: next pass");
       h.next_final_gather(leaves, radiosity);

@@ -63,6 +63,11 @@ struct HierarchicalOptions {
   // the first's leaves takes most of it out (a third or fourth changed
   // the Cornell box's surfaces by under 0.1%, docs/accuracy.md).
   int final_gathers = 2;
+  // The later final gathers replay the first one's rays (GatherTape in
+  // hierarchy.h: their outcomes do not depend on the light), with the
+  // sources' new radiosity; off, each casts rays of its own (the same
+  // estimator, for a check).
+  bool replay_gather_rays = true;
   // Smooth shading from the final gather evaluated at each vertex of the
   // output (split at the discontinuities), not from the area mean of the
   // patches around it: the mean moves a steep gradient (a contact shadow,

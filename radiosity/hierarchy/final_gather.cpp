@@ -101,7 +101,8 @@ Incoming Hierarchy::interpolated(const std::array<Incoming, 3>& q, const std::ar
 
 Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
                                   const DirectPool& pool, bool scale_unoccluded, SampleStream& rng,
-                                  std::uint64_t& rays) const {
+                                  std::uint64_t& rays, GatherTape* tape,
+                                  std::uint64_t pool_key) const {
   // Rays to term l drawn with probability w_l / sum w, w_l = u_l b_l (u_l
   // its unoccluded factor, b_l what the leaf reflects of its radiosity;
   // systematic sampling over the cumulative weights, an ancestor's links
@@ -121,6 +122,10 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
   for (const DirectTerm& t : terms) total += t.weight;
   if (!(total > 0)) return in;
   const int n = kDirectRays;
+  if (tape) {
+    if (std::optional<Incoming> again = replayed_direct(pool, scale_unoccluded, *tape, pool_key))
+      return *again;
+  }
   Vec3 from[8], to[8];
   std::uint32_t term_of[8];
   double kernel[8];
@@ -130,6 +135,7 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
   double open_kernel = 0, kernel_sum = 0;
   Rgb sampled_light;
   double sampled_factor = 0;
+  std::vector<double> term_weight(tape ? terms.size() : 0, 0.0);  // per term, its rays' per_weight
   std::size_t term = 0;
   double below = 0;  // weight of the terms before `term`
   const double offset = rng.next();
@@ -166,6 +172,7 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
       const double per_weight = kernel[q] * t.factor / t.weight;  // K / (mean K b_l)
       sampled_light = sampled_light + elements_[t.source].radiosity * per_weight;
       sampled_factor += per_weight;
+      if (tape) term_weight[term_of[q]] += per_weight;
     }
   }
   rays += static_cast<std::uint64_t>(n);
@@ -173,14 +180,54 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
   // its mean factor, not the leaf's, so its kernel's mean is not 1 here.
   const double v = kernel_sum > 0 ? open_kernel / kernel_sum : static_cast<double>(open) / n;
   if (scale_unoccluded) {
-    const double f = pool.unoccluded.factor;
-    in.add(pool.unoccluded.light * v, f * v, f * f * v * (1 - v) / n);
-  } else {
-    const double f = sampled_factor * total / n, unoccluded = pool.unoccluded.factor;
-    const double p = unoccluded > 0 ? std::clamp(f / unoccluded, 0.0, 1.0) : v;
-    in.add(sampled_light * (total / n), f, unoccluded * unoccluded * p * (1 - p) / n);
+    if (tape) tape->record(pool_key, v);
+    return scaled_direct(pool, v);
   }
+  const double f = sampled_factor * total / n;
+  if (tape) {
+    tape->record(pool_key, f, total);
+    std::size_t hit = 0;
+    for (double w : term_weight) hit += w != 0 ? 1 : 0;
+    tape->record(kTapeTerms, static_cast<double>(hit), v);
+    for (std::size_t t = 0; t < terms.size(); ++t)
+      if (term_weight[t] != 0) tape->record(kTapeTerm | t, term_weight[t]);
+  }
+  return sampled_direct(pool, sampled_light * (total / n), f, v);
+}
+
+Incoming Hierarchy::scaled_direct(const DirectPool& pool, double v) {
+  Incoming in;
+  const double f = pool.unoccluded.factor;
+  in.add(pool.unoccluded.light * v, f * v, f * f * v * (1 - v) / kDirectRays);
   return in;
+}
+
+Incoming Hierarchy::sampled_direct(const DirectPool& pool, const Rgb& light, double f, double v) {
+  Incoming in;
+  const double unoccluded = pool.unoccluded.factor;
+  const double p = unoccluded > 0 ? std::clamp(f / unoccluded, 0.0, 1.0) : v;
+  in.add(light, f, unoccluded * unoccluded * p * (1 - p) / kDirectRays);
+  return in;
+}
+
+std::optional<Incoming> Hierarchy::replayed_direct(const DirectPool& pool, bool scale_unoccluded,
+                                                   GatherTape& tape, std::uint64_t pool_key) const {
+  // The first pass's rays, with the sources' light now: the open pool's
+  // visible fraction, or per term what its open rays weighed (their sum
+  // is the pool's factor; the light, that times each source's radiosity).
+  const TapeEntry* head = tape.replay(pool_key);
+  if (!head) return std::nullopt;
+  if (scale_unoccluded) return scaled_direct(pool, head->a);
+  const TapeEntry* count = tape.replay(kTapeTerms);
+  if (!count) return std::nullopt;
+  Rgb light;
+  for (std::size_t k = 0; k < static_cast<std::size_t>(count->a); ++k) {
+    // The terms are the same (the pool's key names them).
+    const TapeEntry* e = tape.replay_kind(kTapeTerm);
+    if (!e || (e->key & ~kTapeKindMask) >= pool.terms.size()) return std::nullopt;
+    light = light + elements_[pool.terms[e->key & ~kTapeKindMask].source].radiosity * e->a;
+  }
+  return sampled_direct(pool, light * (head->b / kDirectRays), head->a, count->b);
 }
 
 bool Hierarchy::near_link(const Link& l) const {
@@ -291,8 +338,15 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
   return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
 }
 
+std::uint64_t Hierarchy::pool_key(const DirectPool& pool, std::uint64_t stream) {
+  // Its stream and a hash of its terms' sources, in order.
+  std::uint64_t h = mix64(pool.terms.size());
+  for (const DirectTerm& t : pool.terms) h = mix64(h ^ t.source);
+  return kTapePool | (stream << 48) | (h & ((1ULL << 48) - 1));
+}
+
 Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const GatherPoint* point,
-                                std::uint32_t point_index) const {
+                                std::uint32_t point_index, GatherTape* tape) const {
   const std::vector<std::size_t>& start = receiver_start_;
   const Element& L = elements_[leaf];
   const Vec3 at = point ? point->position : L.centroid;
@@ -393,14 +447,20 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
           g += carried(l);  // too faint for its noise to show
         continue;
       }
-      const double unoccluded =
-          point ? point_triangle_form_factor(at, L.normal, S.triangle) : unoccluded_factor(L, S);
-      SampleStream rng =
-          point ? SampleStream(options_.seed ^ kPointGatherStream, point_index, l.source + 1)
-                : SampleStream(options_.seed ^ kFinalGatherStream, leaf, l.source + 1);
-      const double p =
-          visible_rays(L, S, kFinalGatherRays, rng, point ? &point->position : nullptr).fraction();
-      rays += kFinalGatherRays;
+      double unoccluded, p;
+      if (const TapeEntry* e = tape ? tape->replay(kTapePartial | i) : nullptr) {
+        p = e->a, unoccluded = e->b;
+      } else {
+        unoccluded =
+            point ? point_triangle_form_factor(at, L.normal, S.triangle) : unoccluded_factor(L, S);
+        SampleStream rng =
+            point ? SampleStream(options_.seed ^ kPointGatherStream, point_index, l.source + 1)
+                  : SampleStream(options_.seed ^ kFinalGatherStream, leaf, l.source + 1);
+        p = visible_rays(L, S, kFinalGatherRays, rng, point ? &point->position : nullptr)
+                .fraction();
+        rays += kFinalGatherRays;
+        if (tape) tape->record(kTapePartial | i, p, unoccluded);
+      }
       const double f = unoccluded * p;
       g.add(source_radiosity(l.source, at, L.normal, 1) * f, f,
             unoccluded * unoccluded * p * (1 - p) / kFinalGatherRays);
@@ -418,7 +478,7 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
   }
   if (!top_down_.empty()) g += top_down_[top];
   if (behind_start_[leaf + 1] > behind_start_[leaf]) {
-    g += behind_occluders(leaf, at, point, point_index, rays);
+    g += behind_occluders(leaf, at, point, point_index, rays, tape);
     for (int ch = 0; ch < 3; ++ch) g.light[ch] = std::max(0.0, g.light[ch]);
     g.factor = std::max(0.0, g.factor);
   }
@@ -431,7 +491,8 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
     if (pool->terms.empty()) continue;
     SampleStream rng = point ? SampleStream(options_.seed ^ kDirectStream, point_index, stream)
                              : SampleStream(options_.seed ^ kDirectStream, leaf, stream - 1);
-    seen += gather_direct(L, point, *pool, pool == &open, rng, rays);
+    seen += gather_direct(L, point, *pool, pool == &open, rng, rays, tape,
+                          tape ? pool_key(*pool, stream) : 0);
   }
   if (near_sources.empty()) return g += seen;
   SampleStream rng = point ? SampleStream(options_.seed ^ kNearClusterPointStream, point_index)
@@ -522,13 +583,21 @@ std::uint64_t Hierarchy::begin_final_gather() {
   return corner_interpolants(corners_);
 }
 
-std::vector<Rgb> Hierarchy::gather_leaves(const std::vector<std::uint32_t>& leaf) {
+std::vector<Rgb> Hierarchy::gather_leaves(const std::vector<std::uint32_t>& leaf, bool again) {
   std::vector<Rgb> radiosity(leaf.size());
   std::vector<std::uint64_t> leaf_rays(leaf.size(), 0);
   std::vector<double> deviation(leaf.size(), -1.0);  // -1: not normalised
+  // The first pass that another follows records its rays; the next ones
+  // replay them.
+  const bool replay = !tapes_.empty();
+  if (!replay && again) tapes_.resize(leaf.size());
+  const bool taped = replay || again;
   parallel::for_each_index(leaf.size(), 64, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
-    const Incoming in = gather_leaf(leaf[k], leaf_rays[k]);
+    std::optional<GatherTape> tape;
+    if (taped)
+      tape.emplace(tapes_[k], replay ? GatherTape::Mode::kReplay : GatherTape::Mode::kRecord);
+    const Incoming in = gather_leaf(leaf[k], leaf_rays[k], nullptr, 0, tape ? &*tape : nullptr);
     if (L.enclosed && normalisable(in)) deviation[k] = std::fabs(in.factor - 1);
     radiosity[k] = reflected(L, in);
   });
@@ -563,6 +632,7 @@ void Hierarchy::set_leaf_radiosity(const std::vector<std::uint32_t>& leaf,
 }
 
 void Hierarchy::end_leaf_passes() {
+  std::vector<std::vector<TapeEntry>>().swap(tapes_);
   // (Not `= {}`: that is the initializer-list assignment, which keeps the
   // capacity.)
   HugeVector<InnerFactors>().swap(corners_.factors);

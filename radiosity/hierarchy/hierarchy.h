@@ -11,13 +11,14 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <optional>
 #include <utility>
 #include <vector>
 
 #include "mesh/geometry.h"
 #include "parallel/buckets.h"
-#include "radiosity/hierarchical.h"
 #include "parallel/huge_pages.h"
+#include "radiosity/hierarchical.h"
 #include "radiosity/patch_set.h"
 #include "radiosity/ray_caster.h"
 #include "radiosity/sampling.h"
@@ -426,6 +427,53 @@ struct DirectPool {
   Incoming unoccluded;
 };
 
+// What a leaf's first final gather drew that its next passes reuse
+// (HierarchicalOptions::final_gathers): its rays' outcomes, which depend on
+// where the sources are and not on their light. The second pass had cast
+// as many rays as the first, 8% of the Cornell box's solve. Entries are
+// read back in the order written, each under the key of what it holds (a
+// link, a pool of direct terms); the first that does not match (the
+// leaf's new radiosity sent a faint partly visible emitter into its
+// doubtful pool) ends the replay, and the rest of the leaf's gather casts
+// its rays anew, from the same streams.
+// The kinds of entry, in a key's top byte.
+constexpr std::uint64_t kTapeKindMask = 0xffULL << 56;
+constexpr std::uint64_t kTapePartial = 1ULL << 56, kTapeBehind = 2ULL << 56, kTapePool = 3ULL << 56,
+                        kTapeTerms = 4ULL << 56, kTapeTerm = 5ULL << 56;
+struct TapeEntry {
+  std::uint64_t key = 0;
+  double a = 0, b = 0;
+};
+class GatherTape {
+ public:
+  enum class Mode : std::uint8_t { kRecord, kReplay };
+  GatherTape(std::vector<TapeEntry>& entries, Mode mode) : entries_(entries), mode_(mode) {}
+  // Replaying: the next entry if it has this key; else null, and the
+  // replay ends.
+  const TapeEntry* replay(std::uint64_t key) {
+    if (!replaying_) return nullptr;
+    if (next_ < entries_.size() && entries_[next_].key == key) return &entries_[next_++];
+    replaying_ = false;
+    return nullptr;
+  }
+  // The same for the next entry of this kind (kTapeKindMask), any key.
+  const TapeEntry* replay_kind(std::uint64_t kind) {
+    if (replaying_ && next_ < entries_.size() && (entries_[next_].key & kTapeKindMask) == kind)
+      return &entries_[next_++];
+    replaying_ = false;
+    return nullptr;
+  }
+  void record(std::uint64_t key, double a, double b = 0) {
+    if (mode_ == Mode::kRecord) entries_.push_back({key, a, b});
+  }
+
+ private:
+  std::vector<TapeEntry>& entries_;
+  Mode mode_;
+  bool replaying_ = mode_ == Mode::kReplay;
+  std::size_t next_ = 0;
+};
+
 // Per inner element, the final gather's linear interpolants (values at its
 // three inner points) of its links taken that way, and of its direct
 // links unoccluded (Hierarchy::direct_open).
@@ -537,8 +585,20 @@ class Hierarchy {
   // leaf's rays all the same, apart from the open ones).
   bool direct_hidden(const Link& l) const;
   // A pool's light with its visibility from the leaf's (or point's) rays.
+  // A pool's light from its visible fraction v (the open pool's: its
+  // unoccluded light times v), or from its rays' sampled light and factor
+  // (a doubtful pool's; v where nothing is unoccluded).
+  static Incoming scaled_direct(const DirectPool& pool, double v);
+  static Incoming sampled_direct(const DirectPool& pool, const Rgb& light, double f, double v);
+  // gather_direct from the first pass's rays on `tape` (none: it was not
+  // recorded there, or its terms are not the same).
+  std::optional<Incoming> replayed_direct(const DirectPool& pool, bool scale_unoccluded,
+                                          GatherTape& tape, std::uint64_t pool_key) const;
+  // `pool_key`: its key on `tape` (kTapePool, its stream and terms).
+  static std::uint64_t pool_key(const DirectPool& pool, std::uint64_t stream);
   Incoming gather_direct(const Element& leaf, const GatherPoint* point, const DirectPool& pool,
-                         bool scale_unoccluded, SampleStream& rng, std::uint64_t& rays) const;
+                         bool scale_unoccluded, SampleStream& rng, std::uint64_t& rays,
+                         GatherTape* tape = nullptr, std::uint64_t pool_key = 0) const;
   // A link from a leaf to a source close by (near_link's reach) out of its
   // plane that fills kOccluderFactor of its view: an occluder, behind
   // which its ancestors' links may be hidden from it though their rays,
@@ -555,7 +615,8 @@ class Hierarchy {
   // of its link's, u (seen - p) B with u its factor at `at` (what the
   // interpolants gave it is about u p B).
   Incoming behind_occluders(std::uint32_t leaf, Vec3 at, const GatherPoint* point,
-                            std::uint32_t point_index, std::uint64_t& rays) const;
+                            std::uint32_t point_index, std::uint64_t& rays,
+                            GatherTape* tape = nullptr) const;
 
   // Ends closer than twice the sum of their radii: the kernel 1 / r^2 is
   // unbounded there, and refinement decides them by a bound
@@ -621,7 +682,8 @@ class Hierarchy {
   // index: vertex radiosity for smooth shading that is not a mean of the
   // patches around a vertex), and the leaves' radiosity set at the end.
   std::uint64_t begin_final_gather();
-  std::vector<Rgb> gather_leaves(const std::vector<std::uint32_t>& leaves);
+  // `again`: another pass follows, which replays this one's rays (GatherTape).
+  std::vector<Rgb> gather_leaves(const std::vector<std::uint32_t>& leaves, bool again = false);
   // Between two passes (HierarchicalOptions::final_gathers): the leaves'
   // radiosity set, their parents' averaged, and the interpolants summed
   // again over the new radiosity (their factors kept).
@@ -679,7 +741,7 @@ class Hierarchy {
   // cut where the two overlap (kOverlapTolerance).
   static Incoming without_overlap(const Incoming& links, const Incoming& seen);
   Incoming gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const GatherPoint* point = nullptr,
-                       std::uint32_t point_index = 0) const;
+                       std::uint32_t point_index = 0, GatherTape* tape = nullptr) const;
   // E + rho times the light gathered (leaf_light).
   static Rgb reflected(const Element& leaf, const Incoming& in);
 
@@ -893,7 +955,8 @@ class Hierarchy {
   // occluders (links_behind_occluders): behind_links_[behind_start_[e], ..[e + 1]).
   std::vector<std::size_t> behind_start_;
   std::vector<std::uint32_t> behind_links_;
-  Corners corners_;                 // during the final gather
+  Corners corners_;                            // during the final gather
+  std::vector<std::vector<TapeEntry>> tapes_;  // per leaf gathered, between passes
   std::vector<Incoming> top_down_;  // cluster light per top element, during the final gather
   std::size_t normalised_leaves_ = 0;
   double normalised_deviation_ = 0;

@@ -50,7 +50,8 @@ std::vector<std::uint32_t> Hierarchy::links_behind_occluders(std::uint32_t leaf)
 }
 
 Incoming Hierarchy::behind_occluders(std::uint32_t leaf, Vec3 at, const GatherPoint* point,
-                                     std::uint32_t point_index, std::uint64_t& rays) const {
+                                     std::uint32_t point_index, std::uint64_t& rays,
+                                     GatherTape* tape) const {
   const Element& L = elements_[leaf];
   Incoming in;
   SampleStream rng = point ? SampleStream(options_.seed ^ kOccludedPointStream, point_index)
@@ -61,15 +62,19 @@ Incoming Hierarchy::behind_occluders(std::uint32_t leaf, Vec3 at, const GatherPo
   double factor_of[8];
   std::uint8_t open[8];
   int count = 0;
+  auto add = [&](std::uint32_t link, double u, double seen) {
+    const Link& l = links_[link];
+    const double p = visible_fraction(l);
+    // (The ancestors' interpolants gave it about u p at the point.)
+    in.add(elements_[l.source].radiosity * (u * (seen - p)), u * (seen - p), u * u * p * (1 - p));
+  };
   auto flush = [&] {
     rays_.open_segments(from, to, count, open);
     rays += static_cast<std::uint64_t>(count);
     for (int q = 0; q < count; ++q) {
-      const Link& l = links_[link_of[q]];
-      const double p = visible_fraction(l), u = factor_of[q];
       const double seen = open[q] ? 1.0 : 0.0;
-      // (The ancestors' interpolants gave it about u p at the point.)
-      in.add(elements_[l.source].radiosity * (u * (seen - p)), u * (seen - p), u * u * p * (1 - p));
+      add(link_of[q], factor_of[q], seen);
+      if (tape) tape->record(kTapeBehind | link_of[q], factor_of[q], seen);
     }
     count = 0;
   };
@@ -78,6 +83,11 @@ Incoming Hierarchy::behind_occluders(std::uint32_t leaf, Vec3 at, const GatherPo
     // (An error in u is an error in the correction u (seen - p) only.)
     const double u = factor_from_point(at, L.normal, S);
     if (!(u > 0)) continue;
+    // The first pass's ray (GatherTape), in the order its rays went out.
+    if (const TapeEntry* e = tape ? tape->replay(kTapeBehind | behind_links_[k]) : nullptr) {
+      add(behind_links_[k], e->a, e->b);
+      continue;
+    }
     const double a = rng.next(), b = rng.next();
     from[count] =
         (point ? point->position : sample_triangle(L.triangle, a, b)) + L.normal * rays_.offset();

@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <map>
 #include <numbers>
+#include <string>
+#include <tuple>
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
@@ -91,6 +93,51 @@ TEST(Hierarchical, TheOutputsRefinementSharesTheVariationPassesBudget) {
   // A split makes four of one.
   EXPECT_LE(static_cast<double>(stats.leaves + 3 * stats.output_splits),
             HierarchicalOptions{}.output_growth * static_cast<double>(first));
+}
+
+// The second final gather replays the first's rays (GatherTape): it casts
+// only those of the leaves whose gather went another way (and the near
+// clusters'), and gives each leaf what a gather with rays of its own gives,
+// within their noise, where it moves a leaf by far more than that (the
+// foot of a block's face, whose first gather saw its element's mean view
+// of the floor).
+TEST(Hierarchical, TheSecondFinalGatherReplaysTheFirstsRays) {
+  std::map<std::string, HierarchicalStats> stats;
+  std::map<std::string, mesh::PatchMesh> out;
+  for (auto [name, passes, replay] :
+       {std::tuple{"one", 1, true}, {"replayed", 2, true}, {"own rays", 2, false}}) {
+    out.emplace(name, solve_hierarchical(mesh::cornell_box(),
+                                         {.epsilon = 1e-4,
+                                          .final_gathers = passes,
+                                          .replay_gather_rays = replay,
+                                          .gather_vertices = false},
+                                         &stats[name]));
+  }
+  const double first = static_cast<double>(stats["one"].rays);
+  EXPECT_LT(static_cast<double>(stats["replayed"].rays), 1.05 * first);
+  EXPECT_GT(static_cast<double>(stats["own rays"].rays), 1.15 * first);
+  // Leaf by leaf (the same leaves: the passes refine nothing), relative to
+  // each surface's mean: a misplaced entry would give a leaf another
+  // link's visibility.
+  const mesh::PatchMesh& replayed = out.at("replayed");
+  ASSERT_EQ(replayed.patch_count(), out.at("own rays").patch_count());
+  const auto means = test::surface_means(replayed);
+  double worst_pass = 0, worst_rays = 0, mean_rays = 0;
+  for (std::uint32_t p = 0; p < replayed.patch_count(); ++p) {
+    const double b = replayed.radiosity({p}).luminance();
+    const double scale = means.at(replayed.surface_names[replayed.surface({p})]).luminance();
+    worst_pass =
+        std::max(worst_pass, std::fabs(b - out.at("one").radiosity({p}).luminance()) / scale);
+    const double d = std::fabs(b - out.at("own rays").radiosity({p}).luminance()) / scale;
+    worst_rays = std::max(worst_rays, d);
+    mean_rays += d / static_cast<double>(replayed.patch_count());
+  }
+  // (Measured: 5.5% by the pass; against rays of its own 1.0% at worst,
+  // the noise of a pool whose rays the new light weighs otherwise, and
+  // 1e-5 on average.)
+  EXPECT_GT(worst_pass, 0.03);
+  EXPECT_LT(worst_rays, 0.5 * worst_pass);
+  EXPECT_LT(mean_rays, 1e-3);
 }
 
 // Point (x, y) below the unit square at height c: the four rectangles the
