@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <optional>
 #include <utility>
 
@@ -228,23 +229,28 @@ std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchSoup& m,
 std::vector<double> interpolation_error(const OutputLeaves& out,
                                         const std::vector<std::array<Rgb, 3>>& corner) {
   const std::vector<Leaf>& leaves = out.leaves;
+  // The areas in parallel; each surface's sums in leaf order.
+  std::vector<double> leaf_area(leaves.size());
+  parallel::for_each_index(leaves.size(), 4096, [&](std::size_t r) {
+    leaf_area[r] = triangle_area(leaves[r].triangle);
+  });
   std::vector<double> weighted, area;
-  for (const Leaf& leaf : leaves) {
-    if (leaf.surface >= weighted.size())
-      weighted.resize(leaf.surface + 1, 0.0), area.resize(leaf.surface + 1, 0.0);
-    const double a = triangle_area(leaf.triangle);
-    weighted[leaf.surface] += a * leaf.radiosity.max();
-    area[leaf.surface] += a;
-  }
-  std::vector<double> error(leaves.size(), 0.0);
   for (std::size_t r = 0; r < leaves.size(); ++r) {
     const Leaf& leaf = leaves[r];
+    if (leaf.surface >= weighted.size())
+      weighted.resize(leaf.surface + 1, 0.0), area.resize(leaf.surface + 1, 0.0);
+    weighted[leaf.surface] += leaf_area[r] * leaf.radiosity.max();
+    area[leaf.surface] += leaf_area[r];
+  }
+  std::vector<double> error(leaves.size(), 0.0);
+  parallel::for_each_index(leaves.size(), 4096, [&](std::size_t r) {
+    const Leaf& leaf = leaves[r];
     const double mean = weighted[leaf.surface] / area[leaf.surface];
-    if (leaf.emission.max() > 0 || !(mean > 0)) continue;
+    if (leaf.emission.max() > 0 || !(mean > 0)) return;
     const double gathered = out.part(r) ? out.centre[r].max() : leaf.radiosity.max();
     const double interpolated = (corner[r][0].max() + corner[r][1].max() + corner[r][2].max()) / 3;
     error[r] = std::fabs(gathered - interpolated) / mean;
-  }
+  });
   return error;
 }
 
@@ -255,11 +261,18 @@ std::vector<std::uint32_t> worst_leaves(const OutputLeaves& out, const std::vect
   std::vector<std::uint32_t> marked;
   for (std::uint32_t r = 0; r < error.size(); ++r)
     if (error[r] > tolerance) marked.push_back(r);
-  auto score = [&](std::uint32_t r) {
-    return triangle_area(out.leaves[r].triangle) * error[r] * error[r];
-  };
-  std::ranges::stable_sort(marked,
-                           [&](std::uint32_t a, std::uint32_t b) { return score(a) > score(b); });
+  // Each score once, in parallel (the sort compared them m log m times).
+  std::vector<double> score(marked.size());
+  parallel::for_each_index(marked.size(), 4096, [&](std::size_t k) {
+    const std::uint32_t r = marked[k];
+    score[k] = triangle_area(out.leaves[r].triangle) * error[r] * error[r];
+  });
+  std::vector<std::uint32_t> order(marked.size());
+  std::iota(order.begin(), order.end(), 0u);
+  std::ranges::stable_sort(order,
+                           [&](std::uint32_t a, std::uint32_t b) { return score[a] > score[b]; });
+  for (std::uint32_t& k : order) k = marked[k];
+  marked = std::move(order);
   marked.resize(std::min(marked.size(), room));
   return marked;
 }
