@@ -167,7 +167,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   };
   auto as_leaves = [&](const std::vector<std::uint32_t>& ids) {
     // In parallel (on one thread, office3.mgf's 0.13 M took 0.055 s).
-    std::vector<Leaf> out(ids.size());
+    Leaves out(ids.size());
     parallel::for_each_index(ids.size(), 4096, [&](std::size_t k) {
       const auto& e = h.elements()[ids[k]];
       out[k] = {e.triangle, e.centroid,  e.surface,        e.rho,
@@ -247,7 +247,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     step.reset();
     if (gather_vertices) {
       step.emplace("leaf records");
-      std::vector<Leaf> records = as_leaves(leaves);
+      Leaves records = as_leaves(leaves);
       for (std::size_t k = 0; k < leaves.size(); ++k) records[k].radiosity = radiosity[k];
       step.reset();
       out = hierarchy_detail::leaf_output(h, std::move(records), leaves, top.origin, top.scale,

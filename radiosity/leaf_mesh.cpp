@@ -89,7 +89,7 @@ class OutlineFinder {
 
 }  // namespace
 
-mesh::PatchSoup conforming_leaf_soup(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
+mesh::PatchSoup conforming_leaf_soup(std::span<const Leaf> leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch) {
   mesh::PatchSoup out;
@@ -179,7 +179,7 @@ mesh::PatchSoup conforming_leaf_soup(const std::vector<Leaf>& leaves, Vec3 origi
   return out;
 }
 
-mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
+mesh::PatchMesh conforming_leaf_mesh(std::span<const Leaf> leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch) {
   return conforming_leaf_soup(leaves, origin, scale, std::move(surface_names), leaf_of_patch)

@@ -7,12 +7,14 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "mesh/geometry.h"
 #include "mesh/patch_mesh.h"
 #include "mesh/patch_soup.h"
+#include "parallel/huge_pages.h"
 
 namespace rad {
 
@@ -23,6 +25,14 @@ struct Leaf {
   Rgb rho, emission, radiosity;
   std::uint8_t discontinuities = 0;  // bit k: edge triangle[k] to triangle[k + 1]
 };
+
+// Arrays of leaves (the export's records, the output rounds') are filled
+// by parallel loops that write every element, so they are left unwritten
+// until then: zeroed on one thread, a round's fresh 184-byte leaves were
+// most of its serial time (page faults, parallel/huge_pages.h).
+template <>
+inline constexpr bool kAssignedBeforeRead<Leaf> = true;
+using Leaves = HugeVector<Leaf>;
 
 // Midpoint subdivision (the hierarchy's, and the output's refinement's):
 // the children at the corners, then the middle one, each with the bits of
@@ -48,11 +58,11 @@ struct SnappedKeyHash {
 // `scale`). `leaf_of_patch` (if given): per patch, the index of its leaf.
 // The leaves' discontinuities mark the patches' edges on them (a fan's
 // spokes are inside its leaf). Vertex radiosity is left unset.
-mesh::PatchMesh conforming_leaf_mesh(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
+mesh::PatchMesh conforming_leaf_mesh(std::span<const Leaf> leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch = nullptr);
 // The same as a soup (the output rounds', mesh/patch_soup.h).
-mesh::PatchSoup conforming_leaf_soup(const std::vector<Leaf>& leaves, Vec3 origin, double scale,
+mesh::PatchSoup conforming_leaf_soup(std::span<const Leaf> leaves, Vec3 origin, double scale,
                                      std::vector<std::string> surface_names,
                                      std::vector<std::uint32_t>* leaf_of_patch = nullptr);
 

@@ -184,7 +184,7 @@ double triangle_area(const std::array<Vec3, 3>& t) {
 // the radiosity gathered at its centre.
 struct OutputLeaves {
   static constexpr std::uint32_t kNoGroup = 0xffffffffu;
-  std::vector<Leaf> leaves;
+  Leaves leaves;
   std::vector<std::uint32_t> element;
   std::vector<Rgb> centre;
   // A part's siblings (the four parts of one split) share a group, whose
@@ -198,7 +198,7 @@ struct OutputLeaves {
 // Per output leaf, its corners' vertex radiosity (the vertex of its
 // patches nearest each corner: on a discontinuity, the copy on its side).
 std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchSoup& m,
-                                                 const std::vector<Leaf>& leaves,
+                                                 std::span<const Leaf> leaves,
                                                  const std::vector<std::uint32_t>& leaf_of_patch,
                                                  Vec3 origin) {
   // Each leaf's patches, in patch order (a counting sort by leaf), so that
@@ -228,7 +228,7 @@ std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchSoup& m,
 // (largest channels). Emitters are left out: their emission dominates.
 std::vector<double> interpolation_error(const OutputLeaves& out,
                                         const std::vector<std::array<Rgb, 3>>& corner) {
-  const std::vector<Leaf>& leaves = out.leaves;
+  const Leaves& leaves = out.leaves;
   // The areas in parallel; each surface's sums in leaf order.
   std::vector<double> leaf_area(leaves.size());
   parallel::for_each_index(leaves.size(), 4096, [&](std::size_t r) {
@@ -289,7 +289,7 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
   constexpr std::size_t kGrain = 1024;
   const std::vector<std::size_t> splits_before = parallel::flag_offsets(is_marked, kGrain);
   const std::size_t splits = splits_before.back(), groups = in.target.size();
-  OutputLeaves out{.leaves = std::vector<Leaf>(n + 3 * splits),
+  OutputLeaves out{.leaves = Leaves(n + 3 * splits),
                    .element = std::vector<std::uint32_t>(n + 3 * splits),
                    .centre = std::vector<Rgb>(n + 3 * splits),
                    .group = std::vector<std::uint32_t>(n + 3 * splits),
@@ -400,8 +400,8 @@ OutputRound output_round(OutputLeaves& current, PointGathers& gathers, Vec3 orig
 
 }  // namespace
 
-mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
-                            std::vector<std::uint32_t> element, Vec3 origin, double scale,
+mesh::PatchMesh leaf_output(Hierarchy& h, Leaves leaves, std::vector<std::uint32_t> element,
+                            Vec3 origin, double scale,
                             const std::vector<std::string>& surface_names,
                             const LeafOutputOptions& options, LeafOutputStats* stats) {
   // The last step of the trace's: the end, its scratch freed (the point

@@ -38,8 +38,8 @@ struct LeafOutputStats {
 // hierarchy leaf of each. Called between Hierarchy::begin_final_gather and
 // end_final_gather: every point is gathered from the same sources as the
 // leaves.
-mesh::PatchMesh leaf_output(Hierarchy& h, std::vector<Leaf> leaves,
-                            std::vector<std::uint32_t> element, Vec3 origin, double scale,
+mesh::PatchMesh leaf_output(Hierarchy& h, Leaves leaves, std::vector<std::uint32_t> element,
+                            Vec3 origin, double scale,
                             const std::vector<std::string>& surface_names,
                             const LeafOutputOptions& options, LeafOutputStats* stats = nullptr);
 
