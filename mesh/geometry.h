@@ -50,6 +50,9 @@ inline Vec3 normalize(Vec3 a) {
   const double l = length(a);
   return l > 0 ? a / l : Vec3{};
 }
+inline double triangle_area(const std::array<Vec3, 3>& t) {
+  return 0.5 * length(cross(t[1] - t[0], t[2] - t[0]));
+}
 inline bool is_finite(Vec3 a) {
   return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z);
 }

@@ -73,8 +73,7 @@ Vec3 PatchSoup::centroid(PatchId p) const {
 }
 
 double PatchSoup::area(PatchId p) const {
-  const auto t = triangle(p);
-  return 0.5 * length(cross(t[1] - t[0], t[2] - t[0]));
+  return triangle_area(triangle(p));
 }
 
 void PatchSoup::index_rings() {

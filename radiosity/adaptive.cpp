@@ -34,8 +34,9 @@ std::vector<double> variation_of(const Mesh& mesh) {
   const std::size_t n = mesh.patch_count();
   double mean = 0, area = 0;
   for (std::uint32_t p = 0; p < n; ++p) {
-    mean += mesh.radiosity({p}).luminance() * mesh.area({p});
-    area += mesh.area({p});
+    const double a = mesh.area({p});
+    mean += mesh.radiosity({p}).luminance() * a;
+    area += a;
   }
   mean = area > 0 ? mean / area : 0;
   std::vector<double> variation(n, 0.0);

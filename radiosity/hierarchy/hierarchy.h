@@ -435,8 +435,8 @@ struct DirectPool {
 // link, a pool of direct terms); the first that does not match (the
 // leaf's new radiosity sent a faint partly visible emitter into its
 // doubtful pool) ends the replay, and the rest of the leaf's gather casts
-// its rays anew, from the same streams.
-// The kinds of entry, in a key's top byte.
+// its rays anew, from the same streams. The kinds of entry are in a key's
+// top byte.
 constexpr std::uint64_t kTapeKindMask = 0xffULL << 56;
 constexpr std::uint64_t kTapePartial = 1ULL << 56, kTapeBehind = 2ULL << 56, kTapePool = 3ULL << 56,
                         kTapeTerms = 4ULL << 56, kTapeTerm = 5ULL << 56;
@@ -584,7 +584,6 @@ class Hierarchy {
   // An emitter's element link whose rays all hit (gathered with the
   // leaf's rays all the same, apart from the open ones).
   bool direct_hidden(const Link& l) const;
-  // A pool's light with its visibility from the leaf's (or point's) rays.
   // A pool's light from its visible fraction v (the open pool's: its
   // unoccluded light times v), or from its rays' sampled light and factor
   // (a doubtful pool's; v where nothing is unoccluded).
@@ -594,8 +593,10 @@ class Hierarchy {
   // recorded there, or its terms are not the same).
   std::optional<Incoming> replayed_direct(const DirectPool& pool, bool scale_unoccluded,
                                           GatherTape& tape, std::uint64_t pool_key) const;
-  // `pool_key`: its key on `tape` (kTapePool, its stream and terms).
+  // A pool's key on a tape (kTapePool, its stream and terms).
   static std::uint64_t pool_key(const DirectPool& pool, std::uint64_t stream);
+  // A pool's light with its visibility from the leaf's (or point's) rays;
+  // with a tape, recorded on it or replayed from it under `pool_key`.
   Incoming gather_direct(const Element& leaf, const GatherPoint* point, const DirectPool& pool,
                          bool scale_unoccluded, SampleStream& rng, std::uint64_t& rays,
                          GatherTape* tape = nullptr, std::uint64_t pool_key = 0) const;

@@ -175,10 +175,6 @@ class PointGathers {
   std::vector<Rgb> values_;
 };
 
-double triangle_area(const std::array<Vec3, 3>& t) {
-  return 0.5 * length(cross(t[1] - t[0], t[2] - t[0]));
-}
-
 // The output's leaves: the hierarchy's, and the parts of those the
 // output's refinement split, each with its hierarchy leaf and, for a part,
 // the radiosity gathered at its centre.
@@ -227,13 +223,10 @@ std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchSoup& m,
 // at its centre), as a fraction of its surface's area-weighted mean
 // (largest channels). Emitters are left out: their emission dominates.
 std::vector<double> interpolation_error(const OutputLeaves& out,
-                                        const std::vector<std::array<Rgb, 3>>& corner) {
+                                        const std::vector<std::array<Rgb, 3>>& corner,
+                                        const std::vector<double>& leaf_area) {
   const Leaves& leaves = out.leaves;
-  // The areas in parallel; each surface's sums in leaf order.
-  std::vector<double> leaf_area(leaves.size());
-  parallel::for_each_index(leaves.size(), 4096, [&](std::size_t r) {
-    leaf_area[r] = triangle_area(leaves[r].triangle);
-  });
+  // Each surface's sums in leaf order.
   std::vector<double> weighted, area;
   for (std::size_t r = 0; r < leaves.size(); ++r) {
     const Leaf& leaf = leaves[r];
@@ -256,8 +249,9 @@ std::vector<double> interpolation_error(const OutputLeaves& out,
 
 // Those over the tolerance, worst first (by area times the error squared,
 // their part of the surface's mean square error), at most `room`.
-std::vector<std::uint32_t> worst_leaves(const OutputLeaves& out, const std::vector<double>& error,
-                                        double tolerance, std::size_t room) {
+std::vector<std::uint32_t> worst_leaves(const std::vector<double>& leaf_area,
+                                        const std::vector<double>& error, double tolerance,
+                                        std::size_t room) {
   std::vector<std::uint32_t> marked;
   for (std::uint32_t r = 0; r < error.size(); ++r)
     if (error[r] > tolerance) marked.push_back(r);
@@ -265,7 +259,7 @@ std::vector<std::uint32_t> worst_leaves(const OutputLeaves& out, const std::vect
   std::vector<double> score(marked.size());
   parallel::for_each_index(marked.size(), 4096, [&](std::size_t k) {
     const std::uint32_t r = marked[k];
-    score[k] = triangle_area(out.leaves[r].triangle) * error[r] * error[r];
+    score[k] = leaf_area[r] * error[r] * error[r];
   });
   std::vector<std::uint32_t> order(marked.size());
   std::iota(order.begin(), order.end(), 0u);
@@ -393,8 +387,14 @@ OutputRound output_round(OutputLeaves& current, PointGathers& gathers, Vec3 orig
   parallel::for_each_index(out.patch_count(), 4096, [&](std::size_t p) {
     out.set_radiosity({static_cast<std::uint32_t>(p)}, current.leaves[leaf_of_patch[p]].radiosity);
   });
-  if (refine)
-    round.marked = worst_leaves(current, interpolation_error(current, corner), tolerance, room);
+  if (refine) {
+    // The leaves' areas in parallel, for both.
+    std::vector<double> area(current.leaves.size());
+    parallel::for_each_index(area.size(), 4096, [&](std::size_t r) {
+      area[r] = triangle_area(current.leaves[r].triangle);
+    });
+    round.marked = worst_leaves(area, interpolation_error(current, corner, area), tolerance, room);
+  }
   return round;
 }
 
