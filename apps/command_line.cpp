@@ -227,7 +227,7 @@ int run_command_line(int argc, const char* const* argv) {
   bench_cmd->add_option("--threads", bench.threads, "Most threads to use (default: all cores)");
   bench_cmd->add_option("--adaptive-epsilon", bench.adaptive_epsilon,
                         "Oracle tolerance of the hierarchical-adaptive curve (default: the "
-                        "solver's, 3e-6)");
+                        "solver's, 4e-6)");
 
   try {
     app.parse(argc, argv);

@@ -22,11 +22,13 @@ struct HierarchicalOptions {
   // A_receiver F B_source (largest channel), exceeds epsilon times the
   // scene's emitted power. Links with partial visibility are refined down
   // to a tenth of that.
-  // The default (bench runs, docs/performance.md and docs/accuracy.md):
-  // Cornell box 1.55% RMS in 1.6 s against full rows' 2.5% in 2.2 s;
-  // cube.mgf 0.85% in 2.0 s against 2.3% in 4.0 s; corridor.mgf 53% in
-  // 7.4 s against 94% in 10.6 s; office2.mgf 9.2% in 16 s against 59% in 26 s.
-  double epsilon = 3e-6;
+  // The default (docs/performance.md and docs/accuracy.md) was 3e-6 until
+  // the final gather took the faint partly visible links with each leaf's
+  // own rays (Hierarchy::add_faint); at 4e-6 with them every Cornell
+  // surface's smooth RMS is lower (floor 1.30 -> 0.96%, 8 seeds) in 7% less
+  // time, and cube.mgf, corridor.mgf and office2.mgf run 4-10% faster at the
+  // same or lower local error (office2 2.18 -> 1.71%).
+  double epsilon = 4e-6;
   // Elements are not split below this fraction of the scene's surface area.
   double min_area = 3e-6;
   // Top-level elements: the surfaces meshed to this edge (<= 0: diagonal / 6).

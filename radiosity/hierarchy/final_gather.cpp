@@ -121,7 +121,7 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
   double total = 0;
   for (const DirectTerm& t : terms) total += t.weight;
   if (!(total > 0)) return in;
-  const int n = kDirectRays;
+  const int n = pool.rays;
   if (tape) {
     if (std::optional<Incoming> again = replayed_direct(pool, scale_unoccluded, *tape, pool_key))
       return *again;
@@ -198,7 +198,7 @@ Incoming Hierarchy::gather_direct(const Element& L, const GatherPoint* point,
 Incoming Hierarchy::scaled_direct(const DirectPool& pool, double v) {
   Incoming in;
   const double f = pool.unoccluded.factor;
-  in.add(pool.unoccluded.light * v, f * v, f * f * v * (1 - v) / kDirectRays);
+  in.add(pool.unoccluded.light * v, f * v, f * f * v * (1 - v) / pool.rays);
   return in;
 }
 
@@ -206,7 +206,7 @@ Incoming Hierarchy::sampled_direct(const DirectPool& pool, const Rgb& light, dou
   Incoming in;
   const double unoccluded = pool.unoccluded.factor;
   const double p = unoccluded > 0 ? std::clamp(f / unoccluded, 0.0, 1.0) : v;
-  in.add(light, f, unoccluded * unoccluded * p * (1 - p) / kDirectRays);
+  in.add(light, f, unoccluded * unoccluded * p * (1 - p) / pool.rays);
   return in;
 }
 
@@ -227,7 +227,7 @@ std::optional<Incoming> Hierarchy::replayed_direct(const DirectPool& pool, bool 
     if (!e || (e->key & ~kTapeKindMask) >= pool.terms.size()) return std::nullopt;
     light = light + elements_[pool.terms[e->key & ~kTapeKindMask].source].radiosity * e->a;
   }
-  return sampled_direct(pool, light * (head->b / kDirectRays), head->a, count->b);
+  return sampled_direct(pool, light * (head->b / pool.rays), head->a, count->b);
 }
 
 bool Hierarchy::near_link(const Link& l) const {
@@ -338,6 +338,23 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
   return std::accumulate(evaluated.begin(), evaluated.end(), std::uint64_t{0});
 }
 
+void Hierarchy::add_faint(DirectPool& pool, const Link& l, const Element& leaf, const Element& S) {
+  // Each of these links brings under kFinalGatherShare of the leaf's
+  // light, but together they can bring much of it, and their visibility
+  // and factor vary over a coarse receiver. Carried with the link's own
+  // (rays from all over an ancestor, its mean factor), office2.mgf's
+  // ceiling came out in dark and light leaves beside each lamp housing,
+  // whose trough 4 cm under it hides the room's light from a band 30 cm
+  // wide: 7.3% RMS of the open ceiling's radiosity along a line across
+  // it, 3.4% with the leaf's own rays (hard_cases_test: the ceiling over
+  // a hanging lamp); the Cornell box's floor 1.30 -> 0.96% smooth RMS (8
+  // seeds, epsilon 4e-6). Weighted by the link's mean factor, on which
+  // gather_direct's estimate does not depend (only its spread does).
+  const double u = l.form_factor;
+  pool.unoccluded.add(S.radiosity * u, u, 0);
+  pool.terms.push_back({l.source, u * reflected_max(leaf, S), u});
+}
+
 std::uint64_t Hierarchy::pool_key(const DirectPool& pool, std::uint64_t stream) {
   // Its stream and a hash of its terms' sources, in order.
   std::uint64_t h = mix64(pool.terms.size());
@@ -368,7 +385,9 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
   // Apart, so that hidden and partial sources do not add the noise of
   // their rays to the open ones' (a furnace's floor under a block, which
   // sees none of the room, came out 3.9% bright with one pool).
-  DirectPool open, doubtful;
+  // A third pool, the faint partly visible links of other sources, takes
+  // the leaf's (or point's) own visibility too (Hierarchy::add_faint).
+  DirectPool open, doubtful, faint{.rays = kFaintRays};
   std::vector<NearSource> near_sources;  // near_cluster links' sources
   const double leaf_radius = radius_of(leaf);
   // The leaf's own links, all of them; an ancestor's, those not in its
@@ -441,10 +460,7 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
           add_direct(doubtful, false);
           continue;
         }
-        if (own && point)
-          gather_at_point(l);
-        else
-          g += carried(l);  // too faint for its noise to show
+        add_faint(faint, l, L, S);
         continue;
       }
       double unoccluded, p;
@@ -486,7 +502,7 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
   // clusters, with its own rays.
   Incoming seen;
   std::uint64_t stream = 0;
-  for (const DirectPool* pool : {&open, &doubtful}) {
+  for (const DirectPool* pool : {&open, &doubtful, &faint}) {
     ++stream;
     if (pool->terms.empty()) continue;
     SampleStream rng = point ? SampleStream(options_.seed ^ kDirectStream, point_index, stream)

@@ -227,6 +227,11 @@ constexpr std::uint64_t kOccludedStream = 0x9e3779b1ULL, kOccludedPointStream = 
 // that stopping rule is biased by up to 0.6% of the direct light where
 // nearly all of it is seen: (1 - v) P(all open) / 2).
 constexpr int kDirectRays = 64;
+// Rays per leaf (and point) for the pool of faint partly visible links of
+// other sources (Hierarchy::add_faint): with 16 office2.mgf's ceiling
+// beside the lamp housings was mottled; 32 cost the Cornell box 4% more
+// time than 16, 64 another 6%.
+constexpr int kFaintRays = 32;
 constexpr std::uint64_t kDirectStream = 0xc2b2ae35ULL;
 // Variation passes divide a marked leaf's thresholds by 4 (about a level
 // of subdivision under BF refinement), down to a 1024th at most.
@@ -425,6 +430,7 @@ struct DirectTerm {
 struct DirectPool {
   std::vector<DirectTerm> terms;
   Incoming unoccluded;
+  int rays = kDirectRays;  // per leaf (or point)
 };
 
 // What a leaf's first final gather drew that its next passes reuse
@@ -594,6 +600,9 @@ class Hierarchy {
   std::optional<Incoming> replayed_direct(const DirectPool& pool, bool scale_unoccluded,
                                           GatherTape& tape, std::uint64_t pool_key) const;
   // A pool's key on a tape (kTapePool, its stream and terms).
+  // A faint partly visible link (under kFinalGatherShare) of a leaf or its
+  // ancestor into the leaf's third pool.
+  static void add_faint(DirectPool& pool, const Link& l, const Element& leaf, const Element& S);
   static std::uint64_t pool_key(const DirectPool& pool, std::uint64_t stream);
   // A pool's light with its visibility from the leaf's (or point's) rays;
   // with a tape, recorded on it or replayed from it under `pool_key`.

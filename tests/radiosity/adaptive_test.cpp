@@ -108,14 +108,19 @@ TEST_P(AdaptiveWith, ShadowsGetSmallerPatchesThanTheMiddleOfTheBackWall) {
     // The oracle alone already splits the penumbrae finer than the wall:
     // what the variation passes add is what counts. From the uniform
     // solve (one pass) the shadows gain several times the leaves the
-    // middle of the back wall gains.
+    // middle of the back wall gains. The one pass without the output's
+    // own refinement, which splits leaves for the smooth shading (the
+    // wall's 104 -> 189) and which the variation passes' budget leaves no
+    // room for after them.
     const ShadowAndWall before =
-        shadow_and_wall(adaptive_cornell(4000, 0.2, GetParam(), 1, 1).mesh);
+        shadow_and_wall(adaptive_cornell(4000, 0.2, GetParam(), 1, 1, 0).mesh);
     const ShadowAndWall after = shadow_and_wall(s.mesh);
     ASSERT_GT(before.shadow_count, 0);
     ASSERT_GT(before.wall_count, 0);
     const double shadow_growth = static_cast<double>(after.shadow_count) / before.shadow_count;
     const double wall_growth = static_cast<double>(after.wall_count) / before.wall_count;
+    std::printf("[ measured ] shadow leaves %d -> %d, middle of the back wall %d -> %d\n",
+                before.shadow_count, after.shadow_count, before.wall_count, after.wall_count);
     EXPECT_GT(shadow_growth, 1.5);
     EXPECT_GT(shadow_growth, 2 * wall_growth)
         << "shadow leaves " << before.shadow_count << " -> " << after.shadow_count << ", back wall "

@@ -8,8 +8,10 @@
 #include <string>
 
 #include "mesh/cornell.h"
+#include "radiosity/bench.h"
 #include "radiosity/coverage.h"
 #include "radiosity/ray_caster.h"
+#include "radiosity/reference.h"
 #include "radiosity/scene_solver.h"
 #include "radiosity/solver.h"
 #include "support/test_scenes.h"
@@ -224,6 +226,98 @@ TEST(HardCases, AStripJustUnderAPlateGathersThePlate) {
   std::printf("[ measured ] strip, default epsilon: the top's mean total factor %.4f\n",
               top / area);
   EXPECT_GT(top / area, 0.97);
+}
+
+// A polygon facing `normal` (the corners' order turned to match).
+void add_facing(mesh::Scene& scene, std::vector<Vec3> corners, Vec3 normal, std::uint32_t m,
+                const std::string& group) {
+  if (dot(cross(corners[1] - corners[0], corners[2] - corners[0]), normal) < 0)
+    std::ranges::reverse(corners);
+  test::add_polygon(scene, std::move(corners), m, group);
+}
+
+// office2.mgf's lamp: a trough 20 cm wide, open below, its top 4 cm under
+// a white ceiling, a tube inside. The ceiling over it is lit by the room,
+// which the trough hides from a band about 30 cm wide: a shadow of the
+// indirect light that no one link carries (each brings under a hundredth
+// of the ceiling's light), all of them together do. Across the band, the
+// default output's smooth and flat values against the path-traced
+// reference.
+TEST(HardCases, TheCeilingOverAHangingLampKeepsItsShadow) {
+  const double h = 2.8;
+  mesh::Scene scene = test::closed_cube(1.0, {{0.7, 0.7, 0.7}}, {{0, 0, 0}});
+  // The room 3 x 3 x 2.8 m, its floor and walls in 25 cm tiles, as a
+  // furnished room's light comes from many small sources.
+  std::vector<mesh::Polygon> tiles;
+  for (const mesh::Polygon& p : scene.polygons) {
+    std::vector<Vec3> c;
+    for (const Vec3& v : p.vertices) c.push_back({v.x * 3, v.y * 3, v.z * h});
+    const bool ceiling = p.group == "z1";
+    const int n = ceiling ? 1 : 12;
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) {
+        auto at = [&](double u, double v) {
+          return c[0] + (c[1] - c[0]) * (u / n) + (c[3] - c[0]) * (v / n);
+        };
+        tiles.push_back({.vertices = {at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)},
+                         .material = p.material,
+                         .group = p.group});
+      }
+  }
+  scene.polygons = std::move(tiles);
+  const std::uint32_t grey = test::add_material(scene, {{0.8, 0.8, 0.8}}, {{0, 0, 0}}, "grey");
+  const std::uint32_t tube =
+      test::add_material(scene, {{0.4, 0.4, 0.4}}, {{400, 400, 400}}, "tube");
+  // The trough's profile (y, z), outside and 2 mm in, from x0 to x1.
+  auto trough = [&](double inset, double sign) {
+    const double x0 = 1.1 + inset, x1 = 2.5 - inset;
+    const double y[4] = {1.40 + inset, 1.46 + inset, 1.54 - inset, 1.60 - inset};
+    const double z[4] = {h - 0.12 - inset, h - 0.04 - inset, h - 0.04 - inset, h - 0.12 - inset};
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 outward = {0, z[k + 1] - z[k] == 0 ? 0 : (k == 0 ? -1.0 : 1.0), 1};
+      add_facing(
+          scene,
+          {{x0, y[k], z[k]}, {x1, y[k], z[k]}, {x1, y[k + 1], z[k + 1]}, {x0, y[k + 1], z[k + 1]}},
+          outward * sign, grey, "trough");
+    }
+    for (double x : {x0, x1})
+      add_facing(scene, {{x, y[0], z[0]}, {x, y[1], z[1]}, {x, y[2], z[2]}, {x, y[3], z[3]}},
+                 Vec3{x == x0 ? -1.0 : 1.0, 0, 0} * sign, grey, "trough");
+  };
+  trough(0, 1);
+  trough(0.002, -1);
+  add_facing(scene,
+             {{1.15, 1.48, h - 0.06},
+              {2.45, 1.48, h - 0.06},
+              {2.45, 1.52, h - 0.06},
+              {1.15, 1.52, h - 0.06}},
+             {0, 0, -1}, tube, "tube");
+  std::vector<SurfacePoint> points;
+  for (double x : {1.3, 1.8})
+    for (int k = 0; k <= 25; ++k)
+      points.push_back({.position = {x, 1.0 + 0.04 * k, h}, .normal = {0, 0, -1}});
+  const auto reference = estimate_radiosity(scene, points, {.samples = 131072});
+  double stderr_max = 0, lowest = INFINITY, highest = 0;
+  for (const ReferenceEstimate& r : reference) {
+    stderr_max = std::max(stderr_max, r.standard_error[0] / r.radiosity[0]);
+    lowest = std::min(lowest, r.radiosity[0]);
+    highest = std::max(highest, r.radiosity[0]);
+  }
+  const SceneSolution s = solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}});
+  BenchResult result;
+  measure_error(s.mesh, points, reference, result);
+  std::printf(
+      "[ measured ] ceiling over the trough: reference %.3f to %.3f (relative standard error up "
+      "to %.4f); smooth RMS %.4f, worst %.4f; flat RMS %.4f, worst %.4f (of the mean)\n",
+      lowest, highest, stderr_max, result.smooth.rms, result.smooth.max, result.flat.rms,
+      result.flat.max);
+  // The reference's noise is about 1% of the mean here. Measured: smooth
+  // RMS 2.3%, worst point 7.6%, flat worst 10% (the faint links carried
+  // with their own visibility, before: 4.1%, 13.5%, 16%, the band's middle
+  // a quarter too bright).
+  EXPECT_LT(result.smooth.rms, 0.032);
+  EXPECT_LT(result.smooth.max, 0.10);
+  EXPECT_LT(result.flat.max, 0.13);
 }
 
 // A block standing on the furnace's floor (no bottom face): the floor

@@ -566,7 +566,10 @@ TEST(Hierarchical, TheLinkBudgetHoldsTheRefinementAtACoarserEpsilon) {
   solve_hierarchical(mesh::cornell_box(), {}, &free_stats);
   EXPECT_FALSE(free_stats.link_budget);
   EXPECT_EQ(free_stats.epsilon, HierarchicalOptions{}.epsilon);
-  const std::size_t budget = 1'000'000;
+  // Well under the links of the free run, so that the held step is the
+  // budget's doing and not a near miss of the prediction (the last step
+  // at the default epsilon came out 9% over it).
+  const std::size_t budget = free_stats.links * 7 / 10;
   const auto held = test::surface_means(
       solve_hierarchical(mesh::cornell_box(), {.max_links = budget}, &held_stats));
   std::printf(
