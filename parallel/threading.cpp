@@ -47,4 +47,16 @@ std::vector<std::size_t> flag_offsets(const std::vector<std::uint8_t>& flags, st
   });
 }
 
+std::vector<std::uint32_t> flagged_indices(const std::vector<std::uint8_t>& flags,
+                                           std::size_t grain) {
+  const std::vector<std::size_t> before = flag_offsets(flags, grain);
+  std::vector<std::uint32_t> out(before.back());
+  for_chunks(flags.size(), grain, [&](std::size_t begin, std::size_t end) {
+    std::size_t next = before[begin / grain];
+    for (std::size_t i = begin; i < end; ++i)
+      if (flags[i]) out[next++] = static_cast<std::uint32_t>(i);
+  });
+  return out;
+}
+
 }  // namespace rad::parallel

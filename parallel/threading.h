@@ -58,5 +58,9 @@ std::vector<std::size_t> chunk_offsets(
     const std::function<std::size_t(std::size_t begin, std::size_t end)>& count);
 // The same where the output takes index i when flags[i] is nonzero (ones).
 std::vector<std::size_t> flag_offsets(const std::vector<std::uint8_t>& flags, std::size_t grain);
+// The indices whose flags are nonzero, in order (flag_offsets, then the
+// chunks filled in parallel).
+std::vector<std::uint32_t> flagged_indices(const std::vector<std::uint8_t>& flags,
+                                           std::size_t grain);
 
 }  // namespace rad::parallel

@@ -1,7 +1,7 @@
 add_library(radiosity STATIC
   patch_set.cpp ray_caster.cpp form_factor.cpp solver.cpp shading.cpp render.cpp scene_solver.cpp
   reference.cpp bench.cpp image_io.cpp hierarchical.cpp leaf_mesh.cpp adaptive.cpp coverage.cpp
-  stage_memory.cpp scaling.cpp
+  stage_memory.cpp scaling.cpp snapped_index.cpp
   # The hierarchy's internals (hierarchy/hierarchy.h): refinement, links, sweeps, final gather.
   hierarchy/refine.cpp hierarchy/transport.cpp hierarchy/gather.cpp hierarchy/final_gather.cpp
   hierarchy/leaf_output.cpp hierarchy/occluders.cpp hierarchy/near_clusters.cpp

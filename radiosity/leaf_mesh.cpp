@@ -41,7 +41,7 @@ std::size_t SnappedKeyHash::operator()(const SnappedKey& k) const {
 
 namespace {
 
-using VertexIds = SnappedIndex<mesh::VertexId>;
+using VertexIds = ShardedSnappedIndex;
 
 // A leaf's outline: its corners and, on each of its edges, the corners of
 // finer neighbours there, which lie at the edge's dyadic points (the
@@ -57,7 +57,7 @@ class OutlineFinder {
   OutlineFinder(const VertexIds& ids, double scale) : ids_(ids), scale_(scale) {}
   void add(const Leaf& e, Outline& out) const {
     for (int k = 0; k < 3; ++k) {
-      push(*ids_.find(key(e.surface, e.triangle[k])), k, out);  // every corner is in
+      push({*ids_.find(key(e.surface, e.triangle[k]))}, k, out);  // every corner is in
       edge_points(e.surface, e.triangle[k], e.triangle[(k + 1) % 3], k, out);
     }
     out.start.push_back(out.vertex.size());
@@ -77,10 +77,10 @@ class OutlineFinder {
     // An edge shorter than the key's grid has its midpoint at an end's
     // key (office2.mgf: the recursion never ended).
     if (mid == key(surface, a) || mid == key(surface, b)) return;
-    const mesh::VertexId* it = ids_.find(mid);
+    const std::uint32_t* it = ids_.find(mid);
     if (!it) return;
     edge_points(surface, a, m, edge, out);
-    push(*it, edge, out);
+    push({*it}, edge, out);
     edge_points(surface, m, b, edge, out);
   }
   const VertexIds& ids_;
@@ -96,18 +96,16 @@ mesh::PatchSoup conforming_leaf_soup(std::span<const Leaf> leaves, Vec3 origin, 
   out.surface_names = std::move(surface_names);
   if (leaf_of_patch) leaf_of_patch->clear();
   // The corners' vertices first, numbered in the order met (added to the
-  // mesh once its size is known).
+  // mesh once its size is known), in parallel (ShardedSnappedIndex).
   VertexIds vertex_ids;
-  vertex_ids.reserve(2 * leaves.size());
-  std::vector<Vec3> corners;
-  for (const Leaf& leaf : leaves)
-    for (const Vec3& corner : leaf.triangle) {
-      const auto next = static_cast<std::uint32_t>(corners.size());
-      if (vertex_ids
-              .try_emplace(SnappedKey{leaf.surface, snapped(corner, scale)}, mesh::VertexId{next})
-              .second)
-        corners.push_back(corner);
-    }
+  const std::vector<std::uint32_t> first_corner =
+      vertex_ids
+          .number(3 * leaves.size(),
+                  [&](std::size_t k) {
+                    const Leaf& e = leaves[k / 3];
+                    return SnappedKey{e.surface, snapped(e.triangle[k % 3], scale)};
+                  })
+          .first;
   // The outlines only look the corners up (a centroid, added below, lies
   // inside its leaf, on no other leaf's edge): by fixed chunks of leaves in
   // parallel.
@@ -121,9 +119,9 @@ mesh::PatchSoup conforming_leaf_soup(std::span<const Leaf> leaves, Vec3 origin, 
   });
   // A leaf with more than its corners on its outline is a fan around its
   // centroid, a patch per outline point.
-  for (const Vec3& corner : corners) out.add_vertex(corner + origin);
-  // The fans' centres numbered in leaf order (a centre on a key already
-  // met takes its vertex), the only serial part; then each leaf's patches
+  for (std::uint32_t k : first_corner) out.add_vertex(leaves[k / 3].triangle[k % 3] + origin);
+  // The fans' centres numbered in leaf order after the corners (a centre
+  // on a key already met takes its vertex); then each leaf's patches
   // counted, numbered and written in parallel.
   auto outline_of = [&](std::size_t index) {
     const Outline& part = outlines[index / kGrain];
@@ -131,15 +129,20 @@ mesh::PatchSoup conforming_leaf_soup(std::span<const Leaf> leaves, Vec3 origin, 
     return std::tuple{part.vertex.data() + first, part.on_edge.data() + first,
                       part.start[index % kGrain + 1] - first};
   };
+  std::vector<std::uint8_t> is_fan(leaves.size());
+  parallel::for_each_index(leaves.size(), 4096, [&](std::size_t index) {
+    is_fan[index] = std::get<2>(outline_of(index)) != 3 ? 1 : 0;
+  });
+  const std::vector<std::uint32_t> fan_leaf = parallel::flagged_indices(is_fan, kGrain);
+  const ShardedSnappedIndex::Numbered centres =
+      vertex_ids.number(fan_leaf.size(), [&](std::size_t k) {
+        const Leaf& e = leaves[fan_leaf[k]];
+        return SnappedKey{e.surface, snapped(e.centroid, scale)};
+      });
+  for (std::uint32_t k : centres.first) out.add_vertex(leaves[fan_leaf[k]].centroid + origin);
   std::vector<mesh::VertexId> center(leaves.size());
-  for (std::size_t index = 0; index < leaves.size(); ++index) {
-    if (std::get<2>(outline_of(index)) == 3) continue;
-    const Leaf& e = leaves[index];
-    auto [id, inserted] =
-        vertex_ids.try_emplace(SnappedKey{e.surface, snapped(e.centroid, scale)}, mesh::VertexId{});
-    if (inserted) *id = out.add_vertex(e.centroid + origin);
-    center[index] = *id;
-  }
+  parallel::for_each_index(fan_leaf.size(), 4096,
+                           [&](std::size_t k) { center[fan_leaf[k]] = {centres.number[k]}; });
   // Leaf `index`'s k-th patch's corners and marks (a fan's spokes are
   // inside its leaf). Corners that share a vertex key (a sliver thinner
   // than the grid) make no patch: OpenMesh would refuse a face with a

@@ -141,29 +141,20 @@ class PointGathers {
  public:
   PointGathers(Hierarchy& h, double scale) : h_(h), scale_(scale) {}
   std::vector<Rgb> gather(const std::vector<GatherPoint>& points, const std::vector<Vec3>& at) {
-    // The keys, and the points gathered in earlier rounds found, in
-    // parallel (the map only read meanwhile); then the new ones numbered
-    // in order of first use.
-    constexpr std::size_t kNew = std::numeric_limits<std::size_t>::max();
-    std::vector<SnappedKey> keys(points.size());
-    std::vector<std::size_t> slot(points.size());
-    parallel::for_each_index(points.size(), 1024, [&](std::size_t k) {
-      keys[k] = {points[k].leaf, snapped(at[k], scale_)};
-      const std::size_t* found = index_.find(keys[k]);
-      slot[k] = found ? *found : kNew;
+    // The points gathered in earlier rounds found, the new ones numbered
+    // in order of first use (ShardedSnappedIndex), in parallel.
+    const ShardedSnappedIndex::Numbered slot = index_.number(points.size(), [&](std::size_t k) {
+      return SnappedKey{points[k].leaf, snapped(at[k], scale_)};
     });
-    std::vector<GatherPoint> missing;
-    for (std::size_t k = 0; k < points.size(); ++k) {
-      if (slot[k] != kNew) continue;
-      const auto [at, inserted] = index_.try_emplace(keys[k], values_.size() + missing.size());
-      if (inserted) missing.push_back(points[k]);
-      slot[k] = *at;
-    }
+    std::vector<GatherPoint> missing(slot.first.size());
+    parallel::for_each_index(missing.size(), 4096,
+                             [&](std::size_t j) { missing[j] = points[slot.first[j]]; });
     const std::vector<Rgb> got =
         h_.gather_points(missing, static_cast<std::uint32_t>(values_.size()));
     values_.insert(values_.end(), got.begin(), got.end());
     std::vector<Rgb> out(points.size());
-    for (std::size_t k = 0; k < points.size(); ++k) out[k] = values_[slot[k]];
+    parallel::for_each_index(points.size(), 4096,
+                             [&](std::size_t k) { out[k] = values_[slot.number[k]]; });
     return out;
   }
   std::size_t gathered() const { return values_.size(); }
@@ -171,7 +162,7 @@ class PointGathers {
  private:
   Hierarchy& h_;
   double scale_;
-  SnappedIndex<std::size_t> index_;  // into values_
+  ShardedSnappedIndex index_;  // into values_
   std::vector<Rgb> values_;
 };
 

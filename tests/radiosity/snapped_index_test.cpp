@@ -6,6 +6,7 @@
 
 #include <map>
 
+#include "parallel/threading.h"
 #include "radiosity/sampling.h"
 
 namespace rad {
@@ -35,6 +36,47 @@ TEST(SnappedIndex, NumbersKeysInTheOrderFirstMetAndFindsThemAfterGrowing) {
   }
   EXPECT_EQ(index.find({0, {5001, 0, 0}}), nullptr);
   EXPECT_EQ(SnappedIndex<int>().find({0, {0, 0, 0}}), nullptr);
+}
+
+// The bulk numbering gives the numbers of try_emplace key by key (the
+// first occurrences in order), across two calls (the second's keys partly
+// known), on any thread count.
+TEST(ShardedSnappedIndex, NumbersAsOneKeyAtATimeWouldOnAnyThreadCount) {
+  SampleStream rng(5, 2);
+  std::vector<std::vector<SnappedKey>> calls(2);
+  for (int c = 0; c < 2; ++c)
+    for (int k = 0; k < 30000; ++k) {
+      const auto n = static_cast<long long>(rng.next() * 12000);
+      calls[c].push_back({static_cast<std::uint32_t>(n % 5), {n, n / 7, -n}});
+    }
+  SnappedIndex<std::uint32_t> serial;
+  std::vector<std::vector<std::uint32_t>> expected(2), expected_first(2);
+  for (int c = 0; c < 2; ++c)
+    for (std::uint32_t k = 0; k < calls[c].size(); ++k) {
+      const auto [value, inserted] =
+          serial.try_emplace(calls[c][k], static_cast<std::uint32_t>(serial.size()));
+      expected[c].push_back(*value);
+      if (inserted) expected_first[c].push_back(k);
+    }
+  ASSERT_GT(expected_first[1].size(), 0u);
+  ASSERT_LT(expected_first[1].size(), calls[1].size() / 2);  // most of the second call known
+  for (const int threads : {1, 2, 16}) {
+    const parallel::ThreadLimit limit(threads);
+    ShardedSnappedIndex index;
+    for (int c = 0; c < 2; ++c) {
+      const ShardedSnappedIndex::Numbered got =
+          index.number(calls[c].size(), [&](std::size_t k) { return calls[c][k]; });
+      EXPECT_EQ(got.number, expected[c]) << threads << " threads, call " << c;
+      EXPECT_EQ(got.first, expected_first[c]) << threads << " threads, call " << c;
+    }
+    EXPECT_EQ(index.size(), serial.size());
+    for (const SnappedKey& key : calls[1]) {
+      const std::uint32_t* found = index.find(key);
+      ASSERT_NE(found, nullptr);
+      EXPECT_EQ(*found, *serial.find(key));
+    }
+    EXPECT_EQ(index.find({0, {12001, 0, 0}}), nullptr);
+  }
 }
 
 }  // namespace
