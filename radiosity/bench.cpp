@@ -52,11 +52,14 @@ std::vector<BenchCase> default_sweep(const mesh::Scene& scene, const SweepOption
     add("hemicube-64", d, {.method = FormFactorMethod::Hemicube, .hemicube_resolution = 64},
         SolverKind::GaussSeidel);
   }
+  // The solver's default among them, with its own options (its min_area
+  // is not its epsilon): the point a user's plain solve gets.
+  const double default_eps = HierarchicalOptions{}.epsilon;
   for (double eps : quick ? std::vector<double>{1e-4, 2e-5}
-                          : std::vector<double>{1e-4, 3e-5, 1e-5, 3e-6, 1e-6}) {
+                          : std::vector<double>{1e-4, 3e-5, 1e-5, default_eps, 1e-6}) {
     SceneSolveOptions o;
     o.solve.solver = SolverKind::Hierarchical;
-    set_epsilon(o.hierarchical, eps);
+    if (eps != default_eps) set_epsilon(o.hierarchical, eps);
     char label[32];
     std::snprintf(label, sizeof label, "eps=%.0e", eps);
     cases.push_back({"hierarchical", label, o});
