@@ -350,9 +350,13 @@ void Hierarchy::add_faint(DirectPool& pool, const Link& l, const Element& leaf, 
   // a hanging lamp); the Cornell box's floor 1.30 -> 0.96% smooth RMS (8
   // seeds, epsilon 4e-6). Weighted by the link's mean factor, on which
   // gather_direct's estimate does not depend (only its spread does).
-  const double u = l.form_factor;
-  pool.unoccluded.add(S.radiosity * u, u, 0);
-  pool.terms.push_back({l.source, u * reflected_max(leaf, S), u});
+  add_pool_term(pool, l.source, leaf, S, l.form_factor, true);
+}
+
+void Hierarchy::add_pool_term(DirectPool& pool, std::uint32_t source, const Element& leaf,
+                              const Element& S, double u, bool unoccluded) {
+  if (unoccluded) pool.unoccluded.add(S.radiosity * u, u, 0);
+  pool.terms.push_back({source, u * reflected_max(leaf, S), u});
 }
 
 std::uint64_t Hierarchy::pool_key(const DirectPool& pool, std::uint64_t stream) {
@@ -417,12 +421,11 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
       // interpolant, and sampled by its mean.
       auto add_direct = [&](DirectPool& pool, bool interpolated) {
         const Element& S = elements_[l.source];
-        double u = l.form_factor;
-        if (!interpolated) {
-          if (point || !own) u = point_triangle_form_factor(at, L.normal, S.triangle);
-          pool.unoccluded.add(S.radiosity * u, u, 0);
-        }
-        pool.terms.push_back({l.source, u * reflected_max(L, S), u});
+        const bool at_leaf = !interpolated && (point || !own);
+        add_pool_term(
+            pool, l.source, L, S,
+            at_leaf ? point_triangle_form_factor(at, L.normal, S.triangle) : l.form_factor,
+            !interpolated);
       };
       if (near_[i] & kGatherHidden) {
         // A coarse link whose few rays all hit does not hide its source

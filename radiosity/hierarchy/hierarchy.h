@@ -599,10 +599,15 @@ class Hierarchy {
   // recorded there, or its terms are not the same).
   std::optional<Incoming> replayed_direct(const DirectPool& pool, bool scale_unoccluded,
                                           GatherTape& tape, std::uint64_t pool_key) const;
-  // A pool's key on a tape (kTapePool, its stream and terms).
+  // Source S into a leaf's pool, weighted by its factor u (that at the
+  // leaf or point, or the link's mean) times what the leaf reflects of it;
+  // with `unoccluded`, u and its light added to the pool's unoccluded sums.
+  static void add_pool_term(DirectPool& pool, std::uint32_t source, const Element& leaf,
+                            const Element& S, double u, bool unoccluded);
   // A faint partly visible link (under kFinalGatherShare) of a leaf or its
   // ancestor into the leaf's third pool.
   static void add_faint(DirectPool& pool, const Link& l, const Element& leaf, const Element& S);
+  // A pool's key on a tape (kTapePool, its stream and terms).
   static std::uint64_t pool_key(const DirectPool& pool, std::uint64_t stream);
   // A pool's light with its visibility from the leaf's (or point's) rays;
   // with a tape, recorded on it or replayed from it under `pool_key`.
