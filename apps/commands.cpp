@@ -496,6 +496,7 @@ int run_solve(const SolveArgs& args) {
                               {"elements", h.elements},
                               {"leaves", h.leaves},
                               {"links", h.links},
+                              {"links_carrying_nothing_dropped", h.dropped_links},
                               {"passes", h.passes},
                               {"epsilon", h.epsilon},
                               {"link_budget_reached", h.link_budget},
@@ -552,11 +553,11 @@ int run_solve(const SolveArgs& args) {
     if (solver == SolverKind::Hierarchical) {
       const HierarchicalStats& h = solution.hierarchical;
       fmt::print(
-          "hierarchy: {} top elements, {} clusters, {} leaves, {} links ({:.1f} per leaf), "
-          "epsilon {:.2g}{}\n",
+          "hierarchy: {} top elements, {} clusters, {} leaves, {} links ({:.1f} per leaf; {} that "
+          "carried nothing dropped), epsilon {:.2g}{}\n",
           h.top_elements, h.clusters, h.leaves, h.links,
-          h.leaves ? static_cast<double>(h.links) / static_cast<double>(h.leaves) : 0.0, h.epsilon,
-          h.link_budget ? " (held by --max-links)" : "");
+          h.leaves ? static_cast<double>(h.links) / static_cast<double>(h.leaves) : 0.0,
+          h.dropped_links, h.epsilon, h.link_budget ? " (held by --max-links)" : "");
       fmt::print("links and elements: {:.1f} MB, {} rays (final gather included)\n",
                  solution.form_factor_bytes / 1e6, solution.rays);
     } else

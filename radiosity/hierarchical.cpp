@@ -279,6 +279,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->output_splits = output_stats.split;
     stats->gather_points = output_stats.points;
     stats->links = h.link_count();
+    stats->dropped_links = h.dropped_links();
     stats->rays = h.rays();
     stats->passes = passes;
     stats->epsilon = schedule.epsilon;

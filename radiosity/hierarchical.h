@@ -135,6 +135,7 @@ struct HierarchicalStats {
   std::size_t output_patches = 0;  // of the returned mesh
   std::size_t output_splits = 0;   // leaves' patches the output's refinement split
   std::size_t gather_points = 0;   // points gathered for the output (vertices, split patches)
+  std::size_t dropped_links = 0;   // carrying nothing, before the final gather (not in `links`)
   std::uint64_t rays = 0;
   int passes = 0;
   double epsilon = 0;        // the finest the refinement reached

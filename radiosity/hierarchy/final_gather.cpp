@@ -572,13 +572,19 @@ std::uint64_t Hierarchy::begin_final_gather() {
   std::optional<parallel::TraceSpan> step(std::in_place, "final gather: link kinds");
   scratch_ = SweepScratch{};  // the sweeps are over: freed, not kept
   top_down_ = cluster_light_of_top_elements();
-  near_.assign(links_.size(), 0);
-  parallel::for_each_index(links_.size(), 1024, [&](std::size_t i) {
-    near_[i] = static_cast<std::uint8_t>((direct_open(links_[i]) ? kGatherDirect : 0) |
-                                         (direct_hidden(links_[i]) ? kGatherHidden : 0) |
-                                         (near_link(links_[i]) ? kGatherNear : 0) |
-                                         (near_cluster(links_[i]) ? kGatherNearCluster : 0));
-  });
+  auto mark_kinds = [&] {
+    near_.assign(links_.size(), 0);
+    parallel::for_each_index(links_.size(), 1024, [&](std::size_t i) {
+      near_[i] = static_cast<std::uint8_t>((direct_open(links_[i]) ? kGatherDirect : 0) |
+                                           (direct_hidden(links_[i]) ? kGatherHidden : 0) |
+                                           (near_link(links_[i]) ? kGatherNear : 0) |
+                                           (near_cluster(links_[i]) ? kGatherNearCluster : 0));
+    });
+  };
+  mark_kinds();
+  step.emplace("final gather: links carrying nothing dropped");
+  dropped_links_ += drop_links_carrying_nothing();
+  mark_kinds();
   // Each element's links gathered per leaf, counted and then listed per
   // element in parallel (in link order).
   step.emplace("final gather: per-leaf links");

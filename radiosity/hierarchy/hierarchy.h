@@ -555,6 +555,11 @@ class Hierarchy {
   // input alone), and each receiver's first link in receiver_start_: the
   // links of links_ and then of each of `kept`, which is emptied.
   void group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& refined);
+  // Once the links are final (the final gather's start), those that carry
+  // nothing and that no part of the final gather reads (near_ set, partly
+  // visible, an occluder) go: each held 20 bytes to add a zero to every
+  // gather. Returns how many went.
+  std::size_t drop_links_carrying_nothing();
   // Each receiver's sums of its links' factors and variances (what the
   // sweeps normalise with), after any change of what the links carry.
   void sum_receiver_factors();
@@ -772,6 +777,8 @@ class Hierarchy {
   // largest deviation of their factors from 1 before.
   std::size_t normalised_leaves() const { return normalised_leaves_; }
   double normalised_deviation() const { return normalised_deviation_; }
+  // Links drop_links_carrying_nothing took out (not in link_count()).
+  std::size_t dropped_links() const { return dropped_links_; }
 
  private:
   // Lengths below this are zero at the scene's scale (the same snap as the
@@ -974,6 +981,7 @@ class Hierarchy {
   std::vector<std::vector<TapeEntry>> tapes_;  // per leaf gathered, between passes
   std::vector<Incoming> top_down_;  // cluster light per top element, during the final gather
   std::size_t normalised_leaves_ = 0;
+  std::size_t dropped_links_ = 0;  // drop_links_carrying_nothing's
   double normalised_deviation_ = 0;
   std::size_t top_count_ = 0;
   double total_area_ = 0, emitted_ = 0;

@@ -140,7 +140,8 @@ void Hierarchy::append_samples(HugeVector<Link>& links, const HugeVector<SampleS
 
 HierarchyMemory Hierarchy::memory() const {
   auto bytes = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-  return {.links = bytes(links_) + bytes(receiver_start_) + bytes(receiver_factor_) +
+  // links_ by its size: release_back gives the pages past it back.
+  return {.links = links_.size() * sizeof(Link) + bytes(receiver_start_) + bytes(receiver_factor_) +
                    bytes(receiver_noise_) + bytes(receiver_noise_ratio_),
           .samples = samples_.size() * sizeof(MemberSample),
           .elements = bytes(elements_),
@@ -293,6 +294,32 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   }
   links_.swap(grouped);
   sum_receiver_factors();
+}
+
+std::size_t Hierarchy::drop_links_carrying_nothing() {
+  // On office2.mgf 3.1 M of its 7.1 M links are from source clusters whose
+  // member samples all came out hidden (a room's receivers linked to the
+  // rooms behind its walls) and 0.7 M element links whose carried rays
+  // all hit: they stay through the refinement, which may still open them
+  // at a finer epsilon, and go here. (Hanrahan, Salzman & Aupperle 1991
+  // make no link where the visibility is 0.)
+  HugeVector<std::int8_t> drop(links_.size());
+  parallel::for_each_index(links_.size(), 4096, [&](std::size_t i) {
+    const Link& l = links_[i];
+    // An element link whose rays saw its source is evaluated again at the
+    // output's points, where its factor may not be its receiver's mean 0.
+    const bool carries = is_cluster_link(l) ? l.form_factor > 0 : visible_fraction(l) > 0;
+    drop[i] = !carries && near_[i] == 0 && !partly_visible(l) && !occludes(l);
+  });
+  const std::size_t slots = receiver_start_.size() - 1;
+  std::vector<std::size_t> kept(slots, 0);
+  parallel::for_each_index(slots, 256, [&](std::size_t r) {
+    for (std::size_t i = receiver_start_[r]; i < receiver_start_[r + 1]; ++i) kept[r] += !drop[i];
+  });
+  const std::size_t before = links_.size();
+  keep_unsplit(links_, drop);
+  for (std::size_t r = 0; r < slots; ++r) receiver_start_[r + 1] = receiver_start_[r] + kept[r];
+  return before - links_.size();
 }
 
 }  // namespace rad::hierarchy_detail

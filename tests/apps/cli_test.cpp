@@ -232,7 +232,14 @@ TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {
       report_of("--solver hierarchical --epsilon 1e-4 --min-area 1e-4 --no-final-gather");
   EXPECT_GT(gathered["hierarchical"]["final_gather_links"].get<long long>(), 0);
   EXPECT_EQ(plain["hierarchical"]["final_gather_links"].get<long long>(), 0);
-  EXPECT_EQ(gathered["hierarchical"]["links"], plain["hierarchical"]["links"]);
+  // The same refinement; the final gather then drops the links that carry nothing.
+  auto refined = [](const nlohmann::json& r) {
+    return r["hierarchical"]["links"].get<long long>() +
+           r["hierarchical"]["links_carrying_nothing_dropped"].get<long long>();
+  };
+  EXPECT_EQ(refined(gathered), refined(plain));
+  EXPECT_GT(gathered["hierarchical"]["links_carrying_nothing_dropped"].get<long long>(), 0);
+  EXPECT_EQ(plain["hierarchical"]["links_carrying_nothing_dropped"].get<long long>(), 0);
 }
 
 // --max-links: past the budget the solve stays at a coarser epsilon and

@@ -484,6 +484,45 @@ TEST(Hierarchical, LinksGrowAboutLinearlyWithLeaves) {
   EXPECT_LT(slope, 1.5) << "links grow like leaves^" << slope;
 }
 
+// A closed 3 x 3 x 2.8 room lit by a lamp under its ceiling, at x0.
+void add_closed_room(mesh::Scene& s, double x0) {
+  const auto wall = test::add_material(s, {{0.6, 0.6, 0.6}}, {}, "wall");
+  const auto lamp = test::add_material(s, {{0.5, 0.5, 0.5}}, {{10, 10, 10}}, "lamp");
+  const double a = 3, h = 2.8;
+  auto at = [x0](double x, double y, double z) { return Vec3{x0 + x, y, z}; };
+  // Inward faces (counter-clockwise seen from inside).
+  test::add_polygon(s, {at(0, 0, 0), at(a, 0, 0), at(a, a, 0), at(0, a, 0)}, wall, "floor");
+  test::add_polygon(s, {at(0, 0, h), at(0, a, h), at(a, a, h), at(a, 0, h)}, wall, "ceiling");
+  test::add_polygon(s, {at(0, 0, 0), at(0, a, 0), at(0, a, h), at(0, 0, h)}, wall, "x0");
+  test::add_polygon(s, {at(a, 0, 0), at(a, 0, h), at(a, a, h), at(a, a, 0)}, wall, "x1");
+  test::add_polygon(s, {at(0, 0, 0), at(0, 0, h), at(a, 0, h), at(a, 0, 0)}, wall, "y0");
+  test::add_polygon(s, {at(0, a, 0), at(a, a, 0), at(a, a, h), at(0, a, h)}, wall, "y1");
+  test::add_polygon(s, {at(1.2, 1.2, 2.7), at(1.2, 1.8, 2.7), at(1.8, 1.8, 2.7), at(1.8, 1.2, 2.7)},
+                    lamp, "lamp");
+}
+
+// Two closed rooms side by side: neither sees into the other, and the
+// links between them (the clusters' first links join every top element)
+// carry nothing; the solve keeps about twice one room's links, not the
+// links that cross the walls. One room alone at twice epsilon and min
+// area refines to the same absolute thresholds (both are fractions of
+// the scene's power and area).
+TEST(Hierarchical, ClosedRoomsSideBySideKeepNoLinkThroughTheirWalls) {
+  mesh::Scene one, two;
+  add_closed_room(one, 0);
+  add_closed_room(two, 0);
+  add_closed_room(two, 4);
+  HierarchicalStats alone, both;
+  solve_hierarchical(one, {.epsilon = 2e-4, .min_area = 2e-4, .top_edge = 0.5}, &alone);
+  solve_hierarchical(two, {.epsilon = 1e-4, .min_area = 1e-4, .top_edge = 0.5}, &both);
+  std::printf(
+      "[ measured ] one room: %zu links (%zu dropped); two rooms: %zu links (%zu dropped)\n",
+      alone.links, alone.dropped_links, both.links, both.dropped_links);
+  // Measured 2.50 and 2.07 times one room's links.
+  EXPECT_GT(both.links + both.dropped_links, 2.35 * alone.links);  // the crossing links were made
+  EXPECT_LT(both.links, 2.2 * alone.links);
+}
+
 // Planar cluster receivers on fine top meshes: far light reaches a whole
 // planar cluster through one link, so links per leaf fall as the top
 // elements shrink (measured 120, 68, 51, 47 from 24 k to 10^6 leaves).
@@ -569,18 +608,21 @@ TEST(Hierarchical, TheLinkBudgetHoldsTheRefinementAtACoarserEpsilon) {
   // Well under the links of the free run, so that the held step is the
   // budget's doing and not a near miss of the prediction (the last step
   // at the default epsilon came out 9% over it).
-  const std::size_t budget = free_stats.links * 7 / 10;
+  // The budget holds the refinement's links, before those carrying
+  // nothing go (HierarchicalStats::dropped_links).
+  auto refined = [](const HierarchicalStats& s) { return s.links + s.dropped_links; };
+  const std::size_t budget = refined(free_stats) * 7 / 10;
   const auto held = test::surface_means(
       solve_hierarchical(mesh::cornell_box(), {.max_links = budget}, &held_stats));
   std::printf(
       "[ measured ] no budget: %zu links at eps %.1e; budget %zu: %zu links at eps %.1e, residual "
       "%.1e\n",
-      free_stats.links, free_stats.epsilon, budget, held_stats.links, held_stats.epsilon,
+      refined(free_stats), free_stats.epsilon, budget, refined(held_stats), held_stats.epsilon,
       held_stats.residual);
-  EXPECT_GT(free_stats.links, budget);  // else this tests nothing
+  EXPECT_GT(refined(free_stats), budget);  // else this tests nothing
   EXPECT_TRUE(held_stats.link_budget);
   EXPECT_GT(held_stats.epsilon, free_stats.epsilon);
-  EXPECT_LE(held_stats.links, budget);
+  EXPECT_LE(refined(held_stats), budget);
   EXPECT_LT(held_stats.residual, HierarchicalOptions{}.tolerance);
   const auto full =
       test::surface_means(solve_scene(mesh::cornell_box(), {.mesh = {.max_edge = 40}}).mesh);
