@@ -27,7 +27,17 @@ Rgb normalised_light(const Incoming& in) {
     if (excess > 0) alpha = std::min(alpha, (1 / in.factor) / (d * excess));
   }
   const Rgb proportional = in.light * (1 / in.factor);
-  const Rgb noisy = in.noise > 0 ? in.noisy_light * (1 / in.noise) : proportional;
+  // The noisy sources' mean at most the mean of all: the variances are
+  // themselves estimates, and a link whose few rays all but missed a
+  // source far brighter than the leaf's surroundings (a ceiling square at
+  // 60 times the walls, seen through a 1 cm gap over a lamp) claimed the
+  // error's share at that source's radiosity. Each leaf of the room
+  // around such a lamp gathered D of it too (its walls and floor 36-62%
+  // bright; within 1% with the cap).
+  Rgb noisy = in.noise > 0 ? in.noisy_light * (1 / in.noise) : proportional;
+  // (Where capped, the proportional weights: coefficients F_l (1 - D / F),
+  // never negative.)
+  for (int c = 0; c < 3; ++c) noisy[c] = std::min(noisy[c], proportional[c]);
   Rgb out;
   for (int c = 0; c < 3; ++c)
     out[c] = std::max(0.0, in.light[c] - d * (alpha * noisy[c] + (1 - alpha) * proportional[c]));

@@ -60,7 +60,8 @@ struct Incoming {
 // of them in proportion: a lamp's exact link keeps its light while a noisy
 // cluster estimate of the walls takes the correction (proportional
 // scaling made cube.mgf's surfaces 1.5-2x worse). Where no estimate is
-// noisy, proportional. (Taking a D far beyond the noise out in proportion
+// noisy, proportional; and never at a mean above the proportional one
+// (normalised_light). (Taking a D far beyond the noise out in proportion
 // instead, alpha = sum v / (sum v + D^2), made cube.mgf with a one-sided
 // lamp 0.40% -> 1.02% RMS.) Where F > 1 the correction is blended with the
 // proportional one as far as needed to keep every link's coefficient
@@ -185,6 +186,21 @@ constexpr std::uint64_t kPointGatherStream = 0x85ebca6bULL;
 // understood); at 10 both are as before and the Cornell box keeps the fix.
 constexpr int kHiddenCheckRays = 16;
 constexpr double kHiddenCheckPower = 10;
+// A hidden verdict from n rays that all hit still allows a visible
+// fraction up to 3 / n (the rule of three, 95%): the second look casts
+// enough rays that a link `power` thresholds strong unoccluded, judged
+// hidden, carries under one threshold at that bound (16 to 196; square
+// counts prime to 5, the strata's pairing). With 16 for all, cube.mgf's
+// wall top element under the ceiling square over its lamp (120,000, seen
+// only through the 1 cm gap above the lamp: 2% of it) was judged hidden,
+// and the link's 4 carried rays then found 29% of it open: 805 against
+// the reference's 751 over a 1 m^2 of wall (docs/accuracy.md).
+inline int hidden_check_rays(double power) {
+  static constexpr std::array<int, 5> kCounts = {kHiddenCheckRays, 36, 64, 144, 196};
+  for (const int n : kCounts)
+    if (n >= 3 * power) return n;
+  return kCounts.back();
+}
 constexpr std::uint64_t kHiddenCheckStream = 0x27d4eb2fULL;
 constexpr std::uint64_t kCarriedStream = 0x165667b1ULL;
 // Links that, unoccluded, add less than this share of a leaf's radiosity

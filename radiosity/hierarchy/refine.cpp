@@ -301,13 +301,14 @@ int Hierarchy::choose_split(Link& l) const {
   // refined, and its receiver's leaves would all be dark (the Cornell
   // box's red wall behind the tall block came out 20% too dark). Where it
   // could carry ten times the threshold it is tested again with more
-  // rays and refined if any gets through.
+  // rays (hidden_check_rays) and refined if any gets through.
   const double epsilon = options_.epsilon / R.focus;
   if (l.seen.open == 0 && l.samples != kConfirmedHidden &&
       unoccluded > kHiddenCheckPower * epsilon * emitted_) {
     SampleStream rng(options_.seed ^ kHiddenCheckStream, l.receiver, l.source + 1);
-    const double v = visible_rays(R, S, kHiddenCheckRays, rng).fraction();
-    recheck_rays_ += kHiddenCheckRays;
+    const int n = hidden_check_rays(unoccluded / (epsilon * emitted_));
+    const double v = visible_rays(R, S, n, rng).fraction();
+    recheck_rays_ += static_cast<std::uint64_t>(n);
     if (v > 0)
       partial = true, transported = unoccluded * v;
     else

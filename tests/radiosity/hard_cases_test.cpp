@@ -320,6 +320,73 @@ TEST(HardCases, TheCeilingOverAHangingLampKeepsItsShadow) {
   EXPECT_LT(result.flat.max, 0.13);
 }
 
+// cube.mgf's lamp: a 1 m square emitting both ways, hung 1 cm under the
+// ceiling of a 6 x 6 x 4 m room. The ceiling square over it comes out
+// 60 times the walls' radiosity and reaches the room only through the
+// gap: from the far wall a strip a few cm wide of it is visible. Two ways
+// that light leaked: a wall element's link to the square, strong enough
+// unoccluded to outweigh many thresholds, judged hidden after 20 rays and
+// then carried with its 4 own rays, one of which got through (cube.mgf's
+// wall 7% bright over a square metre); and the enclosed leaves'
+// normalisation, which took each leaf's factor error at the radiosity of
+// its noisiest links, those to the square. Along the wall under the lamp
+// and over the room, the default output against the path-traced
+// reference.
+TEST(HardCases, AWallSeesTheCeilingOverAHangingLampOnlyThroughTheGap) {
+  const double a = 6, h = 4;
+  mesh::Scene scene = test::closed_cube(1.0, {{0.7, 0.7, 0.7}}, {{0, 0, 0}});
+  for (mesh::Polygon& p : scene.polygons)
+    for (Vec3& v : p.vertices) v = {v.x * a, v.y * a, v.z * h};
+  // The ceiling in nine rectangles, one of them over the lamp (as cube.mgf's).
+  std::erase_if(scene.polygons, [](const mesh::Polygon& p) { return p.group == "z1"; });
+  const double cuts[4] = {0, 2.5, 3.5, a};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      add_facing(scene,
+                 {{cuts[i], cuts[j], h},
+                  {cuts[i + 1], cuts[j], h},
+                  {cuts[i + 1], cuts[j + 1], h},
+                  {cuts[i], cuts[j + 1], h}},
+                 {0, 0, -1}, 0, "ceiling");
+  const std::uint32_t lamp =
+      test::add_material(scene, {{0.5, 0.5, 0.5}}, {{400, 400, 400}}, "lamp");
+  const double z = h - 0.01;
+  const std::vector<Vec3> square = {{2.5, 2.5, z}, {3.5, 2.5, z}, {3.5, 3.5, z}, {2.5, 3.5, z}};
+  add_facing(scene, square, {0, 0, -1}, lamp, "lamp");
+  std::vector<std::size_t> back;  // the lamp's top, as MGF's two-sided surfaces are made
+  mesh::add_back_copy(scene, scene.polygons.back(), lamp, back);
+  mesh::shift_back_copies(scene, back);
+  std::vector<SurfacePoint> points;
+  for (double x : {2.6, 3.0, 3.4})
+    for (double zk : {2.4, 2.8, 3.2, 3.6})
+      points.push_back({.position = {x, a, zk}, .normal = {0, -1, 0}});
+  // And the rest of the room, which the cavity's light reaches only
+  // through the gap too.
+  for (const Vec3 p : {Vec3{1, 1, 0}, Vec3{3, 3, 0}, Vec3{5, 2, 0}})
+    points.push_back({.position = p, .normal = {0, 0, 1}});
+  for (const Vec3 p : {Vec3{1, 1, h}, Vec3{3, 4.5, h}})
+    points.push_back({.position = p, .normal = {0, 0, -1}});
+  points.push_back({.position = {0, 3, 2}, .normal = {1, 0, 0}});
+  const auto reference = estimate_radiosity(scene, points, {.samples = 65536});
+  const SceneSolution s = solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}});
+  BenchResult result;
+  measure_error(s.mesh, points, reference, result);
+  double stderr_max = 0;
+  for (const ReferenceEstimate& r : reference)
+    stderr_max = std::max(stderr_max, r.standard_error[0] / r.radiosity[0]);
+  std::printf(
+      "[ measured ] wall under the lamp's gap: reference relative standard error up to %.4f; "
+      "smooth RMS %.4f, worst %.4f; flat RMS %.4f, worst %.4f (of the mean)\n",
+      stderr_max, result.smooth.rms, result.smooth.max, result.flat.rms, result.flat.max);
+  // The reference's noise is up to 0.9% a point. Measured: smooth RMS
+  // 0.9%, worst 1.8%, flat RMS 2.0%; with 16 rays for every second look
+  // the worst 6.1%; without the normalisation's cap (gather.cpp,
+  // normalised_light) RMS 35%, the whole room bright.
+  EXPECT_LT(result.smooth.rms, 0.015);
+  EXPECT_LT(result.smooth.max, 0.035);
+  EXPECT_LT(result.flat.rms, 0.03);
+}
+
 // A block standing on the furnace's floor (no bottom face): the floor
 // under it sees only the block's back faces and keeps B = E; everywhere
 // else B = E / (1 - rho). Smooth shading must keep both sides of the
