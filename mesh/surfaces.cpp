@@ -119,6 +119,14 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   const Box3 bounds = scene.bounds();
   const double diagonal = std::max(bounds.diagonal(), 1e-300);
   const double tol = 1e-3 * diagonal, cell = diagonal / 32;
+  // A polygon hung parallel just in front of a surface (a lamp 1 cm under
+  // a ceiling, a picture off a wall) covers a pocket whose light differs
+  // from the open surface's by orders; its outline goes onto the surface
+  // too, out to a gap of kNearGap of its size (at most diagonal / 64).
+  // Elements across that outline averaged a lamp's cavity (60 times the
+  // room) with the open ceiling and lit the whole room 5-9% too bright.
+  constexpr double kNearGap = 1.0 / 16, kParallel = 0.99;
+  const double max_gap = diagonal / 64, reach = std::max(tol, max_gap);
   std::vector<Box3> boxes(surface_count);
   std::vector<Vec3> normals(surface_count);
   std::vector<Vec3> points(surface_count);
@@ -137,16 +145,20 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   std::map<std::array<long long, 3>, std::vector<std::uint32_t>> grid;
   for (std::uint32_t s = 0; s < surface_count; ++s) {
     normals[s] = normalize(normals[s]);
-    const auto lo = cell_of(boxes[s].lo - Vec3{tol, tol, tol}),
-               hi = cell_of(boxes[s].hi + Vec3{tol, tol, tol});
+    const auto lo = cell_of(boxes[s].lo - Vec3{reach, reach, reach}),
+               hi = cell_of(boxes[s].hi + Vec3{reach, reach, reach});
     for (long long x = lo[0]; x <= hi[0]; ++x)
       for (long long y = lo[1]; y <= hi[1]; ++y)
         for (long long z = lo[2]; z <= hi[2]; ++z) grid[{x, y, z}].push_back(s);
   }
-  auto within = [&](std::uint32_t s, Vec3 p) {
+  // Within `gap` of surface s's plane, on its front where `front` (within
+  // tol on either side otherwise), and within its box.
+  auto within = [&](std::uint32_t s, Vec3 p, double gap) {
+    const double pad = std::max(tol, gap);
     for (int k = 0; k < 3; ++k)
-      if (p[k] < boxes[s].lo[k] - tol || p[k] > boxes[s].hi[k] + tol) return false;
-    return std::fabs(dot(p - points[s], normals[s])) <= tol;
+      if (p[k] < boxes[s].lo[k] - pad || p[k] > boxes[s].hi[k] + pad) return false;
+    const double height = dot(p - points[s], normals[s]);
+    return std::fabs(height) <= tol || (height > 0 && height <= gap);
   };
   // An edge lies on the few surfaces it touches (Cornell 57 candidates for
   // 64 edges, corridor 12,388 for 3,804); coplanar surfaces whose boxes
@@ -178,13 +190,17 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   };
   auto candidates = [&](std::uint32_t p, std::size_t room, std::vector<Candidate>& out) {
     const auto& vs = scene.polygons[p].vertices;
+    const Vec3 area_vector = newell_vector(vs);
+    const Vec3 normal = normalize(area_vector);
+    const double near_gap = std::min(max_gap, kNearGap * std::sqrt(length(area_vector) / 2));
     for (std::size_t k = 0; k < vs.size(); ++k) {
       const Vec3 a = vs[k], b = vs[(k + 1) % vs.size()];
       if (inner(surface_of[p], a, b)) continue;
       const auto it = grid.find(cell_of((a + b) * 0.5));
       if (it == grid.end()) continue;
       for (std::uint32_t s : it->second) {
-        if (s == surface_of[p] || !within(s, a) || !within(s, b)) continue;
+        const double gap = std::fabs(dot(normal, normals[s])) > kParallel ? near_gap : 0.0;
+        if (s == surface_of[p] || !within(s, a, gap) || !within(s, b, gap)) continue;
         if (out.size() >= room) return;
         out.push_back({s, p, static_cast<std::uint32_t>(k)});
       }

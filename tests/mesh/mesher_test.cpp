@@ -109,6 +109,48 @@ TEST(Mesher, FloorIsMeshedAlongTheBlocksFootprints) {
   EXPECT_NEAR(total_area(meshed), total_area(plain), 1e-6 * total_area(plain));
 }
 
+// A lamp hung 1 cm under a ceiling (a twentieth of its size) covers a
+// pocket of the ceiling whose light is orders brighter than the rest: its
+// outline is meshed into the ceiling like a contact's, though it does not
+// touch. A panel 0.5 m under it is a shadow, not a pocket, and its outline
+// is left to the refinement.
+TEST(Mesher, AnOutlineHungJustUnderASurfaceIsMeshedIntoIt) {
+  Scene scene;
+  const auto white = test::add_material(scene, {{0.7, 0.7, 0.7}}, {});
+  const auto lamp = test::add_material(scene, {{0.5, 0.5, 0.5}}, {{10, 10, 10}}, "lamp");
+  // All facing down (counter-clockwise seen from below).
+  auto square = [&](double x0, double x1, double z, std::uint32_t m, const std::string& name) {
+    test::add_polygon(scene, {{x0, x0, z}, {x0, x1, z}, {x1, x1, z}, {x1, x0, z}}, m, name);
+  };
+  square(0, 6, 4, white, "ceiling");
+  square(2.5, 3.5, 3.99, lamp, "lamp");
+  square(4, 5, 3.5, white, "panel");
+  MeshStats stats;
+  const PatchMesh m = mesh_scene(scene, {.max_edge = 2}, &stats);
+  // Ceiling patches with corners strictly inside and strictly outside the
+  // square [x0, x1]^2 (in x, y).
+  auto straddling = [&](double x0, double x1) {
+    std::size_t n = 0;
+    for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+      if (m.surface_names[m.surface({p})] != "ceiling") continue;
+      bool in = false, out = false;
+      for (const Vec3& v : m.triangle({p})) {
+        const double margin = std::min({v.x - x0, x1 - v.x, v.y - x0, x1 - v.y});
+        in = in || margin > 1e-6;
+        out = out || margin < -1e-6;
+      }
+      n += in && out ? 1 : 0;
+    }
+    return n;
+  };
+  std::printf(
+      "[ measured ] %zu contact edges; ceiling patches across the lamp %zu, the panel %zu\n",
+      stats.contact_edges, straddling(2.5, 3.5), straddling(4, 5));
+  EXPECT_EQ(stats.contact_edges, 4u);
+  EXPECT_EQ(straddling(2.5, 3.5), 0u);
+  EXPECT_GT(straddling(4, 5), 0u);
+}
+
 // The footprints' and the lamp's outline pieces are the patches' marked
 // discontinuities, and nothing else is: every marked edge lies on a
 // footprint (floor) or the lamp's outline (ceiling), and the marked floor

@@ -333,58 +333,67 @@ TEST(HardCases, TheCeilingOverAHangingLampKeepsItsShadow) {
 // and over the room, the default output against the path-traced
 // reference.
 TEST(HardCases, AWallSeesTheCeilingOverAHangingLampOnlyThroughTheGap) {
-  const double a = 6, h = 4;
-  mesh::Scene scene = test::closed_cube(1.0, {{0.7, 0.7, 0.7}}, {{0, 0, 0}});
-  for (mesh::Polygon& p : scene.polygons)
-    for (Vec3& v : p.vertices) v = {v.x * a, v.y * a, v.z * h};
-  // The ceiling in nine rectangles, one of them over the lamp (as cube.mgf's).
-  std::erase_if(scene.polygons, [](const mesh::Polygon& p) { return p.group == "z1"; });
-  const double cuts[4] = {0, 2.5, 3.5, a};
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j)
-      add_facing(scene,
-                 {{cuts[i], cuts[j], h},
-                  {cuts[i + 1], cuts[j], h},
-                  {cuts[i + 1], cuts[j + 1], h},
-                  {cuts[i], cuts[j + 1], h}},
-                 {0, 0, -1}, 0, "ceiling");
-  const std::uint32_t lamp =
-      test::add_material(scene, {{0.5, 0.5, 0.5}}, {{400, 400, 400}}, "lamp");
-  const double z = h - 0.01;
-  const std::vector<Vec3> square = {{2.5, 2.5, z}, {3.5, 2.5, z}, {3.5, 3.5, z}, {2.5, 3.5, z}};
-  add_facing(scene, square, {0, 0, -1}, lamp, "lamp");
-  std::vector<std::size_t> back;  // the lamp's top, as MGF's two-sided surfaces are made
-  mesh::add_back_copy(scene, scene.polygons.back(), lamp, back);
-  mesh::shift_back_copies(scene, back);
-  std::vector<SurfacePoint> points;
-  for (double x : {2.6, 3.0, 3.4})
-    for (double zk : {2.4, 2.8, 3.2, 3.6})
-      points.push_back({.position = {x, a, zk}, .normal = {0, -1, 0}});
-  // And the rest of the room, which the cavity's light reaches only
-  // through the gap too.
-  for (const Vec3 p : {Vec3{1, 1, 0}, Vec3{3, 3, 0}, Vec3{5, 2, 0}})
-    points.push_back({.position = p, .normal = {0, 0, 1}});
-  for (const Vec3 p : {Vec3{1, 1, h}, Vec3{3, 4.5, h}})
-    points.push_back({.position = p, .normal = {0, 0, -1}});
-  points.push_back({.position = {0, 3, 2}, .normal = {1, 0, 0}});
-  const auto reference = estimate_radiosity(scene, points, {.samples = 65536});
-  const SceneSolution s = solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}});
-  BenchResult result;
-  measure_error(s.mesh, points, reference, result);
-  double stderr_max = 0;
-  for (const ReferenceEstimate& r : reference)
-    stderr_max = std::max(stderr_max, r.standard_error[0] / r.radiosity[0]);
-  std::printf(
-      "[ measured ] wall under the lamp's gap: reference relative standard error up to %.4f; "
-      "smooth RMS %.4f, worst %.4f; flat RMS %.4f, worst %.4f (of the mean)\n",
-      stderr_max, result.smooth.rms, result.smooth.max, result.flat.rms, result.flat.max);
-  // The reference's noise is up to 0.9% a point. Measured: smooth RMS
-  // 0.9%, worst 1.8%, flat RMS 2.0%; with 16 rays for every second look
-  // the worst 6.1%; without the normalisation's cap (gather.cpp,
-  // normalised_light) RMS 35%, the whole room bright.
-  EXPECT_LT(result.smooth.rms, 0.015);
-  EXPECT_LT(result.smooth.max, 0.035);
-  EXPECT_LT(result.flat.rms, 0.03);
+  // The ceiling in nine rectangles, one of them over the lamp (as
+  // cube.mgf's), or one polygon, whose mesh then takes the lamp's outline
+  // from the near-contact edges (mesh/surfaces.cpp).
+  for (const bool split_ceiling : {true, false}) {
+    const double a = 6, h = 4;
+    mesh::Scene scene = test::closed_cube(1.0, {{0.7, 0.7, 0.7}}, {{0, 0, 0}});
+    for (mesh::Polygon& p : scene.polygons)
+      for (Vec3& v : p.vertices) v = {v.x * a, v.y * a, v.z * h};
+    if (split_ceiling) {
+      std::erase_if(scene.polygons, [](const mesh::Polygon& p) { return p.group == "z1"; });
+      const double cuts[4] = {0, 2.5, 3.5, a};
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+          add_facing(scene,
+                     {{cuts[i], cuts[j], h},
+                      {cuts[i + 1], cuts[j], h},
+                      {cuts[i + 1], cuts[j + 1], h},
+                      {cuts[i], cuts[j + 1], h}},
+                     {0, 0, -1}, 0, "ceiling");
+    }
+    const std::uint32_t lamp =
+        test::add_material(scene, {{0.5, 0.5, 0.5}}, {{400, 400, 400}}, "lamp");
+    const double z = h - 0.01;
+    const std::vector<Vec3> square = {{2.5, 2.5, z}, {3.5, 2.5, z}, {3.5, 3.5, z}, {2.5, 3.5, z}};
+    add_facing(scene, square, {0, 0, -1}, lamp, "lamp");
+    std::vector<std::size_t> back;  // the lamp's top, as MGF's two-sided surfaces are made
+    mesh::add_back_copy(scene, scene.polygons.back(), lamp, back);
+    mesh::shift_back_copies(scene, back);
+    std::vector<SurfacePoint> points;
+    for (double x : {2.6, 3.0, 3.4})
+      for (double zk : {2.4, 2.8, 3.2, 3.6})
+        points.push_back({.position = {x, a, zk}, .normal = {0, -1, 0}});
+    // And the rest of the room, which the cavity's light reaches only
+    // through the gap too.
+    for (const Vec3 p : {Vec3{1, 1, 0}, Vec3{3, 3, 0}, Vec3{5, 2, 0}})
+      points.push_back({.position = p, .normal = {0, 0, 1}});
+    for (const Vec3 p : {Vec3{1, 1, h}, Vec3{3, 4.5, h}})
+      points.push_back({.position = p, .normal = {0, 0, -1}});
+    points.push_back({.position = {0, 3, 2}, .normal = {1, 0, 0}});
+    const auto reference = estimate_radiosity(scene, points, {.samples = 65536});
+    const SceneSolution s = solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}});
+    BenchResult result;
+    measure_error(s.mesh, points, reference, result);
+    double stderr_max = 0;
+    for (const ReferenceEstimate& r : reference)
+      stderr_max = std::max(stderr_max, r.standard_error[0] / r.radiosity[0]);
+    std::printf(
+        "[ measured ] %s ceiling, the room around the lamp: reference relative standard error up "
+        "to %.4f; smooth RMS %.4f, worst %.4f; flat RMS %.4f, worst %.4f (of the mean)\n",
+        split_ceiling ? "split" : "one-polygon", stderr_max, result.smooth.rms, result.smooth.max,
+        result.flat.rms, result.flat.max);
+    // The reference's noise is up to 0.9% a point. Measured, split: smooth
+    // RMS 0.9%, worst 1.8%, flat RMS 2.0% (with 16 rays for every second
+    // look the worst was 6.1%; without the normalisation's cap, gather.cpp
+    // normalised_light, RMS 35%, the whole room bright). One polygon:
+    // smooth RMS 1.7%, worst 5.6% (one vertex; its patch 1.1%), flat RMS
+    // 1.7% (without the near-contact edges every point 5-9% bright).
+    EXPECT_LT(result.smooth.rms, split_ceiling ? 0.015 : 0.025);
+    EXPECT_LT(result.smooth.max, split_ceiling ? 0.035 : 0.08);
+    EXPECT_LT(result.flat.rms, 0.03);
+  }
 }
 
 // A block standing on the furnace's floor (no bottom face): the floor
