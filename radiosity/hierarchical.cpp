@@ -225,6 +225,9 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   // at the discontinuities, gathered at its vertices and refined where the
   // interpolant misses what the leaves gathered (leaf_output.h).
   const std::vector<std::uint32_t> leaves = h.leaves();
+  // Before the final gather drops the links that carry nothing: what the
+  // refinement's peak held, which the stages' peaks are compared with.
+  const HierarchyMemory held = h.memory();
   const bool gather_vertices = options.final_gather && options.gather_vertices;
   double gather_seconds = 0;
   std::uint64_t gathered_links = 0;
@@ -290,7 +293,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     stats->element_bytes = sizeof(Element);
     stats->cluster_bytes = sizeof(Cluster);
     stats->bvh_bytes = rays.memory_bytes();
-    stats->memory = h.memory();
+    stats->memory = held;
     stats->refine_seconds = refine_seconds;
     stats->sweep_seconds = sweep_seconds;
     stats->gather_seconds = gather_seconds;

@@ -143,7 +143,7 @@ struct HierarchicalStats {
   long long iterations = 0;  // gather + push-pull sweeps, all passes
   double residual = 0;       // relative change of the last sweep
   std::size_t link_bytes = 0, element_bytes = 0, cluster_bytes = 0;  // each
-  HierarchyMemory memory;     // what the hierarchy holds at the end
+  HierarchyMemory memory;     // what the hierarchy holds when its links are final (the most)
   std::size_t bvh_bytes = 0;  // Embree's, over the top elements
   double refine_seconds = 0, sweep_seconds = 0;
   double gather_seconds = 0;         // the final gather
