@@ -319,15 +319,26 @@ SolveResult direct(const System& s, const SolveOptions& o) {
 
 Rgb ambient_correction(const std::vector<double>& areas, const std::vector<Rgb>& residual,
                        const std::vector<Rgb>& constant_residual) {
-  // The three channels in one pass (each channel's sums in the same order
-  // as a pass per channel): three passes over the leaves were most of the
-  // hierarchy's ambient step, on one thread every sweep.
+  // The three channels in one pass, by fixed chunks of patches in
+  // parallel whose partial sums are added in chunk order: the same sums on
+  // any thread count (up to 4,096 patches, one chunk: the serial loop's).
+  // On one thread, office3.mgf's 0.1 M leaves took 0.09 s of its sweeps'
+  // serial time (issue 17).
+  constexpr std::size_t kGrain = 4096;
+  const std::size_t n = areas.size(), chunks = (n + kGrain - 1) / kGrain;
+  std::vector<std::array<double, 6>> partial(chunks);
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    std::array<double, 6> sums{};
+    for (std::size_t i = begin; i < end; ++i)
+      for (int k = 0; k < 3; ++k) {
+        sums[k] += areas[i] * residual[i][k] * constant_residual[i][k];
+        sums[3 + k] += areas[i] * constant_residual[i][k] * constant_residual[i][k];
+      }
+    partial[begin / kGrain] = sums;
+  });
   std::array<double, 3> rd{}, dd{};
-  for (std::size_t i = 0; i < areas.size(); ++i)
-    for (int k = 0; k < 3; ++k) {
-      rd[k] += areas[i] * residual[i][k] * constant_residual[i][k];
-      dd[k] += areas[i] * constant_residual[i][k] * constant_residual[i][k];
-    }
+  for (const std::array<double, 6>& sums : partial)
+    for (int k = 0; k < 3; ++k) rd[k] += sums[k], dd[k] += sums[3 + k];
   Rgb c;
   for (int k = 0; k < 3; ++k) c[k] = dd[k] > 0 ? rd[k] / dd[k] : 0.0;
   return c;

@@ -128,11 +128,23 @@ void Hierarchy::ambient_step() {
       constant_residual[k][c] = 1 - gathered_one[k][c];
     }
   });
-  for (std::size_t k = 0; k < leaf.size(); ++k) {
-    if (!normalised[k]) continue;
-    ++normalised_leaves_;
-    normalised_deviation_ =
-        std::max(normalised_deviation_, std::fabs(elements_[leaf[k]].total_factor - 1));
+  // Their count and largest deviation by chunks, in parallel (a count and
+  // a maximum do not depend on the order), not one pass on one thread over
+  // the leaves' elements, 336 bytes apart.
+  constexpr std::size_t kGrain = 4096;
+  std::vector<std::pair<std::size_t, double>> partial((leaf.size() + kGrain - 1) / kGrain);
+  parallel::for_chunks(leaf.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+    std::pair<std::size_t, double> part{0, 0.0};
+    for (std::size_t k = begin; k < end; ++k) {
+      if (!normalised[k]) continue;
+      ++part.first;
+      part.second = std::max(part.second, std::fabs(elements_[leaf[k]].total_factor - 1));
+    }
+    partial[begin / kGrain] = part;
+  });
+  for (const auto& [count, deviation] : partial) {
+    normalised_leaves_ += count;
+    normalised_deviation_ = std::max(normalised_deviation_, deviation);
   }
   // The radiosity before the sweep moves by c, the swept one by c K 1.
   const Rgb c = ambient_correction(areas, residual, constant_residual);
