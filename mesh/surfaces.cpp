@@ -151,8 +151,8 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
       for (long long y = lo[1]; y <= hi[1]; ++y)
         for (long long z = lo[2]; z <= hi[2]; ++z) grid[{x, y, z}].push_back(s);
   }
-  // Within `gap` of surface s's plane, on its front where `front` (within
-  // tol on either side otherwise), and within its box.
+  // Within tol of surface s's plane on either side, or in front of it by
+  // up to `gap`; and within its box, padded as far.
   auto within = [&](std::uint32_t s, Vec3 p, double gap) {
     const double pad = std::max(tol, gap);
     for (int k = 0; k < 3; ++k)

@@ -239,6 +239,12 @@ bool Hierarchy::near_link(const Link& l) const {
   return R.first_child >= 0 && dot(d, d) < reach * reach;
 }
 
+std::uint8_t Hierarchy::gather_kinds(const Link& l) const {
+  return static_cast<std::uint8_t>(
+      (direct_open(l) ? kGatherDirect : 0) | (direct_hidden(l) ? kGatherHidden : 0) |
+      (near_link(l) ? kGatherNear : 0) | (near_cluster(l) ? kGatherNearCluster : 0));
+}
+
 bool Hierarchy::near_cluster(const Link& l) const {
   return !is_cluster(l.receiver) && is_cluster(l.source) && near_pair(l.receiver, l.source);
 }
@@ -569,22 +575,15 @@ void Hierarchy::list_links_behind_occluders() {
 }
 
 std::uint64_t Hierarchy::begin_final_gather() {
-  std::optional<parallel::TraceSpan> step(std::in_place, "final gather: link kinds");
+  std::optional<parallel::TraceSpan> step(std::in_place, "final gather: cluster light");
   scratch_ = SweepScratch{};  // the sweeps are over: freed, not kept
   top_down_ = cluster_light_of_top_elements();
-  auto mark_kinds = [&] {
-    near_.assign(links_.size(), 0);
-    parallel::for_each_index(links_.size(), 1024, [&](std::size_t i) {
-      near_[i] = static_cast<std::uint8_t>((direct_open(links_[i]) ? kGatherDirect : 0) |
-                                           (direct_hidden(links_[i]) ? kGatherHidden : 0) |
-                                           (near_link(links_[i]) ? kGatherNear : 0) |
-                                           (near_cluster(links_[i]) ? kGatherNearCluster : 0));
-    });
-  };
-  mark_kinds();
   step.emplace("final gather: links carrying nothing dropped");
   dropped_links_ += drop_links_carrying_nothing();
-  mark_kinds();
+  step.emplace("final gather: link kinds");
+  near_.assign(links_.size(), 0);
+  parallel::for_each_index(links_.size(), 1024,
+                           [&](std::size_t i) { near_[i] = gather_kinds(links_[i]); });
   // Each element's links gathered per leaf, counted and then listed per
   // element in parallel (in link order).
   step.emplace("final gather: per-leaf links");

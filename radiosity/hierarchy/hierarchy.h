@@ -572,9 +572,9 @@ class Hierarchy {
   // links of links_ and then of each of `kept`, which is emptied.
   void group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& refined);
   // Once the links are final (the final gather's start), those that carry
-  // nothing and that no part of the final gather reads (near_ set, partly
-  // visible, an occluder) go: each held 20 bytes to add a zero to every
-  // gather. Returns how many went.
+  // nothing and that no part of the final gather reads (gather_kinds,
+  // partly visible, an occluder) go: each held 20 bytes to add a zero to
+  // every gather. Returns how many went.
   std::size_t drop_links_carrying_nothing();
   // Each receiver's sums of its links' factors and variances (what the
   // sweeps normalise with), after any change of what the links carry.
@@ -611,6 +611,9 @@ class Hierarchy {
   // An emitter's element link whose rays all hit (gathered with the
   // leaf's rays all the same, apart from the open ones).
   bool direct_hidden(const Link& l) const;
+  // How the final gather takes a link: kGatherDirect, kGatherHidden,
+  // kGatherNear and kGatherNearCluster as the four tests above say (near_).
+  std::uint8_t gather_kinds(const Link& l) const;
   // A pool's light from its visible fraction v (the open pool's: its
   // unoccluded light times v), or from its rays' sampled light and factor
   // (a doubtful pool's; v where nothing is unoccluded).

@@ -309,7 +309,7 @@ std::size_t Hierarchy::drop_links_carrying_nothing() {
     // An element link whose rays saw its source is evaluated again at the
     // output's points, where its factor may not be its receiver's mean 0.
     const bool carries = is_cluster_link(l) ? l.form_factor > 0 : visible_fraction(l) > 0;
-    drop[i] = !carries && near_[i] == 0 && !partly_visible(l) && !occludes(l);
+    drop[i] = !carries && gather_kinds(l) == 0 && !partly_visible(l) && !occludes(l);
   });
   const std::size_t slots = receiver_start_.size() - 1;
   std::vector<std::size_t> kept(slots, 0);
