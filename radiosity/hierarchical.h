@@ -29,6 +29,19 @@ struct HierarchicalOptions {
   // time, and cube.mgf, corridor.mgf and office2.mgf run 4-10% faster at the
   // same or lower local error (office2 2.18 -> 1.71%).
   double epsilon = 4e-6;
+  // Beside BF, the link's own error (Lischinski, Tampieri & Greenberg
+  // 1994; Holzschuch & Sillion 1998 bound it by the kernel's variation):
+  // an unoccluded element link whose power P is over the threshold is
+  // kept where P times this weight times the relative spread of its
+  // point-to-element factor over either end is under it, and a second
+  // look with enough rays (hidden_check_rays) finds nothing in the way;
+  // its receiver is still subdivided as BF would have, its leaves taking
+  // the link through the final gather's interpolants. 0: BF alone. At 2,
+  // the Cornell box keeps 0.75 M of its 1.05 M links (61 -> 43.5 per
+  // leaf) and every surface's smooth RMS within 0.03 points over 8
+  // seeds; at 1, 35 per leaf and 0.01-0.03 points worse on every surface,
+  // and office2's local RMS 1.64 -> 1.79% (at 2: 1.62%).
+  double kernel_spread_weight = 2;
   // Elements are not split below this fraction of the scene's surface area.
   double min_area = 3e-6;
   // Top-level elements: the surfaces meshed to this edge (<= 0: diagonal / 6).

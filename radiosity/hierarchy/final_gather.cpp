@@ -416,7 +416,7 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
         const Vec3 d = c.center - L.centroid;
         if (!near_pair(length(d), leaf_radius, c.radius))
           g += carried(l);
-        else if (dot(L.normal, d) > -c.radius)
+        else if (!wholly_behind(L, c))
           near_sources.push_back({l.source, c.begin, c.end, c.power, c.area});
         continue;
       }

@@ -202,6 +202,11 @@ inline int hidden_check_rays(double power) {
   return kCounts.back();
 }
 constexpr std::uint64_t kHiddenCheckStream = 0x27d4eb2fULL;
+// The smooth-link test's rays (smooth_link_split), and the deepest
+// subdivision it asks of a receiver (BF's levels for a link of at most
+// 65 thresholds: 3 on balanced ends).
+constexpr std::uint64_t kSmoothCheckStream = 0x9e3779b1ULL;
+constexpr int kMaxSmoothLevels = 3;
 constexpr std::uint64_t kCarriedStream = 0x165667b1ULL;
 // Links that, unoccluded, add less than this share of a leaf's radiosity
 // keep their own visibility (the noise of their few rays is a fraction of it).
@@ -600,6 +605,11 @@ class Hierarchy {
   // final gather takes all such links of a leaf and its ancestors
   // together, per leaf and point (near_cluster_light).
   bool near_cluster(const Link& l) const;
+  // A cluster whose bounding sphere lies wholly behind E's plane: it sends
+  // E, and every leaf under E (in E's plane, with its normal), nothing.
+  static bool wholly_behind(const Element& E, const Cluster& c) {
+    return !(dot(E.normal, c.center - E.centroid) > -c.radius);
+  }
   // An element link from an emitter whose rays came out all open (or some,
   // on the second look): the final gather takes the visibility of all such
   // links of a leaf and its ancestors together, with the leaf's own rays
@@ -892,8 +902,31 @@ class Hierarchy {
                           const Vec3* from_point = nullptr) const;
 
   // 0: keep; 1: split the receiver; 2: split the source; 3: open a
-  // cluster's self-link.
+  // cluster's self-link; -k: keep, and subdivide the receiver k levels
+  // (smooth_link_split).
   int choose_split(Link& l) const;
+
+  // The error-based test beside BF refinement (smooth_links.cpp). An
+  // unoccluded element link over the threshold whose kernel hardly varies
+  // over its ends is kept: the constant transfer errs by at most its
+  // power times that variation, and the final gather takes the receiver's
+  // leaves through linear interpolants. nullopt: refine as BF says; else
+  // 0 or -k (keep; subdivide the receiver k levels, as deep as BF would
+  // have split it, so that the output keeps BF's resolution).
+  std::optional<int> smooth_link_split(Link& l, const Element& R, const Element& S,
+                                       double transported, double threshold) const;
+  // The relative spread of the point-to-element factor from X's corners
+  // and centroid to Y: (max - min) / the centroid's (infinite where the
+  // centroid sees none of Y).
+  static double kernel_spread(const Element& X, const Element& Y);
+  // The levels BF refinement would split R by before the link R <- S,
+  // carrying `transported`, fell under `threshold` (the larger end split
+  // first; neither below `min_area`), at most kMaxSmoothLevels.
+  static int receiver_levels(const Element& R, const Element& S, double transported,
+                             double threshold, double min_area);
+  // Subdivides the receivers that `split` marks -k, k levels (every leaf
+  // under them), in element order, and clears those marks.
+  void subdivide_receivers(const HugeVector<Link>& links, HugeVector<std::int8_t>& split);
 
   // Links with a cluster end open a cluster, never an element: elements are
   // only subdivided for element-to-element links, where the factor is

@@ -309,7 +309,13 @@ std::size_t Hierarchy::drop_links_carrying_nothing() {
     // An element link whose rays saw its source is evaluated again at the
     // output's points, where its factor may not be its receiver's mean 0.
     const bool carries = is_cluster_link(l) ? l.form_factor > 0 : visible_fraction(l) > 0;
-    drop[i] = !carries && gather_kinds(l) == 0 && !partly_visible(l) && !occludes(l);
+    // A near source cluster wholly behind the receiver's plane is left
+    // out of every leaf's near sources too (gather_leaf): office3.mgf
+    // 0.67 M of its 5.2 M near cluster links.
+    const std::uint8_t kinds = gather_kinds(l);
+    const bool behind = kinds == kGatherNearCluster &&
+                        wholly_behind(elements_[l.receiver], clusters_[l.source & ~kClusterBit]);
+    drop[i] = !carries && (kinds == 0 || behind) && !partly_visible(l) && !occludes(l);
   });
   const std::size_t slots = receiver_start_.size() - 1;
   std::vector<std::size_t> kept(slots, 0);

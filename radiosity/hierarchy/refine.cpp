@@ -102,12 +102,13 @@ std::size_t Hierarchy::refine() {
     live_samples_ -=
         static_cast<std::size_t>(parallel::ordered_sum(deciding.size(), 256, [&](std::size_t k) {
           split[k] = static_cast<std::int8_t>(choose_split(deciding[k]));
-          return split[k] != 0 && has_samples(deciding[k]) ? deciding[k].seen.open : 0.0;
+          return split[k] > 0 && has_samples(deciding[k]) ? deciding[k].seen.open : 0.0;
         }));
     // The new elements first, in link order (their ids do not depend on
     // the thread count); then each chunk of links its pairs, in parallel,
     // joined in chunk order: the same pairs in the same order as one pass.
     step.emplace("refine: elements split");
+    subdivide_receivers(deciding, split);  // the kept smooth links' receivers
     split_ends(deciding, split);
     step.emplace("refine: pairs");
     const std::size_t chunks = (deciding.size() + kPairChunk - 1) / kPairChunk;
@@ -321,6 +322,9 @@ int Hierarchy::choose_split(Link& l) const {
   // the furnace, and a per-link test on the factor's variation made that
   // worse, as many links just under any per-link threshold add up.
   if (!(transported > threshold)) return 0;
+  if (!partial)
+    if (const std::optional<int> kept = smooth_link_split(l, R, S, transported, threshold))
+      return *kept;
   const double min_area = options_.min_area * total_area_ / R.focus;
   const bool can_r = R.area > min_area, can_s = S.area > min_area;
   if (!can_r && !can_s) return 0;

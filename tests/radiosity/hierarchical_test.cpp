@@ -107,7 +107,7 @@ TEST(Hierarchical, TheSecondFinalGatherReplaysTheFirstsRays) {
   for (auto [name, passes, replay] :
        {std::tuple{"one", 1, true}, {"replayed", 2, true}, {"own rays", 2, false}}) {
     out.emplace(name, solve_hierarchical(mesh::cornell_box(),
-                                         {.epsilon = 1e-4,
+                                         {.epsilon = 3e-5,
                                           .final_gathers = passes,
                                           .replay_gather_rays = replay,
                                           .gather_vertices = false},
@@ -132,9 +132,18 @@ TEST(Hierarchical, TheSecondFinalGatherReplaysTheFirstsRays) {
     worst_rays = std::max(worst_rays, d);
     mean_rays += d / static_cast<double>(replayed.patch_count());
   }
-  // (Measured: 5.5% by the pass; against rays of its own 1.0% at worst,
-  // the noise of a pool whose rays the new light weighs otherwise, and
-  // 1e-5 on average.)
+  std::printf(
+      "[ measured ] by the pass %.2e at worst; against rays of its own %.2e at worst, %.1e "
+      "on average\n",
+      worst_pass, worst_rays, mean_rays);
+  // Against rays of its own: the noise of a pool whose rays the new light
+  // weighs otherwise (measured 9.6% by the pass; 1.6% against rays of its
+  // own at worst, 2.6e-4 on average). (At epsilon 1e-4 the lamp's smooth links
+  // (kernel_spread_weight) ended at elements large enough to reach into
+  // the short block's penumbra: one floor leaf's open pool took the whole
+  // lamp's visibility from its 64 rays there, 9.2% apart from its replay;
+  // at 1.6e-5 2.2% and at the default 1.7%, where BF's links gave 2.1%
+  // and 3.6%.)
   EXPECT_GT(worst_pass, 0.03);
   EXPECT_LT(worst_rays, 0.5 * worst_pass);
   EXPECT_LT(mean_rays, 1e-3);
@@ -150,9 +159,9 @@ double point_below_unit_square_factor(double x, double y, double c) {
   return f;
 }
 
-// A unit lamp 0.5 over a unit square of reflectance 0.5 ("bottom").
-mesh::Scene lamp_over_a_square() {
-  mesh::Scene s = test::parallel_squares(0.5);
+// A unit lamp `gap` (0.5) over a unit square of reflectance 0.5 ("bottom").
+mesh::Scene lamp_over_a_square(double gap = 0.5) {
+  mesh::Scene s = test::parallel_squares(gap);
   s.materials[0].emission = {};
   s.materials.push_back({"lamp", {{0, 0, 0}}, {{1, 1, 1}}, "test", 0});
   s.polygons[1].material = 1;
@@ -218,6 +227,24 @@ TEST(Hierarchical, FinalGatherFollowsTheAnalyticFactorAcrossTheLeaves) {
   EXPECT_LT(worst[true], 0.02);
 }
 
+// Worst vertex of lamp_over_a_square's bottom against rho E F(x) at the
+// vertex (Howell's formula), as a fraction of the mean.
+double worst_vertex_error(const mesh::PatchMesh& m, double gap = 0.5) {
+  double error = 0, mean = 0;
+  int count = 0;
+  for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
+    if (m.surface_names[m.surface({p})] != "bottom") continue;
+    for (mesh::VertexId v : m.corners({p})) {
+      const Vec3 x = m.position(v);
+      const double exact = 0.5 * point_below_unit_square_factor(x.x, x.y, gap);
+      error = std::max(error, std::fabs(m.vertex_radiosity(v)[0] - exact));
+      mean += exact;
+      ++count;
+    }
+  }
+  return error / (mean / count);
+}
+
 // Smooth shading from the final gather at each vertex: the lamp over a
 // reflecting square again, every vertex of the bottom against rho E F(x)
 // at the vertex itself (Howell's formula). The area mean of the patches
@@ -229,20 +256,7 @@ TEST(Hierarchical, VertexRadiosityIsGatheredAtTheVertex) {
   for (bool gather : {false, true}) {
     HierarchicalOptions options = coarse_lamp_options();
     options.gather_vertices = gather;
-    const mesh::PatchMesh m = solve_hierarchical(s, options);
-    double error = 0, mean = 0;
-    int count = 0;
-    for (std::uint32_t p = 0; p < m.patch_count(); ++p) {
-      if (m.surface_names[m.surface({p})] != "bottom") continue;
-      for (mesh::VertexId v : m.corners({p})) {
-        const Vec3 x = m.position(v);
-        const double exact = 0.5 * point_below_unit_square_factor(x.x, x.y, 0.5);
-        error = std::max(error, std::fabs(m.vertex_radiosity(v)[0] - exact));
-        mean += exact;
-        ++count;
-      }
-    }
-    worst[gather] = error / (mean / count);
+    worst[gather] = worst_vertex_error(solve_hierarchical(s, options));
     std::printf("[ measured ] vertices %s: worst %.2e of the mean\n",
                 gather ? "gathered" : "averaged", worst[gather]);
   }
@@ -250,6 +264,31 @@ TEST(Hierarchical, VertexRadiosityIsGatheredAtTheVertex) {
   // vertex through their linear interpolants).
   EXPECT_LT(worst[true], 0.25 * worst[false]);
   EXPECT_LT(worst[true], 0.03);
+}
+
+// The error-based test beside BF (HierarchicalOptions::kernel_spread_weight):
+// the lamp's links from a unit gap away, where its factor hardly varies
+// over their ends, stay coarse, and the square's vertices follow Howell's
+// fall-off through the final gather's interpolants within 1%. Measured:
+// 47,256 -> 24,732 links, 558 -> 495 leaves, worst vertex 0.51% -> 0.69%
+// (at a gap of 2: 13,379 -> 4,139 links, 0.23% -> 0.67%; each link's
+// error is bounded by the threshold, not by the power it carries).
+TEST(Hierarchical, SmoothLinksKeepTheAnalyticFallOffWithFewerLinks) {
+  const double gap = 1.0;
+  const mesh::Scene s = lamp_over_a_square(gap);
+  std::map<double, HierarchicalStats> stats;
+  std::map<double, double> worst;
+  for (double weight : {0.0, 2.0}) {
+    const mesh::PatchMesh m = solve_hierarchical(
+        s, {.epsilon = 1e-5, .kernel_spread_weight = weight, .min_area = 1e-5}, &stats[weight]);
+    worst[weight] = worst_vertex_error(m, gap);
+    std::printf("[ measured ] spread weight %.0f: %zu leaves, %zu links, worst vertex %.2e\n",
+                weight, stats[weight].leaves, stats[weight].links, worst[weight]);
+  }
+  EXPECT_LT(stats[2.0].links, 0.6 * stats[0.0].links);
+  EXPECT_GT(stats[2.0].leaves, 0.85 * stats[0.0].leaves);  // the receivers still subdivided
+  EXPECT_LT(worst[2.0], 0.01);
+  EXPECT_LT(worst[2.0], 1.5 * worst[0.0]);
 }
 
 // Where a shadow's outline starts at a vertex (the short block's corner
