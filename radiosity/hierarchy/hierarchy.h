@@ -380,6 +380,10 @@ struct PendingClusterLink {
 struct SampleSlot {
   std::uint32_t index;
 };
+// A link's index in links_, in a list the final gather keeps per element.
+struct LinkIndex {
+  std::uint32_t index;
+};
 
 }  // namespace rad::hierarchy_detail
 namespace rad {
@@ -402,6 +406,10 @@ template <>
 inline constexpr bool kAssignedBeforeRead<hierarchy_detail::LinkPair> = true;
 template <>
 inline constexpr bool kAssignedBeforeRead<hierarchy_detail::SampleSlot> = true;
+// The per-leaf links' list, filled in parallel (its pages touched there,
+// not zeroed on one thread first: office3.mgf's 5 M, 50 ms).
+template <>
+inline constexpr bool kAssignedBeforeRead<hierarchy_detail::LinkIndex> = true;
 }  // namespace rad
 namespace rad::hierarchy_detail {
 
@@ -1024,7 +1032,7 @@ class Hierarchy {
   // Per element, its links that are not in its interpolants (gathered per
   // leaf below it): per_leaf_links_[per_leaf_start_[e], ..[e + 1]).
   std::vector<std::size_t> per_leaf_start_;
-  std::vector<std::uint32_t> per_leaf_links_;  // link indices (check_link_budget: under 2^32)
+  HugeVector<LinkIndex> per_leaf_links_;  // (check_link_budget: indices under 2^32)
   // Per leaf during the final gather, its ancestors' links behind its
   // occluders (links_behind_occluders): behind_links_[behind_start_[e], ..[e + 1]).
   std::vector<std::size_t> behind_start_;

@@ -892,7 +892,9 @@ TEST(Hierarchical, DefaultSolvesOfTheClassicScenesConverge) {
     EXPECT_GT(s.normalised, 0u) << name;
     // Issue 15's bound, met on cube.mgf (21.8 with the smooth links, 33.0
     // with BF alone); corridor.mgf is at 56.2 (60.4).
-    if (std::string(name) == "cube.mgf") EXPECT_LE(per_leaf, 50) << name;
+    if (std::string(name) == "cube.mgf") {
+      EXPECT_LE(per_leaf, 50) << name;
+    }
   }
 }
 
