@@ -99,6 +99,9 @@ int run_command_line(int argc, const char* const* argv) {
     cmd->add_flag("--cluster-receivers", a.cluster_receivers,
                   "Hierarchical: planar clusters receive from far sources (fewer links on fine "
                   "meshes; may miss a shadow on part of a cluster)");
+    cmd->add_flag("!--no-smooth-links", a.smooth_links,
+                  "Hierarchical: refine by BF alone (split every link over the threshold, also "
+                  "where its kernel hardly varies over its ends)");
     cmd->add_flag("!--no-final-gather", a.final_gather,
                   "Hierarchical: leave out the last per-leaf gather over the ancestors' links "
                   "(leaves then show the level their links ended at)");

@@ -429,6 +429,8 @@ int run_solve(const SolveArgs& args) {
                           .seed = args.seed},
          .solve = {.solver = solver, .tolerance = args.tolerance, .block_size = args.block_size},
          .hierarchical = {.epsilon = args.epsilon,
+                          .kernel_spread_weight =
+                              args.smooth_links ? HierarchicalOptions{}.kernel_spread_weight : 0.0,
                           .min_area = args.min_area,
                           .top_edge = args.max_edge,
                           .max_links = args.max_links,

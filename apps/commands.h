@@ -46,6 +46,7 @@ struct SolveArgs {
   double min_area = HierarchicalOptions{}.min_area;
   std::size_t max_links = HierarchicalOptions{}.max_links;
   bool cluster_receivers = false;
+  bool smooth_links = true;
   bool final_gather = true;
   int hemicube_resolution = 64;
   std::size_t block_size = SolveOptions{}.block_size;

@@ -32,7 +32,7 @@ TEST(Cli, HelpDescribesEveryOption) {
   for (const char* option :
        {"--max-edge", "--solver", "--tolerance", "--threads", "--seed", "--report", "--image",
         "--off", "--ascii", "--camera", "--shading", "--quiet", "--no-contact-edges",
-        "--no-final-gather", "--adaptive", "--leaf-growth", "--remesh"})
+        "--no-final-gather", "--no-smooth-links", "--adaptive", "--leaf-growth", "--remesh"})
     EXPECT_NE(r.output.find(option), std::string::npos) << option;
   EXPECT_EQ(run_cli("--help").exit_code, 0);
   EXPECT_EQ(run_cli("render --help").exit_code, 0);
@@ -218,7 +218,7 @@ TEST(Cli, TraceStepsAccountForEveryGapBetweenLoops) {
   EXPECT_LE(worst.first, 1000) << worst.second;
 }
 
-TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {
+TEST(Cli, ContactEdgesTheFinalGatherAndTheSmoothLinksCanBeLeftOut) {
   test::TempDir dir;
   auto report_of = [&](const std::string& args) {
     const auto r = run_cli("solve cornell -q --report " + dir.file("r.json") + " " + args);
@@ -240,6 +240,10 @@ TEST(Cli, ContactEdgesAndTheFinalGatherCanBeLeftOut) {
   EXPECT_EQ(refined(gathered), refined(plain));
   EXPECT_GT(gathered["hierarchical"]["links_carrying_nothing_dropped"].get<long long>(), 0);
   EXPECT_EQ(plain["hierarchical"]["links_carrying_nothing_dropped"].get<long long>(), 0);
+  // BF alone splits the smooth links too.
+  const auto bf =
+      report_of("--solver hierarchical --epsilon 1e-4 --min-area 1e-4 --no-smooth-links");
+  EXPECT_GT(refined(bf), refined(gathered));
 }
 
 // --max-links: past the budget the solve stays at a coarser epsilon and
