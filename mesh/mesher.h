@@ -52,8 +52,9 @@ struct MeshStats {
   std::size_t vertices = 0;
   double max_edge = 0;
   double min_angle_degrees = 0;  // smallest patch angle (input corners sharper than the bound stay)
-  std::size_t contact_edges =
-      0;  // constraints where other surfaces touch or hang just in front (pieces inside surfaces)
+  // Constraints where other surfaces touch or hang just in front (pieces
+  // inside surfaces).
+  std::size_t contact_edges = 0;
   std::vector<std::string> warnings;  // surfaces whose refinement hit its budget
 };
 

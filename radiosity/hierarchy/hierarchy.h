@@ -923,13 +923,23 @@ class Hierarchy {
   // have split it, so that the output keeps BF's resolution).
   std::optional<int> smooth_link_split(Link& l, const Element& R, const Element& S,
                                        double transported, double threshold) const;
+  // The end of an element link the oracle splits: 1 the receiver (the
+  // larger, or the only one above min_area), 2 the source, 0 neither.
+  static int larger_end(double area_r, double area_s, double min_area) {
+    const bool can_r = area_r > min_area, can_s = area_s > min_area;
+    if (can_r && (!can_s || area_r >= area_s)) return 1;
+    return can_s ? 2 : 0;
+  }
+  // The smallest area the oracle splits R's links down to (the variation
+  // passes' focus lowers it).
+  double smallest_area(const Element& R) const { return options_.min_area * total_area_ / R.focus; }
   // The relative spread of the point-to-element factor from X's corners
   // and centroid to Y: (max - min) / the centroid's (infinite where the
   // centroid sees none of Y).
   static double kernel_spread(const Element& X, const Element& Y);
   // The levels BF refinement would split R by before the link R <- S,
-  // carrying `transported`, fell under `threshold` (the larger end split
-  // first; neither below `min_area`), at most kMaxSmoothLevels.
+  // carrying `transported`, fell under `threshold` (larger_end's end
+  // split each time), at most kMaxSmoothLevels.
   static int receiver_levels(const Element& R, const Element& S, double transported,
                              double threshold, double min_area);
   // Subdivides the receivers that `split` marks -k, k levels (every leaf

@@ -325,11 +325,7 @@ int Hierarchy::choose_split(Link& l) const {
   if (!partial)
     if (const std::optional<int> kept = smooth_link_split(l, R, S, transported, threshold))
       return *kept;
-  const double min_area = options_.min_area * total_area_ / R.focus;
-  const bool can_r = R.area > min_area, can_s = S.area > min_area;
-  if (!can_r && !can_s) return 0;
-  if (can_r && (!can_s || R.area >= S.area)) return 1;
-  return 2;
+  return larger_end(R.area, S.area, smallest_area(R));
 }
 
 int Hierarchy::choose_cluster_split(const Link& l) const {

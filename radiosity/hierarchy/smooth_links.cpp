@@ -33,14 +33,13 @@ int Hierarchy::receiver_levels(const Element& R, const Element& S, double transp
                                double threshold, double min_area) {
   double r = R.area, s = S.area;
   int levels = 0;
-  // As choose_split picks the end: the receiver where it is the larger.
   while (transported > threshold && levels < kMaxSmoothLevels) {
-    if (r > min_area && (s <= min_area || r >= s))
+    const int end = larger_end(r, s, min_area);  // as choose_split picks it
+    if (end == 0) break;
+    if (end == 1)
       r /= 4, ++levels;
-    else if (s > min_area)
-      s /= 4;
     else
-      break;
+      s /= 4;
     transported /= 4;
   }
   return levels;
@@ -73,8 +72,7 @@ std::optional<int> Hierarchy::smooth_link_split(Link& l, const Element& R, const
     }
     l.seen = seen;
   }
-  const double min_area = options_.min_area * total_area_ / R.focus;
-  return -receiver_levels(R, S, transported, threshold, min_area);
+  return -receiver_levels(R, S, transported, threshold, smallest_area(R));
 }
 
 void Hierarchy::subdivide_receivers(const HugeVector<Link>& links, HugeVector<std::int8_t>& split) {
@@ -89,14 +87,11 @@ void Hierarchy::subdivide_receivers(const HugeVector<Link>& links, HugeVector<st
         split[k] = 0;
       }
   });
+  if (std::ranges::all_of(asked, [](const auto& chunk) { return chunk.empty(); })) return;
   std::vector<std::int8_t> wanted(elements_.size(), 0);
-  bool any = false;
   for (const auto& chunk : asked)
-    for (const auto& [e, levels] : chunk) {
+    for (const auto& [e, levels] : chunk)
       wanted[e] = static_cast<std::int8_t>(std::max<int>(wanted[e], levels));
-      any = true;
-    }
-  if (!any) return;
   // In element order, then each one's children in turn (ids independent
   // of the thread count); at most kMaxSmoothLevels deep.
   std::vector<std::pair<std::uint32_t, int>> todo;
