@@ -234,6 +234,7 @@ nlohmann::json trace_events(const parallel::TraceLog& log) {
                             {"pid", 1},
                             {"tid", e.worker < 0 ? 0 : e.worker + 1}};
     if (step) event["args"] = {{"stage", log.stages[e.stage]}};
+    if (e.loop != 0) event["args"] = {{"loop", e.loop}};
     events.push_back(std::move(event));
   }
   return {{"traceEvents", events}, {"displayTimeUnit", "ms"}};

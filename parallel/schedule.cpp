@@ -94,6 +94,18 @@ std::vector<StageProfile> profile(const TraceLog& log, const std::vector<int>& w
   std::vector<StageProfile> out;
   for (std::uint32_t s : order) {
     StageProfile p{.stage = log.stages[s], .wall = wall[s]};
+    // A loop started inside another's chunk (a nested loop) is left out:
+    // that chunk's time holds it already, and counted again it made the
+    // work and the span twice what ran (office3.mgf's cluster tree, built
+    // half by half in nested loops, issue 17).
+    std::vector<std::pair<Interval, std::uint32_t>> by_start;
+    for (const auto& [id, l] : loops[s]) by_start.push_back({{l.begin, -l.end}, id});
+    std::ranges::sort(by_start);  // by start, the longer first
+    std::int64_t reach = INT64_MIN;
+    for (const auto& [span, id] : by_start) {
+      if (-span.second <= reach) loops[s].erase(id);
+      reach = std::max(reach, -span.second);
+    }
     double in_loops = 0, chunk_work = 0, longest_sum = 0;
     std::vector<std::vector<double>> durations;
     for (auto& [id, l] : loops[s]) {

@@ -825,14 +825,19 @@ class Hierarchy {
 
   bool facing(std::uint32_t a, std::uint32_t b) const;
 
-  // Median split of order_[begin, end) along the longest axis of the
-  // centroids' box, down to at most four elements per cluster; or at
-  // `split` where that lies inside the range. The clusters in depth-first
-  // order from `index` (clusters_ sized for them: cluster_tree_size), the
-  // two halves of a large range in parallel.
-  void build_cluster(std::uint32_t index, std::uint32_t begin, std::uint32_t end,
-                     std::uint32_t split = 0);
-  // Clusters in build_cluster's tree over `size` elements (no split).
+  // One cluster of the tree over order_: cluster `index` over order_[begin,
+  // end), split at `split` where that lies inside the range.
+  struct ClusterRange {
+    std::uint32_t index = 0, begin = 0, end = 0, split = 0;
+  };
+  // Makes the cluster of `range` and, unless it is a leaf cluster (at most
+  // four elements), orders its range for its two halves (the median along
+  // the longest axis of the centroids' box, or `split`) and returns them.
+  std::optional<std::array<ClusterRange, 2>> make_cluster(const ClusterRange& range);
+  // The cluster tree over all of order_, split first at `split` (0: none),
+  // in depth-first order (clusters_ sized for it: cluster_tree_size).
+  void build_clusters(std::uint32_t split);
+  // Clusters in build_clusters' tree over `size` elements (no split).
   static std::uint32_t cluster_tree_size(std::uint32_t size);
 
   // What a link end opens into: an element's four children (the element

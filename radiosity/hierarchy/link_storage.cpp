@@ -3,6 +3,7 @@
 // compaction and the link budget, all by pieces of the arrays in parallel
 // with results that do not depend on the thread count.
 #include <algorithm>
+#include <array>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -187,35 +188,56 @@ struct GroupedLinks {
   std::vector<std::size_t> start;
 };
 
-// A stable counting sort of the arrays' concatenation by slot, its
-// counting and its scattering by pieces of the arrays in parallel: a
-// stable sort has one result, so the pieces (a few per thread, each with a
-// count per slot) may follow the thread count.
+// A stable sort of the arrays' concatenation by slot, in two stable
+// counting passes (a most-significant-digit radix sort): by buckets of
+// kBucketSlots slots, pieces of the input in parallel, each with a count
+// per bucket; then each bucket by its slots, the buckets in parallel, each
+// through a copy of itself. A stable sort has one result, whatever the
+// pieces. (One pass by slot needed a count per piece and slot, so few
+// pieces that 16 workers could not share its scatter: office3.mgf's
+// largest took 138 ms of a 291 ms pass in one of four pieces, issue 17;
+// and it scattered into 0.8 M places at once, where these passes write
+// into a few hundred, or within a bucket.)
 template <class Slot>
 GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::size_t slots,
                            Slot slot) {
+  constexpr std::size_t kBucketSlots = 256, kPieceLinks = std::size_t{1} << 16;
   std::size_t links = 0;
   for (const HugeVector<Link>* a : arrays) links += a->size();
-  const std::size_t wanted = std::clamp<std::size_t>(
-      links / (std::size_t{1} << 16), 1,
-      std::min<std::size_t>(8, 2 * static_cast<std::size_t>(parallel::active_threads())));
-  const std::vector<LinkPiece> pieces =
-      link_pieces(arrays, std::max<std::size_t>(1, (links + wanted - 1) / wanted));
-  std::vector<std::vector<std::size_t>> next(pieces.size(), std::vector<std::size_t>(slots, 0));
+  const std::size_t buckets = (slots + kBucketSlots - 1) / kBucketSlots;
+  auto bucket = [&](const Link& l) { return slot(l.receiver) / kBucketSlots; };
+  const std::vector<LinkPiece> pieces = link_pieces(arrays, kPieceLinks);
+  std::vector<std::vector<std::size_t>> next(pieces.size(), std::vector<std::size_t>(buckets, 0));
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
-    for_links(pieces[c], [&](const Link& l) { ++next[c][slot(l.receiver)]; });
+    for_links(pieces[c], [&](const Link& l) { ++next[c][bucket(l)]; });
   });
-  // Piece c's links of slot r go after the earlier pieces' of r.
-  GroupedLinks out{.links = HugeVector<Link>(links), .start = std::vector<std::size_t>(slots + 1)};
+  // Piece c's links of bucket b go after the earlier pieces' of b.
+  std::vector<std::size_t> bucket_start(buckets + 1);
   std::size_t at = 0;
-  for (std::size_t r = 0; r < slots; ++r) {
-    out.start[r] = at;
-    for (std::vector<std::size_t>& count : next) at += std::exchange(count[r], at);
+  for (std::size_t b = 0; b < buckets; ++b) {
+    bucket_start[b] = at;
+    for (std::vector<std::size_t>& count : next) at += std::exchange(count[b], at);
   }
-  out.start[slots] = at;
+  bucket_start[buckets] = at;
+  GroupedLinks out{.links = HugeVector<Link>(links), .start = std::vector<std::size_t>(slots + 1)};
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
-    for_links(pieces[c], [&](const Link& l) { out.links[next[c][slot(l.receiver)]++] = l; });
+    for_links(pieces[c], [&](const Link& l) { out.links[next[c][bucket(l)]++] = l; });
   });
+  parallel::for_each_index(buckets, 1, [&](std::size_t b) {
+    const std::size_t first = b * kBucketSlots, count = std::min(slots - first, kBucketSlots);
+    Link* const links_of_bucket = out.links.data() + bucket_start[b];
+    const std::size_t size = bucket_start[b + 1] - bucket_start[b];
+    std::array<std::size_t, kBucketSlots> place{};
+    for (std::size_t k = 0; k < size; ++k) ++place[slot(links_of_bucket[k].receiver) - first];
+    std::size_t offset = 0;
+    for (std::size_t r = 0; r < count; ++r) {
+      out.start[first + r] = bucket_start[b] + offset;
+      offset += std::exchange(place[r], offset);
+    }
+    const std::vector<Link> copy(links_of_bucket, links_of_bucket + size);
+    for (const Link& l : copy) links_of_bucket[place[slot(l.receiver) - first]++] = l;
+  });
+  out.start[slots] = links;
   return out;
 }
 

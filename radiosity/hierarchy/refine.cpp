@@ -69,7 +69,7 @@ void Hierarchy::link_top_level() {
                          ? 1 + cluster_tree_size(split) + cluster_tree_size(n - split)
                          : cluster_tree_size(n),
                      Cluster{});
-    build_cluster(0, 0, n, split);
+    build_clusters(split);
     index_clusters_by_height();
     update_brightest();
     place_.resize(top_count_);

@@ -17,8 +17,9 @@ std::uint32_t Hierarchy::cluster_tree_size(std::uint32_t size) {
   return size <= 4 ? 1 : 1 + cluster_tree_size(size / 2) + cluster_tree_size(size - size / 2);
 }
 
-void Hierarchy::build_cluster(std::uint32_t index, std::uint32_t begin, std::uint32_t end,
-                              std::uint32_t split) {
+std::optional<std::array<Hierarchy::ClusterRange, 2>> Hierarchy::make_cluster(
+    const ClusterRange& range) {
+  const auto [index, begin, end, split] = range;
   Box3 box, centroids;
   double area = 0;
   for (std::uint32_t k = begin; k < end; ++k) {
@@ -48,7 +49,7 @@ void Hierarchy::build_cluster(std::uint32_t index, std::uint32_t begin, std::uin
   if (!(split > begin && split < end)) {
     if (end - begin <= 4) {  // a leaf cluster: its children are the elements
       clusters_[index] = c;
-      return;
+      return std::nullopt;
     }
     const Vec3 extent = centroids.hi - centroids.lo;
     const int axis =
@@ -68,21 +69,28 @@ void Hierarchy::build_cluster(std::uint32_t index, std::uint32_t begin, std::uin
   c.second_child = static_cast<std::int32_t>(right);
   clusters_[index] = c;
   clusters_[left].parent = clusters_[right].parent = static_cast<std::int32_t>(index);
-  // The halves apart (disjoint ranges of order_ and of clusters_): in
-  // parallel where large (office3.mgf's 294,334 top elements took 0.1 s on
-  // one thread).
-  constexpr std::uint32_t kParallelBelow = 4096;
-  if (end - begin < kParallelBelow) {
-    build_cluster(left, begin, middle);
-    build_cluster(right, middle, end);
-    return;
+  return std::array<ClusterRange, 2>{{{left, begin, middle, 0}, {right, middle, end, 0}}};
+}
+
+void Hierarchy::build_clusters(std::uint32_t split) {
+  // Level by level, each level's clusters in parallel (disjoint ranges of
+  // order_ and of clusters_), never a loop inside another's chunk: the
+  // halves built in nested loops made the trace count their work twice
+  // and the top-level links' step look 215 ms long at any worker count
+  // (office3.mgf, issue 17). Each level's chunks take about kGrainElements
+  // elements, so the small clusters near the leaves are not a chunk each.
+  constexpr std::size_t kGrainElements = 4096;
+  std::vector<ClusterRange> level = {{0, 0, static_cast<std::uint32_t>(order_.size()), split}};
+  while (!level.empty()) {
+    std::vector<std::optional<std::array<ClusterRange, 2>>> halves(level.size());
+    const std::size_t per_cluster = std::max<std::size_t>(1, order_.size() / level.size());
+    parallel::for_each_index(level.size(), std::max<std::size_t>(1, kGrainElements / per_cluster),
+                             [&](std::size_t k) { halves[k] = make_cluster(level[k]); });
+    std::vector<ClusterRange> next;
+    for (const auto& h : halves)
+      if (h) next.insert(next.end(), h->begin(), h->end());
+    level.swap(next);
   }
-  parallel::for_each_index(2, 1, [&](std::size_t half) {
-    if (half == 0)
-      build_cluster(left, begin, middle);
-    else
-      build_cluster(right, middle, end);
-  });
 }
 
 double Hierarchy::area_of(std::uint32_t node) const {

@@ -111,6 +111,7 @@ TEST(Cli, TraceRecordsTheStagesAndTheirChunks) {
     if (e["cat"] != "chunk") continue;
     ++chunks;
     EXPECT_GE(e["tid"].get<int>(), 1);
+    EXPECT_GE(e["args"]["loop"].get<int>(), 1);  // which loop, numbered from 1
     const double begin = e["ts"], end = begin + e["dur"].get<double>();
     bool inside = false;
     for (const auto& [b, f] : spans[e["name"]])

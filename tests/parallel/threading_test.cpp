@@ -137,6 +137,33 @@ TEST(Schedule, ProfileOfAStageWithASerialPartAndALoop) {
   EXPECT_DOUBLE_EQ(p[1].parallelism(), 1.0);
 }
 
+TEST(Schedule, ALoopInsideAnothersChunkIsCountedOnce) {
+  // One stage, 6 s: 1 s serial, then a loop of two 4 s chunks on 2
+  // workers (1-5 s), one of which runs a loop of four 1 s chunks inside
+  // it (2-4 s, on both workers), then 1 s serial. The inner loop's time
+  // is in its outer chunk: work 2 + 8, span 2 + 4.
+  constexpr std::int64_t s = 1'000'000'000;
+  TraceLog log{.stages = {"a"}};
+  log.events.push_back({.stage = 0, .worker = -1, .begin_ns = 0, .end_ns = 6 * s});
+  for (int k = 0; k < 2; ++k)
+    log.events.push_back({.stage = 0, .worker = k, .begin_ns = s, .end_ns = 5 * s, .loop = 1});
+  for (int k = 0; k < 4; ++k)
+    log.events.push_back({.stage = 0,
+                          .worker = k % 2,
+                          .begin_ns = (2 + k / 2) * s,
+                          .end_ns = (3 + k / 2) * s,
+                          .loop = 2});
+  const std::vector<StageProfile> p = profile(log, {1, 2});
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_DOUBLE_EQ(p[0].serial, 2.0);
+  EXPECT_DOUBLE_EQ(p[0].work, 10.0);
+  EXPECT_DOUBLE_EQ(p[0].span, 6.0);
+  EXPECT_DOUBLE_EQ(p[0].predicted[0], 10.0);
+  EXPECT_DOUBLE_EQ(p[0].predicted[1], 6.0);
+  ASSERT_EQ(p[0].serial_steps.size(), 1u);
+  EXPECT_DOUBLE_EQ(p[0].serial_steps[0].second, 2.0);
+}
+
 // Terms of wildly different magnitude make the sum order-sensitive: any
 // change of order with the thread count would show in the last bits.
 double term(std::size_t i) {
