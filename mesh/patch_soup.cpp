@@ -29,7 +29,7 @@ PatchId PatchSoup::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttr
 
 void PatchSoup::resize(std::size_t vertices, std::size_t patches) {
   positions_.resize(vertices);
-  vertex_radiosity_.assign(vertices, {});
+  vertex_radiosity_.resize(vertices);
   resize_patches(patches);
 }
 

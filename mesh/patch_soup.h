@@ -26,10 +26,15 @@ class PatchSoup {
                     std::uint8_t discontinuities = 0);
   void reserve(std::size_t vertices, std::size_t patches);
   // Room made for exactly these counts, then each vertex and patch set by
-  // index (from any thread, each index by one).
+  // index (from any thread, each index by one): the new ones hold nothing
+  // until set (their pages are first touched there).
   void resize(std::size_t vertices, std::size_t patches);
   void resize_patches(std::size_t patches);  // the vertices kept
-  void set_vertex(VertexId v, Vec3 position) { positions_[v.index] = position; }
+  // A vertex set by index: its radiosity 0 until set_vertex_radiosity.
+  void set_vertex(VertexId v, Vec3 position) {
+    positions_[v.index] = position;
+    vertex_radiosity_[v.index] = {};
+  }
   void set_patch(PatchId p, const std::array<VertexId, 3>& corners,
                  const PatchAttributes& attributes, std::uint8_t discontinuities = 0);
 
@@ -66,12 +71,12 @@ class PatchSoup {
   // On huge pages (from 2 MB): each round's soups are fresh arrays, and
   // each 4 KB page's first touch was a page fault (zeroing them on one
   // thread: 20 ms a round for the adaptive Cornell box's 100 k patches).
-  HugeVector<Vec3> positions_;
-  HugeVector<Rgb> vertex_radiosity_;
-  HugeVector<std::array<std::uint32_t, 3>> corners_;
-  HugeVector<PatchAttributes> attributes_;
-  HugeVector<std::uint8_t> discontinuities_;
-  HugeVector<Rgb> radiosity_;
+  OverwrittenVector<Vec3> positions_;
+  OverwrittenVector<Rgb> vertex_radiosity_;
+  OverwrittenVector<std::array<std::uint32_t, 3>> corners_;
+  OverwrittenVector<PatchAttributes> attributes_;
+  OverwrittenVector<std::uint8_t> discontinuities_;
+  OverwrittenVector<Rgb> radiosity_;
   parallel::Buckets rings_;  // each vertex's patches (index_rings)
 };
 

@@ -55,12 +55,18 @@ inline void* map_huge(std::size_t bytes) {
 }
 }  // namespace huge_pages_detail
 
-template <class T>
+// kOverwritten: every array of it is assigned element by element before it
+// is read, whatever its type (OverwrittenVector).
+template <class T, bool kOverwritten = false>
 struct HugePageAllocator {
   using value_type = T;
+  template <class U>
+  struct rebind {
+    using other = HugePageAllocator<U, kOverwritten>;
+  };
   HugePageAllocator() = default;
   template <class U>
-  HugePageAllocator(const HugePageAllocator<U>&) {}
+  HugePageAllocator(const HugePageAllocator<U, kOverwritten>&) {}
 
   T* allocate(std::size_t n) {
     const std::size_t bytes = n * sizeof(T);
@@ -77,7 +83,7 @@ struct HugePageAllocator {
   // writes nothing.
   template <class U>
   void construct(U* p) {
-    if constexpr (kAssignedBeforeRead<U>) {
+    if constexpr (kOverwritten || kAssignedBeforeRead<U>) {
       static_assert(std::is_trivially_copyable_v<U> && std::is_trivially_destructible_v<U>);
     } else {
       ::new (static_cast<void*>(p)) U();
@@ -88,13 +94,22 @@ struct HugePageAllocator {
     ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
   }
   template <class U>
-  bool operator==(const HugePageAllocator<U>&) const {
+  bool operator==(const HugePageAllocator<U, kOverwritten>&) const {
     return true;
   }
 };
 
 template <class T>
 using HugeVector = std::vector<T, HugePageAllocator<T>>;
+
+// A HugeVector whose growth by a size (resize, the size constructor)
+// writes nothing, for an array whose owner assigns every element before
+// it is read, in parallel loops where its pages are then first touched
+// (the output's patch and point arrays: zeroed by one thread, and each
+// page faulted there, they were 0.2 s of office3.mgf's serial time, issue
+// 17). T must be trivially copyable and destructible.
+template <class T>
+using OverwrittenVector = std::vector<T, HugePageAllocator<T, true>>;
 
 // Gives the pages of v's first `count` elements back to the system while
 // v is still being read past them (a merge that is done with its inputs'

@@ -636,12 +636,13 @@ std::vector<Rgb> Hierarchy::gather_leaves(const std::vector<std::uint32_t>& leaf
   return radiosity;
 }
 
-std::vector<Rgb> Hierarchy::gather_points(const std::vector<GatherPoint>& points,
-                                          std::uint32_t first_index) {
-  std::vector<Rgb> radiosity(points.size());
-  std::vector<std::uint64_t> point_rays(points.size(), 0);
+OverwrittenVector<Rgb> Hierarchy::gather_points(std::span<const GatherPoint> points,
+                                                std::uint32_t first_index) {
+  OverwrittenVector<Rgb> radiosity(points.size());
+  OverwrittenVector<std::uint64_t> point_rays(points.size());
   parallel::for_each_index(points.size(), 64, [&](std::size_t k) {
     const GatherPoint& p = points[k];
+    point_rays[k] = 0;
     const Incoming in =
         gather_leaf(p.leaf, point_rays[k], &p, first_index + static_cast<std::uint32_t>(k));
     radiosity[k] = reflected(elements_[p.leaf], in);

@@ -12,6 +12,7 @@
 #include <atomic>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <utility>
 #include <vector>
 
@@ -750,8 +751,8 @@ class Hierarchy {
   // read only the interpolants; the Cornell box's 0.6 M took 16 MB of the
   // output's peak).
   void end_leaf_passes();
-  std::vector<Rgb> gather_points(const std::vector<GatherPoint>& points,
-                                 std::uint32_t first_index = 0);
+  OverwrittenVector<Rgb> gather_points(std::span<const GatherPoint> points,
+                                       std::uint32_t first_index = 0);
   void end_final_gather(const std::vector<std::uint32_t>& leaves,
                         const std::vector<Rgb>& radiosity);
   void set_leaf_radiosity(const std::vector<std::uint32_t>& leaves,

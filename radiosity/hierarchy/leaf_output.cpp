@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numeric>
 #include <optional>
+#include <span>
 #include <utility>
 
 #include "parallel/buckets.h"
@@ -26,10 +27,10 @@ namespace {
 // off at points 3 mm away.
 constexpr double kVertexSpread = 0.1;
 struct VertexPoints {
-  std::vector<GatherPoint> points;
-  std::vector<Vec3> vertex;        // per point: where its vertex is
-  std::vector<double> weight;      // per point
-  std::vector<std::size_t> start;  // vertex v's points: [start[v], start[v + 1])
+  OverwrittenVector<GatherPoint> points;
+  OverwrittenVector<Vec3> vertex;    // per point: where its vertex is
+  OverwrittenVector<double> weight;  // per point
+  std::vector<std::size_t> start;    // vertex v's points: [start[v], start[v + 1])
 };
 
 double corner_angle(const mesh::PatchSoup& m, mesh::PatchId p, mesh::VertexId v) {
@@ -96,7 +97,8 @@ VertexPoints vertex_points(const mesh::PatchSoup& m,
     for (std::size_t v = begin; v < end; ++v)
       add_vertex_points(m, {static_cast<std::uint32_t>(v)}, leaf_of_patch, element, origin, part);
   });
-  // Joined in chunk order: each chunk's offset, then the copies in parallel.
+  // Joined in chunk order: each chunk's offset, then the copies in parallel
+  // (the arrays' pages first touched there).
   std::vector<std::size_t> offset(chunk.size() + 1, 0);
   for (std::size_t c = 0; c < chunk.size(); ++c) offset[c + 1] = offset[c] + chunk[c].points.size();
   VertexPoints out;
@@ -118,7 +120,7 @@ VertexPoints vertex_points(const mesh::PatchSoup& m,
 
 // The vertices' radiosity from their points'.
 void set_vertex_radiosity(mesh::PatchSoup& m, const VertexPoints& points,
-                          const std::vector<Rgb>& radiosity) {
+                          std::span<const Rgb> radiosity) {
   parallel::for_each_index(m.vertex_count(), 1024, [&](std::size_t v) {
     Rgb sum;
     double weight = 0;
@@ -139,19 +141,23 @@ void set_vertex_radiosity(mesh::PatchSoup& m, const VertexPoints& points,
 class PointGathers {
  public:
   PointGathers(Hierarchy& h, double scale) : h_(h), scale_(scale) {}
-  std::vector<Rgb> gather(const std::vector<GatherPoint>& points, const std::vector<Vec3>& at) {
+  // (The arrays made here are first touched in parallel: OverwrittenVector.)
+  OverwrittenVector<Rgb> gather(std::span<const GatherPoint> points, std::span<const Vec3> at) {
     // The points gathered in earlier rounds found, the new ones numbered
     // in order of first use (ShardedSnappedIndex), in parallel.
     const ShardedSnappedIndex::Numbered slot = index_.number(points.size(), [&](std::size_t k) {
       return SnappedKey{points[k].leaf, snapped(at[k], scale_)};
     });
-    std::vector<GatherPoint> missing(slot.first.size());
+    OverwrittenVector<GatherPoint> missing(slot.first.size());
     parallel::for_each_index(missing.size(), 4096,
                              [&](std::size_t j) { missing[j] = points[slot.first[j]]; });
-    const std::vector<Rgb> got =
-        h_.gather_points(missing, static_cast<std::uint32_t>(values_.size()));
-    values_.insert(values_.end(), got.begin(), got.end());
-    std::vector<Rgb> out(points.size());
+    const std::size_t before = values_.size();
+    const OverwrittenVector<Rgb> got =
+        h_.gather_points(missing, static_cast<std::uint32_t>(before));
+    values_.resize(before + got.size());
+    parallel::for_each_index(got.size(), 4096,
+                             [&](std::size_t j) { values_[before + j] = got[j]; });
+    OverwrittenVector<Rgb> out(points.size());
     parallel::for_each_index(points.size(), 4096,
                              [&](std::size_t k) { out[k] = values_[slot.number[k]]; });
     return out;
@@ -162,7 +168,7 @@ class PointGathers {
   Hierarchy& h_;
   double scale_;
   ShardedSnappedIndex index_;  // into values_
-  std::vector<Rgb> values_;
+  OverwrittenVector<Rgb> values_;
 };
 
 // The output's leaves: the hierarchy's, and the parts of those the
@@ -313,7 +319,7 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
       ++split;
     }
   });
-  const std::vector<Rgb> values = gathers.gather(centres, at);
+  const OverwrittenVector<Rgb> values = gathers.gather(centres, at);
   for (std::size_t k = 0; k < values.size(); ++k) {
     out.centre[part_index[k]] = values[k];
     out.leaves[part_index[k]].radiosity = values[k];  // until its corners are gathered
