@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "mesh/patch_soup.h"
+#include "parallel/threading.h"
 
 namespace rad::mesh {
 
@@ -78,11 +79,10 @@ VertexId PatchMesh::add_vertex(Vec3 position) {
   return {static_cast<std::uint32_t>(v.idx())};
 }
 
-PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes,
-                             std::uint8_t discontinuities) {
+PatchId PatchMesh::add_face(VertexId a, VertexId b, VertexId c, VertexId& first) {
   TriMesh& m = impl_->mesh;
   auto face = m.add_face(Impl::vh(a), Impl::vh(b), Impl::vh(c));
-  VertexId first = a;
+  first = a;
   if (!face.is_valid()) {
     // Complex edge or vertex for the half-edge structure: keep the patch
     // with its own copies of the corners.
@@ -91,13 +91,20 @@ PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttr
     face = m.add_face(Impl::vh(a2), Impl::vh(b2), Impl::vh(c2));
     first = a2;
   }
+  return {static_cast<std::uint32_t>(face.idx())};
+}
+
+void PatchMesh::set_patch_properties(PatchId p, VertexId first, const PatchAttributes& attributes,
+                                     std::uint8_t discontinuities) {
+  TriMesh& m = impl_->mesh;
+  const TriMesh::FaceHandle face = Impl::fh(p);
   // In corners() order, which OpenMesh may start at another corner.
-  const auto order = corners({static_cast<std::uint32_t>(face.idx())});
+  const auto order = corners(p);
   const int shift = order[0] == first ? 0 : (order[1] == first ? 1 : 2);
   const std::uint8_t bits = discontinuities & 7;
   m.property(impl_->discontinuities, face) =
       static_cast<std::uint8_t>(((bits >> ((3 - shift) % 3)) | (bits << shift)) & 7);
-  const auto t = triangle({static_cast<std::uint32_t>(face.idx())});
+  const auto t = triangle(p);
   const Vec3 n = cross(t[1] - t[0], t[2] - t[0]);
   m.property(impl_->surface, face) = attributes.surface;
   m.property(impl_->reflectance, face) = rgb_to_om(attributes.reflectance);
@@ -105,9 +112,36 @@ PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttr
   m.property(impl_->radiosity, face) = rgb_to_om(attributes.emission);
   m.property(impl_->area, face) = 0.5 * length(n);
   m.property(impl_->normal, face) = to_om(normalize(n));
+}
+
+PatchId PatchMesh::add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes,
+                             std::uint8_t discontinuities) {
+  VertexId first;
+  const PatchId p = add_face(a, b, c, first);
+  set_patch_properties(p, first, attributes, discontinuities);
   impl_->max_surface = std::max(impl_->max_surface, attributes.surface);
   impl_->any_patch = true;
-  return {static_cast<std::uint32_t>(face.idx())};
+  return p;
+}
+
+PatchId PatchMesh::add_patches(std::span<const std::array<VertexId, 3>> corners,
+                               std::span<const PatchAttributes> attributes,
+                               std::span<const std::uint8_t> discontinuities) {
+  // OpenMesh's connectivity on one thread, in order; each patch's
+  // properties then in parallel (every face's by one task): on one
+  // thread they were a third of the office3.mgf output's serial build.
+  const auto first_patch = static_cast<std::uint32_t>(patch_count());
+  std::vector<VertexId> first(corners.size());
+  for (std::size_t k = 0; k < corners.size(); ++k)
+    add_face(corners[k][0], corners[k][1], corners[k][2], first[k]);
+  parallel::for_each_index(corners.size(), 1024, [&](std::size_t k) {
+    set_patch_properties({first_patch + static_cast<std::uint32_t>(k)}, first[k], attributes[k],
+                         discontinuities[k]);
+  });
+  for (const PatchAttributes& a : attributes)
+    impl_->max_surface = std::max(impl_->max_surface, a.surface);
+  impl_->any_patch = impl_->any_patch || !corners.empty();
+  return {first_patch};
 }
 
 void PatchMesh::reserve(std::size_t vertices, std::size_t patches) {

@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -42,6 +43,13 @@ class PatchMesh {
   // edge a-b, 1 for b-c, 2 for c-a (see discontinuities()).
   PatchId add_patch(VertexId a, VertexId b, VertexId c, const PatchAttributes& attributes,
                     std::uint8_t discontinuities = 0);
+
+  // Patches added as add_patch would add each in turn (the same ids, the
+  // same copies of corners), their properties set in parallel; returns the
+  // first one's id.
+  PatchId add_patches(std::span<const std::array<VertexId, 3>> corners,
+                      std::span<const PatchAttributes> attributes,
+                      std::span<const std::uint8_t> discontinuities);
 
   // Room for this many vertices and patches (and the edges of a
   // triangle mesh of them) without regrowing the arrays.
@@ -85,6 +93,11 @@ class PatchMesh {
   std::vector<std::string> surface_names;  // by surface id, for reports
 
  private:
+  // add_patch's two steps: the face (or one on copies of its corners,
+  // `first` the copy of a), and its properties.
+  PatchId add_face(VertexId a, VertexId b, VertexId c, VertexId& first);
+  void set_patch_properties(PatchId p, VertexId first, const PatchAttributes& attributes,
+                            std::uint8_t discontinuities);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -95,23 +95,30 @@ PatchMesh PatchSoup::to_patch_mesh() const {
   PatchMesh out;
   out.surface_names = surface_names;
   out.reserve(positions_.size(), corners_.size());
-  for (std::size_t v = 0; v < positions_.size(); ++v) {
-    const VertexId id = out.add_vertex(positions_[v]);
-    out.set_vertex_radiosity(id, vertex_radiosity_[v]);
+  for (const Vec3& x : positions_) out.add_vertex(x);
+  std::vector<std::array<VertexId, 3>> corners(corners_.size());
+  parallel::for_each_index(corners_.size(), 4096, [&](std::size_t p) {
+    corners[p] = this->corners({static_cast<std::uint32_t>(p)});
+  });
+  out.add_patches(corners, attributes_, discontinuities_);
+  // A face OpenMesh could not add got copies of its three corners, in
+  // order (PatchMesh::add_patch): their smooth radiosity is the originals'.
+  std::vector<std::uint32_t> original(out.vertex_count() - positions_.size());
+  for (std::uint32_t p = 0, at = 0; at < original.size(); ++p) {
+    const auto c = out.corners({p});
+    if (c[0].index < positions_.size() && c[1].index < positions_.size() &&
+        c[2].index < positions_.size())
+      continue;
+    for (std::uint32_t k = 0; k < 3; ++k) original[at + k] = corners_[p][k];
+    at += 3;
   }
-  for (std::uint32_t p = 0; p < corners_.size(); ++p) {
-    const auto given = corners({p});
-    const std::size_t before = out.vertex_count();
-    const PatchId id =
-        out.add_patch(given[0], given[1], given[2], attributes_[p], discontinuities_[p]);
-    out.set_radiosity(id, radiosity_[p]);
-    // A face OpenMesh could not add gets copies of its three corners, in
-    // order (PatchMesh::add_patch): their smooth radiosity is the originals'.
-    if (out.vertex_count() > before)
-      for (std::uint32_t k = 0; k < 3; ++k)
-        out.set_vertex_radiosity({static_cast<std::uint32_t>(before + k)},
-                                 vertex_radiosity_[given[k].index]);
-  }
+  parallel::for_each_index(out.vertex_count(), 4096, [&](std::size_t v) {
+    const std::size_t from = v < positions_.size() ? v : original[v - positions_.size()];
+    out.set_vertex_radiosity({static_cast<std::uint32_t>(v)}, vertex_radiosity_[from]);
+  });
+  parallel::for_each_index(corners_.size(), 4096, [&](std::size_t p) {
+    out.set_radiosity({static_cast<std::uint32_t>(p)}, radiosity_[p]);
+  });
   return out;
 }
 
