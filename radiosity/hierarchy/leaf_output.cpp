@@ -189,16 +189,16 @@ struct OutputLeaves {
 
 // Per output leaf, its corners' vertex radiosity (the vertex of its
 // patches nearest each corner: on a discontinuity, the copy on its side).
-std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchSoup& m,
-                                                 std::span<const Leaf> leaves,
-                                                 const std::vector<std::uint32_t>& leaf_of_patch,
-                                                 Vec3 origin) {
+OverwrittenVector<std::array<Rgb, 3>> corner_radiosity(
+    const mesh::PatchSoup& m, std::span<const Leaf> leaves,
+    const std::vector<std::uint32_t>& leaf_of_patch, Vec3 origin) {
   // Each leaf's patches, in patch order (a counting sort by leaf), so that
   // the leaves can be taken in parallel.
   const parallel::Buckets by_leaf = parallel::bucket_by(
       m.patch_count(), leaves.size(), [&](std::size_t p) { return leaf_of_patch[p]; });
-  std::vector<std::array<Rgb, 3>> corner(leaves.size());
+  OverwrittenVector<std::array<Rgb, 3>> corner(leaves.size());  // first touched below
   parallel::for_each_index(leaves.size(), 256, [&](std::size_t r) {
+    corner[r] = {};
     std::array<double, 3> distance{INFINITY, INFINITY, INFINITY};
     for (std::size_t j = by_leaf.start[r]; j < by_leaf.start[r + 1]; ++j)
       for (mesh::VertexId v : m.corners({by_leaf.items[j]})) {
@@ -219,7 +219,7 @@ std::vector<std::array<Rgb, 3>> corner_radiosity(const mesh::PatchSoup& m,
 // at its centre), as a fraction of its surface's area-weighted mean
 // (largest channels). Emitters are left out: their emission dominates.
 std::vector<double> interpolation_error(const OutputLeaves& out,
-                                        const std::vector<std::array<Rgb, 3>>& corner,
+                                        std::span<const std::array<Rgb, 3>> corner,
                                         const std::vector<double>& leaf_area) {
   const Leaves& leaves = out.leaves;
   // Each surface's sums in leaf order.
@@ -257,14 +257,20 @@ std::vector<std::uint32_t> worst_leaves(const std::vector<double>& leaf_area,
     const std::uint32_t r = marked[k];
     score[k] = leaf_area[r] * error[r] * error[r];
   });
+  // The `room` worst in order, ties by leaf: what a stable sort of them
+  // all by score gives, cut to `room`, without sorting the rest (office3.mgf:
+  // 23 ms of its output's serial time, issue 17).
   std::vector<std::uint32_t> order(marked.size());
   std::iota(order.begin(), order.end(), 0u);
-  std::ranges::stable_sort(order,
-                           [&](std::uint32_t a, std::uint32_t b) { return score[a] > score[b]; });
+  auto worse = [&](std::uint32_t a, std::uint32_t b) {
+    return score[a] != score[b] ? score[a] > score[b] : a < b;
+  };
+  const auto kept = order.begin() + static_cast<std::ptrdiff_t>(std::min(order.size(), room));
+  std::ranges::nth_element(order, kept, worse);
+  order.erase(kept, order.end());
+  std::ranges::sort(order, worse);
   for (std::uint32_t& k : order) k = marked[k];
-  marked = std::move(order);
-  marked.resize(std::min(marked.size(), room));
-  return marked;
+  return order;
 }
 
 // Each marked leaf in four (quartered, as the hierarchy splits), in place,
@@ -334,7 +340,7 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
 // rule alone lost a tenth of the spots above corridor.mgf's lamps, where
 // no quadratic fits). Where one of the four was split again, the others
 // keep their value and its parts keep its.
-void set_part_radiosity(OutputLeaves& out, const std::vector<std::array<Rgb, 3>>& corner) {
+void set_part_radiosity(OutputLeaves& out, std::span<const std::array<Rgb, 3>> corner) {
   std::vector<Rgb> rule(out.leaves.size()), sum(out.target.size());
   std::vector<int> members(out.target.size(), 0);
   for (std::size_t r = 0; r < out.leaves.size(); ++r) {

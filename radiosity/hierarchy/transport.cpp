@@ -468,10 +468,15 @@ void Hierarchy::update_brightest() {
   // The inner ones by height (each from its two children, which are
   // lower), a parallel loop per height: the same values as one pass from
   // the last cluster (each sum is over the same two children in order).
+  // A height with a chunk's worth or fewer (the tree's top, a few
+  // clusters each) is done here, not in a loop of its own: office3.mgf's
+  // 17 heights a sweep were a thousand loops, most of one chunk, whose
+  // starts and ends its trace counted as up to 0.1 s of serial time.
+  constexpr std::size_t kGrain = 256;
   const parallel::Buckets& by_height = clusters_by_height_;
   for (std::size_t h = 1; h + 1 < by_height.start.size(); ++h) {
     const std::size_t begin = by_height.start[h];
-    parallel::for_each_index(by_height.size(h), 256, [&](std::size_t k) {
+    auto inner = [&](std::size_t k) {
       Cluster& c = clusters_[by_height.items[begin + k]];
       c.brightest = c.power = 0;
       c.darkest = INFINITY;
@@ -481,7 +486,11 @@ void Hierarchy::update_brightest() {
         c.darkest = std::min(c.darkest, sub.darkest);
         c.power += sub.power;
       }
-    });
+    };
+    if (by_height.size(h) <= kGrain)
+      for (std::size_t k = 0; k < by_height.size(h); ++k) inner(k);
+    else
+      parallel::for_each_index(by_height.size(h), kGrain, inner);
   }
 }
 

@@ -2,13 +2,16 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <numeric>
 #include <string>
 
 #include "parallel/block_partition.h"
+#include "parallel/buckets.h"
 #include "parallel/schedule.h"
 #include "parallel/trace.h"
 
@@ -86,6 +89,40 @@ TEST(Trace, RecordsEveryChunkUnderItsStage) {
 
 // The greedy schedule against hand-made cases: a perfectly parallel loop,
 // a loop with one long chunk, and a stage that is a serial part and a loop.
+// bucket_by on inputs large enough for its two parallel passes, against
+// a stable sort of the indices by key, on 1 and 2 threads: skewed keys
+// (most in a few buckets, which stretch over several key groups) and
+// keys past the last full group.
+TEST(Buckets, LargeInputsMatchAStableSortOnAnyThreadCount) {
+  for (const std::size_t buckets : {std::size_t{3}, std::size_t{1000}, std::size_t{70001}}) {
+    const std::size_t n = 200'003;
+    std::vector<std::uint32_t> key(n);
+    std::uint64_t x = 88172645463325252ull;
+    for (std::size_t i = 0; i < n; ++i) {
+      x ^= x << 13, x ^= x >> 7, x ^= x << 17;  // xorshift64
+      key[i] = static_cast<std::uint32_t>(
+          x % 8 == 0 ? x % buckets : (x >> 8) % std::min<std::size_t>(buckets, 5) * (buckets / 5));
+    }
+    std::vector<std::uint32_t> expected(n);
+    std::iota(expected.begin(), expected.end(), 0u);
+    std::ranges::stable_sort(expected,
+                             [&](std::uint32_t a, std::uint32_t b) { return key[a] < key[b]; });
+    for (int threads : {1, 2}) {
+      const ThreadLimit limit(threads);
+      const Buckets b = bucket_by(n, buckets, [&](std::size_t i) { return key[i]; });
+      ASSERT_EQ(b.items.size(), n);
+      EXPECT_TRUE(std::ranges::equal(b.items, expected)) << buckets << " buckets, " << threads;
+      ASSERT_EQ(b.start.size(), buckets + 1);
+      for (std::size_t k = 0; k < buckets; ++k) {
+        const auto first =
+            std::ranges::lower_bound(expected, k, {}, [&](std::uint32_t i) { return key[i]; });
+        ASSERT_EQ(b.start[k], static_cast<std::size_t>(first - expected.begin())) << k;
+      }
+      EXPECT_EQ(b.start[buckets], n);
+    }
+  }
+}
+
 TEST(Schedule, GreedyMakespanOfHandMadeLoops) {
   EXPECT_DOUBLE_EQ(greedy_makespan(std::vector<double>(8, 1.0), 4), 2.0);
   EXPECT_DOUBLE_EQ(greedy_makespan(std::vector<double>(8, 1.0), 1), 8.0);
