@@ -201,7 +201,7 @@ struct GroupedLinks {
 template <class Slot>
 GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::size_t slots,
                            Slot slot) {
-  constexpr std::size_t kBucketSlots = 256, kPieceLinks = std::size_t{1} << 16;
+  constexpr std::size_t kBucketSlots = 256, kPieceLinks = std::size_t{1} << 15;
   std::size_t links = 0;
   for (const HugeVector<Link>* a : arrays) links += a->size();
   const std::size_t buckets = (slots + kBucketSlots - 1) / kBucketSlots;
@@ -246,7 +246,7 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
 template <class Slot>
 std::vector<std::size_t> group_starts(const HugeVector<Link>& links, std::size_t slots, Slot slot) {
   const bool grouped =
-      parallel::ordered_sum(links.size(), 1 << 16, [&](std::size_t k) {
+      parallel::ordered_sum(links.size(), 1 << 14, [&](std::size_t k) {
         return k > 0 && slot(links[k - 1].receiver) > slot(links[k].receiver) ? 1.0 : 0.0;
       }) == 0;
   if (!grouped) return {};
@@ -290,7 +290,7 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   }
   auto live = [&](std::size_t k) { return refined.empty() || refined[k] == 0; };
   std::vector<std::size_t> old_live(slots, 0);  // per slot: old links not refined
-  parallel::for_each_index(slots, 4096, [&](std::size_t r) {
+  parallel::for_each_index(slots, 256, [&](std::size_t r) {
     for (std::size_t k = old_start[r]; k < old_start[r + 1]; ++k) old_live[r] += live(k) ? 1 : 0;
   });
   receiver_start_.resize(slots + 1);
@@ -299,7 +299,7 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
     receiver_start_[r + 1] = receiver_start_[r] + old_live[r] + fresh.start[r + 1] - fresh.start[r];
   HugeVector<Link> grouped(receiver_start_[slots]);
   constexpr std::size_t kWindowLinks = std::size_t{1} << 20;  // 20 MB of output
-  constexpr std::size_t kSlotGrain = 256;
+  constexpr std::size_t kSlotGrain = 64;
   for (std::size_t first = 0; first < slots;) {
     std::size_t last = first + 1;
     while (last < slots && receiver_start_[last] - receiver_start_[first] < kWindowLinks) ++last;
