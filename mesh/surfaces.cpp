@@ -8,6 +8,7 @@
 #include <unordered_map>
 
 #include "parallel/buckets.h"
+#include "parallel/huge_pages.h"
 #include "parallel/threading.h"
 #include "parallel/trace.h"
 
@@ -227,16 +228,19 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
     // The window's candidates in order, up to the limit; then each
     // surface's appended in parallel, in that order (one push per
     // candidate in order, on one thread, was office3.mgf's 0.22 s).
-    std::vector<Candidate> taken;
-    bool full = false;
-    for (const std::vector<Candidate>& chunk : got)
-      for (const Candidate& c : chunk) {
-        if (full || ++found > limit) {
-          full = true;
-          break;
-        }
-        taken.push_back(c);
-      }
+    // (Joined in parallel too, each chunk's from its offset: one push per
+    // candidate on one thread was office3.mgf's 66 ms, issue 17.)
+    std::vector<std::size_t> offset(got.size() + 1, 0);
+    for (std::size_t w = 0; w < got.size(); ++w) offset[w + 1] = offset[w] + got[w].size();
+    const bool full = offset.back() > limit - found;
+    const std::size_t take = full ? limit - found : offset.back();
+    OverwrittenVector<Candidate> taken(take);  // each assigned below
+    parallel::for_each_index(got.size(), 1, [&](std::size_t w) {
+      const std::size_t count = std::min(got[w].size(), take - std::min(take, offset[w]));
+      if (count == 0) return;
+      std::copy_n(got[w].begin(), count, taken.begin() + static_cast<std::ptrdiff_t>(offset[w]));
+    });
+    found += take;
     const parallel::Buckets by_surface = parallel::bucket_by(
         taken.size(), surface_count, [&](std::size_t i) { return taken[i].surface; });
     parallel::for_each_index(surface_count, 64, [&](std::size_t surface) {
