@@ -51,6 +51,45 @@ struct EdgeKeys {
   }
 };
 
+// Every polygon's edges in polygon order, edge k of polygon p made by
+// make(p, a, b) from its ends: by chunks of polygons in parallel, each from
+// its offset (one push each on one thread was office3.mgf's 27 ms, twice,
+// issue 17).
+template <class T, class Make>
+OverwrittenVector<T> polygon_edges(const Scene& scene, Make make) {
+  constexpr std::size_t kGrain = 1024;
+  const std::size_t n = scene.polygons.size();
+  const std::vector<std::size_t> before =
+      parallel::chunk_offsets(n, kGrain, [&](std::size_t begin, std::size_t end) {
+        std::size_t count = 0;
+        for (std::size_t p = begin; p < end; ++p) count += scene.polygons[p].vertices.size();
+        return count;
+      });
+  OverwrittenVector<T> out(before.back());  // each assigned below
+  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
+    std::size_t at = before[begin / kGrain];
+    for (std::size_t p = begin; p < end; ++p) {
+      const auto& vs = scene.polygons[p].vertices;
+      for (std::size_t k = 0; k < vs.size(); ++k)
+        out[at++] = make(static_cast<std::uint32_t>(p), vs[k], vs[(k + 1) % vs.size()]);
+    }
+  });
+  return out;
+}
+
+// An edge and a polygon on it, ordered by the edge first; and an edge of
+// a surface, by the surface first.
+struct PolygonEdge {
+  EdgeKeys::Key key;
+  std::uint32_t polygon;
+  auto operator<=>(const PolygonEdge&) const = default;
+};
+struct SurfaceEdge {
+  std::uint32_t surface;
+  EdgeKeys::Key key;
+  auto operator<=>(const SurfaceEdge&) const = default;
+};
+
 }  // namespace
 
 std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
@@ -68,12 +107,10 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
   // The polygons on each edge, by the edges' keys and then by polygon (a
   // sorted array: what an ordered map of lists gave, without its nodes).
   const EdgeKeys keys(scene);
-  std::vector<std::pair<EdgeKeys::Key, std::uint32_t>> edges;
-  for (std::uint32_t i = 0; i < count; ++i) {
-    const auto& vs = scene.polygons[i].vertices;
-    for (std::size_t k = 0; k < vs.size(); ++k)
-      edges.push_back({keys(vs[k], vs[(k + 1) % vs.size()]), i});
-  }
+  OverwrittenVector<PolygonEdge> edges =
+      polygon_edges<PolygonEdge>(scene, [&](std::uint32_t p, Vec3 a, Vec3 b) {
+        return PolygonEdge{keys(a, b), p};
+      });
   std::sort(edges.begin(), edges.end());
   auto same_surface = [&](std::uint32_t p, std::uint32_t q) {
     return scene.polygons[p].material == scene.polygons[q].material &&
@@ -88,8 +125,8 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
   DisjointSets sets(count);
   std::vector<std::uint32_t> representatives;
   for (std::size_t e = 0; e < edges.size(); ++e) {
-    if (e == 0 || edges[e].first != edges[e - 1].first) representatives.clear();
-    const std::uint32_t p = edges[e].second;
+    if (e == 0 || edges[e].key != edges[e - 1].key) representatives.clear();
+    const std::uint32_t p = edges[e].polygon;
     const auto match = std::find_if(representatives.begin(), representatives.end(),
                                     [&](std::uint32_t r) { return same_surface(r, p); });
     if (match != representatives.end())
@@ -173,16 +210,14 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   // (a triangulated floor's diagonal): the light does not jump there.
   step.emplace("contact edges: edges sorted by surface");
   const EdgeKeys keys(scene);
-  std::vector<std::pair<std::uint32_t, EdgeKeys::Key>> surface_edges;
-  for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
-    const auto& vs = scene.polygons[p].vertices;
-    for (std::size_t k = 0; k < vs.size(); ++k)
-      surface_edges.push_back({surface_of[p], keys(vs[k], vs[(k + 1) % vs.size()])});
-  }
+  OverwrittenVector<SurfaceEdge> surface_edges =
+      polygon_edges<SurfaceEdge>(scene, [&](std::uint32_t p, Vec3 a, Vec3 b) {
+        return SurfaceEdge{surface_of[p], keys(a, b)};
+      });
   std::sort(surface_edges.begin(), surface_edges.end());
   auto inner = [&](std::uint32_t surface, Vec3 a, Vec3 b) {
     const auto range = std::equal_range(surface_edges.begin(), surface_edges.end(),
-                                        std::pair{surface, keys(a, b)});
+                                        SurfaceEdge{surface, keys(a, b)});
     return range.second - range.first > 1;
   };
   // Polygon p's edges' candidates, in edge order, at most `room` of them.
