@@ -6,10 +6,12 @@
 #include <fstream>
 #include <sstream>
 #include <unordered_map>
+#include <vector>
 
 #include "mesh/atomic_file.h"
 #include "mesh/display.h"
 #include "mesh/input_error.h"
+#include "parallel/threading.h"
 
 namespace rad::mesh {
 
@@ -19,6 +21,38 @@ template <class T>
 void put(std::ostream& out, T value) {
   out.write(reinterpret_cast<const char*>(&value),
             sizeof(T));  // little-endian hosts (x86-64, arm64)
+}
+
+// A binary record's fields, one after another.
+class RecordWriter {
+ public:
+  explicit RecordWriter(char* at) : at_(at) {}
+  template <class T>
+  void put(T value) {
+    std::memcpy(at_, &value, sizeof(T));  // little-endian hosts (x86-64, arm64)
+    at_ += sizeof(T);
+  }
+
+ private:
+  char* at_;
+};
+
+// Records 0..n-1 of kRecord bytes each, encode(i, writer) filling record
+// i: by blocks in parallel, each block written in order (one value at a
+// time into the stream, with the colours' sRGB, was office3.mgf's 63 ms
+// write on one thread, issue 17).
+template <std::size_t kRecord, class Encode>
+void write_records(std::ostream& out, std::size_t n, Encode encode) {
+  constexpr std::size_t kBlock = std::size_t{1} << 16;
+  std::vector<char> buffer(std::min(n, kBlock) * kRecord);
+  for (std::size_t first = 0; first < n; first += kBlock) {
+    const std::size_t count = std::min(kBlock, n - first);
+    parallel::for_each_index(count, 1024, [&](std::size_t k) {
+      RecordWriter w(buffer.data() + k * kRecord);
+      encode(first + k, w);
+    });
+    out.write(buffer.data(), static_cast<std::streamsize>(count * kRecord));
+  }
 }
 
 }  // namespace
@@ -39,38 +73,45 @@ void write_ply(const PatchMesh& mesh, const std::string& path, const ExportOptio
       << "property list uchar int vertex_indices\n"
       << "property float radiosity_r\nproperty float radiosity_g\nproperty float radiosity_b\n"
       << "property int surface\nproperty float area\nend_header\n";
-  if (options.ascii) out.precision(9);
+  if (!options.ascii) {
+    write_records<27>(out, mesh.vertex_count(), [&](std::size_t v, RecordWriter& w) {
+      const Vec3 p = mesh.position({static_cast<std::uint32_t>(v)});
+      const Rgb b = mesh.vertex_radiosity({static_cast<std::uint32_t>(v)});
+      const auto c = display_rgb8(b, options.exposure);
+      for (int k = 0; k < 3; ++k) w.put(static_cast<float>(p[k]));
+      for (int k = 0; k < 3; ++k) w.put(c[k]);
+      for (int k = 0; k < 3; ++k) w.put(static_cast<float>(b[k]));
+    });
+    write_records<33>(out, mesh.patch_count(), [&](std::size_t f, RecordWriter& w) {
+      const PatchId p{static_cast<std::uint32_t>(f)};
+      const auto corners = mesh.corners(p);
+      const Rgb b = mesh.radiosity(p);
+      w.put(std::uint8_t{3});
+      for (int k = 0; k < 3; ++k) w.put(static_cast<std::int32_t>(corners[k].index));
+      for (int k = 0; k < 3; ++k) w.put(static_cast<float>(b[k]));
+      w.put(static_cast<std::int32_t>(mesh.surface(p)));
+      w.put(static_cast<float>(mesh.area(p)));
+    });
+    file.commit();
+    return;
+  }
+  out.precision(9);
   for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) {
     const Vec3 p = mesh.position({v});
     const Rgb b = mesh.vertex_radiosity({v});
     const auto c = display_rgb8(b, options.exposure);
-    if (options.ascii) {
-      out << static_cast<float>(p.x) << ' ' << static_cast<float>(p.y) << ' '
-          << static_cast<float>(p.z) << ' ' << int(c[0]) << ' ' << int(c[1]) << ' ' << int(c[2])
-          << ' ' << static_cast<float>(b[0]) << ' ' << static_cast<float>(b[1]) << ' '
-          << static_cast<float>(b[2]) << '\n';
-    } else {
-      for (int k = 0; k < 3; ++k) put(out, static_cast<float>(p[k]));
-      for (int k = 0; k < 3; ++k) put(out, c[k]);
-      for (int k = 0; k < 3; ++k) put(out, static_cast<float>(b[k]));
-    }
+    out << static_cast<float>(p.x) << ' ' << static_cast<float>(p.y) << ' '
+        << static_cast<float>(p.z) << ' ' << int(c[0]) << ' ' << int(c[1]) << ' ' << int(c[2])
+        << ' ' << static_cast<float>(b[0]) << ' ' << static_cast<float>(b[1]) << ' '
+        << static_cast<float>(b[2]) << '\n';
   }
   for (std::uint32_t f = 0; f < mesh.patch_count(); ++f) {
     const auto corners = mesh.corners({f});
     const Rgb b = mesh.radiosity({f});
-    const auto surface = static_cast<std::int32_t>(mesh.surface({f}));
-    const auto area = static_cast<float>(mesh.area({f}));
-    if (options.ascii) {
-      out << "3 " << corners[0].index << ' ' << corners[1].index << ' ' << corners[2].index << ' '
-          << static_cast<float>(b[0]) << ' ' << static_cast<float>(b[1]) << ' '
-          << static_cast<float>(b[2]) << ' ' << surface << ' ' << area << '\n';
-    } else {
-      put(out, std::uint8_t{3});
-      for (int k = 0; k < 3; ++k) put(out, static_cast<std::int32_t>(corners[k].index));
-      for (int k = 0; k < 3; ++k) put(out, static_cast<float>(b[k]));
-      put(out, surface);
-      put(out, area);
-    }
+    out << "3 " << corners[0].index << ' ' << corners[1].index << ' ' << corners[2].index << ' '
+        << static_cast<float>(b[0]) << ' ' << static_cast<float>(b[1]) << ' '
+        << static_cast<float>(b[2]) << ' ' << mesh.surface({f}) << ' '
+        << static_cast<float>(mesh.area({f})) << '\n';
   }
   file.commit();
 }

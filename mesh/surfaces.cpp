@@ -9,6 +9,7 @@
 
 #include "parallel/buckets.h"
 #include "parallel/huge_pages.h"
+#include "parallel/sort.h"
 #include "parallel/threading.h"
 #include "parallel/trace.h"
 
@@ -111,7 +112,7 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
       polygon_edges<PolygonEdge>(scene, [&](std::uint32_t p, Vec3 a, Vec3 b) {
         return PolygonEdge{keys(a, b), p};
       });
-  std::sort(edges.begin(), edges.end());
+  parallel::sort(edges);
   auto same_surface = [&](std::uint32_t p, std::uint32_t q) {
     return scene.polygons[p].material == scene.polygons[q].material &&
            dot(planes[p].n, planes[q].n) >= 1.0 - 1e-6 &&
@@ -214,7 +215,7 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
       polygon_edges<SurfaceEdge>(scene, [&](std::uint32_t p, Vec3 a, Vec3 b) {
         return SurfaceEdge{surface_of[p], keys(a, b)};
       });
-  std::sort(surface_edges.begin(), surface_edges.end());
+  parallel::sort(surface_edges);
   auto inner = [&](std::uint32_t surface, Vec3 a, Vec3 b) {
     const auto range = std::equal_range(surface_edges.begin(), surface_edges.end(),
                                         SurfaceEdge{surface, keys(a, b)});

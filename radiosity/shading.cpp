@@ -5,6 +5,7 @@
 #include <utility>
 #include <vector>
 
+#include "parallel/sort.h"
 #include "parallel/threading.h"
 
 namespace rad {
@@ -34,7 +35,7 @@ double auto_exposure(const mesh::PatchMesh& mesh) {
     total += a;
   }
   if (lum_area.empty() || total <= 0) return 1.0;
-  std::sort(lum_area.begin(), lum_area.end());
+  parallel::sort(lum_area);
   // 1 where the scene is too dark for a finite (or single-precision) scale.
   auto scale = [](double lum) {
     const double e = lum > 0 ? 1.0 / lum : 1.0;

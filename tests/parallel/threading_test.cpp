@@ -13,6 +13,7 @@
 #include "parallel/block_partition.h"
 #include "parallel/buckets.h"
 #include "parallel/schedule.h"
+#include "parallel/sort.h"
 #include "parallel/trace.h"
 
 namespace rad::parallel {
@@ -119,6 +120,28 @@ TEST(Buckets, LargeInputsMatchAStableSortOnAnyThreadCount) {
         ASSERT_EQ(b.start[k], static_cast<std::size_t>(first - expected.begin())) << k;
       }
       EXPECT_EQ(b.start[buckets], n);
+    }
+  }
+}
+
+// parallel::sort against std::sort on sizes around its block and merge
+// boundaries, with many equal keys, on 1 and 2 threads.
+TEST(Sort, MatchesStdSortOnAnyThreadCount) {
+  for (const std::size_t n :
+       {std::size_t{5}, std::size_t{32769}, std::size_t{100'000}, std::size_t{262'145}}) {
+    std::vector<std::pair<int, int>> v(n);
+    std::uint64_t x = 0x9e3779b97f4a7c15ull;
+    for (auto& e : v) {
+      x ^= x << 13, x ^= x >> 7, x ^= x << 17;  // xorshift64
+      e = {static_cast<int>(x % 1000), static_cast<int>((x >> 20) % 7)};
+    }
+    std::vector<std::pair<int, int>> expected = v;
+    std::ranges::sort(expected);
+    for (int threads : {1, 2}) {
+      const ThreadLimit limit(threads);
+      std::vector<std::pair<int, int>> got = v;
+      parallel::sort(got);
+      EXPECT_EQ(got, expected) << n << " elements, " << threads << " threads";
     }
   }
 }
