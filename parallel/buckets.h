@@ -42,13 +42,13 @@ Buckets bucket_by(std::size_t n, std::size_t buckets, Key key) {
     for (std::size_t i = 0; i < n; ++i) out.items[fill[key(i)]++] = static_cast<std::uint32_t>(i);
     return out;
   }
-  const std::size_t groups = (buckets + kGroupKeys - 1) / kGroupKeys,
-                    pieces = (n + kPiece - 1) / kPiece;
-  std::vector<std::vector<std::size_t>> next(pieces, std::vector<std::size_t>(groups, 0));
-  for_chunks(n, kPiece, [&](std::size_t begin, std::size_t end) {
-    std::vector<std::size_t>& count = next[begin / kPiece];
-    for (std::size_t i = begin; i < end; ++i) ++count[key(i) / kGroupKeys];
-  });
+  const std::size_t groups = (buckets + kGroupKeys - 1) / kGroupKeys;
+  std::vector<std::vector<std::size_t>> next =
+      per_chunk<std::vector<std::size_t>>(n, kPiece, [&](std::size_t begin, std::size_t end) {
+        std::vector<std::size_t> count(groups, 0);
+        for (std::size_t i = begin; i < end; ++i) ++count[key(i) / kGroupKeys];
+        return count;
+      });
   // Piece c's indices of group g go after the earlier pieces' of g.
   std::vector<std::size_t> group_start(groups + 1);
   std::size_t at = 0;

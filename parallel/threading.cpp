@@ -14,13 +14,12 @@ void for_each_index(std::size_t n, std::size_t grain,
 double ordered_sum(std::size_t n, std::size_t grain,
                    const std::function<double(std::size_t)>& term) {
   if (n == 0) return 0.0;
-  grain = std::max<std::size_t>(grain, 1);
-  std::vector<double> partial((n + grain - 1) / grain, 0.0);
-  for_chunks(n, grain, [&](std::size_t begin, std::size_t end) {
-    double sum = 0.0;
-    for (std::size_t i = begin; i < end; ++i) sum += term(i);
-    partial[begin / grain] = sum;
-  });
+  const std::vector<double> partial =
+      per_chunk<double>(n, grain, [&](std::size_t begin, std::size_t end) {
+        double sum = 0.0;
+        for (std::size_t i = begin; i < end; ++i) sum += term(i);
+        return sum;
+      });
   double total = 0.0;
   for (double p : partial) total += p;
   return total;

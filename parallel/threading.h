@@ -44,6 +44,18 @@ void for_chunks(std::size_t n, std::size_t grain,
 // Calls body(i) for every i in [0, n); same partition guarantees as for_chunks.
 void for_each_index(std::size_t n, std::size_t grain, const std::function<void(std::size_t)>& body);
 
+// part(begin, end) of each fixed chunk of `grain` indices, in parallel,
+// returned in chunk order: combined in that order, a result that does not
+// depend on the thread count (sums, lists in index order).
+template <class T, class Part>
+std::vector<T> per_chunk(std::size_t n, std::size_t grain, Part part) {
+  grain = grain > 0 ? grain : 1;
+  std::vector<T> out((n + grain - 1) / grain);
+  for_chunks(n, grain,
+             [&](std::size_t begin, std::size_t end) { out[begin / grain] = part(begin, end); });
+  return out;
+}
+
 // Sum of term(i) over [0, n), deterministic: partial sums over fixed chunks,
 // then added in chunk order. Bitwise identical for any thread count.
 double ordered_sum(std::size_t n, std::size_t grain,

@@ -325,17 +325,16 @@ Rgb ambient_correction(const std::vector<double>& areas, const std::vector<Rgb>&
   // On one thread, office3.mgf's 0.1 M leaves took 0.09 s of its sweeps'
   // serial time (issue 17).
   constexpr std::size_t kGrain = 4096;
-  const std::size_t n = areas.size(), chunks = (n + kGrain - 1) / kGrain;
-  std::vector<std::array<double, 6>> partial(chunks);
-  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
-    std::array<double, 6> sums{};
-    for (std::size_t i = begin; i < end; ++i)
-      for (int k = 0; k < 3; ++k) {
-        sums[k] += areas[i] * residual[i][k] * constant_residual[i][k];
-        sums[3 + k] += areas[i] * constant_residual[i][k] * constant_residual[i][k];
-      }
-    partial[begin / kGrain] = sums;
-  });
+  const std::vector<std::array<double, 6>> partial = parallel::per_chunk<std::array<double, 6>>(
+      areas.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+        std::array<double, 6> sums{};
+        for (std::size_t i = begin; i < end; ++i)
+          for (int k = 0; k < 3; ++k) {
+            sums[k] += areas[i] * residual[i][k] * constant_residual[i][k];
+            sums[3 + k] += areas[i] * constant_residual[i][k] * constant_residual[i][k];
+          }
+        return sums;
+      });
   std::array<double, 3> rd{}, dd{};
   for (const std::array<double, 6>& sums : partial)
     for (int k = 0; k < 3; ++k) rd[k] += sums[k], dd[k] += sums[3 + k];

@@ -132,16 +132,16 @@ void Hierarchy::ambient_step() {
   // a maximum do not depend on the order), not one pass on one thread over
   // the leaves' elements, 336 bytes apart.
   constexpr std::size_t kGrain = 4096;
-  std::vector<std::pair<std::size_t, double>> partial((leaf.size() + kGrain - 1) / kGrain);
-  parallel::for_chunks(leaf.size(), kGrain, [&](std::size_t begin, std::size_t end) {
-    std::pair<std::size_t, double> part{0, 0.0};
-    for (std::size_t k = begin; k < end; ++k) {
-      if (!normalised[k]) continue;
-      ++part.first;
-      part.second = std::max(part.second, std::fabs(elements_[leaf[k]].total_factor - 1));
-    }
-    partial[begin / kGrain] = part;
-  });
+  const auto partial = parallel::per_chunk<std::pair<std::size_t, double>>(
+      leaf.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+        std::pair<std::size_t, double> part{0, 0.0};
+        for (std::size_t k = begin; k < end; ++k) {
+          if (!normalised[k]) continue;
+          ++part.first;
+          part.second = std::max(part.second, std::fabs(elements_[leaf[k]].total_factor - 1));
+        }
+        return part;
+      });
   for (const auto& [count, deviation] : partial) {
     normalised_leaves_ += count;
     normalised_deviation_ = std::max(normalised_deviation_, deviation);

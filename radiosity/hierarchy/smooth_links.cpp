@@ -78,15 +78,17 @@ std::optional<int> Hierarchy::smooth_link_split(Link& l, const Element& R, const
 void Hierarchy::subdivide_receivers(const HugeVector<Link>& links, HugeVector<std::int8_t>& split) {
   // Each receiver's deepest wish, from per-chunk lists in link order.
   constexpr std::size_t kGrain = 4096;
-  const std::size_t chunks = (links.size() + kGrain - 1) / kGrain;
-  std::vector<std::vector<std::pair<std::uint32_t, int>>> asked(chunks);
-  parallel::for_chunks(links.size(), kGrain, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t k = begin; k < end; ++k)
-      if (split[k] < 0) {
-        asked[begin / kGrain].push_back({links[k].receiver, -split[k]});
-        split[k] = 0;
-      }
-  });
+  using Wishes = std::vector<std::pair<std::uint32_t, int>>;
+  const std::vector<Wishes> asked =
+      parallel::per_chunk<Wishes>(links.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+        Wishes chunk;
+        for (std::size_t k = begin; k < end; ++k)
+          if (split[k] < 0) {
+            chunk.push_back({links[k].receiver, -split[k]});
+            split[k] = 0;
+          }
+        return chunk;
+      });
   if (std::ranges::all_of(asked, [](const auto& chunk) { return chunk.empty(); })) return;
   std::vector<std::int8_t> wanted(elements_.size(), 0);
   for (const auto& chunk : asked)

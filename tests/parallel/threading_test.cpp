@@ -146,6 +146,23 @@ TEST(Sort, MatchesStdSortOnAnyThreadCount) {
   }
 }
 
+// per_chunk: each fixed chunk's part, in chunk order, on any thread count.
+TEST(PerChunk, PartsComeInChunkOrder) {
+  for (int threads : {1, 2}) {
+    const ThreadLimit limit(threads);
+    const auto parts = per_chunk<std::pair<std::size_t, std::size_t>>(
+        10'001, 1000, [](std::size_t begin, std::size_t end) {
+          return std::pair{begin, end};
+        });
+    ASSERT_EQ(parts.size(), 11u);
+    for (std::size_t c = 0; c < parts.size(); ++c) {
+      EXPECT_EQ(parts[c].first, 1000 * c);
+      EXPECT_EQ(parts[c].second, std::min<std::size_t>(10'001, 1000 * (c + 1)));
+    }
+    EXPECT_TRUE(per_chunk<int>(0, 16, [](std::size_t, std::size_t) { return 1; }).empty());
+  }
+}
+
 TEST(Schedule, GreedyMakespanOfHandMadeLoops) {
   EXPECT_DOUBLE_EQ(greedy_makespan(std::vector<double>(8, 1.0), 4), 2.0);
   EXPECT_DOUBLE_EQ(greedy_makespan(std::vector<double>(8, 1.0), 1), 8.0);
