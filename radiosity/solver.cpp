@@ -317,8 +317,8 @@ SolveResult direct(const System& s, const SolveOptions& o) {
 
 }  // namespace
 
-Rgb ambient_correction(const std::vector<double>& areas, const std::vector<Rgb>& residual,
-                       const std::vector<Rgb>& constant_residual) {
+Rgb ambient_correction(std::span<const double> areas, std::span<const Rgb> residual,
+                       std::span<const Rgb> constant_residual) {
   // The three channels in one pass, by fixed chunks of patches in
   // parallel whose partial sums are added in chunk order: the same sums on
   // any thread count (up to 4,096 patches, one chunk: the serial loop's).

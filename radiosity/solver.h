@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -61,8 +62,8 @@ SolveResult solve_radiosity(const FormFactorMatrix& form_factors, const std::vec
 // step never increases that norm. In an enclosure the error's constant
 // mode shrinks only by rho per Jacobi sweep (1 / (1 - rho) sweeps: 10^4 at
 // rho = 0.999); this removes it at once.
-Rgb ambient_correction(const std::vector<double>& areas, const std::vector<Rgb>& residual,
-                       const std::vector<Rgb>& constant_residual);
+Rgb ambient_correction(std::span<const double> areas, std::span<const Rgb> residual,
+                       std::span<const Rgb> constant_residual);
 
 // The invariant every solver checks before it returns: no NaN or Inf in B
 // (throws std::logic_error naming the solver, the patch, the channel and

@@ -112,11 +112,11 @@ void Hierarchy::ambient_step() {
   normalised_leaves_ = 0;
   normalised_deviation_ = 0;
   scratch_.resize_leaves(leaf.size());
-  std::vector<double>& areas = scratch_.areas;
-  std::vector<Rgb>& residual = scratch_.residual;
-  std::vector<Rgb>& constant_residual = scratch_.constant_residual;
-  std::vector<Rgb>& gathered_one = scratch_.gathered_one;
-  std::vector<std::uint8_t>& normalised = scratch_.normalised;
+  OverwrittenVector<double>& areas = scratch_.areas;
+  OverwrittenVector<Rgb>& residual = scratch_.residual;
+  OverwrittenVector<Rgb>& constant_residual = scratch_.constant_residual;
+  OverwrittenVector<Rgb>& gathered_one = scratch_.gathered_one;
+  OverwrittenVector<std::uint8_t>& normalised = scratch_.normalised;
   parallel::for_each_index(leaf.size(), 1024, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
     normalised[k] = L.enclosed && normalisable({.factor = L.total_factor, .noise = L.factor_noise});

@@ -1025,17 +1025,18 @@ class Hierarchy {
   std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
   // Per receiver, the sums of its links' factors and of their variance.
   std::vector<double> receiver_factor_, receiver_noise_, receiver_noise_ratio_;
-  std::vector<Rgb> previous_;  // leaves' radiosity before a sweep
+  OverwrittenVector<Rgb> previous_;  // leaves' radiosity before a sweep
   // A sweep's arrays, kept from sweep to sweep (each entry written before
   // it is read): allocated and zeroed on one thread every sweep, the
   // ambient step's per leaf were a third of office2.mgf's sweeps' serial
   // time, and freed they made the next sweep's arrays fault their pages
-  // in again.
+  // in again. Grown unwritten (OverwrittenVector): zeroed by one thread
+  // each time a refinement added leaves, they were office3.mgf's 32 ms.
   struct SweepScratch {
     std::vector<double> top_change, top_power;  // per top element (push-pull)
-    std::vector<double> areas;                  // per leaf (the ambient step)
-    std::vector<Rgb> residual, constant_residual, gathered_one;
-    std::vector<std::uint8_t> normalised;
+    OverwrittenVector<double> areas;            // per leaf (the ambient step)
+    OverwrittenVector<Rgb> residual, constant_residual, gathered_one;
+    OverwrittenVector<std::uint8_t> normalised;
     void resize_leaves(std::size_t n) {
       areas.resize(n), residual.resize(n), constant_residual.resize(n), gathered_one.resize(n);
       normalised.resize(n);
