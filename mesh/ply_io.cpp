@@ -17,12 +17,6 @@ namespace rad::mesh {
 
 namespace {
 
-template <class T>
-void put(std::ostream& out, T value) {
-  out.write(reinterpret_cast<const char*>(&value),
-            sizeof(T));  // little-endian hosts (x86-64, arm64)
-}
-
 // A binary record's fields, one after another.
 class RecordWriter {
  public:

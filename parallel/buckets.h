@@ -20,6 +20,23 @@ struct Buckets {
   std::size_t size(std::size_t b) const { return start[b + 1] - start[b]; }
 };
 
+// A stable counting sort's placing step over pieces of its input: each
+// piece's count of each group (counts[c][g]) made, in place, into the
+// piece's first place for its items of that group (a group's items in
+// piece order, each piece's after the earlier pieces'). Returns where
+// each group starts, and the total last.
+inline std::vector<std::size_t> piece_places(std::vector<std::vector<std::size_t>>& counts,
+                                             std::size_t groups) {
+  std::vector<std::size_t> start(groups + 1);
+  std::size_t at = 0;
+  for (std::size_t g = 0; g < groups; ++g) {
+    start[g] = at;
+    for (std::vector<std::size_t>& count : counts) at += std::exchange(count[g], at);
+  }
+  start[groups] = at;
+  return start;
+}
+
 // The indices i in [0, n) by key(i) in [0, buckets); key must be safe to
 // call from several threads. Large inputs in two stable counting passes
 // in parallel (a most-significant-digit radix sort): by groups of
@@ -49,14 +66,7 @@ Buckets bucket_by(std::size_t n, std::size_t buckets, Key key) {
         for (std::size_t i = begin; i < end; ++i) ++count[key(i) / kGroupKeys];
         return count;
       });
-  // Piece c's indices of group g go after the earlier pieces' of g.
-  std::vector<std::size_t> group_start(groups + 1);
-  std::size_t at = 0;
-  for (std::size_t g = 0; g < groups; ++g) {
-    group_start[g] = at;
-    for (std::vector<std::size_t>& count : next) at += std::exchange(count[g], at);
-  }
-  group_start[groups] = at;
+  const std::vector<std::size_t> group_start = piece_places(next, groups);
   const auto by_group = std::make_unique_for_overwrite<std::uint32_t[]>(n);
   for_chunks(n, kPiece, [&](std::size_t begin, std::size_t end) {
     std::vector<std::size_t>& place = next[begin / kPiece];

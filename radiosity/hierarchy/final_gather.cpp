@@ -406,7 +406,7 @@ Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const G
     const std::size_t count =
         own ? start[e + 1] - start[e] : per_leaf_start_[e + 1] - per_leaf_start_[e];
     for (std::size_t k = 0; k < count; ++k) {
-      const std::size_t i = own ? start[e] + k : per_leaf_links_[per_leaf_start_[e] + k].index;
+      const std::size_t i = own ? start[e] + k : per_leaf_links_[per_leaf_start_[e] + k];
       const Link& l = links_[i];
       if (near_[i] & kGatherNearCluster) {
         // Near the leaf itself, not only its ancestor: the leaf's own
@@ -598,7 +598,7 @@ std::uint64_t Hierarchy::begin_final_gather() {
   parallel::for_each_index(elements_.size(), 256, [&](std::size_t e) {
     std::size_t at = per_leaf_start_[e];
     for (std::size_t i = receiver_start_[e]; i < receiver_start_[e + 1]; ++i)
-      if (per_leaf(i)) per_leaf_links_[at++] = {static_cast<std::uint32_t>(i)};
+      if (per_leaf(i)) per_leaf_links_[at++] = static_cast<std::uint32_t>(i);
   });
   step.emplace("final gather: links behind occluders");
   list_links_behind_occluders();
@@ -669,7 +669,7 @@ void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
   set_leaf_radiosity(leaf, radiosity);
   std::vector<std::uint8_t>().swap(near_);
   std::vector<std::uint8_t>().swap(spread_);
-  HugeVector<LinkIndex>().swap(per_leaf_links_);
+  OverwrittenVector<std::uint32_t>().swap(per_leaf_links_);
   std::vector<std::size_t>().swap(per_leaf_start_);
   corners_ = {};
   std::vector<std::size_t>().swap(behind_start_);

@@ -377,14 +377,6 @@ struct PendingClusterLink {
   MemberSamples* members = nullptr;  // where the source is a cluster
   Link* out = nullptr;
 };
-// A new pair's slot among a round's drawn samples, or kNoSamples.
-struct SampleSlot {
-  std::uint32_t index;
-};
-// A link's index in links_, in a list the final gather keeps per element.
-struct LinkIndex {
-  std::uint32_t index;
-};
 
 }  // namespace rad::hierarchy_detail
 namespace rad {
@@ -402,15 +394,9 @@ inline constexpr bool kAssignedBeforeRead<hierarchy_detail::MemberSamples> = tru
 // Elements are made by copying their parent (make_children).
 template <>
 inline constexpr bool kAssignedBeforeRead<hierarchy_detail::Element> = true;
-// A round's pairs, joined from its chunks in parallel, and their slots.
+// A round's pairs, joined from its chunks in parallel.
 template <>
 inline constexpr bool kAssignedBeforeRead<hierarchy_detail::LinkPair> = true;
-template <>
-inline constexpr bool kAssignedBeforeRead<hierarchy_detail::SampleSlot> = true;
-// The per-leaf links' list, filled in parallel (its pages touched there,
-// not zeroed on one thread first: office3.mgf's 5 M, 50 ms).
-template <>
-inline constexpr bool kAssignedBeforeRead<hierarchy_detail::LinkIndex> = true;
 }  // namespace rad
 namespace rad::hierarchy_detail {
 
@@ -572,7 +558,7 @@ class Hierarchy {
   void compact_samples(LinkRounds& kept, HugeVector<Link>& more);
   // New links' member samples (drawn[slot[k]] for link k, where slot[k]
   // is not kNoSamples) packed at the end of samples_, in link order.
-  void append_samples(HugeVector<Link>& links, const HugeVector<SampleSlot>& slot,
+  void append_samples(HugeVector<Link>& links, const OverwrittenVector<std::uint32_t>& slot,
                       const HugeVector<MemberSamples>& drawn);
 
   // Independent visibility (Link::carried) for the element links whose
@@ -1049,7 +1035,10 @@ class Hierarchy {
   // Per element, its links that are not in its interpolants (gathered per
   // leaf below it): per_leaf_links_[per_leaf_start_[e], ..[e + 1]).
   std::vector<std::size_t> per_leaf_start_;
-  HugeVector<LinkIndex> per_leaf_links_;  // (check_link_budget: indices under 2^32)
+  // Filled in parallel, its pages first touched there (zeroed on one
+  // thread first: office3.mgf's 5 M, 50 ms). check_link_budget: indices
+  // under 2^32.
+  OverwrittenVector<std::uint32_t> per_leaf_links_;
   // Per leaf during the final gather, its ancestors' links behind its
   // occluders (links_behind_occluders): behind_links_[behind_start_[e], ..[e + 1]).
   std::vector<std::size_t> behind_start_;

@@ -105,14 +105,15 @@ void Hierarchy::compact_samples(LinkRounds& kept, HugeVector<Link>& more) {
   samples_.swap(compact);
 }
 
-void Hierarchy::append_samples(HugeVector<Link>& links, const HugeVector<SampleSlot>& slot,
+void Hierarchy::append_samples(HugeVector<Link>& links,
+                               const OverwrittenVector<std::uint32_t>& slot,
                                const HugeVector<MemberSamples>& drawn) {
   // Counted by chunks in parallel, then each chunk copies its links' runs
   // from its count's offset.
   constexpr std::size_t kGrain = 4096;
   const std::size_t n = links.size();
   auto count = [&](std::size_t k) {
-    return slot[k].index == kNoSamples ? 0 : static_cast<std::size_t>(drawn[slot[k].index].count);
+    return slot[k] == kNoSamples ? 0 : static_cast<std::size_t>(drawn[slot[k]].count);
   };
   const std::vector<std::size_t> start =
       parallel::chunk_offsets(n, kGrain, [&](std::size_t begin, std::size_t end) {
@@ -131,7 +132,7 @@ void Hierarchy::append_samples(HugeVector<Link>& links, const HugeVector<SampleS
     for (std::size_t k = begin; k < end; ++k) {
       const std::size_t m = count(k);
       if (m == 0) continue;  // (m is the link's seen.open: compact_samples checks the sum)
-      for (std::size_t j = 0; j < m; ++j) samples_[at + j] = drawn[slot[k].index].at[j];
+      for (std::size_t j = 0; j < m; ++j) samples_[at + j] = drawn[slot[k]].at[j];
       links[k].samples = static_cast<std::uint32_t>(at);
       at += m;
     }
@@ -211,14 +212,7 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
     for_links(pieces[c], [&](const Link& l) { ++next[c][bucket(l)]; });
   });
-  // Piece c's links of bucket b go after the earlier pieces' of b.
-  std::vector<std::size_t> bucket_start(buckets + 1);
-  std::size_t at = 0;
-  for (std::size_t b = 0; b < buckets; ++b) {
-    bucket_start[b] = at;
-    for (std::vector<std::size_t>& count : next) at += std::exchange(count[b], at);
-  }
-  bucket_start[buckets] = at;
+  const std::vector<std::size_t> bucket_start = parallel::piece_places(next, buckets);
   GroupedLinks out{.links = HugeVector<Link>(links), .start = std::vector<std::size_t>(slots + 1)};
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
     for_links(pieces[c], [&](const Link& l) { out.links[next[c][bucket(l)]++] = l; });

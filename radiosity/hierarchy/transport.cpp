@@ -157,11 +157,12 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
       });
   const std::size_t to_clusters = std::accumulate(to_in.begin(), to_in.end(), std::size_t{0});
   const std::size_t from_clusters = from_before.back();
-  HugeVector<SampleSlot> slot(n);  // every entry assigned below
+  // A pair's slot among the drawn samples, or kNoSamples.
+  OverwrittenVector<std::uint32_t> slot(n);  // every entry assigned below
   parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
     std::size_t next = from_before[begin / kGrain];
     for (std::size_t k = begin; k < end; ++k)
-      slot[k].index = is_cluster(pairs[k].second) ? static_cast<std::uint32_t>(next++) : kNoSamples;
+      slot[k] = is_cluster(pairs[k].second) ? static_cast<std::uint32_t>(next++) : kNoSamples;
   });
   // Drawn into a slot each, then packed at the end of samples_ in pair
   // order (append_samples).
@@ -188,7 +189,7 @@ HugeVector<Link> Hierarchy::make_links(const PairList& pairs) {
         continue;
       }
       PendingClusterLink& p = pending[static_cast<std::size_t>(links_pending++)];
-      p.members = slot[k].index != kNoSamples ? &drawn[slot[k].index] : nullptr;
+      p.members = slot[k] != kNoSamples ? &drawn[slot[k]] : nullptr;
       if (p.members) *p.members = MemberSamples{};
       p.out = &links[k];
       p.first = rays_pending;
