@@ -951,6 +951,9 @@ class Hierarchy {
   // refinement as for elements.
   int choose_cluster_split(const Link& l) const;
 
+  // elements_ grown to `size` (the new elements unwritten), its capacity
+  // doubled as often as needed, the old elements copied in parallel.
+  void grow_elements(std::size_t size);
   // Element e's four children at elements_[first, first + 4).
   void make_children(std::uint32_t e, std::size_t first);
   // Four children for every element end that `split` opens and that has

@@ -397,6 +397,25 @@ void Hierarchy::make_children(std::uint32_t e, std::size_t first) {
   elements_[e].first_child = static_cast<std::int32_t>(first);
 }
 
+void Hierarchy::grow_elements(std::size_t size) {
+  // By doubling, as push_back grew it one element at a time: the capacity
+  // (the report's elements_bytes) as before, not resize's size + max(size,
+  // n). The old elements copied in parallel, the new block's pages first
+  // touched there: reserve's copy on one thread was most of office3.mgf's
+  // 89 ms of serial time in the refinement's splits (issue 17).
+  std::size_t capacity = std::max<std::size_t>(elements_.capacity(), 1);
+  while (capacity < size) capacity *= 2;
+  if (capacity > elements_.capacity()) {
+    HugeVector<Element> grown;
+    grown.reserve(capacity);
+    grown.resize(elements_.size());  // every element assigned below
+    parallel::for_each_index(elements_.size(), 1024,
+                             [&](std::size_t e) { grown[e] = elements_[e]; });
+    elements_.swap(grown);
+  }
+  elements_.resize(size);
+}
+
 void Hierarchy::split_ends(const HugeVector<Link>& links, const HugeVector<std::int8_t>& split) {
   // Children for each split element end that has none, as one pass in
   // link order would number them (the element ids do not depend on the
@@ -436,14 +455,8 @@ void Hierarchy::split_ends(const HugeVector<Link>& links, const HugeVector<std::
   });
   std::vector<std::size_t> before(chunks + 1, 0);
   for (std::size_t c = 0; c < chunks; ++c) before[c + 1] = before[c] + split_here[c].size();
-  const std::size_t base = elements_.size(), needed = base + 4 * before[chunks];
-  // Grown by doubling, as push_back grew it one element at a time: the
-  // capacity (the report's elements_bytes) as before, not resize's size +
-  // max(size, n).
-  std::size_t capacity = std::max<std::size_t>(elements_.capacity(), 1);
-  while (capacity < needed) capacity *= 2;
-  elements_.reserve(capacity);
-  elements_.resize(needed);  // every child assigned below
+  const std::size_t base = elements_.size();
+  grow_elements(base + 4 * before[chunks]);  // every child assigned below
   parallel::for_each_index(chunks, 1, [&](std::size_t c) {
     for (std::size_t j = 0; j < split_here[c].size(); ++j)
       make_children(split_here[c][j], base + 4 * (before[c] + j));

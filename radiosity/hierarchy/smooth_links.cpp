@@ -94,24 +94,38 @@ void Hierarchy::subdivide_receivers(const HugeVector<Link>& links, HugeVector<st
   for (const auto& chunk : asked)
     for (const auto& [e, levels] : chunk)
       wanted[e] = static_cast<std::int8_t>(std::max<int>(wanted[e], levels));
-  // In element order, then each one's children in turn (ids independent
-  // of the thread count); at most kMaxSmoothLevels deep.
-  std::vector<std::pair<std::uint32_t, int>> todo;
+  // Level by level, at most kMaxSmoothLevels: the elements in element
+  // order, then each one's children in turn, the children numbered as one
+  // pass down that list would number them (ids independent of the thread
+  // count), made in parallel. Within a level no element comes twice.
+  std::vector<std::pair<std::uint32_t, int>> level;
   for (std::size_t e = 0; e < wanted.size(); ++e)
-    if (wanted[e] > 0) todo.push_back({static_cast<std::uint32_t>(e), wanted[e]});
-  for (std::size_t i = 0; i < todo.size(); ++i) {
-    const auto [e, levels] = todo[i];
-    if (elements_[e].first_child < 0) {
-      const std::size_t first = elements_.size();
-      // Grown by doubling, as split_ends grows it.
-      if (elements_.capacity() < first + 4)
-        elements_.reserve(std::max<std::size_t>(2 * elements_.capacity(), first + 4));
-      elements_.resize(first + 4);
-      make_children(e, first);
-    }
-    if (levels > 1)
-      for (int c = 0; c < 4; ++c)
-        todo.push_back({static_cast<std::uint32_t>(elements_[e].first_child + c), levels - 1});
+    if (wanted[e] > 0) level.push_back({static_cast<std::uint32_t>(e), wanted[e]});
+  constexpr std::size_t kLevelGrain = 1024;
+  while (!level.empty()) {
+    const std::vector<std::size_t> before =
+        parallel::chunk_offsets(level.size(), kLevelGrain, [&](std::size_t begin, std::size_t end) {
+          std::size_t count = 0;
+          for (std::size_t k = begin; k < end; ++k)
+            count += elements_[level[k].first].first_child < 0 ? 1 : 0;
+          return count;
+        });
+    const std::size_t first = elements_.size();
+    grow_elements(first + 4 * before.back());
+    parallel::for_chunks(level.size(), kLevelGrain, [&](std::size_t begin, std::size_t end) {
+      std::size_t at = first + 4 * before[begin / kLevelGrain];
+      for (std::size_t k = begin; k < end; ++k)
+        if (elements_[level[k].first].first_child < 0) {
+          make_children(level[k].first, at);
+          at += 4;
+        }
+    });
+    std::vector<std::pair<std::uint32_t, int>> next;
+    for (const auto& [e, levels] : level)
+      if (levels > 1)
+        for (int c = 0; c < 4; ++c)
+          next.push_back({static_cast<std::uint32_t>(elements_[e].first_child + c), levels - 1});
+    level.swap(next);
   }
 }
 
