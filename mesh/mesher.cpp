@@ -602,9 +602,7 @@ MeshedSurface mesh_surface(const Scene& scene, const std::vector<std::uint32_t>&
 // serial run made them: a patch that OpenMesh cannot add to the manifold
 // gets copies of its corners (PatchMesh::add_patch), which shifts the ids
 // of every vertex made after it.
-void add_surface(PatchMesh& mesh, const MeshedSurface& surface, std::uint32_t id,
-                 const Material& material) {
-  const PatchAttributes attributes{id, material.reflectance, material.emission};
+void add_surface(PatchMesh& mesh, const MeshedSurface& surface, const PatchAttributes& attributes) {
   std::vector<VertexId> ids;
   ids.reserve(surface.vertices.size());
   auto add_vertices = [&](std::size_t upto) {
@@ -620,7 +618,17 @@ void add_surface(PatchMesh& mesh, const MeshedSurface& surface, std::uint32_t id
 
 }  // namespace
 
-PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* stats) {
+namespace {
+
+// The scene's surfaces, each meshed on its own (mesh_surface), in surface
+// order, with their materials; the stats but the counts of the mesh.
+struct SceneSurfaces {
+  std::vector<MeshedSurface> meshed;
+  std::vector<PatchAttributes> attributes;  // per surface
+  std::vector<std::string> names;
+};
+
+SceneSurfaces mesh_surfaces(const Scene& scene, const MeshOptions& options, MeshStats* stats) {
   const double max_edge = options.max_edge > 0 ? options.max_edge : default_max_edge(scene);
   if (options.max_patches > 0) {
     const double least = least_patch_count(scene, max_edge);
@@ -642,10 +650,6 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
   std::vector<std::vector<std::uint32_t>> members(surface_count);
   for (std::uint32_t i = 0; i < surface_of.size(); ++i) members[surface_of[i]].push_back(i);
 
-  PatchMesh mesh;
-  mesh.surface_names.resize(surface_count);
-  double min_angle = 180.0;
-  std::size_t contact_edges = 0;
   bool contacts_capped = false;
   const auto contacts = [&] {
     const parallel::TraceSpan step("contact edges");
@@ -660,36 +664,90 @@ PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* 
 
   // Surfaces are independent triangulations, meshed in parallel (each in
   // its own arena, so CGAL's address-ordered maps see the same order on any
-  // thread) and added in surface order: the mesh is the serial one.
-  std::vector<MeshedSurface> meshed(surface_count);
+  // thread): the mesh is the serial one.
+  SceneSurfaces out{.meshed = std::vector<MeshedSurface>(surface_count)};
   std::vector<std::exception_ptr> failures(surface_count);
-  const parallel::TraceSpan step("surfaces meshed, then added in order");
+  const parallel::TraceSpan step("surfaces meshed");
   parallel::for_each_index(surface_count, 1, [&](std::size_t s) {
     try {
-      meshed[s] = mesh_surface(scene, members[s], contacts[s], static_cast<std::uint32_t>(s),
-                               options, max_edge);
+      out.meshed[s] = mesh_surface(scene, members[s], contacts[s], static_cast<std::uint32_t>(s),
+                                   options, max_edge);
     } catch (...) {
       failures[s] = std::current_exception();  // no exception crosses a task
     }
   });
+  double min_angle = 180.0;
+  std::size_t contact_edges = 0;
   for (std::uint32_t s = 0; s < surface_count; ++s) {
     if (failures[s]) std::rethrow_exception(failures[s]);
-    add_surface(mesh, meshed[s], s, scene.materials[scene.polygons[members[s].front()].material]);
-    mesh.surface_names[s] = std::move(meshed[s].name);
-    min_angle = std::min(min_angle, meshed[s].min_angle);
-    contact_edges += meshed[s].contact_edges;
-    if (stats && !meshed[s].warning.empty()) stats->warnings.push_back(meshed[s].warning);
-    meshed[s] = {};
+    const Material& material = scene.materials[scene.polygons[members[s].front()].material];
+    out.attributes.push_back({s, material.reflectance, material.emission});
+    out.names.push_back(std::move(out.meshed[s].name));
+    min_angle = std::min(min_angle, out.meshed[s].min_angle);
+    contact_edges += out.meshed[s].contact_edges;
+    if (stats && !out.meshed[s].warning.empty()) stats->warnings.push_back(out.meshed[s].warning);
   }
   if (stats) {
     stats->surfaces = surface_count;
-    stats->patches = mesh.patch_count();
-    stats->vertices = mesh.vertex_count();
     stats->max_edge = max_edge;
     stats->min_angle_degrees = min_angle;
     stats->contact_edges = contact_edges;
   }
+  return out;
+}
+
+}  // namespace
+
+PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* stats) {
+  SceneSurfaces surfaces = mesh_surfaces(scene, options, stats);
+  const parallel::TraceSpan step("surfaces added in order");
+  PatchMesh mesh;
+  for (std::size_t s = 0; s < surfaces.meshed.size(); ++s) {
+    add_surface(mesh, surfaces.meshed[s], surfaces.attributes[s]);
+    surfaces.meshed[s] = {};
+  }
+  mesh.surface_names = std::move(surfaces.names);
+  if (stats) {
+    stats->patches = mesh.patch_count();
+    stats->vertices = mesh.vertex_count();
+  }
   return mesh;
+}
+
+PatchSoup mesh_scene_soup(const Scene& scene, const MeshOptions& options, MeshStats* stats) {
+  SceneSurfaces surfaces = mesh_surfaces(scene, options, stats);
+  // Each surface's vertices and patches at its offsets, surfaces in
+  // parallel (the arrays' pages first touched there): mesh_scene's
+  // patches and corners, without OpenMesh's half-edges, whose faces are
+  // added on one thread (office3.mgf: 106-110 ms of its serial time).
+  const parallel::TraceSpan step("surfaces joined");
+  const std::size_t count = surfaces.meshed.size();
+  std::vector<std::size_t> vertex_at(count + 1, 0), patch_at(count + 1, 0);
+  for (std::size_t s = 0; s < count; ++s) {
+    vertex_at[s + 1] = vertex_at[s] + surfaces.meshed[s].vertices.size();
+    patch_at[s + 1] = patch_at[s] + surfaces.meshed[s].triangles.size();
+  }
+  PatchSoup soup;
+  soup.resize(vertex_at[count], patch_at[count]);
+  parallel::for_each_index(count, 1, [&](std::size_t s) {
+    MeshedSurface& m = surfaces.meshed[s];
+    const auto first = static_cast<std::uint32_t>(vertex_at[s]);
+    for (std::size_t v = 0; v < m.vertices.size(); ++v)
+      soup.set_vertex({first + static_cast<std::uint32_t>(v)}, m.vertices[v]);
+    for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+      const auto& c = m.triangles[t].corners;
+      soup.set_patch({static_cast<std::uint32_t>(patch_at[s] + t)},
+                     {VertexId{first + c[0]}, VertexId{first + c[1]}, VertexId{first + c[2]}},
+                     surfaces.attributes[s], m.triangles[t].discontinuities);
+    }
+    m = {};
+  });
+  soup.surface_names = std::move(surfaces.names);
+  if (stats) {
+    stats->patches = soup.patch_count();
+    stats->vertices = soup.vertex_count();
+  }
+  return soup;
 }
 
 }  // namespace rad::mesh

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "mesh/patch_mesh.h"
+#include "mesh/patch_soup.h"
 #include "mesh/scene.h"
 
 namespace rad::mesh {
@@ -81,6 +82,11 @@ double default_max_edge(const Scene& scene);
 // nearly planar polygons are lifted onto the polygon by mean value
 // interpolation of its vertices' heights, so every patch lies on its polygon.
 PatchMesh mesh_scene(const Scene& scene, const MeshOptions& options, MeshStats* stats = nullptr);
+// The same patches (in the same order, the same corners) as a soup: no
+// half-edges, and none of the corner copies mesh_scene makes where OpenMesh
+// refuses a face, so the vertices are each surface's own.
+PatchSoup mesh_scene_soup(const Scene& scene, const MeshOptions& options,
+                          MeshStats* stats = nullptr);
 
 // For each polygon of the scene, its surface id in mesh_scene's output.
 std::vector<std::uint32_t> polygon_surfaces(const Scene& scene);

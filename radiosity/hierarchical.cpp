@@ -107,21 +107,12 @@ void check_output(const mesh::PatchMesh& out) {
   check_bounded(vertices, 4 * emission / (1 - rho), "hierarchical vertices");
 }
 
-}  // namespace
-
-mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
-                                   HierarchicalStats* stats, const ProgressFn& progress) {
-  return solve_hierarchical(mesh::mesh_scene(scene, top_mesh_options(scene, options)), options,
-                            stats, progress);
-}
-
-mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
-                                   const HierarchicalOptions& options, HierarchicalStats* stats,
-                                   const ProgressFn& progress) {
+// The solve over the top elements `top`: the work of every overload.
+mesh::PatchMesh solve_over(const PatchSet& top, const std::vector<std::string>& surface_names,
+                           const HierarchicalOptions& options, HierarchicalStats* stats,
+                           const ProgressFn& progress) {
   // The trace's steps (each emplace ends the last one).
-  std::optional<parallel::TraceSpan> step(std::in_place, "top patch set");
-  const PatchSet top = PatchSet::from_mesh(top_mesh);
-  step.emplace("Embree BVH build");
+  std::optional<parallel::TraceSpan> step(std::in_place, "Embree BVH build");
   const RayCaster rays(top);
   step.emplace("hierarchy and clusters");
   Hierarchy h(top, rays, options);
@@ -254,7 +245,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
       for (std::size_t k = 0; k < leaves.size(); ++k) records[k].radiosity = radiosity[k];
       step.reset();
       out = hierarchy_detail::leaf_output(h, std::move(records), leaves, top.origin, top.scale,
-                                          top_mesh.surface_names,
+                                          surface_names,
                                           {.refine_rounds = options.output_rounds,
                                            .tolerance = options.output_tolerance,
                                            .max_growth = options.output_growth,
@@ -267,7 +258,7 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
     gather_seconds = clock.seconds();
   }
   if (!gather_vertices) {
-    out = conforming_leaf_mesh(as_leaves(leaves), top.origin, top.scale, top_mesh.surface_names);
+    out = conforming_leaf_mesh(as_leaves(leaves), top.origin, top.scale, surface_names);
     average_vertex_radiosity(out);
   }
   step.emplace("output checked");
@@ -307,6 +298,33 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
   // first: 4 ms of munmap on the Cornell box).
   step.emplace("hierarchy freed");
   return out;
+}
+
+}  // namespace
+
+mesh::PatchMesh solve_hierarchical(const mesh::Scene& scene, const HierarchicalOptions& options,
+                                   HierarchicalStats* stats, const ProgressFn& progress) {
+  return solve_hierarchical(mesh::mesh_scene_soup(scene, top_mesh_options(scene, options)), options,
+                            stats, progress);
+}
+
+mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
+                                   const HierarchicalOptions& options, HierarchicalStats* stats,
+                                   const ProgressFn& progress) {
+  std::optional<parallel::TraceSpan> step(std::in_place, "top patch set");
+  const PatchSet top = PatchSet::from_mesh(top_mesh);
+  step.reset();
+  return solve_over(top, top_mesh.surface_names, options, stats, progress);
+}
+
+mesh::PatchMesh solve_hierarchical(mesh::PatchSoup top_mesh, const HierarchicalOptions& options,
+                                   HierarchicalStats* stats, const ProgressFn& progress) {
+  std::optional<parallel::TraceSpan> step(std::in_place, "top patch set");
+  const PatchSet top = PatchSet::from_soup(top_mesh);
+  const std::vector<std::string> names = std::move(top_mesh.surface_names);
+  top_mesh = {};  // the patch set holds what the solve reads
+  step.reset();
+  return solve_over(top, names, options, stats, progress);
 }
 
 }  // namespace rad

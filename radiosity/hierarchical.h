@@ -201,5 +201,10 @@ mesh::PatchMesh solve_hierarchical(const mesh::PatchMesh& top_mesh,
                                    const HierarchicalOptions& options,
                                    HierarchicalStats* stats = nullptr,
                                    const ProgressFn& progress = {});
+// The same over a top mesh as a soup (mesh_scene_soup: no OpenMesh mesh
+// built for the top elements, whose faces it adds on one thread).
+mesh::PatchMesh solve_hierarchical(mesh::PatchSoup top_mesh, const HierarchicalOptions& options,
+                                   HierarchicalStats* stats = nullptr,
+                                   const ProgressFn& progress = {});
 
 }  // namespace rad

@@ -4,8 +4,54 @@
 #include <cmath>
 
 #include "parallel/block_partition.h"
+#include "parallel/threading.h"
 
 namespace rad {
+
+void PatchSet::resize(std::size_t n) {
+  triangles.resize(n);
+  normals.resize(n);
+  centroids.resize(n);
+  areas.resize(n);
+  reflectance.resize(n);
+  emission.resize(n);
+  surface.resize(n);
+  discontinuities.resize(n);
+}
+
+PatchSet PatchSet::from_soup(const mesh::PatchSoup& soup) {
+  PatchSet set;
+  constexpr std::size_t kGrain = 16384;
+  Box3 box;  // the corners' bounds: the same in any order
+  for (const Box3& part : parallel::per_chunk<Box3>(
+           soup.vertex_count(), kGrain, [&](std::size_t begin, std::size_t end) {
+             Box3 b;
+             for (std::size_t v = begin; v < end; ++v)
+               b.extend(soup.position({static_cast<std::uint32_t>(v)}));
+             return b;
+           }))
+    if (part.lo.x <= part.hi.x) box.extend(part.lo), box.extend(part.hi);
+  set.origin = soup.vertex_count() ? box.center() : Vec3{};
+  set.scale = soup.vertex_count() ? std::max(box.diagonal(), 1e-300) : 1.0;
+  const std::size_t n = soup.patch_count();
+  set.resize(n);
+  parallel::for_each_index(n, 1024, [&](std::size_t i) {
+    const mesh::PatchId p{static_cast<std::uint32_t>(i)};
+    auto t = soup.triangle(p);
+    const Vec3 normal = cross(t[1] - t[0], t[2] - t[0]);  // as PatchMesh::add_patch
+    set.normals[i] = normalize(normal);
+    set.areas[i] = 0.5 * length(normal);
+    for (Vec3& v : t) v -= set.origin;
+    set.triangles[i] = t;
+    set.centroids[i] = (t[0] + t[1] + t[2]) / 3.0;
+    const mesh::PatchAttributes& a = soup.attributes(p);
+    set.reflectance[i] = a.reflectance;
+    set.emission[i] = a.emission;
+    set.surface[i] = a.surface;
+    set.discontinuities[i] = soup.discontinuities(p);
+  });
+  return set;
+}
 
 PatchSet PatchSet::from_mesh(const mesh::PatchMesh& mesh) {
   PatchSet set;
@@ -14,14 +60,7 @@ PatchSet PatchSet::from_mesh(const mesh::PatchMesh& mesh) {
   set.origin = mesh.vertex_count() ? box.center() : Vec3{};
   set.scale = mesh.vertex_count() ? std::max(box.diagonal(), 1e-300) : 1.0;
   const std::size_t n = mesh.patch_count();
-  set.triangles.resize(n);
-  set.normals.resize(n);
-  set.centroids.resize(n);
-  set.areas.resize(n);
-  set.reflectance.resize(n);
-  set.emission.resize(n);
-  set.surface.resize(n);
-  set.discontinuities.resize(n);
+  set.resize(n);
   for (std::uint32_t i = 0; i < n; ++i) {
     const mesh::PatchId p{i};
     auto t = mesh.triangle(p);

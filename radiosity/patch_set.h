@@ -9,6 +9,7 @@
 
 #include "mesh/geometry.h"
 #include "mesh/patch_mesh.h"
+#include "mesh/patch_soup.h"
 
 namespace rad {
 
@@ -23,7 +24,11 @@ struct PatchSet {
   std::vector<std::uint8_t> discontinuities;  // PatchMesh::discontinuities
 
   std::size_t size() const { return areas.size(); }
+  void resize(std::size_t n);  // every array
   static PatchSet from_mesh(const mesh::PatchMesh& mesh);
+  // The same from a soup, in parallel: each patch's normal and area as
+  // PatchMesh computes them from its corners.
+  static PatchSet from_soup(const mesh::PatchSoup& soup);
 };
 
 // Morton codes of the patch centroids on a 2^21 grid over the scene: sorting

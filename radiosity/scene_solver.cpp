@@ -120,9 +120,9 @@ SceneSolution solve_hierarchical_scene(const mesh::Scene& scene, const SceneSolv
     if (a.max_growth_over_start > 0) h.max_leaf_growth = a.max_growth_over_start;
   }
   StageMemory::process().enter("mesh");  // and the hierarchy's top level
-  solution.top_mesh =
-      mesh::mesh_scene(scene, top_mesh_options(scene, h, options.mesh), &solution.mesh_stats);
-  solution.mesh = solve_hierarchical(solution.top_mesh, h, &solution.hierarchical, progress);
+  solution.mesh = solve_hierarchical(
+      mesh::mesh_scene_soup(scene, top_mesh_options(scene, h, options.mesh), &solution.mesh_stats),
+      h, &solution.hierarchical, progress);
   solution.mesh_stats.patches = solution.mesh.patch_count();
   solution.mesh_stats.vertices = solution.mesh.vertex_count();
   solution.mesh_stats.surfaces = solution.mesh.surface_count();

@@ -25,12 +25,19 @@ Hierarchy::Hierarchy(const PatchSet& top, const RayCaster& rays, const Hierarchi
   const std::vector<std::uint8_t> enclosed = o.normalize_enclosed
                                                  ? enclosed_patches(top, rays, {.seed = o.seed})
                                                  : std::vector<std::uint8_t>(top.size(), 0);
+  // The elements numbered in patch order, then made in parallel (pushed
+  // back on one thread, office3.mgf's 100,000 were most of the 35-43 ms
+  // of serial time before its clusters); the sums in element order.
   element_of_patch_.assign(top.size(), kNoElement);
+  std::uint32_t count = 0;
   for (std::size_t i = 0; i < top.size(); ++i) {
     // A flat top element has no normal and divides by its zero area.
     const Vec3 n = top.normals[i];
-    if (!(top.areas[i] > 0) || !std::isfinite(n.x + n.y + n.z)) continue;
-    element_of_patch_[i] = static_cast<std::uint32_t>(elements_.size());
+    if (top.areas[i] > 0 && std::isfinite(n.x + n.y + n.z)) element_of_patch_[i] = count++;
+  }
+  grow_elements(count);  // every element assigned below
+  parallel::for_each_index(top.size(), 1024, [&](std::size_t i) {
+    if (element_of_patch_[i] == kNoElement) return;
     Element e;
     e.triangle = top.triangles[i];
     e.normal = top.normals[i];
@@ -42,14 +49,18 @@ Hierarchy::Hierarchy(const PatchSet& top, const RayCaster& rays, const Hierarchi
     e.radiosity = e.emission;
     e.enclosed = enclosed[i];
     e.discontinuities = top.discontinuities[i];
-    elements_.push_back(e);
+    elements_[element_of_patch_[i]] = e;
+  });
+  for (const Element& e : elements_) {
     total_area_ += e.area;
     emitted_ += e.area * e.emission.max();
   }
   top_count_ = elements_.size();
   Rgb mean_emission;
   for (const Element& e : elements_) mean_emission = mean_emission + e.emission * e.area;
-  for (Element& e : elements_) e.incoming = mean_emission * (total_area_ > 0 ? 1 / total_area_ : 0);
+  const Rgb incoming = mean_emission * (total_area_ > 0 ? 1 / total_area_ : 0);
+  parallel::for_each_index(elements_.size(), 4096,
+                           [&](std::size_t e) { elements_[e].incoming = incoming; });
 }
 
 void Hierarchy::link_top_level() {

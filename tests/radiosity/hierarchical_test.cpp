@@ -4,15 +4,18 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <numbers>
+#include <optional>
 #include <string>
 #include <tuple>
 
 #include "mesh/cornell.h"
 #include "mesh/input_error.h"
 #include "mesh/mesher.h"
+#include "parallel/threading.h"
 #include "radiosity/bench.h"
 #include "radiosity/hierarchy/hierarchy.h"
 #include "radiosity/patch_set.h"
@@ -948,6 +951,50 @@ TEST(Hierarchical, NoExportedRadiosityIsBelowTheEmission) {
       lowest = std::min(lowest, b);
     }
   EXPECT_EQ(below, 0u) << "lowest " << lowest;
+}
+
+// The default solve meshes its top elements as a soup (no OpenMesh build):
+// the patch set it solves over is the one the OpenMesh mesh gave, bit for
+// bit: the Cornell box on 1 and 16 threads, and graz.mgf's 200,000 top
+// elements when ../shared is here.
+template <class T>
+bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
+}
+
+void expect_same_patch_set(const PatchSet& a, const PatchSet& b, const std::string& what) {
+  ASSERT_EQ(a.size(), b.size()) << what;
+  EXPECT_EQ(std::memcmp(&a.origin, &b.origin, sizeof(Vec3)), 0) << what;
+  EXPECT_EQ(a.scale, b.scale) << what;
+  EXPECT_TRUE(same_bits(a.triangles, b.triangles)) << what;
+  EXPECT_TRUE(same_bits(a.normals, b.normals)) << what;
+  EXPECT_TRUE(same_bits(a.centroids, b.centroids)) << what;
+  EXPECT_TRUE(same_bits(a.areas, b.areas)) << what;
+  EXPECT_TRUE(same_bits(a.reflectance, b.reflectance)) << what;
+  EXPECT_TRUE(same_bits(a.emission, b.emission)) << what;
+  EXPECT_TRUE(same_bits(a.surface, b.surface)) << what;
+  EXPECT_TRUE(same_bits(a.discontinuities, b.discontinuities)) << what;
+}
+
+TEST(Hierarchical, TheTopMeshAsASoupGivesTheMeshsPatchSet) {
+  std::vector<std::pair<std::string, mesh::Scene>> scenes;
+  scenes.emplace_back("Cornell box", mesh::cornell_box());
+  const std::string root = std::string(RADIOSITY_SOURCE_DIR) + "/../shared/scenes/mgf/";
+  if (std::filesystem::exists(root + "office1/graz.mgf"))
+    scenes.emplace_back("graz.mgf", mesh::load_scene(root + "office1/graz.mgf"));
+  for (const auto& [name, scene] : scenes) {
+    const mesh::MeshOptions options = top_mesh_options(scene, {});
+    const mesh::PatchMesh top = mesh::mesh_scene(scene, options);
+    const PatchSet from_mesh = PatchSet::from_mesh(top);
+    for (const int threads : name == "graz.mgf" ? std::vector{0} : std::vector{1, 16}) {
+      std::optional<parallel::ThreadLimit> limit;
+      if (threads > 0) limit.emplace(threads);
+      const mesh::PatchSoup soup = mesh::mesh_scene_soup(scene, options);
+      EXPECT_EQ(soup.surface_names, top.surface_names) << name;
+      expect_same_patch_set(from_mesh, PatchSet::from_soup(soup),
+                            name + " on " + std::to_string(threads) + " threads");
+    }
+  }
 }
 
 TEST(Hierarchical, TheClassicScenesSolveAtACoarseEpsilon) {
