@@ -110,6 +110,15 @@ using HugeVector = std::vector<T, HugePageAllocator<T>>;
 // 17). T must be trivially copyable and destructible.
 template <class T>
 using OverwrittenVector = std::vector<T, HugePageAllocator<T, true>>;
+// v sized n for an owner that assigns every element before reading it:
+// where it must grow, the old contents are not copied (resize would copy
+// them on one thread, first touching the new block's pages there: the
+// sweeps' per-element arrays each pass that added elements).
+template <class T>
+void resize_overwritten(OverwrittenVector<T>& v, std::size_t n) {
+  if (n > v.capacity()) v.clear();
+  v.resize(n);
+}
 
 // Gives the pages of v's first `count` elements back to the system while
 // v is still being read past them (a merge that is done with its inputs'

@@ -81,7 +81,7 @@ double Hierarchy::sweep() {
   });
   std::optional<parallel::TraceSpan> step(std::in_place, "sweep: push-pull");
   const std::vector<Incoming> top_down = cluster_light_of_top_elements();
-  previous_.resize(n);
+  resize_overwritten(previous_, n);
   parallel::for_each_index(n, 4096, [&](std::size_t e) { previous_[e] = elements_[e].radiosity; });
   // Each top element's tree apart (it writes only its own elements), its
   // change and power added afterwards in cluster order where there are

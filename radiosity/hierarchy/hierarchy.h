@@ -17,7 +17,6 @@
 #include <vector>
 
 #include "mesh/geometry.h"
-#include "parallel/buckets.h"
 #include "parallel/huge_pages.h"
 #include "radiosity/hierarchical.h"
 #include "radiosity/patch_set.h"
@@ -984,17 +983,22 @@ class Hierarchy {
   static double source_weight(const Element& R, double brightest, double darkest);
 
   // Each cluster's brightest member, for the BF bound of links from it:
-  // the leaf clusters from their members, the inner ones by height.
+  // the leaf clusters from their members, the inner ones from their
+  // children, by the subtrees of cluster_tasks_ in parallel.
   void update_brightest();
-  // The clusters grouped by height above the leaf clusters
-  // (clusters_by_height_), made once the clusters are built.
-  void index_clusters_by_height();
+  void update_cluster_brightness(std::size_t cluster);
+  // cluster_tasks_, made once the clusters are built.
+  void plan_cluster_tasks();
 
   const RayCaster& rays_;
   HierarchicalOptions options_;
   std::vector<Cluster> clusters_;
-  // The clusters by height (0: leaf clusters; 1: over leaf clusters only).
-  parallel::Buckets clusters_by_height_;
+  // The cluster tree cut into subtrees for update_brightest's tasks.
+  struct ClusterTasks {
+    std::vector<std::uint32_t> subtree_end;  // per cluster: its subtree is [i, subtree_end[i])
+    std::vector<std::uint32_t> roots;        // the tasks' subtrees, in order
+    std::vector<std::uint32_t> above;        // the clusters in none of them, in order
+  } cluster_tasks_;
   std::vector<std::uint32_t> order_;  // top elements in cluster order
   std::vector<std::uint32_t> place_;  // each top element's index in order_
   // Each top patch's element (a ray's hit), or kNoElement (no area).
@@ -1027,8 +1031,9 @@ class Hierarchy {
     OverwrittenVector<Rgb> residual, constant_residual, gathered_one;
     OverwrittenVector<std::uint8_t> normalised;
     void resize_leaves(std::size_t n) {
-      areas.resize(n), residual.resize(n), constant_residual.resize(n), gathered_one.resize(n);
-      normalised.resize(n);
+      resize_overwritten(areas, n), resize_overwritten(residual, n);
+      resize_overwritten(constant_residual, n), resize_overwritten(gathered_one, n);
+      resize_overwritten(normalised, n);
     }
   } scratch_;
   std::vector<std::uint8_t> near_;  // per link, near_link(), during the final gather

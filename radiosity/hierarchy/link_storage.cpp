@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include "mesh/input_error.h"
+#include "parallel/buckets.h"
 #include "parallel/threading.h"
 #include "radiosity/hierarchy/hierarchy.h"
 

@@ -81,7 +81,7 @@ void Hierarchy::link_top_level() {
                          : cluster_tree_size(n),
                      Cluster{});
     build_clusters(split);
-    index_clusters_by_height();
+    plan_cluster_tasks();
     update_brightest();
     place_.resize(top_count_);
     for (std::uint32_t k = 0; k < top_count_; ++k) place_[order_[k]] = k;

@@ -445,70 +445,68 @@ void PackedVisibility::finish_pending() {
   pending_count_ = kept;
 }
 
-void Hierarchy::update_brightest() {
-  // The leaf clusters from their members, in parallel; then the inner
-  // ones from their children, children first (they come after their
-  // parent): the same sums as one pass from the last cluster.
-  // About 4,096 chunks (office3.mgf's clusters in chunks of 16 were
-  // 19,000 a sweep, their scheduling counted as serial).
-  const std::size_t grain = std::max<std::size_t>(16, clusters_.size() / 4096);
-  parallel::for_each_index(clusters_.size(), grain, [&](std::size_t i) {
-    Cluster& c = clusters_[i];
-    if (c.first_child >= 0) return;
-    c.brightest = c.power = 0;
-    c.darkest = INFINITY;
-    for (std::uint32_t k = c.begin; k < c.end; ++k) {
-      const Element& e = elements_[order_[k]];
-      const double b = brightness(e);
-      c.brightest = std::max(c.brightest, b);
-      for (int ch = 0; ch < 3; ++ch)
-        c.darkest = std::min(c.darkest, std::max(e.radiosity[ch], e.emission[ch]));
-      c.power += e.area * b;
+void Hierarchy::update_cluster_brightness(std::size_t i) {
+  Cluster& c = clusters_[i];
+  c.brightest = c.power = 0;
+  c.darkest = INFINITY;
+  if (c.first_child >= 0) {
+    for (std::int32_t child : {c.first_child, c.second_child}) {
+      const Cluster& sub = clusters_[static_cast<std::size_t>(child)];
+      c.brightest = std::max(c.brightest, sub.brightest);
+      c.darkest = std::min(c.darkest, sub.darkest);
+      c.power += sub.power;
     }
-  });
-  // The inner ones by height (each from its two children, which are
-  // lower), a parallel loop per height: the same values as one pass from
-  // the last cluster (each sum is over the same two children in order).
-  // A height with a chunk's worth or fewer (the tree's top, a few
-  // clusters each) is done here, not in a loop of its own: office3.mgf's
-  // 17 heights a sweep were a thousand loops, most of one chunk, whose
-  // starts and ends its trace counted as up to 0.1 s of serial time.
-  constexpr std::size_t kGrain = 256;
-  const parallel::Buckets& by_height = clusters_by_height_;
-  for (std::size_t h = 1; h + 1 < by_height.start.size(); ++h) {
-    const std::size_t begin = by_height.start[h];
-    auto inner = [&](std::size_t k) {
-      Cluster& c = clusters_[by_height.items[begin + k]];
-      c.brightest = c.power = 0;
-      c.darkest = INFINITY;
-      for (std::int32_t child : {c.first_child, c.second_child}) {
-        const Cluster& sub = clusters_[static_cast<std::size_t>(child)];
-        c.brightest = std::max(c.brightest, sub.brightest);
-        c.darkest = std::min(c.darkest, sub.darkest);
-        c.power += sub.power;
-      }
-    };
-    if (by_height.size(h) <= kGrain)
-      for (std::size_t k = 0; k < by_height.size(h); ++k) inner(k);
-    else
-      parallel::for_each_index(by_height.size(h), kGrain, inner);
+    return;
+  }
+  for (std::uint32_t k = c.begin; k < c.end; ++k) {
+    const Element& e = elements_[order_[k]];
+    const double b = brightness(e);
+    c.brightest = std::max(c.brightest, b);
+    for (int ch = 0; ch < 3; ++ch)
+      c.darkest = std::min(c.darkest, std::max(e.radiosity[ch], e.emission[ch]));
+    c.power += e.area * b;
   }
 }
 
-void Hierarchy::index_clusters_by_height() {
-  // Heights from the last cluster back (children come after their
-  // parent; a leaf cluster's is 0).
-  std::vector<std::uint32_t> height(clusters_.size(), 0);
-  std::uint32_t tallest = 0;
-  for (std::size_t i = clusters_.size(); i-- > 0;) {
+void Hierarchy::update_brightest() {
+  // Each subtree of cluster_tasks_ in one task, from its last cluster
+  // back (children come after their parent), then the clusters above
+  // them the same way: each cluster from its members or its two
+  // children, the same sums as one pass from the last cluster. One loop a
+  // sweep: a loop per height (17 on office3.mgf) and the tree's top on one
+  // thread were 44-83 ms of its sweeps' serial time.
+  const ClusterTasks& t = cluster_tasks_;
+  parallel::for_each_index(t.roots.size(), 1, [&](std::size_t k) {
+    const std::uint32_t root = t.roots[k];
+    for (std::size_t i = t.subtree_end[root]; i-- > root;) update_cluster_brightness(i);
+  });
+  for (std::size_t k = t.above.size(); k-- > 0;) update_cluster_brightness(t.above[k]);
+}
+
+void Hierarchy::plan_cluster_tasks() {
+  // Each cluster's subtree is clusters_[i, subtree_end[i]) (depth first:
+  // the second child's subtree comes last).
+  ClusterTasks& t = cluster_tasks_;
+  t = {};
+  const std::size_t n = clusters_.size();
+  t.subtree_end.assign(n, 0);
+  for (std::size_t i = n; i-- > 0;) {
     const Cluster& c = clusters_[i];
-    if (c.first_child < 0) continue;
-    height[i] = 1 + std::max(height[static_cast<std::size_t>(c.first_child)],
-                             height[static_cast<std::size_t>(c.second_child)]);
-    tallest = std::max(tallest, height[i]);
+    t.subtree_end[i] = c.first_child < 0 ? static_cast<std::uint32_t>(i + 1)
+                                         : t.subtree_end[static_cast<std::size_t>(c.second_child)];
   }
-  clusters_by_height_ = parallel::bucket_by(clusters_.size(), std::size_t{tallest} + 1,
-                                            [&](std::size_t i) { return height[i]; });
+  // Tasks of at most `limit` clusters (2,048 to 4,096 of them on a large
+  // scene): the largest subtrees within it; the clusters above them apart.
+  const std::size_t limit = std::max<std::size_t>(64, n / 2048);
+  for (std::size_t i = 0; i < n;) {
+    if (t.subtree_end[i] - i <= limit) {
+      t.roots.push_back(static_cast<std::uint32_t>(i));
+      i = t.subtree_end[i];
+    } else {
+      t.above.push_back(static_cast<std::uint32_t>(i));
+      ++i;
+    }
+  }
 }
 
 }  // namespace rad::hierarchy_detail
