@@ -79,6 +79,21 @@ VertexId PatchMesh::add_vertex(Vec3 position) {
   return {static_cast<std::uint32_t>(v.idx())};
 }
 
+VertexId PatchMesh::add_vertices(std::span<const Vec3> positions) {
+  // OpenMesh's arrays grown once (what new_vertex does for each), then
+  // each vertex's point and radiosity set by one task: one at a time they
+  // were 26 ms of the office3.mgf output's 93-99 ms serial build.
+  TriMesh& m = impl_->mesh;
+  const auto first = static_cast<std::uint32_t>(m.n_vertices());
+  m.resize(first + positions.size(), m.n_edges(), m.n_faces());
+  parallel::for_each_index(positions.size(), 4096, [&](std::size_t k) {
+    const auto v = Impl::vh({first + static_cast<std::uint32_t>(k)});
+    m.set_point(v, to_om(positions[k]));
+    m.property(impl_->vertex_radiosity, v) = {0, 0, 0};
+  });
+  return {first};
+}
+
 PatchId PatchMesh::add_face(VertexId a, VertexId b, VertexId c, VertexId& first) {
   TriMesh& m = impl_->mesh;
   auto face = m.add_face(Impl::vh(a), Impl::vh(b), Impl::vh(c));

@@ -37,6 +37,9 @@ class PatchMesh {
   PatchMesh& operator=(PatchMesh&&) noexcept;
 
   VertexId add_vertex(Vec3 position);
+  // Vertices added as add_vertex would add each in turn (the same ids),
+  // set in parallel; returns the first one's id.
+  VertexId add_vertices(std::span<const Vec3> positions);
   // Counter-clockwise seen from the front. Where OpenMesh cannot add the face
   // to the manifold (a non-manifold configuration) the corners are
   // duplicated, so no patch is ever lost. `discontinuities`: bit 0 for the

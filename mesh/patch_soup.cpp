@@ -95,7 +95,7 @@ PatchMesh PatchSoup::to_patch_mesh() const {
   PatchMesh out;
   out.surface_names = surface_names;
   out.reserve(positions_.size(), corners_.size());
-  for (const Vec3& x : positions_) out.add_vertex(x);
+  out.add_vertices(positions_);
   std::vector<std::array<VertexId, 3>> corners(corners_.size());
   parallel::for_each_index(corners_.size(), 4096, [&](std::size_t p) {
     corners[p] = this->corners({static_cast<std::uint32_t>(p)});

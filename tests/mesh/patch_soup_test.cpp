@@ -4,6 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
+#include "parallel/threading.h"
+
 namespace rad::mesh {
 namespace {
 
@@ -69,6 +73,33 @@ TEST(PatchSoup, AFaceOpenMeshRefusesGetsCornersWithTheOriginalsRadiosity) {
     const Vec3 x = m.position(v);
     const double expected = x.z == 1 ? 5.0 : x.x == 0 ? 1.0 : 2.0;
     EXPECT_EQ(m.vertex_radiosity(v)[0], expected) << v.index;
+  }
+}
+
+// The output's vertices go into OpenMesh in one step (add_vertices): the
+// ids, points and zero radiosity that add_vertex gives one at a time, on
+// any thread count, and faces join them as they join add_vertex's.
+TEST(PatchSoup, VerticesAddedAtOnceAreThoseAddedInTurn) {
+  std::vector<Vec3> points;
+  for (int k = 0; k < 10'000; ++k) points.push_back({0.001 * k, std::sin(0.01 * k), 0.5 * (k % 7)});
+  PatchMesh one;
+  for (const Vec3& x : points) one.add_vertex(x);
+  for (const int threads : {1, 16}) {
+    const parallel::ThreadLimit limit(threads);
+    PatchMesh bulk;
+    const VertexId lone = bulk.add_vertex({9, 9, 9});
+    EXPECT_EQ(bulk.add_vertices(points).index, lone.index + 1);
+    ASSERT_EQ(bulk.vertex_count(), points.size() + 1);
+    for (std::uint32_t v = 0; v < points.size(); ++v) {
+      const Vec3 a = one.position({v}), b = bulk.position({v + 1});
+      ASSERT_TRUE(a.x == b.x && a.y == b.y && a.z == b.z) << v;
+      ASSERT_EQ(bulk.vertex_radiosity({v + 1})[0], 0.0);
+    }
+    const PatchId p = bulk.add_patch({1}, {2}, {3}, kGrey);
+    const PatchId q = bulk.add_patch({3}, {2}, {4}, kGrey);
+    EXPECT_EQ(bulk.vertex_count(), points.size() + 1);  // no copies: both faces joined
+    EXPECT_EQ(bulk.corners(p)[0].index, 1u);
+    EXPECT_EQ(bulk.corners(q)[2].index, 4u);
   }
 }
 
