@@ -51,13 +51,13 @@ Hierarchy::Hierarchy(const PatchSet& top, const RayCaster& rays, const Hierarchi
     e.discontinuities = top.discontinuities[i];
     elements_[element_of_patch_[i]] = e;
   });
+  Rgb mean_emission;
   for (const Element& e : elements_) {
     total_area_ += e.area;
     emitted_ += e.area * e.emission.max();
+    mean_emission = mean_emission + e.emission * e.area;
   }
   top_count_ = elements_.size();
-  Rgb mean_emission;
-  for (const Element& e : elements_) mean_emission = mean_emission + e.emission * e.area;
   const Rgb incoming = mean_emission * (total_area_ > 0 ? 1 / total_area_ : 0);
   parallel::for_each_index(elements_.size(), 4096,
                            [&](std::size_t e) { elements_[e].incoming = incoming; });
