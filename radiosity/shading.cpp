@@ -25,6 +25,50 @@ void average_vertex_radiosity(mesh::PatchMesh& mesh) {
   });
 }
 
+// How far the interpolant's mean over a vertex's fan may miss the fan's
+// patch values (as a fraction of their area-weighted sum) before the
+// vertex is limited. Under it the vertex values describe the field as
+// well as the means do, and a linear field's corner (whose patches' means
+// need not reach it) is kept: the analytic fall-off's worst vertex
+// (Hierarchical.VertexRadiosityIsGatheredAtTheVertex) 2.5% of the mean
+// as without the limit, 9.0% with every vertex limited. office2.mgf's
+// smooth local RMS over seeds 1-4: 1.79% without the limit, 1.71% with
+// every vertex limited, 1.73% at 0.05, 1.79% at 0.1.
+namespace {
+constexpr double kFanMiss = 0.05;
+}  // namespace
+
+void limit_vertex_radiosity(mesh::PatchSoup& mesh) {
+  // Each vertex reads its patches and its ring's values from a copy, and
+  // writes only itself.
+  std::vector<double> gathered(mesh.vertex_count());
+  parallel::for_each_index(gathered.size(), 4096, [&](std::size_t v) {
+    gathered[v] = mesh.vertex_radiosity({static_cast<std::uint32_t>(v)}).luminance();
+  });
+  parallel::for_each_index(mesh.vertex_count(), 1024, [&](std::size_t index) {
+    const mesh::VertexId v{static_cast<std::uint32_t>(index)};
+    Rgb lowest;  // the darkest patch's colour, for a black vertex
+    double lo = INFINITY, hi = -INFINITY, miss = 0, total = 0;
+    for (mesh::PatchId p : mesh.patches_around(v)) {
+      const double mean = mesh.radiosity(p).luminance(), area = mesh.area(p);
+      if (mean < lo) lowest = mesh.radiosity(p);
+      lo = std::min(lo, mean);
+      hi = std::max(hi, mean);
+      double corners = 0;
+      for (mesh::VertexId c : mesh.corners(p)) corners += gathered[c.index];
+      miss += area * (corners / 3 - mean);
+      total += area * mean;
+    }
+    if (!(hi >= lo)) return;  // no patches
+    if (!(std::fabs(miss) > kFanMiss * total)) return;
+    const Rgb b = mesh.vertex_radiosity(v);
+    const double value = b.luminance();
+    const double limited = std::max(0.0, std::clamp(value, lo - (hi - lo), hi + (hi - lo)));
+    if (limited == value) return;
+    mesh.set_vertex_radiosity(v, value > 0 ? b * (limited / value) : lowest * (limited / lo));
+  });
+}
+
 double auto_exposure(const mesh::PatchMesh& mesh) {
   std::vector<std::pair<double, double>> lum_area;
   double total = 0;

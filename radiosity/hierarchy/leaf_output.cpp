@@ -10,6 +10,7 @@
 #include "parallel/buckets.h"
 #include "parallel/threading.h"
 #include "parallel/trace.h"
+#include "radiosity/shading.h"
 #include "radiosity/snapped_index.h"
 
 namespace rad::hierarchy_detail {
@@ -426,6 +427,8 @@ mesh::PatchMesh leaf_output(Hierarchy& h, Leaves leaves, std::vector<std::uint32
     OutputRound r = output_round(current, gathers, origin, scale, surface_names,
                                  round < options.refine_rounds, options.tolerance, room);
     if (r.marked.empty()) {
+      last_step.emplace("output: vertices limited");
+      limit_vertex_radiosity(r.mesh);
       last_step.emplace("output: OpenMesh mesh built, scratch freed");
       if (stats) *stats = {.split = split, .points = gathers.gathered()};
       return r.mesh.to_patch_mesh();

@@ -1,7 +1,8 @@
 // The hierarchy's output mesh: its leaves as a conforming mesh (leaf_mesh.h),
 // split at the discontinuities, each vertex's radiosity gathered at the
 // vertex, and the leaves refined further for the output where the linear
-// interpolant between their vertices misses what they gathered.
+// interpolant between their vertices misses what they gathered; last, each
+// vertex limited to the range of its patches' values (shading.h).
 #pragma once
 
 #include <cstdint>

@@ -320,6 +320,24 @@ TEST(HardCases, TheCeilingOverAHangingLampKeepsItsShadow) {
   EXPECT_LT(result.flat.max, 0.13);
 }
 
+// The default solve's error at `points` against the path-traced
+// reference of `samples` paths a point, and the reference's largest
+// relative standard error there.
+struct AgainstReference {
+  BenchResult result;
+  double stderr_max = 0;
+};
+AgainstReference default_against_reference(const mesh::Scene& scene,
+                                           const std::vector<SurfacePoint>& points, int samples) {
+  const auto reference = estimate_radiosity(scene, points, {.samples = samples});
+  const SceneSolution s = solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}});
+  AgainstReference out;
+  measure_error(s.mesh, points, reference, out.result);
+  for (const ReferenceEstimate& r : reference)
+    out.stderr_max = std::max(out.stderr_max, r.standard_error[0] / r.radiosity[0]);
+  return out;
+}
+
 // cube.mgf's lamp: a 1 m square emitting both ways, hung 1 cm under the
 // ceiling of a 6 x 6 x 4 m room. The ceiling square over it comes out
 // 60 times the walls' radiosity and reaches the room only through the
@@ -372,13 +390,7 @@ TEST(HardCases, AWallSeesTheCeilingOverAHangingLampOnlyThroughTheGap) {
     for (const Vec3 p : {Vec3{1, 1, h}, Vec3{3, 4.5, h}})
       points.push_back({.position = p, .normal = {0, 0, -1}});
     points.push_back({.position = {0, 3, 2}, .normal = {1, 0, 0}});
-    const auto reference = estimate_radiosity(scene, points, {.samples = 65536});
-    const SceneSolution s = solve_scene(scene, {.solve = {.solver = SolverKind::Hierarchical}});
-    BenchResult result;
-    measure_error(s.mesh, points, reference, result);
-    double stderr_max = 0;
-    for (const ReferenceEstimate& r : reference)
-      stderr_max = std::max(stderr_max, r.standard_error[0] / r.radiosity[0]);
+    const auto [result, stderr_max] = default_against_reference(scene, points, 65536);
     std::printf(
         "[ measured ] %s ceiling, the room around the lamp: reference relative standard error up "
         "to %.4f; smooth RMS %.4f, worst %.4f; flat RMS %.4f, worst %.4f (of the mean)\n",
@@ -394,6 +406,48 @@ TEST(HardCases, AWallSeesTheCeilingOverAHangingLampOnlyThroughTheGap) {
     EXPECT_LT(result.smooth.max, split_ceiling ? 0.035 : 0.08);
     EXPECT_LT(result.flat.rms, 0.03);
   }
+}
+
+// corridor.mgf's lamps: a 40 cm square emitting both ways, 2 cm under the
+// ceiling. The ceiling over it is lit 30 times as brightly as the rest,
+// and falls off within a few centimetres of the lamp's outline. The
+// vertices there are gathered at the vertex, on the bright side of that
+// fall, and a coarse patch's interpolant spread them over the dim
+// ceiling (corridor.mgf: the smooth output 67% bright at a bench point
+// 1 cm off a lamp). Across the outline, the default output's smooth
+// values against the path-traced reference, each relative to the larger
+// of the two and the points' mean, as the bench's local error.
+TEST(HardCases, TheCeilingAroundALampJustUnderItStaysDimPastTheOutline) {
+  // A hall as the corridor's, 20 x 20 x 10 m: its top elements are
+  // metres long and the leaves at the outline centimetres.
+  const double a = 20, h = 10;
+  mesh::Scene scene = test::closed_cube(1.0, {{0.7, 0.7, 0.7}}, {{0, 0, 0}});
+  for (mesh::Polygon& p : scene.polygons)
+    for (Vec3& v : p.vertices) v = {v.x * a, v.y * a, v.z * h};
+  const std::uint32_t lamp = test::add_material(scene, {{0, 0, 0}}, {{400, 400, 400}}, "lamp");
+  const double z = h - 0.02, lo = a / 2 - 0.2, hi = a / 2 + 0.2;
+  add_facing(scene, {{lo, lo, z}, {hi, lo, z}, {hi, hi, z}, {lo, hi, z}}, {0, 0, -1}, lamp, "lamp");
+  std::vector<std::size_t> back;  // the lamp's top, as MGF's two-sided surfaces are made
+  mesh::add_back_copy(scene, scene.polygons.back(), lamp, back);
+  mesh::shift_back_copies(scene, back);
+  std::vector<SurfacePoint> points;
+  for (double d : {0.01, 0.02, 0.04, 0.07, 0.1, 0.15, 0.25, 0.4})
+    for (double y : {0.0, 0.13})
+      points.push_back({.position = {hi + d, a / 2 + y, h}, .normal = {0, 0, -1}});
+  for (double x : {0.0, 0.1})  // over the lamp
+    points.push_back({.position = {a / 2 + x, a / 2 + 0.05, h}, .normal = {0, 0, -1}});
+  const auto [result, stderr_max] = default_against_reference(scene, points, 65536);
+  std::printf(
+      "[ measured ] the ceiling around the lamp: reference relative standard error up to %.4f; "
+      "smooth local RMS %.4f; flat local RMS %.4f\n",
+      stderr_max, result.smooth.rms_local, result.flat.rms_local);
+  // The reference's noise is up to 6% of the dim points (0.2% of the
+  // points' mean). Measured: smooth local RMS 21.5%, flat 23.4%; the
+  // points 2 and 4 cm off the outline (reference 40 and 13, the ceiling
+  // over the lamp 278) come out 61 and 35. Without the limit (shading.h)
+  // smooth 51%, those points 91 and 51.
+  EXPECT_LT(result.smooth.rms_local, 0.3);
+  EXPECT_LT(result.smooth.rms_local, result.flat.rms_local);
 }
 
 // A block standing on the furnace's floor (no bottom face): the floor
