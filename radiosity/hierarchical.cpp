@@ -35,12 +35,16 @@ double default_top_edge(const mesh::Scene& scene) {
 mesh::MeshOptions top_mesh_options(const mesh::Scene& scene, const HierarchicalOptions& options,
                                    mesh::MeshOptions base) {
   base.max_edge = options.top_edge > 0 ? options.top_edge : default_top_edge(scene);
-  // The angle bound only down to a sixteenth of the top edge: small
+  // The angle bound only down to a quarter of the top edge: small
   // polygons stay as their outlines' triangulation (the hierarchy splits
   // what the light needs), or thin strips and furniture parts fill with
   // tiny well-shaped triangles (office3.mgf: 290,442 top elements from
-  // 24,536 surfaces; 100,582 with this bound, docs/performance.md).
-  if (base.shape_min_edge <= 0) base.shape_min_edge = base.max_edge / 16;
+  // 24,536 surfaces with the bound everywhere, 100,582 down to a
+  // sixteenth, 57,300 down to a quarter; docs/performance.md). Coarser
+  // than a sixteenth, the output's vertices at contacts spread their dark
+  // corner over longer patches until the vertices were limited
+  // (shading.h: limit_vertex_radiosity).
+  if (base.shape_min_edge <= 0) base.shape_min_edge = base.max_edge / 4;
   if (base.contact_spacing <= 0)
     base.contact_spacing = mesh::refined_contact_spacing(scene, base.max_edge);
   return base;
