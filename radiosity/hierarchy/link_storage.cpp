@@ -293,11 +293,16 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   for (std::size_t r = 0; r < slots; ++r)
     receiver_start_[r + 1] = receiver_start_[r] + old_live[r] + fresh.start[r + 1] - fresh.start[r];
   HugeVector<Link> grouped(receiver_start_[slots]);
-  constexpr std::size_t kWindowLinks = std::size_t{1} << 20;  // 20 MB of output
+  // Windows of a sixteenth of the links, at least 2.6 MB of them: where
+  // one window held them all (20 MB windows), a small scene's merge held
+  // both inputs and the output at once (office2.mgf at epsilon 1e-3: the
+  // refinement's peak 53.4 -> 51.5 MB); windows of 2.6 MB on office3.mgf
+  // took 0.3 s more.
+  const std::size_t window_links = std::max(std::size_t{1} << 17, receiver_start_[slots] / 16);
   constexpr std::size_t kSlotGrain = 64;
   for (std::size_t first = 0; first < slots;) {
     std::size_t last = first + 1;
-    while (last < slots && receiver_start_[last] - receiver_start_[first] < kWindowLinks) ++last;
+    while (last < slots && receiver_start_[last] - receiver_start_[first] < window_links) ++last;
     parallel::for_each_index(last - first, kSlotGrain, [&](std::size_t k) {
       const std::size_t r = first + k;
       Link* out = grouped.data() + receiver_start_[r];
