@@ -325,7 +325,13 @@ double default_max_edge(const Scene& scene) {
 }
 
 double refined_contact_spacing(const Scene& scene, double max_edge) {
-  return std::min(max_edge, default_max_edge(scene)) / 8;
+  // A sixteenth of the default patch, not an eighth: the classroom's lamp
+  // housings are 8 cm wide, 2 cm under the ceiling, and the ceiling over
+  // each is a band 15 cm wide at a third of the open ceiling's radiosity
+  // (the path-traced reference: 3.5 -> 1.2). Their outlines, 8 cm apart,
+  // were left out at 10 cm, and the band's leaves came out at the open
+  // ceiling's value (classroom.mgf's smooth local RMS 10.5% -> 7.8%).
+  return std::min(max_edge, default_max_edge(scene)) / 16;
 }
 
 std::vector<std::uint32_t> polygon_surfaces(const Scene& scene) {

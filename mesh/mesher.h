@@ -66,9 +66,10 @@ struct MeshStats {
 PatchMesh mesh_outlines(const Scene& scene);
 
 // The contact spacing for a mesh that is refined later (the hierarchical
-// solver's top elements, the adaptive loop's passes): that of the default
-// full-row mesh where `max_edge` is coarser, so that small outlines the
-// finer patches need (corridor.mgf's lamps) are kept.
+// solver's top elements, the adaptive loop's passes): half that of the
+// default full-row mesh where `max_edge` is coarser, so that small outlines
+// the finer patches need (corridor.mgf's lamps, the classroom's lamp
+// housings) are kept.
 double refined_contact_spacing(const Scene& scene, double max_edge);
 
 // A sensible default: the scene's bounding-box diagonal / 20 (about 48 mm and

@@ -164,7 +164,11 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   // too, out to a gap of kNearGap of its size (at most diagonal / 64).
   // Elements across that outline averaged a lamp's cavity (60 times the
   // room) with the open ceiling and lit the whole room 5-9% too bright.
-  constexpr double kNearGap = 1.0 / 16, kParallel = 0.99;
+  // An eighth, not a sixteenth: a long strip's size (the square root of
+  // half its area) understates how much of the surface over it it hides
+  // (the classroom's housings: 8 cm by 1.4 m, 2 cm under the ceiling,
+  // whose size 0.24 m allowed 1.5 cm).
+  constexpr double kNearGap = 1.0 / 8, kParallel = 0.99;
   const double max_gap = diagonal / 64, reach = std::max(tol, max_gap);
   std::vector<Box3> boxes(surface_count);
   std::vector<Vec3> normals(surface_count);

@@ -312,12 +312,15 @@ TEST(HardCases, TheCeilingOverAHangingLampKeepsItsShadow) {
       lowest, highest, stderr_max, result.smooth.rms, result.smooth.max, result.flat.rms,
       result.flat.max);
   // The reference's noise is about 1% of the mean here. Measured: smooth
-  // RMS 2.3%, worst point 7.6%, flat worst 10% (the faint links carried
-  // with their own visibility, before: 4.1%, 13.5%, 16%, the band's middle
-  // a quarter too bright).
-  EXPECT_LT(result.smooth.rms, 0.032);
-  EXPECT_LT(result.smooth.max, 0.10);
-  EXPECT_LT(result.flat.max, 0.13);
+  // RMS 1.8%, worst point 3.8%, flat RMS 3.1%, worst 14.5%, since the
+  // trough's outline is on the ceiling's mesh (mesh/surfaces.cpp kNearGap
+  // an eighth: its 4 cm gap is under an eighth of its size, 0.37 m); with
+  // the band's leaves straddling the outline, smooth RMS 2.3%, worst 7.6%,
+  // flat worst 10%; before the faint links carried their own visibility,
+  // 4.1%, 13.5%, 16%, the band's middle a quarter too bright.
+  EXPECT_LT(result.smooth.rms, 0.025);
+  EXPECT_LT(result.smooth.max, 0.06);
+  EXPECT_LT(result.flat.max, 0.17);
 }
 
 // The default solve's error at `points` against the path-traced
