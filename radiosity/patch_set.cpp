@@ -8,19 +8,41 @@
 
 namespace rad {
 
-void PatchSet::resize(std::size_t n) {
-  triangles.resize(n);
-  normals.resize(n);
-  centroids.resize(n);
-  areas.resize(n);
-  reflectance.resize(n);
-  emission.resize(n);
-  surface.resize(n);
-  discontinuities.resize(n);
+namespace {
+
+// A set of n patches in the frame of the corners' bounds `box`.
+PatchSet framed(const Box3& box, bool any_vertex, std::size_t n) {
+  PatchSet set;
+  set.origin = any_vertex ? box.center() : Vec3{};
+  set.scale = any_vertex ? std::max(box.diagonal(), 1e-300) : 1.0;
+  set.triangles.resize(n);
+  set.normals.resize(n);
+  set.centroids.resize(n);
+  set.areas.resize(n);
+  set.reflectance.resize(n);
+  set.emission.resize(n);
+  set.surface.resize(n);
+  set.discontinuities.resize(n);
+  return set;
 }
 
+// Patch i, its corners `t` in world coordinates.
+void set_patch(PatchSet& set, std::size_t i, std::array<Vec3, 3> t, Vec3 normal, double area,
+               const mesh::PatchAttributes& a, std::uint8_t discontinuities) {
+  for (Vec3& v : t) v -= set.origin;
+  set.triangles[i] = t;
+  set.centroids[i] = (t[0] + t[1] + t[2]) / 3.0;
+  set.normals[i] = normal;
+  set.areas[i] = area;
+  set.reflectance[i] = a.reflectance;
+  set.emission[i] = a.emission;
+  set.surface[i] = a.surface;
+  set.discontinuities[i] = discontinuities;
+}
+
+}  // namespace
+
 PatchSet PatchSet::from_soup(const mesh::PatchSoup& soup) {
-  PatchSet set;
   constexpr std::size_t kGrain = 16384;
   Box3 box;  // the corners' bounds: the same in any order
   for (const Box3& part : parallel::per_chunk<Box3>(
@@ -31,48 +53,25 @@ PatchSet PatchSet::from_soup(const mesh::PatchSoup& soup) {
              return b;
            }))
     if (part.lo.x <= part.hi.x) box.extend(part.lo), box.extend(part.hi);
-  set.origin = soup.vertex_count() ? box.center() : Vec3{};
-  set.scale = soup.vertex_count() ? std::max(box.diagonal(), 1e-300) : 1.0;
-  const std::size_t n = soup.patch_count();
-  set.resize(n);
-  parallel::for_each_index(n, 1024, [&](std::size_t i) {
+  PatchSet set = framed(box, soup.vertex_count() > 0, soup.patch_count());
+  parallel::for_each_index(set.size(), 1024, [&](std::size_t i) {
     const mesh::PatchId p{static_cast<std::uint32_t>(i)};
-    auto t = soup.triangle(p);
+    const auto t = soup.triangle(p);
     const Vec3 normal = cross(t[1] - t[0], t[2] - t[0]);  // as PatchMesh::add_patch
-    set.normals[i] = normalize(normal);
-    set.areas[i] = 0.5 * length(normal);
-    for (Vec3& v : t) v -= set.origin;
-    set.triangles[i] = t;
-    set.centroids[i] = (t[0] + t[1] + t[2]) / 3.0;
-    const mesh::PatchAttributes& a = soup.attributes(p);
-    set.reflectance[i] = a.reflectance;
-    set.emission[i] = a.emission;
-    set.surface[i] = a.surface;
-    set.discontinuities[i] = soup.discontinuities(p);
+    set_patch(set, i, t, normalize(normal), 0.5 * length(normal), soup.attributes(p),
+              soup.discontinuities(p));
   });
   return set;
 }
 
 PatchSet PatchSet::from_mesh(const mesh::PatchMesh& mesh) {
-  PatchSet set;
   Box3 box;
   for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) box.extend(mesh.position({v}));
-  set.origin = mesh.vertex_count() ? box.center() : Vec3{};
-  set.scale = mesh.vertex_count() ? std::max(box.diagonal(), 1e-300) : 1.0;
-  const std::size_t n = mesh.patch_count();
-  set.resize(n);
-  for (std::uint32_t i = 0; i < n; ++i) {
+  PatchSet set = framed(box, mesh.vertex_count() > 0, mesh.patch_count());
+  for (std::uint32_t i = 0; i < set.size(); ++i) {
     const mesh::PatchId p{i};
-    auto t = mesh.triangle(p);
-    for (Vec3& v : t) v -= set.origin;
-    set.triangles[i] = t;
-    set.centroids[i] = (t[0] + t[1] + t[2]) / 3.0;
-    set.normals[i] = mesh.normal(p);
-    set.areas[i] = mesh.area(p);
-    set.reflectance[i] = mesh.reflectance(p);
-    set.emission[i] = mesh.emission(p);
-    set.surface[i] = mesh.surface(p);
-    set.discontinuities[i] = mesh.discontinuities(p);
+    set_patch(set, i, mesh.triangle(p), mesh.normal(p), mesh.area(p),
+              {mesh.surface(p), mesh.reflectance(p), mesh.emission(p)}, mesh.discontinuities(p));
   }
   return set;
 }

@@ -24,7 +24,6 @@ struct PatchSet {
   std::vector<std::uint8_t> discontinuities;  // PatchMesh::discontinuities
 
   std::size_t size() const { return areas.size(); }
-  void resize(std::size_t n);  // every array
   static PatchSet from_mesh(const mesh::PatchMesh& mesh);
   // The same from a soup, in parallel: each patch's normal and area as
   // PatchMesh computes them from its corners.
