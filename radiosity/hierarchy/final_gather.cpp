@@ -536,9 +536,14 @@ Incoming Hierarchy::without_overlap(const Incoming& links, const Incoming& seen)
   // Sums just over 1 are the coarse estimates' error at a crease, balanced
   // by neighbours under 1 (leaf_light): capped at 1, the re-meshed Cornell
   // box came out 0.4-0.9% darker (flat RMS).
-  const double room = std::max(0.0, 1 - seen.factor);
+  // What the leaf sees is an estimate of a dozen rays: the overlap is
+  // taken at one standard deviation under it, so that its noise does not
+  // cut the links (an office2.mgf floor leaf by a desk's foot saw 0.03 to
+  // 0.43 at its points, and those at 0.43 came out 20% dark).
+  const double seen_factor = std::max(0.0, seen.factor - std::sqrt(seen.noise));
+  const double room = std::max(0.0, 1 - seen_factor);
   Incoming out = links;
-  if (links.factor + seen.factor > 1 + kOverlapTolerance && links.factor > room)
+  if (links.factor + seen_factor > 1 + kOverlapTolerance && links.factor > room)
     out = scaled(links, room / links.factor);
   return out += seen;
 }
