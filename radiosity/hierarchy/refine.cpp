@@ -374,8 +374,15 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   // a later pass decides them with their radiosity.) Corridor.mgf at the
   // default epsilon: 7.0 M -> 5.4 M links, 10.3 s -> 6.9 s, the floor and
   // walls unchanged; adaptive Cornell meshes: the same error over seeds.
+  // An element's near source cluster is gathered again by each of its
+  // leaves and output points with rays of their own (near_cluster_light),
+  // so the link's level sets only the sweeps' estimate of what the
+  // receiver reflects on: it may carry kNearClusterSlack thresholds.
   if (near_pair(distance, rr, rs))
-    return std::min(area_r * brightest, power) > threshold ? open : 0;
+    return std::min(area_r * brightest, power) >
+                   threshold * (receiver_cluster ? 1.0 : kNearClusterSlack)
+               ? open
+               : 0;
   // A bound, not the sampled estimate: deciding on the estimate keeps
   // the links whose few samples came out low and refines the high ones,
   // a bias toward dark (measured: furnace 1% low). The kernel is at

@@ -893,11 +893,10 @@ TEST(Hierarchical, DefaultSolvesOfTheClassicScenesConverge) {
         name, s.solve.iterations, s.solve.residual, s.normalised, per_leaf);
     EXPECT_TRUE(s.solve.converged) << name;
     EXPECT_GT(s.normalised, 0u) << name;
-    // Issue 15's bound, met on cube.mgf (21.8 with the smooth links, 33.0
-    // with BF alone); corridor.mgf is at 56.2 (60.4).
-    if (std::string(name) == "cube.mgf") {
-      EXPECT_LE(per_leaf, 50) << name;
-    }
+    // Issue 15's bound: cube.mgf 21.8 (33.0 with BF alone), corridor.mgf
+    // 38.8 (56.2 before the coarser top meshes and the near clusters'
+    // slack).
+    EXPECT_LE(per_leaf, 50) << name;
   }
 }
 
