@@ -97,8 +97,8 @@ int run_command_line(int argc, const char* const* argv) {
                     "refinement stays at the epsilon reached, with a warning (0: none)")
         ->capture_default_str();
     cmd->add_flag("--cluster-receivers", a.cluster_receivers,
-                  "Hierarchical: planar clusters receive from far sources (fewer links on fine "
-                  "meshes; may miss a shadow on part of a cluster)");
+                  "Hierarchical: planar clusters receive from far sources where nothing lies in "
+                  "the link's shaft (no shadow on part of a cluster is lost)");
     cmd->add_flag("!--no-smooth-links", a.smooth_links,
                   "Hierarchical: refine by BF alone (split every link over the threshold, also "
                   "where its kernel hardly varies over its ends)");

@@ -499,6 +499,7 @@ int run_solve(const SolveArgs& args) {
                               {"elements", h.elements},
                               {"leaves", h.leaves},
                               {"links", h.links},
+                              {"cluster_receiver_links", h.cluster_receiver_links},
                               {"links_carrying_nothing_dropped", h.dropped_links},
                               {"passes", h.passes},
                               {"epsilon", h.epsilon},

@@ -5,7 +5,7 @@ add_library(radiosity STATIC
   # The hierarchy's internals (hierarchy/hierarchy.h): refinement, links, sweeps, final gather.
   hierarchy/refine.cpp hierarchy/transport.cpp hierarchy/gather.cpp hierarchy/final_gather.cpp
   hierarchy/leaf_output.cpp hierarchy/occluders.cpp hierarchy/near_clusters.cpp
-  hierarchy/link_storage.cpp hierarchy/smooth_links.cpp)
+  hierarchy/link_storage.cpp hierarchy/smooth_links.cpp hierarchy/shaft.cpp)
 add_library(rad::radiosity ALIAS radiosity)
 target_include_directories(radiosity PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(radiosity PUBLIC rad::mesh rad::parallel ${CMAKE_DL_LIBS}

@@ -277,6 +277,7 @@ mesh::PatchMesh solve_over(const PatchSet& top, const std::vector<std::string>& 
     stats->output_splits = output_stats.split;
     stats->gather_points = output_stats.points;
     stats->links = h.link_count();
+    stats->cluster_receiver_links = h.cluster_receiver_links();
     stats->dropped_links = h.dropped_links();
     stats->rays = h.rays();
     stats->passes = passes;

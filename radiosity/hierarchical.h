@@ -61,9 +61,12 @@ struct HierarchicalOptions {
   // links join groups of polygons, not every pair of them.
   bool clusters = true;
   // Planar clusters (members in one plane) may receive, from far sources
-  // by the same BF bound: far fewer links on fine top meshes, but a
-  // cluster's few visibility samples can miss a shadow on part of it
-  // (docs/performance.md), so off by default.
+  // by the same BF bound, where nothing lies in the link's shaft (shaft.h:
+  // a cluster's few visibility samples had missed a shadow on part of it).
+  // Off: at the default epsilon they keep no link on the classic scenes,
+  // and on fine top meshes they save none and cost time (the Cornell box at
+  // a 20 mm top edge: 188 against 186 links per leaf, links stage 10.2
+  // against 7.9 s; docs/performance.md).
   bool cluster_receivers = false;
   // A last gather per leaf over its ancestors' links, each element
   // source's factor evaluated over the leaf (smooth where links end at
@@ -149,6 +152,7 @@ struct HierarchicalStats {
   std::size_t output_splits = 0;   // leaves' patches the output's refinement split
   std::size_t gather_points = 0;   // points gathered for the output (vertices, split patches)
   std::size_t dropped_links = 0;   // carrying nothing, before the final gather (not in `links`)
+  std::size_t cluster_receiver_links = 0;  // of `links`, those to a (planar) cluster
   std::uint64_t rays = 0;
   int passes = 0;
   double epsilon = 0;        // the finest the refinement reached

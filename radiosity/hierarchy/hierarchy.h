@@ -143,6 +143,7 @@ struct Cluster {
   double darkest = 0;    // smallest channel of any member's (the larger of the two)
   double power = 0;      // sum of the members' areas times that channel
   std::int32_t parent = -1;
+  Box3 bounds;          // of its members' corners (their shafts, shaft.h)
   bool planar = false;  // members in one plane, facing the same way
   Vec3 normal;          // of that plane, where planar
   double offset = 0;    // dot(normal, x) on that plane
@@ -526,6 +527,10 @@ class Hierarchy {
   std::size_t top_count() const { return top_count_; }
   const HugeVector<Element>& elements() const { return elements_; }
   std::size_t link_count() const { return links_.size(); }
+  // Of them, the links whose receiver is a (planar) cluster.
+  std::size_t cluster_receiver_links() const {
+    return receiver_start_.empty() ? 0 : receiver_start_.back() - receiver_start_[elements_.size()];
+  }
   // The oracle's epsilon from the next refinement on (coarse to fine).
   void set_epsilon(double epsilon) { options_.epsilon = epsilon; }
   std::uint64_t rays() const { return rays_cast_ + recheck_rays_.load(); }
@@ -949,13 +954,19 @@ class Hierarchy {
   // computed exactly. A cluster receives only where it is planar and
   // options_.cluster_receivers asks for it: a cluster facing every way
   // would hand the same light to all its members (measured: Cornell box
-  // surfaces 10-16% off the full solve), and a planar one spreads its
-  // samples' visibility over all members (measured: a floor point under a
-  // block lit, 50% off, on an adaptive Cornell mesh); other cluster
-  // receivers always open. Near pairs open, the larger end first, unless
+  // surfaces 10-16% off the full solve); a planar one keeps a link only
+  // where nothing lies in its shaft (shaft_is_clear), as its samples'
+  // visibility would be spread over all members (measured: a floor point
+  // under a block lit, 50% off, on an adaptive Cornell mesh); other
+  // cluster receivers always open. Near pairs open, the larger end first, unless
   // the source is too dim for any factor to matter; far ones by BF
   // refinement as for elements.
   int choose_cluster_split(const Link& l) const;
+  // Nothing but the two ends' own members lies in the shaft between the
+  // planar cluster `receiver` and `source` (shaft.h): each member then
+  // sees the source unoccluded, and a link to the cluster as a whole
+  // loses no shadow on part of it (shaft.cpp).
+  bool shaft_is_clear(std::uint32_t receiver, std::uint32_t source) const;
 
   // elements_ grown to `size` (the new elements unwritten), its capacity
   // doubled as often as needed, the old elements copied in parallel.

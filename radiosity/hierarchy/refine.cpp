@@ -378,11 +378,15 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   // leaves and output points with rays of their own (near_cluster_light),
   // so the link's level sets only the sweeps' estimate of what the
   // receiver reflects on: it may carry kNearClusterSlack thresholds.
+  // A cluster receiver keeps a link only where nothing is in its shaft:
+  // its members' few samples would spread one visibility over all of them
+  // (a floor point under a block's corner came out lit, docs/performance.md).
+  auto keep = [&] { return receiver_cluster && !shaft_is_clear(l.receiver, l.source) ? 1 : 0; };
   if (near_pair(distance, rr, rs))
     return std::min(area_r * brightest, power) >
                    threshold * (receiver_cluster ? 1.0 : kNearClusterSlack)
                ? open
-               : 0;
+               : keep();
   // A bound, not the sampled estimate: deciding on the estimate keeps
   // the links whose few samples came out low and refines the high ones,
   // a bias toward dark (measured: furnace 1% low). The kernel is at
@@ -394,7 +398,7 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   // epsilon: 8.5 M links -> 7.0 M, the same floor).
   const double gap = distance - rr - rs;
   const double transported = area_r * std::min(brightest, power / (std::numbers::pi * gap * gap));
-  return transported > threshold ? open : 0;
+  return transported > threshold ? open : keep();
 }
 
 void Hierarchy::make_children(std::uint32_t e, std::size_t first) {

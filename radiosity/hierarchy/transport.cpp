@@ -29,6 +29,7 @@ std::optional<std::array<Hierarchy::ClusterRange, 2>> Hierarchy::make_cluster(
     area += e.area;
   }
   Cluster c;
+  c.bounds = box;
   c.center = box.center();
   c.radius = 0.5 * box.diagonal();
   c.area = area;

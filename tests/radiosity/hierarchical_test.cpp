@@ -565,9 +565,11 @@ TEST(Hierarchical, ClosedRoomsSideBySideKeepNoLinkThroughTheirWalls) {
   EXPECT_LT(both.links, 2.2 * alone.links);
 }
 
-// Planar cluster receivers on fine top meshes: far light reaches a whole
-// planar cluster through one link, so links per leaf fall as the top
-// elements shrink (measured 120, 68, 51, 47 from 24 k to 10^6 leaves).
+// Planar cluster receivers on fine top meshes: links per leaf fall as the
+// top elements shrink (measured 129.9 -> 58.5; 120, 68, 51, 47 from 24 k to
+// 10^6 leaves before the receivers' shaft test). The fall is the
+// refinement's: at a 20 mm top edge, 57.6 with the receivers and 55.7
+// with elements alone (docs/performance.md).
 TEST(Hierarchical, ClusterReceiversKeepLinksPerLeafFalling) {
   std::vector<double> leaves, per_leaf;
   const double diagonal = mesh::cornell_box().bounds().diagonal();
@@ -618,6 +620,79 @@ TEST(Hierarchical, ClusterReceiversKeepTheFurnaceAndTheFullSolve) {
   EXPECT_LT(worst, 0.06);
   std::printf("[ measured ] cluster receivers: largest surface difference to the full solve %.2e\n",
               worst);
+}
+
+// A plate 1 m over a floor, under a lamp at 3 m: its shadow falls on part
+// of the floor's planar clusters. Receiving clusters keep a link only
+// where nothing is in its shaft (shaft.h); with their samples alone they
+// spread the light those saw over the shadowed members: the umbra's
+// vertices came out at 0.39 of the unshadowed centre, against 0.034 now
+// and 0.037 with elements alone, which the plate's underside lights
+// (about 0.01 by Lambert's formula).
+TEST(Hierarchical, AShadowOnPartOfAReceivingClusterIsKept) {
+  mesh::Scene s;
+  const auto floor = test::add_material(s, {{0.5, 0.5, 0.5}}, {}, "floor");
+  const auto plate = test::add_material(s, {{0.5, 0.5, 0.5}}, {}, "plate");
+  const auto lamp = test::add_material(s, {}, {{10, 10, 10}}, "lamp");
+  test::add_polygon(s, {{-3, -3, 0}, {3, -3, 0}, {3, 3, 0}, {-3, 3, 0}}, floor, "floor");
+  test::add_polygon(s, {{-0.3, -0.3, 1}, {0.3, -0.3, 1}, {0.3, 0.3, 1}, {-0.3, 0.3, 1}}, plate,
+                    "plate top");
+  test::add_polygon(s, {{-0.3, -0.3, 1}, {-0.3, 0.3, 1}, {0.3, 0.3, 1}, {0.3, -0.3, 1}}, plate,
+                    "plate bottom");
+  const std::vector<Vec3> lamp_corners{
+      {-0.5, -0.5, 3}, {-0.5, 0.5, 3}, {0.5, 0.5, 3}, {0.5, -0.5, 3}};
+  test::add_polygon(s, lamp_corners, lamp, "lamp");
+  HierarchicalStats stats;
+  const mesh::PatchMesh out =
+      solve_hierarchical(s, {.epsilon = 1e-3, .top_edge = 0.1, .cluster_receivers = true}, &stats);
+  // The floor's direct light (Lambert's formula): the umbra is where the
+  // plate hides all of the lamp (|x|, |y| <= 0.2), the floor unshadowed
+  // past 0.7; the plate's underside sends the floor next to nothing.
+  auto direct = [&](Vec3 x) {
+    double f = 0;
+    for (const std::array<Vec3, 3>& t :
+         {std::array<Vec3, 3>{lamp_corners[0], lamp_corners[1], lamp_corners[2]},
+          std::array<Vec3, 3>{lamp_corners[0], lamp_corners[2], lamp_corners[3]}})
+      f += point_triangle_form_factor(x, {0, 0, 1}, t);
+    return 0.5 * 10 * f;
+  };
+  const double scale = direct({0, 0, 0});
+  double umbra_flat = 0, umbra_smooth = 0, lit_worst = 0, lit_sum_sq = 0;
+  int umbra_patches = 0, lit_patches = 0;
+  for (std::uint32_t p = 0; p < out.patch_count(); ++p) {
+    if (out.surface({p}) != 0) continue;
+    double r = 0;  // the patch's farthest corner from the centre (max norm)
+    for (const Vec3& v : out.triangle({p})) r = std::max({r, std::fabs(v.x), std::fabs(v.y)});
+    if (r < 0.18) {
+      umbra_flat = std::max(umbra_flat, out.radiosity({p}).luminance() / scale);
+      for (const mesh::VertexId v : out.corners({p}))
+        umbra_smooth = std::max(umbra_smooth, out.vertex_radiosity(v).luminance() / scale);
+      ++umbra_patches;
+    } else if (const Vec3 c = out.centroid({p});
+               std::min(std::fabs(c.x), std::fabs(c.y)) > 0.8 && r < 2) {
+      const double expected = direct(c);
+      const double e = std::fabs(out.radiosity({p}).luminance() - expected) / expected;
+      lit_worst = std::max(lit_worst, e);
+      lit_sum_sq += e * e;
+      ++lit_patches;
+    }
+  }
+  const double lit_rms = std::sqrt(lit_sum_sq / std::max(1, lit_patches));
+  std::printf(
+      "[ measured ] %zu links, %zu to clusters; umbra (%d patches) at most %.4f (flat) %.4f "
+      "(smooth) of the unshadowed centre; lit floor (%d patches) RMS %.4f, worst %.4f off\n",
+      stats.links, stats.cluster_receiver_links, umbra_patches, umbra_flat, umbra_smooth,
+      lit_patches, lit_rms, lit_worst);
+  EXPECT_GT(stats.cluster_receiver_links, 1000u);  // the floor receives as clusters
+  EXPECT_GT(umbra_patches, 50);
+  // Measured 0.034 and 0.114 (the flat values are leaves that reach into
+  // the penumbra); 0.39 and 0.40 with the samples alone.
+  EXPECT_LT(umbra_smooth, 0.06);
+  EXPECT_LT(umbra_flat, 0.15);
+  // Measured 0.076 (0.052 with elements alone: a cluster hands all its
+  // members its mean, where an element link is interpolated over its
+  // leaves).
+  EXPECT_LT(lit_rms, 0.10);
 }
 
 // A hierarchy larger than its memory budget stops with an input error
