@@ -299,16 +299,30 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   // refinement's peak 53.4 -> 51.5 MB); windows of 2.6 MB on office3.mgf
   // took 0.3 s more.
   const std::size_t window_links = std::max(std::size_t{1} << 17, receiver_start_[slots] / 16);
-  constexpr std::size_t kSlotGrain = 64;
+  // Each window's slots in parallel, in runs of about kRunLinks links (a
+  // slot with more alone) and at most kRunSlots slots: in runs of 64
+  // slots, 64 top elements with hundreds of links each made one chunk of
+  // 3.8 ms in a window's loop of six (office3.mgf: 60 ms of the merge's
+  // 266 ms lost at 16 workers, issue 17).
+  constexpr std::size_t kRunLinks = std::size_t{1} << 14, kRunSlots = 4096;
+  std::vector<std::size_t> runs;  // the window's runs: slots [runs[k], runs[k + 1])
   for (std::size_t first = 0; first < slots;) {
     std::size_t last = first + 1;
     while (last < slots && receiver_start_[last] - receiver_start_[first] < window_links) ++last;
-    parallel::for_each_index(last - first, kSlotGrain, [&](std::size_t k) {
-      const std::size_t r = first + k;
-      Link* out = grouped.data() + receiver_start_[r];
-      for (std::size_t i = old_start[r]; i < old_start[r + 1]; ++i)
-        if (live(i)) *out++ = links_[i];
-      std::copy(fresh.links.data() + fresh.start[r], fresh.links.data() + fresh.start[r + 1], out);
+    runs.assign(1, first);
+    for (std::size_t r = first + 1; r < last; ++r)
+      if (receiver_start_[r] - receiver_start_[runs.back()] >= kRunLinks ||
+          r - runs.back() >= kRunSlots)
+        runs.push_back(r);
+    runs.push_back(last);
+    parallel::for_each_index(runs.size() - 1, 1, [&](std::size_t k) {
+      for (std::size_t r = runs[k]; r < runs[k + 1]; ++r) {
+        Link* out = grouped.data() + receiver_start_[r];
+        for (std::size_t i = old_start[r]; i < old_start[r + 1]; ++i)
+          if (live(i)) *out++ = links_[i];
+        std::copy(fresh.links.data() + fresh.start[r], fresh.links.data() + fresh.start[r + 1],
+                  out);
+      }
     });
     release_front(links_, old_start[last]);
     release_front(fresh.links, fresh.start[last]);
