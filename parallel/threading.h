@@ -56,6 +56,21 @@ std::vector<T> per_chunk(std::size_t n, std::size_t grain, Part part) {
   return out;
 }
 
+// The pages of a new array of n T at `data` first touched in parallel,
+// each chunk its own run of them (one element written per 4 KB page): for
+// an array that is then filled in scattered order, or in many small
+// chunks, where the chunk that first writes into each (huge) page would
+// fault it in and zero it alone (a counting sort's first piece faulted
+// nearly every page of its output: one chunk of 22 ms in a loop of 27,
+// office3.mgf, issue 17). What it writes is garbage to be overwritten.
+template <class T>
+void first_touch(T* data, std::size_t n) {
+  constexpr std::size_t kStep = sizeof(T) < 4096 ? 4096 / sizeof(T) : 1;
+  for_chunks(n, std::size_t{1} << 16, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t k = begin; k < end; k += kStep) data[k] = T{};
+  });
+}
+
 // Sum of term(i) over [0, n), deterministic: partial sums over fixed chunks,
 // then added in chunk order. Bitwise identical for any thread count.
 double ordered_sum(std::size_t n, std::size_t grain,

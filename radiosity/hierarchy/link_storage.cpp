@@ -215,6 +215,10 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
   });
   const std::vector<std::size_t> bucket_start = parallel::piece_places(next, buckets);
   GroupedLinks out{.links = HugeVector<Link>(links), .start = std::vector<std::size_t>(slots + 1)};
+  // The scatter below writes into every bucket's part from every piece,
+  // so its first piece faulted nearly every page in (one chunk of 22 ms
+  // of a 27 ms loop on office3.mgf, issue 17).
+  parallel::first_touch(out.links.data(), links);
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
     for_links(pieces[c], [&](const Link& l) { out.links[next[c][bucket(l)]++] = l; });
   });
