@@ -232,7 +232,7 @@ constexpr int kNearClusterRays = 8, kNearClusterPoints = 4;
 // before it is opened (choose_cluster_split). At 1, office3.mgf kept 3.07 M
 // such links of its 5.42 M (64 per leaf) at the default epsilon; at 4,
 // 43 per leaf in 40% less time and memory, every scene's smooth local RMS
-// within 0.03 points or lower (docs/performance.md); at 16, office2.mgf's
+// within 0.04 points or lower (docs/performance.md); at 16, office2.mgf's
 // 1.41 -> 1.97%.
 constexpr double kNearClusterSlack = 4;
 // How far a leaf's total factor may exceed 1 before the links its near
