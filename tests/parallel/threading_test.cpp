@@ -268,6 +268,36 @@ TEST(Threading, OrderedSumIsBitwiseIndependentOfThreadCount) {
   EXPECT_NEAR(reference, plain, 1e-12 * std::fabs(plain) + 1e6);
 }
 
+// first_touch writes an element at most 4 KB after the last, from the
+// first to within 4 KB of the end (so every page is written), and few
+// more than one per page, the same on any thread count.
+TEST(Threading, FirstTouchWritesAnElementOfEveryPage) {
+  struct Item {
+    std::uint32_t a = 7, b = 7, c = 7, d = 7, e = 7;
+  };
+  constexpr std::size_t kPerPage = 4096 / sizeof(Item);  // 204
+  std::vector<std::size_t> first_written;
+  for (int threads : {1, 2, 16}) {
+    ThreadLimit limit(threads);
+    const std::size_t n = 300'001;
+    std::vector<Item> v(n, Item{1, 1, 1, 1, 1});
+    first_touch(v.data(), n);
+    std::vector<std::size_t> written;
+    for (std::size_t k = 0; k < n; ++k)
+      if (v[k].a == 7) written.push_back(k);
+    ASSERT_FALSE(written.empty());
+    EXPECT_EQ(written.front(), 0u);
+    EXPECT_LE(n - 1 - written.back(), kPerPage);
+    for (std::size_t k = 1; k < written.size(); ++k)
+      ASSERT_LE(written[k] - written[k - 1], kPerPage) << "after element " << written[k - 1];
+    EXPECT_LE(written.size(), n / kPerPage + n / (std::size_t{1} << 16) + 2);
+    if (first_written.empty())
+      first_written = written;
+    else
+      EXPECT_EQ(written, first_written) << threads << " threads";
+  }
+}
+
 TEST(BlockPartition, CoversAllItemsInKeyOrder) {
   std::vector<std::uint64_t> keys = {5, 3, 9, 3, 1, 7, 2};
   BlockPartition p(keys, 3);
