@@ -60,9 +60,10 @@ std::vector<T> per_chunk(std::size_t n, std::size_t grain, Part part) {
 // each chunk its own run of them (an element written at most 4 KB after
 // the last, so that every page is written): for an array that is then
 // filled in scattered order, or in many small chunks, where the chunk that
-// first writes into each (huge) page would fault it in and zero it alone (a counting sort's first piece faulted
-// nearly every page of its output: one chunk of 22 ms in a loop of 27,
-// office3.mgf, issue 17). What it writes is garbage to be overwritten.
+// first writes into each (huge) page would fault it in and zero it alone
+// (a counting sort's first piece faulted nearly every page of its output:
+// one chunk of 22 ms in a loop of 27, office3.mgf, issue 17). What it
+// writes is garbage to be overwritten.
 template <class T>
 void first_touch(T* data, std::size_t n) {
   constexpr std::size_t kStep = sizeof(T) < 4096 ? 4096 / sizeof(T) : 1;

@@ -311,13 +311,13 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   constexpr std::size_t kRunLinks = std::size_t{1} << 14, kRunSlots = 4096;
   std::vector<std::size_t> runs;  // the window's runs: slots [runs[k], runs[k + 1])
   for (std::size_t first = 0; first < slots;) {
-    std::size_t last = first + 1;
-    while (last < slots && receiver_start_[last] - receiver_start_[first] < window_links) ++last;
+    // The window's end and its runs in one pass over its slots.
     runs.assign(1, first);
-    for (std::size_t r = first + 1; r < last; ++r)
-      if (receiver_start_[r] - receiver_start_[runs.back()] >= kRunLinks ||
-          r - runs.back() >= kRunSlots)
-        runs.push_back(r);
+    std::size_t last = first + 1;
+    for (; last < slots && receiver_start_[last] - receiver_start_[first] < window_links; ++last)
+      if (receiver_start_[last] - receiver_start_[runs.back()] >= kRunLinks ||
+          last - runs.back() >= kRunSlots)
+        runs.push_back(last);
     runs.push_back(last);
     parallel::for_each_index(runs.size() - 1, 1, [&](std::size_t k) {
       for (std::size_t r = runs[k]; r < runs[k + 1]; ++r) {

@@ -381,12 +381,14 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   // A cluster receiver keeps a link only where nothing is in its shaft:
   // its members' few samples would spread one visibility over all of them
   // (a floor point under a block's corner came out lit, docs/performance.md).
-  auto keep = [&] { return receiver_cluster && !shaft_is_clear(l.receiver, l.source) ? 1 : 0; };
+  auto keep_if_shaft_clear = [&] {
+    return receiver_cluster && !shaft_is_clear(l.receiver, l.source) ? 1 : 0;
+  };
   if (near_pair(distance, rr, rs))
     return std::min(area_r * brightest, power) >
                    threshold * (receiver_cluster ? 1.0 : kNearClusterSlack)
                ? open
-               : keep();
+               : keep_if_shaft_clear();
   // A bound, not the sampled estimate: deciding on the estimate keeps
   // the links whose few samples came out low and refines the high ones,
   // a bias toward dark (measured: furnace 1% low). The kernel is at
@@ -398,7 +400,7 @@ int Hierarchy::choose_cluster_split(const Link& l) const {
   // epsilon: 8.5 M links -> 7.0 M, the same floor).
   const double gap = distance - rr - rs;
   const double transported = area_r * std::min(brightest, power / (std::numbers::pi * gap * gap));
-  return transported > threshold ? open : keep();
+  return transported > threshold ? open : keep_if_shaft_clear();
 }
 
 void Hierarchy::make_children(std::uint32_t e, std::size_t first) {
