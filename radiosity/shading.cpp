@@ -47,17 +47,18 @@ void limit_vertex_radiosity(mesh::PatchSoup& mesh) {
   });
   parallel::for_each_index(mesh.vertex_count(), 1024, [&](std::size_t index) {
     const mesh::VertexId v{static_cast<std::uint32_t>(index)};
-    Rgb lowest;  // the darkest patch's colour, for a black vertex
-    double lo = INFINITY, hi = -INFINITY, miss = 0, total = 0;
+    Rgb fan;  // the patches' radiosity times area, summed
+    double lo = INFINITY, hi = -INFINITY, miss = 0, total = 0, area_sum = 0;
     for (mesh::PatchId p : mesh.patches_around(v)) {
       const double mean = mesh.radiosity(p).luminance(), area = mesh.area(p);
-      if (mean < lo) lowest = mesh.radiosity(p);
       lo = std::min(lo, mean);
       hi = std::max(hi, mean);
       double corners = 0;
       for (mesh::VertexId c : mesh.corners(p)) corners += gathered[c.index];
       miss += area * (corners / 3 - mean);
       total += area * mean;
+      fan = fan + mesh.radiosity(p) * area;
+      area_sum += area;
     }
     if (!(hi >= lo)) return;  // no patches
     if (!(std::fabs(miss) > kFanMiss * total)) return;
@@ -65,7 +66,19 @@ void limit_vertex_radiosity(mesh::PatchSoup& mesh) {
     const double value = b.luminance();
     const double limited = std::max(0.0, std::clamp(value, lo - (hi - lo), hi + (hi - lo)));
     if (limited == value) return;
-    mesh.set_vertex_radiosity(v, value > 0 ? b * (limited / value) : lowest * (limited / lo));
+    if (value > limited) {
+      mesh.set_vertex_radiosity(v, b * (limited / value));
+      return;
+    }
+    // Raised: towards the fan's mean colour m, (1 - t) b + t m with the
+    // limit's luminance (m's is at least lo, so t <= 1). Scaled instead, a
+    // near-black gather's colour, which is noise, came out saturated:
+    // office3.mgf's wall vertices under the carpet's edge, gathered at
+    // 1e-4 in the carpet's red, were raised a million-fold into red specks
+    // along the wall's foot.
+    const Rgb m = area_sum > 0 ? fan * (1 / area_sum) : Rgb{};
+    const double t = m.luminance() > limited ? (limited - value) / (m.luminance() - value) : 1.0;
+    mesh.set_vertex_radiosity(v, b * (1 - t) + m * t);
   });
 }
 

@@ -19,9 +19,9 @@ void average_vertex_radiosity(mesh::PatchMesh& mesh);
 // Widened, it keeps a smooth peak's height. A vertex out of it sits in a
 // fall its patches are too coarse for: the ceiling at a lamp's outline, a
 // contact's dark corner, which the interpolant spread over each whole
-// patch (corridor.mgf's smooth local RMS 4.4% -> 1.2%). Scaled by
-// luminance, keeping its colour. Every patch's value and the rings
-// (index_rings) must be set.
+// patch (corridor.mgf's smooth local RMS 4.4% -> 1.2%). Lowered by
+// scaling, keeping its colour; raised towards its patches' mean colour. Every patch's value and the
+// rings (index_rings) must be set.
 void limit_vertex_radiosity(mesh::PatchSoup& mesh);
 
 // Exposure that maps the 99th percentile (by area) of the luminance of the

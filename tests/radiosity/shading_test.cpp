@@ -5,7 +5,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
 
 namespace rad {
 namespace {
@@ -33,6 +35,16 @@ mesh::PatchSoup linear_fan() {
   return s;
 }
 
+// The range of the centre's four patches' means.
+std::pair<double, double> centre_range(const mesh::PatchSoup& s) {
+  double lo = INFINITY, hi = 0;
+  for (std::uint32_t k = 0; k < 4; ++k) {
+    lo = std::min(lo, s.radiosity({k})[0]);
+    hi = std::max(hi, s.radiosity({k})[0]);
+  }
+  return {lo, hi};
+}
+
 // Every vertex kept, the corners too: a corner's two patches' means (11/6
 // and 13/6) do not reach its value 1, but the interpolant fits them.
 TEST(Shading, ALinearFieldIsKeptAtEveryVertexCornersIncluded) {
@@ -45,16 +57,11 @@ TEST(Shading, ALinearFieldIsKeptAtEveryVertexCornersIncluded) {
 
 TEST(Shading, AVertexFarOutsideItsPatchesRangeIsBroughtToItsEdge) {
   mesh::PatchSoup s = linear_fan();
-  // The range of the centre's four patches' means.
-  double lo = INFINITY, hi = 0;
-  for (std::uint32_t k = 0; k < 4; ++k) {
-    lo = std::min(lo, s.radiosity({k})[0]);
-    hi = std::max(hi, s.radiosity({k})[0]);
-  }
+  const auto [lo, hi] = centre_range(s);
   // A bright gather at the centre (the ceiling at a lamp's outline) keeps
   // its colour and is brought to hi + (hi - lo); a dark one (a contact's
-  // corner) to lo - (hi - lo); a black one to that too, in the darkest
-  // patch's colour.
+  // corner) to lo - (hi - lo); a black one to that too, in the patches'
+  // colour.
   s.set_vertex_radiosity({4}, {{50, 100, 150}});
   limit_vertex_radiosity(s);
   const Rgb bright = s.vertex_radiosity({4});
@@ -71,6 +78,25 @@ TEST(Shading, AVertexFarOutsideItsPatchesRangeIsBroughtToItsEdge) {
   s.set_vertex_radiosity({4}, {{hi + 0.9 * (hi - lo), hi + 0.9 * (hi - lo), hi + 0.9 * (hi - lo)}});
   limit_vertex_radiosity(s);
   EXPECT_DOUBLE_EQ(s.vertex_radiosity({4})[0], hi + 0.9 * (hi - lo));
+}
+
+// A near-black gather's colour is noise: raised to the limit, the vertex
+// takes its patches' colour, not its own scaled up (office3.mgf's wall
+// under the carpet's edge: 1e-4 in the carpet's red came out as red
+// specks, red 3x its patches' and green a fifth).
+TEST(Shading, ADarkVertexIsRaisedInItsPatchesColourNotItsOwn) {
+  mesh::PatchSoup s = linear_fan();
+  const auto [lo, hi] = centre_range(s);
+  s.set_vertex_radiosity({4}, {{2e-4, 1e-5, 1e-5}});
+  limit_vertex_radiosity(s);
+  const Rgb raised = s.vertex_radiosity({4});
+  EXPECT_NEAR(raised.luminance(), lo - (hi - lo), 1e-9);
+  // Every channel between the gather's and the patches' (grey) values.
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_GE(raised[c], 0.0);
+    EXPECT_LE(raised[c], lo) << c;
+    EXPECT_NEAR(raised[c] / raised[0], 1.0, 1e-3) << c;
+  }
 }
 
 TEST(Shading, ALimitUnderZeroLeavesTheVertexBlackNotNegative) {
