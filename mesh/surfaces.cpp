@@ -1,6 +1,7 @@
 #include "mesh/surfaces.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -225,11 +226,12 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
                                         SurfaceEdge{surface, keys(a, b)});
     return range.second - range.first > 1;
   };
-  // Polygon p's edges' candidates, in edge order, at most `room` of them.
+  // Polygon p's edges' candidates, in edge order, each handed to take(),
+  // until it returns false.
   struct Candidate {
     std::uint32_t surface, polygon, edge;
   };
-  auto candidates = [&](std::uint32_t p, std::size_t room, std::vector<Candidate>& out) {
+  auto candidates = [&](std::uint32_t p, auto&& take) {
     const auto& vs = scene.polygons[p].vertices;
     const Vec3 area_vector = newell_vector(vs);
     const Vec3 normal = normalize(area_vector);
@@ -242,29 +244,64 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
       for (std::uint32_t s : it->second) {
         const double gap = std::fabs(dot(normal, normals[s])) > kParallel ? near_gap : 0.0;
         if (s == surface_of[p] || !within(s, a, gap) || !within(s, b, gap)) continue;
-        if (out.size() >= room) return;
-        out.push_back({s, p, static_cast<std::uint32_t>(k)});
+        if (!take(Candidate{s, p, static_cast<std::uint32_t>(k)})) return false;
       }
     }
+    return true;
   };
-  // By chunks of polygons in parallel, a window of chunks at a time, joined
-  // in polygon order: the first `limit` candidates are kept, as one pass in
-  // order keeps them. A chunk stops at what the window may still take, so
-  // a hostile file holds at most a window's worth (12 bytes each) beyond.
-  constexpr std::size_t kGrain = 256;
+  // By chunks of kGrain polygons in parallel, kWindow chunks at a time (a
+  // window the same on any thread count, so that a one-thread trace shows
+  // the loops sixteen workers would run: windows of four chunks per thread
+  // had made office3.mgf's search 68 ms of a predicted 3.3 s at 16 workers,
+  // issue 17): the first `limit` candidates are kept, as one pass in
+  // polygon order keeps them. The chunks are taken in order, whatever
+  // index the loop gives, and share a count of what they hold, at most the
+  // room left (a hostile file holds no more). Where the room runs out, the
+  // limit falls in this window: the chunks in order give it what they
+  // found, and the few that were cut off (those under way then) are
+  // searched again, one by one, for what it still lacks. Windows of 2,048
+  // polygons, as two threads had: with 1,024, each surface's segments grew
+  // in twice as many steps, and soda.mgf's later stages held 40 MB more.
+  constexpr std::size_t kGrain = 32, kWindow = 64;
   const std::size_t polygons = surface_of.size(), chunks = (polygons + kGrain - 1) / kGrain;
-  const std::size_t window = 4 * static_cast<std::size_t>(std::max(1, parallel::active_threads()));
+  // Chunk c's candidates to take(); false where it refused one.
+  auto each_polygon = [&](std::size_t c, auto&& take) {
+    const std::size_t begin = c * kGrain, end = std::min(polygons, begin + kGrain);
+    for (std::size_t p = begin; p < end; ++p)
+      if (!candidates(static_cast<std::uint32_t>(p), take)) return false;
+    return true;
+  };
   std::size_t found = 0;
   std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
   step.emplace("contact edges: candidates joined");
-  for (std::size_t first = 0; first < chunks; first += window) {
-    const std::size_t last = std::min(chunks, first + window), room = limit + 1 - found;
+  for (std::size_t first = 0; first < chunks; first += kWindow) {
+    const std::size_t last = std::min(chunks, first + kWindow), room = limit + 1 - found;
     std::vector<std::vector<Candidate>> got(last - first);
-    parallel::for_each_index(last - first, 1, [&](std::size_t w) {
-      const std::size_t begin = (first + w) * kGrain, end = std::min(polygons, begin + kGrain);
-      for (std::size_t p = begin; p < end && got[w].size() < room; ++p)
-        candidates(static_cast<std::uint32_t>(p), room, got[w]);
+    std::vector<std::uint8_t> whole(last - first, 0);
+    std::atomic<std::size_t> next{0}, held{0};
+    parallel::for_each_index(last - first, 1, [&](std::size_t) {
+      const std::size_t w = next.fetch_add(1, std::memory_order_relaxed);
+      if (held.load(std::memory_order_relaxed) >= room) return;
+      whole[w] = each_polygon(first + w, [&](const Candidate& c) {
+        if (held.fetch_add(1, std::memory_order_relaxed) >= room) return false;
+        got[w].push_back(c);
+        return true;
+      });
     });
+    if (std::ranges::find(whole, 0) != whole.end()) {
+      std::size_t need = room, w = 0;
+      for (; w < got.size() && need > 0; need -= got[w++].size()) {
+        if (!whole[w] && got[w].size() < need) {
+          got[w].clear();
+          each_polygon(first + w, [&](const Candidate& c) {
+            got[w].push_back(c);
+            return got[w].size() < need;
+          });
+        }
+        got[w].resize(std::min(got[w].size(), need));
+      }
+      for (; w < got.size(); ++w) std::vector<Candidate>().swap(got[w]);
+    }
     // The window's candidates in order, up to the limit; then each
     // surface's appended in parallel, in that order (one push per
     // candidate in order, on one thread, was office3.mgf's 0.22 s).
