@@ -292,9 +292,12 @@ std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
     for (std::size_t e = 0; e < n; ++e) corners.start[e + 1] += corners.start[e];
     corners.factors.resize(corners.start[n]);
   }
-  std::vector<std::uint64_t> evaluated(n, 0);
+  // (Each entry written in the loop: zeroed on one thread, the Cornell
+  // box's next passes faulted its fresh pages in there.)
+  OverwrittenVector<std::uint64_t> evaluated(n);
   parallel::for_each_index(n, 16, [&](std::size_t e) {
     const Element& R = elements_[e];
+    evaluated[e] = 0;
     if (R.first_child < 0) return;
     const std::array<Vec3, 3> q = inner_points(R.triangle);
     std::array<Incoming, 3>& g = corners.all[corners.row[e]];

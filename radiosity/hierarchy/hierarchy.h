@@ -509,9 +509,12 @@ class GatherTape {
 struct Corners {
   // Per inner element only, at row[e] (a leaf has no interpolant of its
   // own: office3.mgf has 4,950 inner elements among 120,382, and the two
-  // arrays for all of them took 52 MB).
+  // arrays for all of them took 52 MB). Each row is assigned by the
+  // interpolants' parallel loop before it is read: zeroed on one thread
+  // first, their pages were the Cornell box's final gather's 6 ms of
+  // serial time (issue 17).
   std::vector<std::uint32_t> row;
-  std::vector<std::array<Incoming, 3>> all, direct;
+  OverwrittenVector<std::array<Incoming, 3>> all, direct;
   // Each inner element's links' factors at its inner points (element e's
   // k-th link that takes them, takes_inner_factors: factors[start[e] + k]),
   // kept for a later pass over new radiosities (only those change between
