@@ -64,10 +64,12 @@ std::vector<T> per_chunk(std::size_t n, std::size_t grain, Part part) {
 // (a counting sort's first piece faulted nearly every page of its output:
 // one chunk of 22 ms in a loop of 27, office3.mgf, issue 17). What it
 // writes is garbage to be overwritten.
+// Chunks of 64 KB: 64 k elements, 1.3 MB of links, made two chunks of the
+// Cornell box's first groupings, 3.1 and 1.7 ms of faults (issue 17).
 template <class T>
 void first_touch(T* data, std::size_t n) {
   constexpr std::size_t kStep = sizeof(T) < 4096 ? 4096 / sizeof(T) : 1;
-  for_chunks(n, std::size_t{1} << 16, [&](std::size_t begin, std::size_t end) {
+  for_chunks(n, 16 * kStep, [&](std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; k += kStep) data[k] = T{};
   });
 }

@@ -234,7 +234,7 @@ mesh::PatchMesh solve_over(const PatchSet& top, const std::vector<std::string>& 
     step.emplace("final gather: setup");
     gathered_links += h.begin_final_gather();
     step.emplace("final gather: leaves");
-    std::vector<Rgb> radiosity =
+    OverwrittenVector<Rgb> radiosity =
         h.gather_leaves(leaves, options.final_gathers > 1 && options.replay_gather_rays);
     for (int pass = 1; pass < options.final_gathers; ++pass) {
       step.emplace("final gather: next pass");

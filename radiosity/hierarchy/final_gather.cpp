@@ -615,10 +615,12 @@ std::uint64_t Hierarchy::begin_final_gather() {
   return corner_interpolants(corners_);
 }
 
-std::vector<Rgb> Hierarchy::gather_leaves(const std::vector<std::uint32_t>& leaf, bool again) {
-  std::vector<Rgb> radiosity(leaf.size());
-  std::vector<std::uint64_t> leaf_rays(leaf.size(), 0);
-  std::vector<double> deviation(leaf.size(), -1.0);  // -1: not normalised
+OverwrittenVector<Rgb> Hierarchy::gather_leaves(const std::vector<std::uint32_t>& leaf,
+                                                bool again) {
+  // Each entry set in the loop, not zeroed on one thread first (issue 17).
+  OverwrittenVector<Rgb> radiosity(leaf.size());
+  OverwrittenVector<std::uint64_t> leaf_rays(leaf.size());
+  OverwrittenVector<double> deviation(leaf.size());  // -1: not normalised
   // The first pass that another follows records its rays; the next ones
   // replay them.
   const bool replay = !tapes_.empty();
@@ -626,6 +628,8 @@ std::vector<Rgb> Hierarchy::gather_leaves(const std::vector<std::uint32_t>& leaf
   const bool taped = replay || again;
   parallel::for_each_index(leaf.size(), 64, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
+    leaf_rays[k] = 0;
+    deviation[k] = -1;
     std::optional<GatherTape> tape;
     if (taped)
       tape.emplace(tapes_[k], replay ? GatherTape::Mode::kReplay : GatherTape::Mode::kRecord);
@@ -660,7 +664,7 @@ OverwrittenVector<Rgb> Hierarchy::gather_points(std::span<const GatherPoint> poi
 }
 
 void Hierarchy::set_leaf_radiosity(const std::vector<std::uint32_t>& leaf,
-                                   const std::vector<Rgb>& radiosity) {
+                                   std::span<const Rgb> radiosity) {
   for (std::size_t k = 0; k < leaf.size(); ++k) elements_[leaf[k]].radiosity = radiosity[k];
 }
 
@@ -673,7 +677,7 @@ void Hierarchy::end_leaf_passes() {
 }
 
 void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
-                                 const std::vector<Rgb>& radiosity) {
+                                 std::span<const Rgb> radiosity) {
   set_leaf_radiosity(leaf, radiosity);
   std::vector<std::uint8_t>().swap(near_);
   std::vector<std::uint8_t>().swap(spread_);
@@ -686,7 +690,7 @@ void Hierarchy::end_final_gather(const std::vector<std::uint32_t>& leaf,
 }
 
 void Hierarchy::next_final_gather(const std::vector<std::uint32_t>& leaf,
-                                  const std::vector<Rgb>& radiosity) {
+                                  std::span<const Rgb> radiosity) {
   set_leaf_radiosity(leaf, radiosity);
   average_parents();
   mark_spread_sources();

@@ -741,22 +741,20 @@ class Hierarchy {
   // patches around a vertex), and the leaves' radiosity set at the end.
   std::uint64_t begin_final_gather();
   // `again`: another pass follows, which replays this one's rays (GatherTape).
-  std::vector<Rgb> gather_leaves(const std::vector<std::uint32_t>& leaves, bool again = false);
+  OverwrittenVector<Rgb> gather_leaves(const std::vector<std::uint32_t>& leaves,
+                                       bool again = false);
   // Between two passes (HierarchicalOptions::final_gathers): the leaves'
   // radiosity set, their parents' averaged, and the interpolants summed
   // again over the new radiosity (their factors kept).
-  void next_final_gather(const std::vector<std::uint32_t>& leaves,
-                         const std::vector<Rgb>& radiosity);
+  void next_final_gather(const std::vector<std::uint32_t>& leaves, std::span<const Rgb> radiosity);
   // After the last pass: the interpolants' factors given back (the points
   // read only the interpolants; the Cornell box's 0.6 M took 16 MB of the
   // output's peak).
   void end_leaf_passes();
   OverwrittenVector<Rgb> gather_points(std::span<const GatherPoint> points,
                                        std::uint32_t first_index = 0);
-  void end_final_gather(const std::vector<std::uint32_t>& leaves,
-                        const std::vector<Rgb>& radiosity);
-  void set_leaf_radiosity(const std::vector<std::uint32_t>& leaves,
-                          const std::vector<Rgb>& radiosity);
+  void end_final_gather(const std::vector<std::uint32_t>& leaves, std::span<const Rgb> radiosity);
+  void set_leaf_radiosity(const std::vector<std::uint32_t>& leaves, std::span<const Rgb> radiosity);
   // Its steps: each inner element's links at its three inner points (the
   // number of links so evaluated; none where `corners` keeps the factors
   // of an earlier call), and one leaf's gather over its own and

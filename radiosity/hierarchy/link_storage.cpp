@@ -191,8 +191,8 @@ struct GroupedLinks {
 };
 
 // A stable sort of the arrays' concatenation by slot, in two stable
-// counting passes (a most-significant-digit radix sort): by buckets of
-// kBucketSlots slots, pieces of the input in parallel, each with a count
+// counting passes (a most-significant-digit radix sort): by buckets of 16
+// to 256 slots, pieces of the input in parallel, each with a count
 // per bucket; then each bucket by its slots, the buckets in parallel, each
 // through a copy of itself. A stable sort has one result, whatever the
 // pieces. (One pass by slot needed a count per piece and slot, so few
@@ -203,12 +203,21 @@ struct GroupedLinks {
 template <class Slot>
 GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::size_t slots,
                            Slot slot) {
-  constexpr std::size_t kBucketSlots = 256, kPieceLinks = std::size_t{1} << 15;
+  // Pieces of a 64th of the links (4 k to 32 k of them), and buckets as
+  // narrow as 16 slots while the pieces' bucket counts stay under 2^18:
+  // pieces of 32 k links and buckets of 256 slots made two chunks of each
+  // of the Cornell box's first rounds, whose links all go to its 413 top
+  // elements (issue 17).
   std::size_t links = 0;
   for (const HugeVector<Link>* a : arrays) links += a->size();
-  const std::size_t buckets = (slots + kBucketSlots - 1) / kBucketSlots;
-  auto bucket = [&](const Link& l) { return slot(l.receiver) / kBucketSlots; };
-  const std::vector<LinkPiece> pieces = link_pieces(arrays, kPieceLinks);
+  const std::size_t piece_links =
+      std::clamp(links / 64, std::size_t{1} << 12, std::size_t{1} << 15);
+  const std::vector<LinkPiece> pieces = link_pieces(arrays, piece_links);
+  constexpr std::size_t kCounts = std::size_t{1} << 18;
+  const std::size_t width = std::clamp((slots * pieces.size() + kCounts - 1) / kCounts,
+                                       std::size_t{16}, std::size_t{256});
+  const std::size_t buckets = (slots + width - 1) / width;
+  auto bucket = [&](const Link& l) { return slot(l.receiver) / width; };
   std::vector<std::vector<std::size_t>> next(pieces.size(), std::vector<std::size_t>(buckets, 0));
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
     for_links(pieces[c], [&](const Link& l) { ++next[c][bucket(l)]; });
@@ -222,11 +231,12 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
     for_links(pieces[c], [&](const Link& l) { out.links[next[c][bucket(l)]++] = l; });
   });
-  parallel::for_each_index(buckets, 1, [&](std::size_t b) {
-    const std::size_t first = b * kBucketSlots, count = std::min(slots - first, kBucketSlots);
+  auto sort_bucket = [&](std::size_t b) {
+    const std::size_t first = b * width, count = std::min(slots - first, width);
     Link* const links_of_bucket = out.links.data() + bucket_start[b];
     const std::size_t size = bucket_start[b + 1] - bucket_start[b];
-    std::array<std::size_t, kBucketSlots> place{};
+    std::array<std::size_t, 256> place;
+    std::fill_n(place.begin(), count, 0);
     for (std::size_t k = 0; k < size; ++k) ++place[slot(links_of_bucket[k].receiver) - first];
     std::size_t offset = 0;
     for (std::size_t r = 0; r < count; ++r) {
@@ -235,6 +245,18 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
     }
     const std::vector<Link> copy(links_of_bucket, links_of_bucket + size);
     for (const Link& l : copy) links_of_bucket[place[slot(l.receiver) - first]++] = l;
+  };
+  // Each bucket by its slots, in runs of buckets of about a 64th of the
+  // links (a bucket with more alone), at most 4,096 slots a run.
+  std::vector<std::size_t> runs{0};  // buckets [runs[k], runs[k + 1])
+  const std::size_t run_links = std::max<std::size_t>(links / 64, 1024);
+  for (std::size_t b = 1; b < buckets; ++b)
+    if (bucket_start[b] - bucket_start[runs.back()] >= run_links ||
+        (b - runs.back()) * width >= 4096)
+      runs.push_back(b);
+  runs.push_back(buckets);
+  parallel::for_each_index(runs.size() - 1, 1, [&](std::size_t k) {
+    for (std::size_t b = runs[k]; b < runs[k + 1]; ++b) sort_bucket(b);
   });
   out.start[slots] = links;
   return out;

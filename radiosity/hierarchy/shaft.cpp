@@ -115,7 +115,10 @@ bool Hierarchy::shaft_is_clear(std::uint32_t receiver, std::uint32_t source) con
   };
   // Depth first from the root; the ends' own members are not in the way
   // (a source's members shadowing each other are its samples' business).
-  std::vector<std::uint32_t> stack{0};
+  // The stack is the thread's own, kept between calls: one allocated per
+  // call was 1.8 M allocations at the Cornell box's 20 mm top edge.
+  thread_local std::vector<std::uint32_t> stack;
+  stack.assign(1, 0);
   while (!stack.empty()) {
     const Cluster& c = clusters_[stack.back()];
     stack.pop_back();
