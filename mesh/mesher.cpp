@@ -656,17 +656,11 @@ SceneSurfaces mesh_surfaces(const Scene& scene, const MeshOptions& options, Mesh
   std::vector<std::vector<std::uint32_t>> members(surface_count);
   for (std::uint32_t i = 0; i < surface_of.size(); ++i) members[surface_of[i]].push_back(i);
 
-  bool contacts_capped = false;
   const auto contacts = [&] {
     const parallel::TraceSpan step("contact edges");
-    return options.contact_edges
-               ? contact_segments(scene, surface_of, surface_count, &contacts_capped)
-               : std::vector<std::vector<std::array<Vec3, 2>>>(surface_count);
+    return options.contact_edges ? contact_segments(scene, surface_of, surface_count)
+                                 : std::vector<std::vector<std::array<Vec3, 2>>>(surface_count);
   }();
-  if (contacts_capped && stats)
-    stats->warnings.push_back(
-        "contact edges: far more edges lie on other surfaces than a scene of separate surfaces "
-        "has (overlapping coplanar polygons?); the rest were left out");
 
   // Surfaces are independent triangulations, meshed in parallel (each in
   // its own arena, so CGAL's address-ordered maps see the same order on any

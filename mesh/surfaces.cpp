@@ -1,7 +1,6 @@
 #include "mesh/surfaces.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -153,8 +152,7 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
 // refinement of the straddling patches removes. Returns them per surface,
 // in 3D, found through a grid of surfaces' boxes (no surface x edge loop).
 std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
-    const Scene& scene, const std::vector<std::uint32_t>& surface_of, std::uint32_t surface_count,
-    bool* capped) {
+    const Scene& scene, const std::vector<std::uint32_t>& surface_of, std::uint32_t surface_count) {
   std::optional<parallel::TraceSpan> step(std::in_place, "contact edges: surfaces' boxes, grid");
   const Box3 bounds = scene.bounds();
   const double diagonal = std::max(bounds.diagonal(), 1e-300);
@@ -187,7 +185,9 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
     return c;
   };
   std::map<std::array<long long, 3>, std::vector<std::uint32_t>> grid;
+  std::vector<double> size(surface_count);  // twice the area
   for (std::uint32_t s = 0; s < surface_count; ++s) {
+    size[s] = length(normals[s]);
     normals[s] = normalize(normals[s]);
     const auto lo = cell_of(boxes[s].lo - Vec3{reach, reach, reach}),
                hi = cell_of(boxes[s].hi + Vec3{reach, reach, reach});
@@ -195,6 +195,15 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
       for (long long y = lo[1]; y <= hi[1]; ++y)
         for (long long z = lo[2]; z <= hi[2]; ++z) grid[{x, y, z}].push_back(s);
   }
+  // Each cell's surfaces largest first (ties by number), for the search's
+  // cap below.
+  std::vector<std::vector<std::uint32_t>*> cells;
+  for (auto& [cell, list] : grid) cells.push_back(&list);
+  parallel::for_each_index(cells.size(), 64, [&](std::size_t c) {
+    std::ranges::sort(*cells[c], [&](std::uint32_t x, std::uint32_t y) {
+      return size[x] != size[y] ? size[x] > size[y] : x < y;
+    });
+  });
   // Within tol of surface s's plane on either side, or in front of it by
   // up to `gap`; and within its box, padded as far.
   auto within = [&](std::uint32_t s, Vec3 p, double gap) {
@@ -204,14 +213,6 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
     const double height = dot(p - points[s], normals[s]);
     return std::fabs(height) <= tol || (height > 0 && height <= gap);
   };
-  // An edge lies on the few surfaces it touches (Cornell 57 candidates for
-  // 64 edges, corridor 12,388 for 3,804); coplanar surfaces whose boxes
-  // overlap make quadratically many: 20,000 nested squares (each edge on
-  // every larger one), and soda.mgf's 133 million for 404,212 edges
-  // (6 GB). Past this many the rest are left out (the caller warns).
-  std::size_t edges = 0;
-  for (const Polygon& polygon : scene.polygons) edges += polygon.vertices.size();
-  const std::size_t limit = 16 * edges + 100000;
   // An edge two polygons of its surface share lies inside that surface
   // (a triangulated floor's diagonal): the light does not jump there.
   step.emplace("contact edges: edges sorted by surface");
@@ -226,112 +227,79 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
                                         SurfaceEdge{surface, keys(a, b)});
     return range.second - range.first > 1;
   };
-  // Polygon p's edges' candidates, in edge order, each handed to take(),
-  // until it returns false.
   struct Candidate {
     std::uint32_t surface, polygon, edge;
   };
+  // An edge lies on the few surfaces it touches (Cornell 57 candidates for
+  // 64 edges, corridor 12,388 for 3,804), and goes onto at most
+  // kSurfacesPerEdge of them: the largest (ties by number), in surface
+  // order. Coplanar surfaces whose boxes overlap make quadratically many
+  // (20,000 nested squares, each edge on every larger one; soda.mgf's 133
+  // million for 404,212 edges, 6 GB), and so do small objects crowded
+  // within tol of each other (office3.mgf's books and desk things: 5.2 M
+  // for 95 k edges). A cap of 16 per edge on average, on the total, had
+  // kept the first third of office3's polygons and left the rest without
+  // any, the carpet's edge at the walls' feet among them (its smooth
+  // local RMS 4.14% -> 2.19%); this one bounds the total as well.
+  constexpr std::size_t kSurfacesPerEdge = 16;
+  // Polygon p's edges' candidates, in edge order, each handed to take().
   auto candidates = [&](std::uint32_t p, auto&& take) {
     const auto& vs = scene.polygons[p].vertices;
     const Vec3 area_vector = newell_vector(vs);
     const Vec3 normal = normalize(area_vector);
     const double near_gap = std::min(max_gap, kNearGap * std::sqrt(length(area_vector) / 2));
+    thread_local std::vector<std::uint32_t> on;  // the edge's surfaces
     for (std::size_t k = 0; k < vs.size(); ++k) {
       const Vec3 a = vs[k], b = vs[(k + 1) % vs.size()];
       if (inner(surface_of[p], a, b)) continue;
       const auto it = grid.find(cell_of((a + b) * 0.5));
       if (it == grid.end()) continue;
+      // The cell lists its surfaces largest first: the first 16 found are
+      // the largest, and the scan stops there (hosp.mgf's search scanned
+      // 3.0 s to the end of its cells, 0.5 s where the old cap stopped it).
+      on.clear();
       for (std::uint32_t s : it->second) {
         const double gap = std::fabs(dot(normal, normals[s])) > kParallel ? near_gap : 0.0;
         if (s == surface_of[p] || !within(s, a, gap) || !within(s, b, gap)) continue;
-        if (!take(Candidate{s, p, static_cast<std::uint32_t>(k)})) return false;
+        on.push_back(s);
+        if (on.size() == kSurfacesPerEdge) break;
       }
+      std::ranges::sort(on);
+      for (std::uint32_t s : on) take(Candidate{s, p, static_cast<std::uint32_t>(k)});
     }
-    return true;
   };
-  // By chunks of kGrain polygons in parallel, kWindow chunks at a time (a
-  // window the same on any thread count, so that a one-thread trace shows
-  // the loops sixteen workers would run: windows of four chunks per thread
-  // had made office3.mgf's search 68 ms of a predicted 3.3 s at 16 workers,
-  // issue 17): the first `limit` candidates are kept, as one pass in
-  // polygon order keeps them. The chunks are taken in order, whatever
-  // index the loop gives, and share a count of what they hold, at most the
-  // room left (a hostile file holds no more). Where the room runs out, the
-  // limit falls in this window: the chunks in order give it what they
-  // found, and the few that were cut off (those under way then) are
-  // searched again, one by one, for what it still lacks. Windows of 2,048
-  // polygons, as two threads had: with 1,024, each surface's segments grew
-  // in twice as many steps, and soda.mgf's later stages held 40 MB more.
-  constexpr std::size_t kGrain = 32, kWindow = 64;
-  const std::size_t polygons = surface_of.size(), chunks = (polygons + kGrain - 1) / kGrain;
-  // Chunk c's candidates to take(); false where it refused one.
-  auto each_polygon = [&](std::size_t c, auto&& take) {
-    const std::size_t begin = c * kGrain, end = std::min(polygons, begin + kGrain);
-    for (std::size_t p = begin; p < end; ++p)
-      if (!candidates(static_cast<std::uint32_t>(p), take)) return false;
-    return true;
-  };
-  std::size_t found = 0;
-  std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
+  // By chunks of polygons in parallel, joined in polygon order; then each
+  // surface's appended in parallel, in that order (one push per candidate
+  // in order, on one thread, was office3.mgf's 0.22 s). (Joined in
+  // parallel too, each chunk's from its offset: one push per candidate on
+  // one thread was office3.mgf's 66 ms, issue 17.)
+  constexpr std::size_t kGrain = 32;
+  const std::size_t polygons = surface_of.size();
+  std::vector<std::vector<Candidate>> got((polygons + kGrain - 1) / kGrain);
   step.emplace("contact edges: candidates joined");
-  for (std::size_t first = 0; first < chunks; first += kWindow) {
-    const std::size_t last = std::min(chunks, first + kWindow), room = limit + 1 - found;
-    std::vector<std::vector<Candidate>> got(last - first);
-    std::vector<std::uint8_t> whole(last - first, 0);
-    std::atomic<std::size_t> next{0}, held{0};
-    parallel::for_each_index(last - first, 1, [&](std::size_t) {
-      const std::size_t w = next.fetch_add(1, std::memory_order_relaxed);
-      if (held.load(std::memory_order_relaxed) >= room) return;
-      whole[w] = each_polygon(first + w, [&](const Candidate& c) {
-        if (held.fetch_add(1, std::memory_order_relaxed) >= room) return false;
-        got[w].push_back(c);
-        return true;
-      });
-    });
-    if (std::ranges::find(whole, 0) != whole.end()) {
-      std::size_t need = room, w = 0;
-      for (; w < got.size() && need > 0; need -= got[w++].size()) {
-        if (!whole[w] && got[w].size() < need) {
-          got[w].clear();
-          each_polygon(first + w, [&](const Candidate& c) {
-            got[w].push_back(c);
-            return got[w].size() < need;
-          });
-        }
-        got[w].resize(std::min(got[w].size(), need));
-      }
-      for (; w < got.size(); ++w) std::vector<Candidate>().swap(got[w]);
+  parallel::for_chunks(polygons, kGrain, [&](std::size_t begin, std::size_t end) {
+    std::vector<Candidate>& out = got[begin / kGrain];
+    for (std::size_t p = begin; p < end; ++p)
+      candidates(static_cast<std::uint32_t>(p), [&](const Candidate& c) { out.push_back(c); });
+  });
+  std::vector<std::size_t> offset(got.size() + 1, 0);
+  for (std::size_t w = 0; w < got.size(); ++w) offset[w + 1] = offset[w] + got[w].size();
+  OverwrittenVector<Candidate> taken(offset.back());  // each assigned below
+  parallel::for_each_index(got.size(), 1, [&](std::size_t w) {
+    std::ranges::copy(got[w], taken.begin() + static_cast<std::ptrdiff_t>(offset[w]));
+    std::vector<Candidate>().swap(got[w]);
+  });
+  const parallel::Buckets by_surface = parallel::bucket_by(
+      taken.size(), surface_count, [&](std::size_t i) { return taken[i].surface; });
+  std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
+  parallel::for_each_index(surface_count, 64, [&](std::size_t surface) {
+    segments[surface].reserve(by_surface.start[surface + 1] - by_surface.start[surface]);
+    for (std::size_t j = by_surface.start[surface]; j < by_surface.start[surface + 1]; ++j) {
+      const Candidate& c = taken[by_surface.items[j]];
+      const auto& vs = scene.polygons[c.polygon].vertices;
+      segments[surface].push_back({vs[c.edge], vs[(c.edge + 1) % vs.size()]});
     }
-    // The window's candidates in order, up to the limit; then each
-    // surface's appended in parallel, in that order (one push per
-    // candidate in order, on one thread, was office3.mgf's 0.22 s).
-    // (Joined in parallel too, each chunk's from its offset: one push per
-    // candidate on one thread was office3.mgf's 66 ms, issue 17.)
-    std::vector<std::size_t> offset(got.size() + 1, 0);
-    for (std::size_t w = 0; w < got.size(); ++w) offset[w + 1] = offset[w] + got[w].size();
-    const bool full = offset.back() > limit - found;
-    const std::size_t take = full ? limit - found : offset.back();
-    OverwrittenVector<Candidate> taken(take);  // each assigned below
-    parallel::for_each_index(got.size(), 1, [&](std::size_t w) {
-      const std::size_t count = std::min(got[w].size(), take - std::min(take, offset[w]));
-      if (count == 0) return;
-      std::copy_n(got[w].begin(), count, taken.begin() + static_cast<std::ptrdiff_t>(offset[w]));
-    });
-    found += take;
-    const parallel::Buckets by_surface = parallel::bucket_by(
-        taken.size(), surface_count, [&](std::size_t i) { return taken[i].surface; });
-    parallel::for_each_index(surface_count, 64, [&](std::size_t surface) {
-      for (std::size_t j = by_surface.start[surface]; j < by_surface.start[surface + 1]; ++j) {
-        const Candidate& c = taken[by_surface.items[j]];
-        const auto& vs = scene.polygons[c.polygon].vertices;
-        segments[surface].push_back({vs[c.edge], vs[(c.edge + 1) % vs.size()]});
-      }
-    });
-    if (full) {
-      *capped = true;
-      return segments;
-    }
-  }
+  });
   return segments;
 }
 

@@ -18,10 +18,9 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene);
 // Per surface, the edges of other surfaces' polygons lying in it (to 1e-3
 // of the scene's diagonal), or of polygons parallel to it hung just in
 // front of it (within a sixteenth of their size, at most 1/64 of the
-// diagonal): the contact edges its mesh follows. `capped` is set where
-// there were too many to take (see the .cpp).
+// diagonal): the contact edges its mesh follows. An edge goes onto at
+// most 16 surfaces, the largest (see the .cpp).
 std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
-    const Scene& scene, const std::vector<std::uint32_t>& surface_of, std::uint32_t surface_count,
-    bool* capped);
+    const Scene& scene, const std::vector<std::uint32_t>& surface_of, std::uint32_t surface_count);
 
 }  // namespace rad::mesh

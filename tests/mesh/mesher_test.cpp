@@ -620,35 +620,35 @@ TEST(Mesher, MaxEdgeBeyondThePatchLimitIsRefusedUpFront) {
             static_cast<std::size_t>(least_patch_count(scene, 100.0)));
 }
 
-// The contact search runs by chunks of polygons in parallel, a window of
-// them at a time: the same segments in the same order on any thread count,
-// and where they are capped, the same first ones.
-TEST(Mesher, ContactSegmentsTheSameOnAnyThreadCount) {
+// Nested coplanar squares, 1 mm apart: each edge lies on every larger one.
+Scene nested_squares(int count) {
   Scene nested;
   nested.source = "nested";
   const auto m0 = test::add_material(nested, {{0.5, 0.5, 0.5}}, {});
-  for (int i = 0; i < 300; ++i) {  // 4 x 300^2 / 2 candidates, over the cap
+  for (int i = 0; i < count; ++i) {
     const double r = 1 + 0.001 * i;
     test::add_polygon(nested, {{-r, -r, 0}, {r, -r, 0}, {r, r, 0}, {-r, r, 0}}, m0);
   }
-  const Scene cornell = cornell_box();
-  for (const Scene* scene : {static_cast<const Scene*>(&nested), &cornell}) {
+  return nested;
+}
+
+// The contact search runs by chunks of polygons in parallel: the same
+// segments in the same order on any thread count.
+TEST(Mesher, ContactSegmentsTheSameOnAnyThreadCount) {
+  const Scene nested = nested_squares(300), cornell = cornell_box();
+  for (const Scene* scene : {&nested, &cornell}) {
     const std::vector<std::uint32_t> surface_of = group_surfaces(*scene);
     const auto surfaces = *std::max_element(surface_of.begin(), surface_of.end()) + 1;
-    auto contacts_with = [&](int threads, bool& capped) {
+    auto contacts_with = [&](int threads) {
       const parallel::ThreadLimit limit(threads);
-      capped = false;
-      return contact_segments(*scene, surface_of, surfaces, &capped);
+      return contact_segments(*scene, surface_of, surfaces);
     };
-    bool capped_one = false, capped_other = false;
-    const auto one = contacts_with(1, capped_one);
+    const auto one = contacts_with(1);
     std::size_t count = 0;
     for (const auto& s : one) count += s.size();
     EXPECT_GT(count, 0u) << scene->source;
-    EXPECT_EQ(capped_one, scene == &nested) << scene->source;
     for (const int threads : {2, 16}) {
-      const auto other = contacts_with(threads, capped_other);
-      EXPECT_EQ(capped_other, capped_one);
+      const auto other = contacts_with(threads);
       ASSERT_EQ(other.size(), one.size());
       for (std::size_t s = 0; s < one.size(); ++s) {
         ASSERT_EQ(other[s].size(), one[s].size()) << scene->source << ", surface " << s;
@@ -662,25 +662,32 @@ TEST(Mesher, ContactSegmentsTheSameOnAnyThreadCount) {
   }
 }
 
-// Overlapping coplanar surfaces make contact candidates quadratically
-// (each nested square's edges lie on every larger square): they are capped
-// with a warning, and the mesh is made in bounded time.
-TEST(Mesher, NestedCoplanarSquaresHaveTheirContactsCapped) {
-  Scene s;
-  s.source = "nested";
-  const auto m0 = test::add_material(s, {{0.5, 0.5, 0.5}}, {});
-  for (int i = 0; i < 2000; ++i) {
-    const double r = 1 + 0.001 * i;
-    test::add_polygon(s, {{-r, -r, 0}, {r, -r, 0}, {r, r, 0}, {-r, r, 0}}, m0);
+// Overlapping coplanar surfaces would make contact candidates
+// quadratically (each nested square's edges lie on every larger square,
+// and on the few smaller ones within 1e-3 of the diagonal): each edge goes
+// onto the 16 largest surfaces it lies on, every polygon's edges included
+// (a cap on the total had left the last ones without any: office3.mgf's
+// carpet at the walls' feet), and the mesh is made in bounded time.
+TEST(Mesher, AnEdgeGoesOntoTheSixteenLargestSurfacesItLiesOn) {
+  const Scene nested = nested_squares(300);
+  const std::vector<std::uint32_t> surface_of = group_surfaces(nested);
+  ASSERT_EQ(*std::max_element(surface_of.begin(), surface_of.end()), 299u);
+  const auto segments = contact_segments(nested, surface_of, 300);
+  std::size_t total = 0;
+  for (std::uint32_t s = 0; s < 300; ++s) {
+    total += segments[s].size();
+    // The 16 largest are squares 284-299; the smallest of the larger ones
+    // an edge of square 284 or above lies on are within a few of it.
+    if (s < 280) EXPECT_TRUE(segments[s].empty()) << "square " << s;
   }
+  EXPECT_LE(total, 16u * 4 * 300);
+  // Every square's edges, the last polygons' too, are on the largest.
+  EXPECT_EQ(segments[299].size(), 4u * 299) << "the largest square";
   MeshStats stats;
   const auto start = std::chrono::steady_clock::now();
-  const PatchMesh m = mesh_scene(s, {.max_edge = 1.0}, &stats);
+  const PatchMesh m = mesh_scene(nested_squares(2000), {.max_edge = 1.0}, &stats);
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 60);
   EXPECT_EQ(m.surface_count(), 2000u);
-  bool warned = false;
-  for (const std::string& w : stats.warnings) warned = warned || w.find("contact edges") == 0;
-  EXPECT_TRUE(warned);
 }
 
 }  // namespace
