@@ -91,6 +91,38 @@ struct SurfaceEdge {
   auto operator<=>(const SurfaceEdge&) const = default;
 };
 
+// An edge of a polygon on another surface (a contact candidate).
+struct Candidate {
+  std::uint32_t surface, polygon, edge;
+};
+
+// The candidates (each chunk's, in chunk order) as segments per surface, in
+// that order: joined in parallel, each chunk's from its offset (one push per
+// candidate on one thread was office3.mgf's 66 ms, issue 17), then each
+// surface's appended in parallel (in order on one thread: 0.22 s).
+std::vector<std::vector<std::array<Vec3, 2>>> segments_by_surface(
+    const Scene& scene, std::vector<std::vector<Candidate>>& got, std::uint32_t surface_count) {
+  std::vector<std::size_t> offset(got.size() + 1, 0);
+  for (std::size_t w = 0; w < got.size(); ++w) offset[w + 1] = offset[w] + got[w].size();
+  OverwrittenVector<Candidate> taken(offset.back());  // each assigned below
+  parallel::for_each_index(got.size(), 1, [&](std::size_t w) {
+    std::ranges::copy(got[w], taken.begin() + static_cast<std::ptrdiff_t>(offset[w]));
+    std::vector<Candidate>().swap(got[w]);
+  });
+  const parallel::Buckets by_surface = parallel::bucket_by(
+      taken.size(), surface_count, [&](std::size_t i) { return taken[i].surface; });
+  std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
+  parallel::for_each_index(surface_count, 64, [&](std::size_t surface) {
+    segments[surface].reserve(by_surface.start[surface + 1] - by_surface.start[surface]);
+    for (std::size_t j = by_surface.start[surface]; j < by_surface.start[surface + 1]; ++j) {
+      const Candidate& c = taken[by_surface.items[j]];
+      const auto& vs = scene.polygons[c.polygon].vertices;
+      segments[surface].push_back({vs[c.edge], vs[(c.edge + 1) % vs.size()]});
+    }
+  });
+  return segments;
+}
+
 }  // namespace
 
 std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
@@ -227,9 +259,6 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
                                         SurfaceEdge{surface, keys(a, b)});
     return range.second - range.first > 1;
   };
-  struct Candidate {
-    std::uint32_t surface, polygon, edge;
-  };
   // An edge lies on the few surfaces it touches (Cornell 57 candidates for
   // 64 edges, corridor 12,388 for 3,804), and goes onto at most
   // kSurfacesPerEdge of them: the largest (ties by number), in surface
@@ -268,11 +297,7 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
       for (std::uint32_t s : on) take(Candidate{s, p, static_cast<std::uint32_t>(k)});
     }
   };
-  // By chunks of polygons in parallel, joined in polygon order; then each
-  // surface's appended in parallel, in that order (one push per candidate
-  // in order, on one thread, was office3.mgf's 0.22 s). (Joined in
-  // parallel too, each chunk's from its offset: one push per candidate on
-  // one thread was office3.mgf's 66 ms, issue 17.)
+  // By chunks of polygons in parallel, joined in polygon order.
   constexpr std::size_t kGrain = 32;
   const std::size_t polygons = surface_of.size();
   std::vector<std::vector<Candidate>> got((polygons + kGrain - 1) / kGrain);
@@ -282,25 +307,7 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
     for (std::size_t p = begin; p < end; ++p)
       candidates(static_cast<std::uint32_t>(p), [&](const Candidate& c) { out.push_back(c); });
   });
-  std::vector<std::size_t> offset(got.size() + 1, 0);
-  for (std::size_t w = 0; w < got.size(); ++w) offset[w + 1] = offset[w] + got[w].size();
-  OverwrittenVector<Candidate> taken(offset.back());  // each assigned below
-  parallel::for_each_index(got.size(), 1, [&](std::size_t w) {
-    std::ranges::copy(got[w], taken.begin() + static_cast<std::ptrdiff_t>(offset[w]));
-    std::vector<Candidate>().swap(got[w]);
-  });
-  const parallel::Buckets by_surface = parallel::bucket_by(
-      taken.size(), surface_count, [&](std::size_t i) { return taken[i].surface; });
-  std::vector<std::vector<std::array<Vec3, 2>>> segments(surface_count);
-  parallel::for_each_index(surface_count, 64, [&](std::size_t surface) {
-    segments[surface].reserve(by_surface.start[surface + 1] - by_surface.start[surface]);
-    for (std::size_t j = by_surface.start[surface]; j < by_surface.start[surface + 1]; ++j) {
-      const Candidate& c = taken[by_surface.items[j]];
-      const auto& vs = scene.polygons[c.polygon].vertices;
-      segments[surface].push_back({vs[c.edge], vs[(c.edge + 1) % vs.size()]});
-    }
-  });
-  return segments;
+  return segments_by_surface(scene, got, surface_count);
 }
 
 }  // namespace rad::mesh
