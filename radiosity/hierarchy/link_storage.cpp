@@ -190,6 +190,20 @@ struct GroupedLinks {
   std::vector<std::size_t> start;
 };
 
+// Items [first, last) in runs of about `run_size` by their prefix sums
+// `start` (an item with more alone) and at most `max_items` items: the
+// runs' bounds, first to last, for a loop of one chunk per run.
+std::vector<std::size_t> runs_by_size(const std::vector<std::size_t>& start, std::size_t first,
+                                      std::size_t last, std::size_t run_size,
+                                      std::size_t max_items) {
+  std::vector<std::size_t> runs{first};
+  for (std::size_t i = first + 1; i < last; ++i)
+    if (start[i] - start[runs.back()] >= run_size || i - runs.back() >= max_items)
+      runs.push_back(i);
+  runs.push_back(last);
+  return runs;
+}
+
 // A stable sort of the arrays' concatenation by slot, in two stable
 // counting passes (a most-significant-digit radix sort): by buckets of 16
 // to 256 slots, pieces of the input in parallel, each with a count
@@ -248,13 +262,9 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
   };
   // Each bucket by its slots, in runs of buckets of about a 64th of the
   // links (a bucket with more alone), at most 4,096 slots a run.
-  std::vector<std::size_t> runs{0};  // buckets [runs[k], runs[k + 1])
-  const std::size_t run_links = std::max<std::size_t>(links / 64, 1024);
-  for (std::size_t b = 1; b < buckets; ++b)
-    if (bucket_start[b] - bucket_start[runs.back()] >= run_links ||
-        (b - runs.back()) * width >= 4096)
-      runs.push_back(b);
-  runs.push_back(buckets);
+  const std::vector<std::size_t> runs =
+      runs_by_size(bucket_start, 0, buckets, std::max<std::size_t>(links / 64, 1024),
+                   (4096 + width - 1) / width);
   parallel::for_each_index(runs.size() - 1, 1, [&](std::size_t k) {
     for (std::size_t b = runs[k]; b < runs[k + 1]; ++b) sort_bucket(b);
   });
@@ -331,16 +341,16 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   // 3.8 ms in a window's loop of six (office3.mgf: 60 ms of the merge's
   // 266 ms lost at 16 workers, issue 17).
   constexpr std::size_t kRunLinks = std::size_t{1} << 14, kRunSlots = 4096;
-  std::vector<std::size_t> runs;  // the window's runs: slots [runs[k], runs[k + 1])
   for (std::size_t first = 0; first < slots;) {
-    // The window's end and its runs in one pass over its slots.
-    runs.assign(1, first);
-    std::size_t last = first + 1;
-    for (; last < slots && receiver_start_[last] - receiver_start_[first] < window_links; ++last)
-      if (receiver_start_[last] - receiver_start_[runs.back()] >= kRunLinks ||
-          last - runs.back() >= kRunSlots)
-        runs.push_back(last);
-    runs.push_back(last);
+    // The window ends at the first slot a window's links past its start.
+    const std::size_t last = static_cast<std::size_t>(
+        std::partition_point(
+            receiver_start_.begin() + static_cast<std::ptrdiff_t>(first) + 1,
+            receiver_start_.begin() + static_cast<std::ptrdiff_t>(slots),
+            [&](std::size_t at) { return at - receiver_start_[first] < window_links; }) -
+        receiver_start_.begin());
+    const std::vector<std::size_t> runs =
+        runs_by_size(receiver_start_, first, last, kRunLinks, kRunSlots);
     parallel::for_each_index(runs.size() - 1, 1, [&](std::size_t k) {
       for (std::size_t r = runs[k]; r < runs[k + 1]; ++r) {
         Link* out = grouped.data() + receiver_start_[r];
