@@ -33,8 +33,22 @@ template <class T>
 inline constexpr bool kAssignedBeforeRead = false;
 
 namespace huge_pages_detail {
+// A block's last part, past its whole huge pages, is a huge page of its own
+// only where it fills at least half of one: a huge page is resident whole
+// from its first touch, so a short tail on one holds up to 2 MB for
+// nothing (each of office2.mgf's arrays of a few MB), and on 4 KB pages a
+// long tail costs a fault per page (about 3 us each on these machines:
+// office2.mgf's default solve with every tail on 4 KB pages took 25,000
+// more faults, 0.1 s of 10.7 s). With the rule the default solve's peak
+// fell 296 -> 287-289 MB on office2.mgf and 452 -> 444 MB on office3.mgf, in
+// the same time (docs/performance.md).
+inline constexpr std::size_t kPageBytes = 4096;
+inline bool huge_tail(std::size_t bytes) {
+  return bytes % kHugePageBytes >= kHugePageBytes / 2;
+}
 inline std::size_t rounded(std::size_t bytes) {
-  return (bytes + kHugePageBytes - 1) / kHugePageBytes * kHugePageBytes;
+  const std::size_t page = huge_tail(bytes) ? kHugePageBytes : kPageBytes;
+  return (bytes + page - 1) / page * page;
 }
 // Mapped apart, not taken from the C library's heap: glibc raises its mmap
 // threshold to the size of each mapped block it frees (up to 32 MB), after
@@ -50,7 +64,9 @@ inline void* map_huge(std::size_t bytes) {
       (kHugePageBytes - reinterpret_cast<std::uintptr_t>(base) % kHugePageBytes) % kHugePageBytes;
   if (head > 0) munmap(base, head);
   if (span - head > bytes) munmap(base + head + bytes, span - head - bytes);
-  madvise(base + head, bytes, MADV_HUGEPAGE);  // advice only: no huge pages is no error
+  // bytes is rounded(): 2 MB pages throughout, or a tail of 4 KB pages.
+  const std::size_t advised = bytes / kHugePageBytes * kHugePageBytes;
+  if (advised > 0) madvise(base + head, advised, MADV_HUGEPAGE);  // advice only: none is no error
   return base + head;
 }
 }  // namespace huge_pages_detail

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <map>
 #include <numeric>
@@ -12,6 +13,7 @@
 
 #include "parallel/block_partition.h"
 #include "parallel/buckets.h"
+#include "parallel/huge_pages.h"
 #include "parallel/schedule.h"
 #include "parallel/sort.h"
 #include "parallel/trace.h"
@@ -314,6 +316,50 @@ TEST(BlockPartition, MortonCodeKeepsNeighboursClose) {
   EXPECT_EQ(morton_code(0, 1, 0), 2u);
   EXPECT_EQ(morton_code(0, 0, 1), 4u);
   EXPECT_LT(morton_code(1, 1, 1), morton_code(2, 0, 0));
+}
+
+TEST(HugePages, ABlocksShortTailIsOnSmallPages) {
+  using huge_pages_detail::rounded;
+  constexpr std::size_t kMB = std::size_t{1} << 20;
+  EXPECT_EQ(rounded(100), 4096u);
+  EXPECT_EQ(rounded(2 * kMB), 2 * kMB);
+  EXPECT_EQ(rounded(2 * kMB + 1), 2 * kMB + 4096);  // a short tail: 4 KB pages
+  EXPECT_EQ(rounded(2 * kMB + kMB / 2), 2 * kMB + kMB / 2);
+  EXPECT_EQ(rounded(3 * kMB), 4 * kMB);  // half a huge page or more: one of its own
+  EXPECT_EQ(rounded(5 * kMB + 3), 6 * kMB);
+}
+
+// The resident memory of this process, from /proc/self/statm (0 where absent).
+std::size_t resident() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (!f) return 0;
+  unsigned long long size = 0, pages = 0;
+  const int read = std::fscanf(f, "%llu %llu", &size, &pages);
+  std::fclose(f);
+  return read == 2 ? static_cast<std::size_t>(pages) * 4096 : 0;
+}
+
+TEST(HugePages, AnArrayJustOverAHugePageHoldsLittleMoreThanItsBytes) {
+  // 2 MB + 64 KB written whole: on a huge page for its tail it held 4 MB.
+  constexpr std::size_t kBytes = (std::size_t{2} << 20) + (64 << 10);
+  const std::size_t before = resident();
+  HugeVector<char> v(kBytes);
+  std::memset(v.data(), 1, v.size());
+  const std::size_t after = resident();
+  if (before == 0) GTEST_SKIP() << "no /proc/self/statm";
+  EXPECT_LT(after - before, kBytes + (std::size_t{1} << 20)) << before << " -> " << after;
+  EXPECT_EQ(std::count(v.begin(), v.end(), 1), static_cast<std::ptrdiff_t>(kBytes));
+}
+
+TEST(HugePages, VectorsKeepTheirValuesAcrossEveryKindOfBlock) {
+  // Grown element by element across short and long tails and whole huge
+  // pages, then shrunk and its room given back.
+  HugeVector<std::uint64_t> v;
+  for (std::uint64_t i = 0; i < (std::uint64_t{7} << 20) / 8; ++i) v.push_back(i * 3);
+  for (std::uint64_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], i * 3) << i;
+  v.resize((std::size_t{2} << 20) / 8 + 100);
+  release_back(v);
+  for (std::uint64_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], i * 3) << i;
 }
 
 }  // namespace
