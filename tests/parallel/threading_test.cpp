@@ -342,6 +342,10 @@ std::size_t resident() {
 TEST(HugePages, AnArrayJustOverAHugePageHoldsLittleMoreThanItsBytes) {
   // 2 MB + 64 KB written whole: on a huge page for its tail it held 4 MB.
   constexpr std::size_t kBytes = (std::size_t{2} << 20) + (64 << 10);
+#if defined(__SANITIZE_THREAD__)
+  // (The TSan build's shadow of the written bytes is resident too: 11.6 MB.)
+  GTEST_SKIP() << "resident memory under ThreadSanitizer includes its shadow";
+#endif
   const std::size_t before = resident();
   HugeVector<char> v(kBytes);
   std::memset(v.data(), 1, v.size());
