@@ -93,8 +93,9 @@ int run_command_line(int argc, const char* const* argv) {
                     "Hierarchical: smallest element, as a fraction of the scene's surface area")
         ->capture_default_str();
     cmd->add_option("--max-links", a.max_links,
-                    "Hierarchical: link budget; where a finer epsilon would pass it, the "
-                    "refinement stays at the epsilon reached, with a warning (0: none)")
+                    "Hierarchical: link budget; where the next step of epsilon (4x) is "
+                    "predicted to pass it, the refinement ends at the epsilon reached or half "
+                    "a step finer, with a warning (0: none)")
         ->capture_default_str();
     cmd->add_flag("--cluster-receivers", a.cluster_receivers,
                   "Hierarchical: planar clusters receive from far sources where nothing lies in "

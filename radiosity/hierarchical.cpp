@@ -62,7 +62,8 @@ namespace {
 // links it is predicted to make stay within the budget: they grow by the
 // last step's ratio again, by kFirstGrowth at the first step (per step of
 // 4 with solved radiosities: Cornell box 3.5, cube.mgf 2.4, corridor.mgf
-// 2.2, office2.mgf 2.5).
+// 2.2, office2.mgf 2.5). Where a whole step would pass the budget, a half
+// step that would not is the last.
 struct EpsilonSchedule {
   static constexpr double kEpsilonStep = 4, kFirstGrowth = 3;
   double target, epsilon;
@@ -84,7 +85,14 @@ struct EpsilonSchedule {
     last_links = links;
     if (final() || steps <= 2) return;
     if (max_links > 0 && static_cast<double>(links) * growth > static_cast<double>(max_links)) {
+      // One last half step where it is predicted within the budget: a step
+      // by s grows the links by about growth^(log s / log 4). salon/
+      // classroom.mgf stopped at 1.6e-5 with 5.8 M links, the step to 4e-6
+      // predicted past 24 M; at 8e-6 it makes 7.6 M and its local error
+      // falls 6.85 -> 5.63% (docs/performance.md).
       held = true;
+      if (static_cast<double>(links) * std::sqrt(growth) <= static_cast<double>(max_links))
+        epsilon = std::max(target, epsilon / std::sqrt(kEpsilonStep));
       return;
     }
     epsilon = std::max(target, epsilon / kEpsilonStep);

@@ -268,6 +268,33 @@ TEST(Cli, LinkBudgetIsReportedWhereItHoldsTheRefinement) {
   EXPECT_EQ(g["epsilon"].get<double>(), 1e-4);
 }
 
+// Where a whole step of 4 in epsilon would pass the budget, a half step
+// that would not is taken, and it is the last: the Cornell box from 1.6e-4
+// (72,852 links) goes to 8e-5 under a budget of 150,000, and stays at
+// 1.6e-4 under 20,000 (the half step predicted past it).
+TEST(Cli, ALastHalfStepTakesTheRefinementAsFarAsTheBudgetAllows) {
+  test::TempDir dir;
+  auto held_at = [&](int max_links) {
+    const auto r = run_cli("solve cornell -q --epsilon 1e-5 --min-area 1e-4 --max-links " +
+                           std::to_string(max_links) + " --report " + dir.file("r.json"));
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+    const nlohmann::json report = read_report(dir.file("r.json"));
+    EXPECT_TRUE(report["hierarchical"]["link_budget_reached"].get<bool>()) << max_links;
+    // Steps from the target: 1e-5 * 4^steps.
+    return std::pair{
+        std::log(report["hierarchical"]["epsilon"].get<double>() / 1e-5) / std::log(4.0),
+        report["links"].get<int>()};
+  };
+  // (The first passes, at the coarsest epsilon, are not held to the budget.)
+  const auto [half, half_links] = held_at(150'000);
+  const auto [whole, whole_links] = held_at(20'000);
+  EXPECT_LE(half_links, 150'000);
+  EXPECT_GT(half_links, whole_links);
+  EXPECT_NEAR(half, std::round(half - 0.5) + 0.5, 1e-9) << "not half a step";
+  EXPECT_NEAR(whole, std::round(whole), 1e-9);
+  EXPECT_NEAR(half, whole - 0.5, 1e-9);
+}
+
 // bench --scaling: measured rows per thread count and stage, and the
 // predicted ones for 1-64 workers from a 1-thread trace (a small scene, so
 // the test is quick): every stage and the total, never slower with more
