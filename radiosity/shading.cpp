@@ -48,7 +48,7 @@ void limit_vertex_radiosity(mesh::PatchSoup& mesh) {
   parallel::for_each_index(mesh.vertex_count(), 1024, [&](std::size_t index) {
     const mesh::VertexId v{static_cast<std::uint32_t>(index)};
     Rgb fan;  // the patches' radiosity times area, summed
-    double lo = INFINITY, hi = -INFINITY, miss = 0, total = 0, area_sum = 0;
+    double lo = INFINITY, hi = -INFINITY, miss = 0, area_sum = 0;
     for (mesh::PatchId p : mesh.patches_around(v)) {
       const double mean = mesh.radiosity(p).luminance(), area = mesh.area(p);
       lo = std::min(lo, mean);
@@ -56,12 +56,12 @@ void limit_vertex_radiosity(mesh::PatchSoup& mesh) {
       double corners = 0;
       for (mesh::VertexId c : mesh.corners(p)) corners += gathered[c.index];
       miss += area * (corners / 3 - mean);
-      total += area * mean;
       fan = fan + mesh.radiosity(p) * area;
       area_sum += area;
     }
     if (!(hi >= lo)) return;  // no patches
-    if (!(std::fabs(miss) > kFanMiss * total)) return;
+    // (fan's luminance: the patches' luminance times area, summed.)
+    if (!(std::fabs(miss) > kFanMiss * fan.luminance())) return;
     const Rgb b = mesh.vertex_radiosity(v);
     const double value = b.luminance();
     const double limited = std::max(0.0, std::clamp(value, lo - (hi - lo), hi + (hi - lo)));
