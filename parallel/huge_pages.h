@@ -144,7 +144,7 @@ void resize_overwritten(OverwrittenVector<T>& v, std::size_t n) {
 template <class T>
 void release_front(HugeVector<T>& v, std::size_t count) {
   if (v.capacity() * sizeof(T) < kHugePageBytes) return;
-  constexpr std::size_t kPage = 4096;
+  constexpr std::size_t kPage = huge_pages_detail::kPageBytes;
   const std::size_t bytes = std::min(count, v.size()) * sizeof(T) / kPage * kPage;
   if (bytes > 0) madvise(static_cast<void*>(v.data()), bytes, MADV_DONTNEED);
 }
@@ -154,7 +154,7 @@ void release_front(HugeVector<T>& v, std::size_t count) {
 template <class T>
 void release_back(HugeVector<T>& v) {
   if (v.capacity() * sizeof(T) < kHugePageBytes) return;
-  constexpr std::size_t kPage = 4096;
+  constexpr std::size_t kPage = huge_pages_detail::kPageBytes;
   const std::size_t from = (v.size() * sizeof(T) + kPage - 1) / kPage * kPage;
   const std::size_t to = v.capacity() * sizeof(T) / kPage * kPage;
   if (to > from) madvise(reinterpret_cast<char*>(v.data()) + from, to - from, MADV_DONTNEED);

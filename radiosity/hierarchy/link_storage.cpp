@@ -227,9 +227,9 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
   const std::size_t piece_links =
       std::clamp(links / 64, std::size_t{1} << 12, std::size_t{1} << 15);
   const std::vector<LinkPiece> pieces = link_pieces(arrays, piece_links);
-  constexpr std::size_t kCounts = std::size_t{1} << 18;
-  const std::size_t width = std::clamp((slots * pieces.size() + kCounts - 1) / kCounts,
-                                       std::size_t{16}, std::size_t{256});
+  constexpr std::size_t kCounts = std::size_t{1} << 18, kMaxWidth = 256;
+  const std::size_t width =
+      std::clamp((slots * pieces.size() + kCounts - 1) / kCounts, std::size_t{16}, kMaxWidth);
   const std::size_t buckets = (slots + width - 1) / width;
   auto bucket = [&](const Link& l) { return slot(l.receiver) / width; };
   std::vector<std::vector<std::size_t>> next(pieces.size(), std::vector<std::size_t>(buckets, 0));
@@ -249,7 +249,7 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
     const std::size_t first = b * width, count = std::min(slots - first, width);
     Link* const links_of_bucket = out.links.data() + bucket_start[b];
     const std::size_t size = bucket_start[b + 1] - bucket_start[b];
-    std::array<std::size_t, 256> place;
+    std::array<std::size_t, kMaxWidth> place;
     std::fill_n(place.begin(), count, 0);
     for (std::size_t k = 0; k < size; ++k) ++place[slot(links_of_bucket[k].receiver) - first];
     std::size_t offset = 0;
