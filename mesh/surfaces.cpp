@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <numeric>
 #include <optional>
+#include <span>
 #include <unordered_map>
 
 #include "parallel/buckets.h"
@@ -176,6 +176,82 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
   return surface;
 }
 
+// Surfaces by the cells of a grid of 32^3 over the scene's box that their
+// own boxes, padded by `reach` (under a cell), touch; each cell's surfaces
+// largest first (ties by number), for the contact search's cap. Built as
+// (cell, surface) entries in parallel and sorted: a std::map of cells, one
+// surface at a time, was 3.4 ms of the Cornell box's serial mesh stage
+// (issue 17).
+class SurfaceGrid {
+ public:
+  SurfaceGrid(const Box3& bounds, const std::vector<Box3>& boxes, double reach,
+              const std::vector<double>& size)
+      : lo_(bounds.lo), cell_(std::max(bounds.diagonal(), 1e-300) / kCells) {
+    const std::size_t n = boxes.size();
+    const Vec3 pad{reach, reach, reach};
+    std::vector<std::array<long long, 6>> range(n);  // each surface's cells, lo and hi
+    parallel::for_each_index(n, 64, [&](std::size_t s) {
+      const auto a = cell_of(boxes[s].lo - pad), b = cell_of(boxes[s].hi + pad);
+      range[s] = {a[0], a[1], a[2], b[0], b[1], b[2]};
+    });
+    std::vector<std::size_t> at(n + 1, 0);
+    for (std::size_t s = 0; s < n; ++s) {
+      const auto& r = range[s];
+      at[s + 1] = at[s] + static_cast<std::size_t>((r[3] - r[0] + 1) * (r[4] - r[1] + 1) *
+                                                   (r[5] - r[2] + 1));
+    }
+    std::vector<Entry> entries(at[n]);
+    parallel::for_each_index(n, 16, [&](std::size_t s) {
+      const auto& r = range[s];
+      std::size_t k = at[s];
+      for (long long x = r[0]; x <= r[3]; ++x)
+        for (long long y = r[1]; y <= r[4]; ++y)
+          for (long long z = r[2]; z <= r[5]; ++z)
+            entries[k++] = {key({x, y, z}), static_cast<std::uint32_t>(s)};
+    });
+    parallel::sort(entries, [&](const Entry& a, const Entry& b) {
+      if (a.key != b.key) return a.key < b.key;
+      return size[a.surface] != size[b.surface] ? size[a.surface] > size[b.surface]
+                                                : a.surface < b.surface;
+    });
+    keys_.resize(entries.size());
+    surfaces_.resize(entries.size());
+    parallel::for_each_index(entries.size(), 4096, [&](std::size_t k) {
+      keys_[k] = entries[k].key;
+      surfaces_[k] = entries[k].surface;
+    });
+  }
+
+  // The surfaces listed at p's cell.
+  std::span<const std::uint32_t> at(Vec3 p) const {
+    const auto [first, last] = std::equal_range(keys_.begin(), keys_.end(), key(cell_of(p)));
+    return {surfaces_.data() + (first - keys_.begin()), static_cast<std::size_t>(last - first)};
+  }
+
+ private:
+  struct Entry {
+    std::uint32_t key, surface;
+  };
+  // Cells -1 to kCells along each axis hold every padded box; one more on
+  // each side is room for rounding.
+  static constexpr long long kCells = 32, kSide = kCells + 4;
+
+  std::array<long long, 3> cell_of(Vec3 p) const {
+    std::array<long long, 3> c;
+    for (int k = 0; k < 3; ++k)
+      c[k] =
+          std::clamp(static_cast<long long>(std::floor((p[k] - lo_[k]) / cell_)), -2LL, kCells + 1);
+    return c;
+  }
+  static std::uint32_t key(std::array<long long, 3> c) {
+    return static_cast<std::uint32_t>(((c[0] + 2) * kSide + c[1] + 2) * kSide + c[2] + 2);
+  }
+
+  Vec3 lo_;
+  double cell_;
+  std::vector<std::uint32_t> keys_, surfaces_;
+};
+
 // Edges of other surfaces' polygons that lie in a surface's plane, where
 // they touch it (a block standing on the floor, a picture on a wall): the
 // discontinuities of radiosity itself (D0, Heckbert 1992; Lischinski,
@@ -188,7 +264,7 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   std::optional<parallel::TraceSpan> step(std::in_place, "contact edges: surfaces' boxes, grid");
   const Box3 bounds = scene.bounds();
   const double diagonal = std::max(bounds.diagonal(), 1e-300);
-  const double tol = 1e-3 * diagonal, cell = diagonal / 32;
+  const double tol = 1e-3 * diagonal;
   // A polygon hung parallel just in front of a surface (a lamp 1 cm under
   // a ceiling, a picture off a wall) covers a pocket whose light differs
   // from the open surface's by orders; its outline goes onto the surface
@@ -210,32 +286,12 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
     normals[surface_of[p]] += newell_vector(vs);
     points[surface_of[p]] = vs.front();
   }
-  auto cell_of = [&](Vec3 p) {
-    std::array<long long, 3> c;
-    for (int k = 0; k < 3; ++k)
-      c[k] = static_cast<long long>(std::floor((p[k] - bounds.lo[k]) / cell));
-    return c;
-  };
-  std::map<std::array<long long, 3>, std::vector<std::uint32_t>> grid;
   std::vector<double> size(surface_count);  // twice the area
   for (std::uint32_t s = 0; s < surface_count; ++s) {
     size[s] = length(normals[s]);
     normals[s] = normalize(normals[s]);
-    const auto lo = cell_of(boxes[s].lo - Vec3{reach, reach, reach}),
-               hi = cell_of(boxes[s].hi + Vec3{reach, reach, reach});
-    for (long long x = lo[0]; x <= hi[0]; ++x)
-      for (long long y = lo[1]; y <= hi[1]; ++y)
-        for (long long z = lo[2]; z <= hi[2]; ++z) grid[{x, y, z}].push_back(s);
   }
-  // Each cell's surfaces largest first (ties by number), for the search's
-  // cap below.
-  std::vector<std::vector<std::uint32_t>*> cells;
-  for (auto& [cell, list] : grid) cells.push_back(&list);
-  parallel::for_each_index(cells.size(), 64, [&](std::size_t c) {
-    std::ranges::sort(*cells[c], [&](std::uint32_t x, std::uint32_t y) {
-      return size[x] != size[y] ? size[x] > size[y] : x < y;
-    });
-  });
+  const SurfaceGrid grid(bounds, boxes, reach, size);
   // Within tol of surface s's plane on either side, or in front of it by
   // up to `gap`; and within its box, padded as far.
   auto within = [&](std::uint32_t s, Vec3 p, double gap) {
@@ -281,13 +337,11 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
     for (std::size_t k = 0; k < vs.size(); ++k) {
       const Vec3 a = vs[k], b = vs[(k + 1) % vs.size()];
       if (inner(surface_of[p], a, b)) continue;
-      const auto it = grid.find(cell_of((a + b) * 0.5));
-      if (it == grid.end()) continue;
       // The cell lists its surfaces largest first: the first 16 found are
       // the largest, and the scan stops there (hosp.mgf's search scanned
       // 3.0 s to the end of its cells, 0.5 s where the old cap stopped it).
       on.clear();
-      for (std::uint32_t s : it->second) {
+      for (std::uint32_t s : grid.at((a + b) * 0.5)) {
         const double gap = std::fabs(dot(normal, normals[s])) > kParallel ? near_gap : 0.0;
         if (s == surface_of[p] || !within(s, a, gap) || !within(s, b, gap)) continue;
         on.push_back(s);

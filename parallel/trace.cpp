@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <deque>
 #include <mutex>
 
 namespace rad::parallel {
@@ -22,8 +23,12 @@ struct Recorder {
   std::vector<std::string> stages, names;
   std::int64_t stage_begin_ns = 0;
   std::int64_t origin_ns = 0;
-  std::vector<std::vector<TraceEvent>> buffers;
-  std::vector<TraceEvent> overflow;  // the stages' spans too
+  // Deques, not vectors: a vector's growth copied its events and faulted
+  // in fresh pages between two chunks, time the profile then counted as
+  // serial (a 5.8 ms gap inside the Cornell box's interpolants loop, on
+  // one thread).
+  std::vector<std::deque<TraceEvent>> buffers;
+  std::deque<TraceEvent> overflow;  // the stages' spans too
 };
 
 Recorder& recorder() {
@@ -121,7 +126,7 @@ TraceLog stop_trace() {
   r.on = false;
   log.stages = r.stages;
   log.names = r.names;
-  for (std::vector<TraceEvent>& b : r.buffers)
+  for (std::deque<TraceEvent>& b : r.buffers)
     log.events.insert(log.events.end(), b.begin(), b.end());
   log.events.insert(log.events.end(), r.overflow.begin(), r.overflow.end());
   r.buffers.clear();

@@ -16,6 +16,11 @@
 
 namespace rad::hierarchy_detail {
 
+namespace {
+// Leaves or points a chunk of the final gather's loops.
+constexpr std::size_t kGatherGrain = 16;
+}  // namespace
+
 bool Hierarchy::partly_visible(const Link& l) {
   return !is_cluster(l.source) && l.seen.partial();
 }
@@ -555,7 +560,8 @@ void Hierarchy::list_links_behind_occluders() {
   // By chunks of elements in parallel, each chunk's lists joined in
   // element order: a vector per element (office3.mgf: 0.6 M) and their
   // concatenation on one thread had been most of the final gather's setup.
-  constexpr std::size_t kGrain = 1024;
+  // Chunks of 256: in 1,024 the Cornell box's 46 chunks ran up to 2 ms.
+  constexpr std::size_t kGrain = 256;
   const std::size_t n = elements_.size(), chunks = (n + kGrain - 1) / kGrain;
   std::vector<std::vector<std::uint32_t>> links(chunks);
   std::vector<std::vector<std::size_t>> ends(chunks);  // per element, its end in its chunk
@@ -626,7 +632,10 @@ OverwrittenVector<Rgb> Hierarchy::gather_leaves(const std::vector<std::uint32_t>
   const bool replay = !tapes_.empty();
   if (!replay && again) tapes_.resize(leaf.size());
   const bool taped = replay || again;
-  parallel::for_each_index(leaf.size(), 64, [&](std::size_t k) {
+  // Sixteen leaves a chunk (kGatherGrain): a leaf's gather runs from
+  // microseconds to a millisecond, and 64 made chunks of up to 3.2 ms on
+  // the Cornell box (issue 17).
+  parallel::for_each_index(leaf.size(), kGatherGrain, [&](std::size_t k) {
     const Element& L = elements_[leaf[k]];
     leaf_rays[k] = 0;
     deviation[k] = -1;
@@ -652,7 +661,7 @@ OverwrittenVector<Rgb> Hierarchy::gather_points(std::span<const GatherPoint> poi
                                                 std::uint32_t first_index) {
   OverwrittenVector<Rgb> radiosity(points.size());
   OverwrittenVector<std::uint64_t> point_rays(points.size());
-  parallel::for_each_index(points.size(), 64, [&](std::size_t k) {
+  parallel::for_each_index(points.size(), kGatherGrain, [&](std::size_t k) {
     const GatherPoint& p = points[k];
     point_rays[k] = 0;
     const Incoming in =

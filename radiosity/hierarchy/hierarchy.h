@@ -163,7 +163,7 @@ struct LinkPair {
   std::uint32_t first, second;
 };
 using PairList = HugeVector<LinkPair>;
-// Links per chunk of a refinement round's pair building.
+// Links per chunk of a refinement round's pair building, at most.
 constexpr std::size_t kPairChunk = 4096;
 
 constexpr std::uint32_t kNoSamples = 0xffffffffu;

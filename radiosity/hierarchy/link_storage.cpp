@@ -335,12 +335,14 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   // refinement's peak 53.4 -> 51.5 MB); windows of 2.6 MB on office3.mgf
   // took 0.3 s more.
   const std::size_t window_links = std::max(std::size_t{1} << 17, receiver_start_[slots] / 16);
-  // Each window's slots in parallel, in runs of about kRunLinks links (a
-  // slot with more alone) and at most kRunSlots slots: in runs of 64
-  // slots, 64 top elements with hundreds of links each made one chunk of
-  // 3.8 ms in a window's loop of six (office3.mgf: 60 ms of the merge's
-  // 266 ms lost at 16 workers, issue 17).
-  constexpr std::size_t kRunLinks = std::size_t{1} << 14, kRunSlots = 4096;
+  // Each window's slots in parallel, in runs of about a 64th of a window's
+  // links (a slot with more alone) and at most kRunSlots slots: in runs of
+  // 64 slots, 64 top elements with hundreds of links each made one chunk
+  // of 3.8 ms in a window's loop of six (office3.mgf: 60 ms of the merge's
+  // 266 ms lost at 16 workers, issue 17); runs of 16 k links made windows
+  // of eight chunks (the Cornell box: 82 loops losing 0.4 ms each).
+  const std::size_t run_links = std::max<std::size_t>(window_links / 64, 1024);
+  constexpr std::size_t kRunSlots = 4096;
   for (std::size_t first = 0; first < slots;) {
     // The window ends at the first slot a window's links past its start.
     const std::size_t last = static_cast<std::size_t>(
@@ -350,7 +352,7 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
             [&](std::size_t at) { return at - receiver_start_[first] < window_links; }) -
         receiver_start_.begin());
     const std::vector<std::size_t> runs =
-        runs_by_size(receiver_start_, first, last, kRunLinks, kRunSlots);
+        runs_by_size(receiver_start_, first, last, run_links, kRunSlots);
     parallel::for_each_index(runs.size() - 1, 1, [&](std::size_t k) {
       for (std::size_t r = runs[k]; r < runs[k + 1]; ++r) {
         Link* out = grouped.data() + receiver_start_[r];

@@ -122,11 +122,17 @@ std::size_t Hierarchy::refine() {
     subdivide_receivers(deciding, split);  // the kept smooth links' receivers
     split_ends(deciding, split);
     step.emplace("refine: pairs");
-    const std::size_t chunks = (deciding.size() + kPairChunk - 1) / kPairChunk;
+    // A 64th of the round a chunk, 256 to kPairChunk links: a late round's
+    // few thousand links made one or two chunks of 4,096 (issue 17), and
+    // chunks of 1,024 in the large rounds left office2.mgf's peak 11 MB
+    // higher (their pair lists below malloc's mapping threshold, kept by
+    // the heap once freed).
+    const std::size_t pair_chunk = std::clamp<std::size_t>(deciding.size() / 64, 256, kPairChunk);
+    const std::size_t chunks = (deciding.size() + pair_chunk - 1) / pair_chunk;
     std::vector<std::vector<LinkPair>> chunk_pairs(chunks);
     parallel::for_each_index(chunks, 1, [&](std::size_t c) {
-      const std::size_t end = std::min(deciding.size(), (c + 1) * kPairChunk);
-      for (std::size_t k = c * kPairChunk; k < end; ++k)
+      const std::size_t end = std::min(deciding.size(), (c + 1) * pair_chunk);
+      for (std::size_t k = c * pair_chunk; k < end; ++k)
         if (split[k] != 0) pairs_of_split(deciding[k], split[k], chunk_pairs[c]);
     });
     // Joined in chunk order, each chunk copied (and freed) in parallel:
@@ -446,7 +452,9 @@ void Hierarchy::split_ends(const HugeVector<Link>& links, const HugeVector<std::
   // thread count), in parallel: each element
   // split at the first link that splits it (an atomic minimum of the link
   // index), its children numbered by the chunks' counts, made in parallel.
-  constexpr std::size_t kGrain = 4096;
+  // (Chunks of 1,024 links: the Cornell box's 277 loops of a late round's
+  // few links ran in a chunk or two of 4,096, issue 17.)
+  constexpr std::size_t kGrain = 1024;
   const std::size_t n = links.size(), chunks = (n + kGrain - 1) / kGrain;
   auto end_split = [&](std::size_t k) -> std::int64_t {
     if (split[k] != 1 && split[k] != 2) return -1;
