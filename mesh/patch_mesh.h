@@ -1,6 +1,7 @@
 // The patch mesh: triangles (patches) with their surface, material, area,
-// normal and radiosity. Backed by an OpenMesh triangle mesh with named
-// properties; OpenMesh stays behind this interface.
+// normal and radiosity, in arrays; OpenMesh's half-edges over them where a
+// face is added that OpenMesh might refuse, or a vertex's ring is asked
+// for. OpenMesh stays behind this interface.
 #pragma once
 
 #include <array>
@@ -96,10 +97,10 @@ class PatchMesh {
   std::vector<std::string> surface_names;  // by surface id, for reports
 
  private:
-  // add_patch's two steps: the face (or one on copies of its corners,
-  // `first` the copy of a), and its properties.
-  PatchId add_face(VertexId a, VertexId b, VertexId c, VertexId& first);
-  void set_patch_properties(PatchId p, VertexId first, const PatchAttributes& attributes,
+  // add_patch's two steps: the face (or one on copies of its corners),
+  // and its properties.
+  PatchId add_face(VertexId a, VertexId b, VertexId c);
+  void set_patch_properties(PatchId p, const PatchAttributes& attributes,
                             std::uint8_t discontinuities);
   struct Impl;
   std::unique_ptr<Impl> impl_;

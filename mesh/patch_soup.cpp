@@ -8,6 +8,7 @@
 #include <utility>
 
 #include "parallel/buckets.h"
+#include "parallel/huge_pages.h"
 #include "parallel/threading.h"
 
 namespace rad::mesh {
@@ -80,7 +81,7 @@ void PatchSoup::index_rings() {
   // The patch corners (3 p + q) by vertex, each ring in patch order.
   rings_ = parallel::bucket_by(3 * corners_.size(), positions_.size(),
                                [&](std::size_t k) { return corners_[k / 3][k % 3]; });
-  for (std::uint32_t& k : rings_.items) k /= 3;
+  parallel::for_each_index(rings_.items.size(), 4096, [&](std::size_t k) { rings_.items[k] /= 3; });
 }
 
 std::vector<PatchId> PatchSoup::patches_around(VertexId v) const {
@@ -96,7 +97,7 @@ PatchMesh PatchSoup::to_patch_mesh() const {
   out.surface_names = surface_names;
   out.reserve(positions_.size(), corners_.size());
   out.add_vertices(positions_);
-  std::vector<std::array<VertexId, 3>> corners(corners_.size());
+  OverwrittenVector<std::array<VertexId, 3>> corners(corners_.size());  // each set below
   parallel::for_each_index(corners_.size(), 4096, [&](std::size_t p) {
     corners[p] = this->corners({static_cast<std::uint32_t>(p)});
   });
@@ -174,8 +175,8 @@ bool outline_corner(const PatchSoup& in, VertexId v, const std::vector<PatchId>&
 // around v grouped by the edges at v that are not discontinuities; a
 // patch of its own at an outline corner), writing only v's corners' slots
 // of `group`; returns the ring's size and its number of groups.
-std::pair<std::size_t, std::size_t> group_ring(const PatchSoup& in, VertexId v,
-                                               std::vector<std::array<std::uint32_t, 3>>& group) {
+std::pair<std::size_t, std::size_t> group_ring(
+    const PatchSoup& in, VertexId v, OverwrittenVector<std::array<std::uint32_t, 3>>& group) {
   const std::vector<PatchId> ring = in.patches_around(v);
   std::vector<std::uint32_t> parent(ring.size());
   for (std::uint32_t k = 0; k < ring.size(); ++k) parent[k] = k;
@@ -221,10 +222,14 @@ PatchSoup split_at_discontinuities(PatchSoup in) {
   in.index_rings();
   const std::size_t patches = in.patch_count();
   // Per patch corner, the group of patches it shares its vertex with; each
-  // vertex's ring on its own (in parallel: every slot has one writer).
-  std::vector<std::array<std::uint32_t, 3>> group(patches);
+  // vertex's ring on its own (in parallel: every slot has one writer). The
+  // arrays here are each assigned in parallel before they are read, not
+  // zeroed on one thread: their first touch, on one thread, was 2-3 ms of
+  // the Cornell box's serial output (issue 17).
+  OverwrittenVector<std::array<std::uint32_t, 3>> group(patches);
   // Vertex v's copies: one per group of its ring, at ring_start[v] + group.
-  std::vector<std::size_t> ring_start(in.vertex_count() + 1, 0), groups(in.vertex_count(), 0);
+  OverwrittenVector<std::size_t> ring_start(in.vertex_count() + 1), groups(in.vertex_count());
+  ring_start[0] = 0;
   parallel::for_each_index(in.vertex_count(), 256, [&](std::size_t v) {
     std::tie(ring_start[v + 1], groups[v]) = group_ring(in, {static_cast<std::uint32_t>(v)}, group);
   });
@@ -239,8 +244,10 @@ PatchSoup split_at_discontinuities(PatchSoup in) {
   // first corners' ranks among all corners. Every step in parallel.
   constexpr std::uint32_t kNone = 0xffffffffu;
   const std::size_t corners = 3 * patches;
-  std::vector<std::uint32_t> first(ring_start.back(), kNone);
-  std::vector<std::uint8_t> starts(corners, 0);
+  OverwrittenVector<std::uint32_t> first(ring_start.back());
+  OverwrittenVector<std::uint8_t> starts(corners);
+  parallel::for_each_index(first.size(), 4096, [&](std::size_t k) { first[k] = kNone; });
+  parallel::for_each_index(corners, 4096, [&](std::size_t k) { starts[k] = 0; });
   parallel::for_each_index(in.vertex_count(), 256, [&](std::size_t v) {
     for (const PatchId p : in.patches_around({static_cast<std::uint32_t>(v)})) {
       const auto c = in.corners(p);
@@ -254,7 +261,7 @@ PatchSoup split_at_discontinuities(PatchSoup in) {
   constexpr std::size_t kGrain = 4096;
   const std::vector<std::size_t> before = parallel::flag_offsets(starts, kGrain);
   check_copies(before.back(), copies_made);
-  std::vector<std::uint32_t> id(corners, kNone);  // a copy's number, at its first corner
+  OverwrittenVector<std::uint32_t> id(corners);  // a copy's number, at its first corner (only)
   parallel::for_chunks(corners, kGrain, [&](std::size_t begin, std::size_t end) {
     auto next = static_cast<std::uint32_t>(before[begin / kGrain]);
     for (std::size_t k = begin; k < end; ++k)

@@ -178,10 +178,11 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
 
 // Surfaces by the cells of a grid of 32^3 over the scene's box that their
 // own boxes, padded by `reach` (under a cell), touch; each cell's surfaces
-// largest first (ties by number), for the contact search's cap. Built as
-// (cell, surface) entries in parallel and sorted: a std::map of cells, one
-// surface at a time, was 3.4 ms of the Cornell box's serial mesh stage
-// (issue 17).
+// largest first (ties by number), for the contact search's cap. Made as
+// (cell, surface) entries in parallel, grouped by cell (bucket_by) and
+// each cell's list sorted: a std::map of cells, one surface at a time,
+// was 3.4 ms of the Cornell box's serial mesh stage (issue 17); a sort of
+// all the entries took office3.mgf's 251,104 from 22 to 39 ms.
 class SurfaceGrid {
  public:
   SurfaceGrid(const Box3& bounds, const std::vector<Box3>& boxes, double reach,
@@ -200,7 +201,7 @@ class SurfaceGrid {
       at[s + 1] = at[s] + static_cast<std::size_t>((r[3] - r[0] + 1) * (r[4] - r[1] + 1) *
                                                    (r[5] - r[2] + 1));
     }
-    std::vector<Entry> entries(at[n]);
+    OverwrittenVector<Entry> entries(at[n]);  // in surface order
     parallel::for_each_index(n, 16, [&](std::size_t s) {
       const auto& r = range[s];
       std::size_t k = at[s];
@@ -209,23 +210,23 @@ class SurfaceGrid {
           for (long long z = r[2]; z <= r[5]; ++z)
             entries[k++] = {key({x, y, z}), static_cast<std::uint32_t>(s)};
     });
-    parallel::sort(entries, [&](const Entry& a, const Entry& b) {
-      if (a.key != b.key) return a.key < b.key;
-      return size[a.surface] != size[b.surface] ? size[a.surface] > size[b.surface]
-                                                : a.surface < b.surface;
-    });
-    keys_.resize(entries.size());
-    surfaces_.resize(entries.size());
-    parallel::for_each_index(entries.size(), 4096, [&](std::size_t k) {
-      keys_[k] = entries[k].key;
-      surfaces_[k] = entries[k].surface;
+    // By cell, each cell's entries in surface order, then largest first
+    // (a stable sort keeps the numbers' order among equal sizes).
+    cells_ = parallel::bucket_by(entries.size(), kSide * kSide * kSide,
+                                 [&](std::size_t k) { return entries[k].key; });
+    parallel::for_each_index(kSide * kSide * kSide, 64, [&](std::size_t c) {
+      const auto first = cells_.items.begin() + static_cast<std::ptrdiff_t>(cells_.start[c]),
+                 last = cells_.items.begin() + static_cast<std::ptrdiff_t>(cells_.start[c + 1]);
+      for (auto it = first; it != last; ++it) *it = entries[*it].surface;
+      std::stable_sort(first, last,
+                       [&](std::uint32_t a, std::uint32_t b) { return size[a] > size[b]; });
     });
   }
 
   // The surfaces listed at p's cell.
   std::span<const std::uint32_t> at(Vec3 p) const {
-    const auto [first, last] = std::equal_range(keys_.begin(), keys_.end(), key(cell_of(p)));
-    return {surfaces_.data() + (first - keys_.begin()), static_cast<std::size_t>(last - first)};
+    const std::uint32_t c = key(cell_of(p));
+    return {cells_.items.data() + cells_.start[c], cells_.size(c)};
   }
 
  private:
@@ -249,7 +250,7 @@ class SurfaceGrid {
 
   Vec3 lo_;
   double cell_;
-  std::vector<std::uint32_t> keys_, surfaces_;
+  parallel::Buckets cells_;  // each cell's surfaces, by key
 };
 
 // Edges of other surfaces' polygons that lie in a surface's plane, where
@@ -277,20 +278,25 @@ std::vector<std::vector<std::array<Vec3, 2>>> contact_segments(
   // whose size 0.24 m allowed 1.5 cm).
   constexpr double kNearGap = 1.0 / 8, kParallel = 0.99;
   const double max_gap = diagonal / 64, reach = std::max(tol, max_gap);
+  // Each surface's box, area vector (summed over its polygons in order) and
+  // a point of its last polygon, surfaces in parallel (one pass over the
+  // polygons on one thread was 6.3 ms of office3.mgf's serial time).
   std::vector<Box3> boxes(surface_count);
   std::vector<Vec3> normals(surface_count);
   std::vector<Vec3> points(surface_count);
-  for (std::uint32_t p = 0; p < surface_of.size(); ++p) {
-    const auto& vs = scene.polygons[p].vertices;
-    for (Vec3 v : vs) boxes[surface_of[p]].extend(v);
-    normals[surface_of[p]] += newell_vector(vs);
-    points[surface_of[p]] = vs.front();
-  }
   std::vector<double> size(surface_count);  // twice the area
-  for (std::uint32_t s = 0; s < surface_count; ++s) {
+  const parallel::Buckets polygons_of = parallel::bucket_by(
+      surface_of.size(), surface_count, [&](std::size_t p) { return surface_of[p]; });
+  parallel::for_each_index(surface_count, 64, [&](std::size_t s) {
+    for (std::size_t k = polygons_of.start[s]; k < polygons_of.start[s + 1]; ++k) {
+      const auto& vs = scene.polygons[polygons_of.items[k]].vertices;
+      for (Vec3 v : vs) boxes[s].extend(v);
+      normals[s] += newell_vector(vs);
+      points[s] = vs.front();
+    }
     size[s] = length(normals[s]);
     normals[s] = normalize(normals[s]);
-  }
+  });
   const SurfaceGrid grid(bounds, boxes, reach, size);
   // Within tol of surface s's plane on either side, or in front of it by
   // up to `gap`; and within its box, padded as far.

@@ -10,13 +10,16 @@
 #include <utility>
 #include <vector>
 
+#include "parallel/huge_pages.h"
 #include "parallel/threading.h"
 
 namespace rad::parallel {
 
+// Both arrays are assigned in full by bucket_by, in its parallel loops on
+// large inputs (not zeroed on one thread first, issue 17).
 struct Buckets {
-  std::vector<std::size_t> start;    // bucket b: items[start[b], start[b + 1])
-  std::vector<std::uint32_t> items;  // indices, in index order within a bucket
+  OverwrittenVector<std::size_t> start;    // bucket b: items[start[b], start[b + 1])
+  OverwrittenVector<std::uint32_t> items;  // indices, in index order within a bucket
   std::size_t size(std::size_t b) const { return start[b + 1] - start[b]; }
 };
 
@@ -50,8 +53,8 @@ Buckets bucket_by(std::size_t n, std::size_t buckets, Key key) {
   constexpr std::size_t kSerialBelow = std::size_t{1} << 15, kPiece = std::size_t{1} << 14,
                         kGroupKeys = 256;
   Buckets out;
-  out.start.assign(buckets + 1, 0);
   if (n < kSerialBelow) {
+    out.start.assign(buckets + 1, 0);
     for (std::size_t i = 0; i < n; ++i) ++out.start[key(i) + 1];
     for (std::size_t b = 0; b < buckets; ++b) out.start[b + 1] += out.start[b];
     out.items.resize(n);
@@ -73,6 +76,7 @@ Buckets bucket_by(std::size_t n, std::size_t buckets, Key key) {
     for (std::size_t i = begin; i < end; ++i)
       by_group[place[key(i) / kGroupKeys]++] = static_cast<std::uint32_t>(i);
   });
+  out.start.resize(buckets + 1);
   out.items.resize(n);
   for_each_index(groups, 1, [&](std::size_t g) {
     const std::size_t first = g * kGroupKeys, keys = std::min(buckets - first, kGroupKeys);

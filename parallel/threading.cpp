@@ -38,7 +38,7 @@ std::vector<std::size_t> chunk_offsets(
   return offsets;
 }
 
-std::vector<std::size_t> flag_offsets(const std::vector<std::uint8_t>& flags, std::size_t grain) {
+std::vector<std::size_t> flag_offsets(std::span<const std::uint8_t> flags, std::size_t grain) {
   return chunk_offsets(flags.size(), grain, [&](std::size_t begin, std::size_t end) {
     std::size_t n = 0;
     for (std::size_t i = begin; i < end; ++i) n += flags[i] != 0 ? 1 : 0;
@@ -46,8 +46,7 @@ std::vector<std::size_t> flag_offsets(const std::vector<std::uint8_t>& flags, st
   });
 }
 
-std::vector<std::uint32_t> flagged_indices(const std::vector<std::uint8_t>& flags,
-                                           std::size_t grain) {
+std::vector<std::uint32_t> flagged_indices(std::span<const std::uint8_t> flags, std::size_t grain) {
   const std::vector<std::size_t> before = flag_offsets(flags, grain);
   std::vector<std::uint32_t> out(before.back());
   for_chunks(flags.size(), grain, [&](std::size_t begin, std::size_t end) {

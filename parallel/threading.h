@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <span>
 #include <vector>
 
 namespace rad::parallel {
@@ -87,10 +88,9 @@ std::vector<std::size_t> chunk_offsets(
     std::size_t n, std::size_t grain,
     const std::function<std::size_t(std::size_t begin, std::size_t end)>& count);
 // The same where the output takes index i when flags[i] is nonzero (ones).
-std::vector<std::size_t> flag_offsets(const std::vector<std::uint8_t>& flags, std::size_t grain);
+std::vector<std::size_t> flag_offsets(std::span<const std::uint8_t> flags, std::size_t grain);
 // The indices whose flags are nonzero, in order (flag_offsets, then the
 // chunks filled in parallel).
-std::vector<std::uint32_t> flagged_indices(const std::vector<std::uint8_t>& flags,
-                                           std::size_t grain);
+std::vector<std::uint32_t> flagged_indices(std::span<const std::uint8_t> flags, std::size_t grain);
 
 }  // namespace rad::parallel

@@ -118,11 +118,9 @@ mesh::PatchSoup conforming_leaf_soup(std::span<const Leaf> leaves, Vec3 origin, 
     for (std::size_t k = begin; k < end; ++k) finder.add(leaves[k], part);
   });
   // A leaf with more than its corners on its outline is a fan around its
-  // centroid, a patch per outline point.
-  for (std::uint32_t k : first_corner) out.add_vertex(leaves[k / 3].triangle[k % 3] + origin);
-  // The fans' centres numbered in leaf order after the corners (a centre
-  // on a key already met takes its vertex); then each leaf's patches
-  // counted, numbered and written in parallel.
+  // centroid, a patch per outline point. The fans' centres numbered in leaf order after the corners
+  // (a centre on a key already met takes its vertex); then each leaf's patches counted, numbered
+  // and written in parallel.
   auto outline_of = [&](std::size_t index) {
     const Outline& part = outlines[index / kGrain];
     const std::size_t first = part.start[index % kGrain];
@@ -139,7 +137,18 @@ mesh::PatchSoup conforming_leaf_soup(std::span<const Leaf> leaves, Vec3 origin, 
         const Leaf& e = leaves[fan_leaf[k]];
         return SnappedKey{e.surface, snapped(e.centroid, scale)};
       });
-  for (std::uint32_t k : centres.first) out.add_vertex(leaves[fan_leaf[k]].centroid + origin);
+  // The corners', then the centres' vertices, each set in parallel (added
+  // one by one on one thread, with the arrays' growth, they were 1-2 ms of
+  // the Cornell box's serial output, issue 17).
+  const std::size_t corner_count = first_corner.size();
+  out.resize(corner_count + centres.first.size(), 0);
+  parallel::for_each_index(out.vertex_count(), 4096, [&](std::size_t v) {
+    const std::uint32_t k = v < corner_count ? first_corner[v] : 0;
+    out.set_vertex({static_cast<std::uint32_t>(v)},
+                   (v < corner_count ? leaves[k / 3].triangle[k % 3]
+                                     : leaves[fan_leaf[centres.first[v - corner_count]]].centroid) +
+                       origin);
+  });
   std::vector<mesh::VertexId> center(leaves.size());
   parallel::for_each_index(fan_leaf.size(), 4096,
                            [&](std::size_t k) { center[fan_leaf[k]] = {centres.number[k]}; });

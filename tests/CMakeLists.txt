@@ -12,7 +12,7 @@ target_compile_definitions(test_support PUBLIC
 # One executable per module, mirroring the libraries.
 # Under ThreadSanitizer (RADIOSITY_TSAN) only the modules with parallel
 # loops carry the "tsan" label; .ci/tsan builds and runs just those.
-set(RADIOSITY_TSAN_TESTS threading_test mesher_test solver_test form_factor_test
+set(RADIOSITY_TSAN_TESTS threading_test mesher_test patch_mesh_test solver_test form_factor_test
   hierarchical_test reference_test)
 function(radiosity_test name source)
   add_executable(${name} ${source})
@@ -28,6 +28,7 @@ endfunction()
 radiosity_test(threading_test parallel/threading_test.cpp rad::parallel)
 radiosity_test(mesher_test mesh/mesher_test.cpp)
 radiosity_test(patch_soup_test mesh/patch_soup_test.cpp)
+radiosity_test(patch_mesh_test mesh/patch_mesh_test.cpp)
 radiosity_test(obj_loader_test mesh/obj_loader_test.cpp)
 radiosity_test(mgf_loader_test mesh/mgf_loader_test.cpp)
 radiosity_test(ply_io_test mesh/ply_io_test.cpp)

@@ -678,6 +678,10 @@ void Hierarchy::set_leaf_radiosity(const std::vector<std::uint32_t>& leaf,
 }
 
 void Hierarchy::end_leaf_passes() {
+  // Each leaf's tape freed in parallel: one by one, the Cornell box's
+  // 17,153 were a millisecond of serial time (issue 17).
+  parallel::for_each_index(tapes_.size(), 256,
+                           [&](std::size_t k) { std::vector<TapeEntry>().swap(tapes_[k]); });
   std::vector<std::vector<TapeEntry>>().swap(tapes_);
   // (Not `= {}`: that is the initializer-list assignment, which keeps the
   // capacity.)
