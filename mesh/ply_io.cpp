@@ -11,6 +11,7 @@
 #include "mesh/atomic_file.h"
 #include "mesh/display.h"
 #include "mesh/input_error.h"
+#include "parallel/huge_pages.h"
 #include "parallel/threading.h"
 
 namespace rad::mesh {
@@ -38,7 +39,10 @@ class RecordWriter {
 template <std::size_t kRecord, class Encode>
 void write_records(std::ostream& out, std::size_t n, Encode encode) {
   constexpr std::size_t kBlock = std::size_t{1} << 16;
-  std::vector<char> buffer(std::min(n, kBlock) * kRecord);
+  // Each byte encoded before it is written: not zeroed on one thread first
+  // (the Cornell box's 1.3 MB of faces, their pages first touched there,
+  // were most of its serial write).
+  OverwrittenVector<char> buffer(std::min(n, kBlock) * kRecord);
   for (std::size_t first = 0; first < n; first += kBlock) {
     const std::size_t count = std::min(kBlock, n - first);
     parallel::for_each_index(count, 1024, [&](std::size_t k) {

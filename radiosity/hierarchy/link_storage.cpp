@@ -185,9 +185,12 @@ void Hierarchy::check_link_budget(std::size_t deciding, std::size_t new_pairs,
 namespace {
 
 // Links grouped by receiver slot: `start[r]` the first of slot r's.
+// (Its starts, group_starts' and the merge's counts are each assigned in
+// parallel before they are read: zeroed on one thread, they were a few
+// hundred KB of fresh pages faulted in at every grouping, issue 17.)
 struct GroupedLinks {
   HugeVector<Link> links;
-  std::vector<std::size_t> start;
+  OverwrittenVector<std::size_t> start;
 };
 
 // Items [first, last) in runs of about `run_size` by their prefix sums
@@ -232,12 +235,14 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
       std::clamp((slots * pieces.size() + kCounts - 1) / kCounts, std::size_t{16}, kMaxWidth);
   const std::size_t buckets = (slots + width - 1) / width;
   auto bucket = [&](const Link& l) { return slot(l.receiver) / width; };
-  std::vector<std::vector<std::size_t>> next(pieces.size(), std::vector<std::size_t>(buckets, 0));
+  std::vector<std::vector<std::size_t>> next(pieces.size());  // each piece's counts, made by it
   parallel::for_each_index(pieces.size(), 1, [&](std::size_t c) {
+    next[c].assign(buckets, 0);
     for_links(pieces[c], [&](const Link& l) { ++next[c][bucket(l)]; });
   });
   const std::vector<std::size_t> bucket_start = parallel::piece_places(next, buckets);
-  GroupedLinks out{.links = HugeVector<Link>(links), .start = std::vector<std::size_t>(slots + 1)};
+  GroupedLinks out{.links = HugeVector<Link>(links),
+                   .start = OverwrittenVector<std::size_t>(slots + 1)};
   // The scatter below writes into every bucket's part from every piece,
   // so its first piece faulted nearly every page in (one chunk of 22 ms
   // of a 27 ms loop on office3.mgf, issue 17).
@@ -275,13 +280,14 @@ GroupedLinks counting_sort(const std::vector<HugeVector<Link>*>& arrays, std::si
 // Where each slot's links begin in `links`, already grouped by slot, or
 // none (an empty vector) if they are not.
 template <class Slot>
-std::vector<std::size_t> group_starts(const HugeVector<Link>& links, std::size_t slots, Slot slot) {
+OverwrittenVector<std::size_t> group_starts(const HugeVector<Link>& links, std::size_t slots,
+                                            Slot slot) {
   const bool grouped =
       parallel::ordered_sum(links.size(), 1 << 14, [&](std::size_t k) {
         return k > 0 && slot(links[k - 1].receiver) > slot(links[k].receiver) ? 1.0 : 0.0;
       }) == 0;
   if (!grouped) return {};
-  std::vector<std::size_t> start(slots + 1);
+  OverwrittenVector<std::size_t> start(slots + 1);
   parallel::for_each_index(slots + 1, 4096, [&](std::size_t r) {
     start[r] = static_cast<std::size_t>(
         std::partition_point(links.begin(), links.end(),
@@ -311,7 +317,7 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   for (HugeVector<Link>& round : kept) rounds.push_back(&round);
   GroupedLinks fresh = counting_sort(rounds, slots, slot);
   LinkRounds().swap(kept);
-  std::vector<std::size_t> old_start = group_starts(links_, slots, slot);
+  OverwrittenVector<std::size_t> old_start = group_starts(links_, slots, slot);
   if (old_start.empty()) {
     if (!refined.empty()) keep_unsplit(links_, refined);
     HugeVector<std::int8_t>().swap(refined);
@@ -320,9 +326,11 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
     old_start.swap(old.start);
   }
   auto live = [&](std::size_t k) { return refined.empty() || refined[k] == 0; };
-  std::vector<std::size_t> old_live(slots, 0);  // per slot: old links not refined
+  OverwrittenVector<std::size_t> old_live(slots);  // per slot: old links not refined
   parallel::for_each_index(slots, 256, [&](std::size_t r) {
-    for (std::size_t k = old_start[r]; k < old_start[r + 1]; ++k) old_live[r] += live(k) ? 1 : 0;
+    std::size_t count = 0;
+    for (std::size_t k = old_start[r]; k < old_start[r + 1]; ++k) count += live(k) ? 1 : 0;
+    old_live[r] = count;
   });
   receiver_start_.resize(slots + 1);
   receiver_start_[0] = 0;
