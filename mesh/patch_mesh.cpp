@@ -263,18 +263,19 @@ PatchId PatchMesh::add_patches(std::span<const std::array<VertexId, 3>> corners,
                                std::span<const std::uint8_t> discontinuities) {
   Impl& m = *impl_;
   const auto first_patch = static_cast<std::uint32_t>(patch_count());
-  if (first_patch == 0 && !m.has_half_edges() && adds_every_face(corners, vertex_count())) {
-    // As add_patch would add them, none refused.
+  // As add_patch would add them: none refused (the arrays alone), or
+  // OpenMesh's connectivity on one thread, in order.
+  const bool all_taken =
+      first_patch == 0 && !m.has_half_edges() && adds_every_face(corners, vertex_count());
+  if (all_taken)
     m.resize_patches(corners.size());
-    parallel::for_each_index(corners.size(), 4096,
-                             [&](std::size_t k) { m.corners[k] = corners[k]; });
-  } else {
-    // OpenMesh's connectivity on one thread, in order.
+  else
     for (const auto& c : corners) add_face(c[0], c[1], c[2]);
-  }
-  // Each patch's properties in parallel (every patch's by one task).
+  // Each patch (its corners, where all were taken, and its properties) by
+  // one task, in parallel.
   parallel::for_each_index(corners.size(), 1024, [&](std::size_t k) {
     const PatchId p{first_patch + static_cast<std::uint32_t>(k)};
+    if (all_taken) m.corners[p.index] = corners[k];
     set_patch_properties(p, attributes[k], discontinuities[k]);
   });
   for (const PatchAttributes& a : attributes) m.max_surface = std::max(m.max_surface, a.surface);

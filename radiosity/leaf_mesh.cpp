@@ -118,9 +118,10 @@ mesh::PatchSoup conforming_leaf_soup(std::span<const Leaf> leaves, Vec3 origin, 
     for (std::size_t k = begin; k < end; ++k) finder.add(leaves[k], part);
   });
   // A leaf with more than its corners on its outline is a fan around its
-  // centroid, a patch per outline point. The fans' centres numbered in leaf order after the corners
-  // (a centre on a key already met takes its vertex); then each leaf's patches counted, numbered
-  // and written in parallel.
+  // centroid, a patch per outline point. The fans' centres numbered in leaf
+  // order after the corners (a centre on a key already met takes its
+  // vertex); then each leaf's patches counted, numbered and written in
+  // parallel.
   auto outline_of = [&](std::size_t index) {
     const Outline& part = outlines[index / kGrain];
     const std::size_t first = part.start[index % kGrain];
@@ -142,12 +143,13 @@ mesh::PatchSoup conforming_leaf_soup(std::span<const Leaf> leaves, Vec3 origin, 
   // the Cornell box's serial output, issue 17).
   const std::size_t corner_count = first_corner.size();
   out.resize(corner_count + centres.first.size(), 0);
+  auto vertex_position = [&](std::size_t v) {
+    if (v >= corner_count) return leaves[fan_leaf[centres.first[v - corner_count]]].centroid;
+    const std::uint32_t k = first_corner[v];
+    return leaves[k / 3].triangle[k % 3];
+  };
   parallel::for_each_index(out.vertex_count(), 4096, [&](std::size_t v) {
-    const std::uint32_t k = v < corner_count ? first_corner[v] : 0;
-    out.set_vertex({static_cast<std::uint32_t>(v)},
-                   (v < corner_count ? leaves[k / 3].triangle[k % 3]
-                                     : leaves[fan_leaf[centres.first[v - corner_count]]].centroid) +
-                       origin);
+    out.set_vertex({static_cast<std::uint32_t>(v)}, vertex_position(v) + origin);
   });
   std::vector<mesh::VertexId> center(leaves.size());
   parallel::for_each_index(fan_leaf.size(), 4096,
