@@ -501,6 +501,8 @@ int run_solve(const SolveArgs& args) {
                               {"links", h.links},
                               {"cluster_receiver_links", h.cluster_receiver_links},
                               {"links_carrying_nothing_dropped", h.dropped_links},
+                              {"links_carried_thresholds", h.census.carried_thresholds},
+                              {"links_under_an_eighth", h.census.under_an_eighth},
                               {"passes", h.passes},
                               {"epsilon", h.epsilon},
                               {"link_budget_reached", h.link_budget},
@@ -562,6 +564,13 @@ int run_solve(const SolveArgs& args) {
           h.top_elements, h.clusters, h.leaves, h.links,
           h.leaves ? static_cast<double>(h.links) / static_cast<double>(h.leaves) : 0.0,
           h.dropped_links, h.epsilon, h.link_budget ? " (held by --max-links)" : "");
+      if (h.links > 0 && h.leaves > 0)
+        fmt::print(
+            "links carry {:.3g} thresholds (epsilon x emitted power; {:.1f} per leaf); {:.0f}% of "
+            "them carry under an eighth of one\n",
+            h.census.carried_thresholds,
+            h.census.carried_thresholds / static_cast<double>(h.leaves),
+            100.0 * static_cast<double>(h.census.under_an_eighth) / static_cast<double>(h.links));
       fmt::print("links and elements: {:.1f} MB, {} rays (final gather included)\n",
                  solution.form_factor_bytes / 1e6, solution.rays);
     } else

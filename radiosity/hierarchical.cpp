@@ -236,11 +236,15 @@ mesh::PatchMesh solve_over(const PatchSet& top, const std::vector<std::string>& 
   std::uint64_t gathered_links = 0;
   hierarchy_detail::LeafOutputStats output_stats;
   mesh::PatchMesh out;
+  // What the final links carry: with the final gather, once it has dropped
+  // those that carry nothing.
+  LinkCensus census = options.final_gather ? LinkCensus{} : h.link_census();
   if (options.final_gather) {
     Stopwatch clock;
     StageMemory::process().enter("solve");
     step.emplace("final gather: setup");
     gathered_links += h.begin_final_gather();
+    census = h.link_census();
     step.emplace("final gather: leaves");
     OverwrittenVector<Rgb> radiosity =
         h.gather_leaves(leaves, options.final_gathers > 1 && options.replay_gather_rays);
@@ -287,6 +291,7 @@ mesh::PatchMesh solve_over(const PatchSet& top, const std::vector<std::string>& 
     stats->links = h.link_count();
     stats->cluster_receiver_links = h.cluster_receiver_links();
     stats->dropped_links = h.dropped_links();
+    stats->census = census;
     stats->rays = h.rays();
     stats->passes = passes;
     stats->epsilon = schedule.epsilon;

@@ -146,6 +146,19 @@ struct HierarchyMemory {
   std::size_t elements = 0, clusters = 0;
 };
 
+// What the final links carry (as the final gather starts, those that
+// carry nothing dropped), in thresholds:
+// epsilon times the emitted power. BF refinement keeps a link once it
+// carries at most one, so where each carries a whole one the links number
+// the thresholds carried, and those grow as 1 / epsilon (the total is the
+// power the receivers gather: 2 emitted powers in a furnace of reflectance
+// 1/2). `under_an_eighth`: links carrying under an eighth of a threshold,
+// made where a bound, not the power, decided (docs/performance.md).
+struct LinkCensus {
+  double carried_thresholds = 0;
+  std::size_t under_an_eighth = 0;
+};
+
 struct HierarchicalStats {
   std::size_t top_elements = 0, clusters = 0, elements = 0, leaves = 0, links = 0;
   std::size_t output_patches = 0;  // of the returned mesh
@@ -153,6 +166,7 @@ struct HierarchicalStats {
   std::size_t gather_points = 0;   // points gathered for the output (vertices, split patches)
   std::size_t dropped_links = 0;   // carrying nothing, before the final gather (not in `links`)
   std::size_t cluster_receiver_links = 0;  // of `links`, those to a (planar) cluster
+  LinkCensus census;
   std::uint64_t rays = 0;
   int passes = 0;
   double epsilon = 0;        // the finest the refinement reached

@@ -590,6 +590,8 @@ class Hierarchy {
   // partly visible, an occluder) go: each held 20 bytes to add a zero to
   // every gather. Returns how many went.
   std::size_t drop_links_carrying_nothing();
+  // What the links carry, once they are final (LinkCensus).
+  LinkCensus link_census() const;
   // Each receiver's sums of its links' factors and variances (what the
   // sweeps normalise with), after any change of what the links carry.
   void sum_receiver_factors();

@@ -410,4 +410,27 @@ std::size_t Hierarchy::drop_links_carrying_nothing() {
   return before - links_.size();
 }
 
+LinkCensus Hierarchy::link_census() const {
+  const double threshold = options_.epsilon * emitted_;
+  if (!(threshold > 0)) return {};
+  constexpr std::size_t kGrain = 16384;
+  const std::vector<LinkCensus> chunks = parallel::per_chunk<LinkCensus>(
+      links_.size(), kGrain, [&](std::size_t begin, std::size_t end) {
+        LinkCensus c;
+        for (std::size_t i = begin; i < end; ++i) {
+          const Link& l = links_[i];
+          const double carried = area_of(l.receiver) * transfer(l).max() / threshold;
+          c.carried_thresholds += carried;
+          c.under_an_eighth += carried < 0.125 ? 1 : 0;
+        }
+        return c;
+      });
+  LinkCensus total;  // in chunk order: the same sum for any thread count
+  for (const LinkCensus& c : chunks) {
+    total.carried_thresholds += c.carried_thresholds;
+    total.under_an_eighth += c.under_an_eighth;
+  }
+  return total;
+}
+
 }  // namespace rad::hierarchy_detail

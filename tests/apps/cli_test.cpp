@@ -241,6 +241,16 @@ TEST(Cli, ContactEdgesTheFinalGatherAndTheSmoothLinksCanBeLeftOut) {
   EXPECT_EQ(refined(gathered), refined(plain));
   EXPECT_GT(gathered["hierarchical"]["links_carrying_nothing_dropped"].get<long long>(), 0);
   EXPECT_EQ(plain["hierarchical"]["links_carrying_nothing_dropped"].get<long long>(), 0);
+  // What the links carry: the same refinement and radiosities, so the same
+  // power; without the final gather the links that carry nothing stay,
+  // among those under an eighth of a threshold.
+  EXPECT_NEAR(gathered["hierarchical"]["links_carried_thresholds"].get<double>(),
+              plain["hierarchical"]["links_carried_thresholds"].get<double>(),
+              1e-9 * plain["hierarchical"]["links_carried_thresholds"].get<double>());
+  EXPECT_GT(gathered["hierarchical"]["links_carried_thresholds"].get<double>(), 0);
+  EXPECT_EQ(plain["hierarchical"]["links_under_an_eighth"].get<long long>(),
+            gathered["hierarchical"]["links_under_an_eighth"].get<long long>() +
+                gathered["hierarchical"]["links_carrying_nothing_dropped"].get<long long>());
   // BF alone splits the smooth links too.
   const auto bf =
       report_of("--solver hierarchical --epsilon 1e-4 --min-area 1e-4 --no-smooth-links");

@@ -975,6 +975,30 @@ TEST(Hierarchical, DefaultSolvesOfTheClassicScenesConverge) {
   }
 }
 
+// What the links carry (LinkCensus) is the power the receivers gather:
+// in the closed furnace each gathers its whole view at B = E / (1 - rho) =
+// 2, so the links carry twice the emitted power, 2 / epsilon thresholds.
+// As in the test above, the links' own factors (not normalised), whose
+// area mean errs as the furnace's mean does (within 0.5%): F and B each
+// within 0.5%, so what they carry within 1%. (Normalised, the furnace's
+// links stay at their first, coarse cluster estimates, which sum 1.8% low;
+// the enclosed leaves' normalisation takes that out of the solve.)
+TEST(Hierarchical, TheLinksCarryTheFurnacesGatheredPower) {
+  for (double eps : {1e-4, 1e-5}) {
+    HierarchicalStats stats;
+    solve_hierarchical(
+        test::closed_cube(1.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}}),
+        {.epsilon = eps, .min_area = 1e-5, .normalize_enclosed = false, .tolerance = 1e-8}, &stats);
+    const double carried = stats.census.carried_thresholds * eps;
+    std::printf(
+        "[ measured ] furnace eps %.0e: %zu links carry %.5f emitted powers, %zu under an eighth "
+        "of a threshold\n",
+        eps, stats.links, carried, stats.census.under_an_eighth);
+    EXPECT_NEAR(carried, 2.0, 0.01 * 2.0);
+    EXPECT_LE(stats.census.under_an_eighth, stats.links);
+  }
+}
+
 // The default solve of the Cornell box: links per leaf within issue 15's
 // 50 (measured 43.5 with the smooth links; 61.1 with BF alone, whose
 // element links between the walls grow as 1 / epsilon).
