@@ -176,18 +176,29 @@ std::vector<std::uint32_t> group_surfaces(const Scene& scene) {
   return surface;
 }
 
-// Surfaces by the cells of a grid of 32^3 over the scene's box that their
-// own boxes, padded by `reach` (under a cell), touch; each cell's surfaces
+// Surfaces by the cells of a grid over the scene's box that their own
+// boxes, padded by `reach` (under a cell), touch; each cell's surfaces
 // largest first (ties by number), for the contact search's cap. Made as
 // (cell, surface) entries in parallel, grouped by cell (bucket_by) and
 // each cell's list sorted: a std::map of cells, one surface at a time,
 // was 3.4 ms of the Cornell box's serial mesh stage (issue 17); a sort of
-// all the entries took office3.mgf's 251,104 from 22 to 39 ms.
+// all the entries took office3.mgf's 251,104 from 22 to 39 ms. The grid is
+// 32^3 from 512 surfaces on, 4 cbrt(surfaces) cells a side below: a cell
+// only lists candidates (each is tested against the edge's point), so the
+// lists' first matches are the same for any grid, and the Cornell box's 16
+// surfaces in 36^3 cells faulted in 1.1 MB of bucket arrays on one thread
+// (2-3 ms of its serial mesh stage).
 class SurfaceGrid {
  public:
   SurfaceGrid(const Box3& bounds, const std::vector<Box3>& boxes, double reach,
               const std::vector<double>& size)
-      : lo_(bounds.lo), cell_(std::max(bounds.diagonal(), 1e-300) / kCells) {
+      : cells_a_side_(std::clamp<long long>(
+            static_cast<long long>(std::ceil(4 * std::cbrt(static_cast<double>(boxes.size())))), 4,
+            kMaxCells)),
+        side_(cells_a_side_ + 4),
+        lo_(bounds.lo),
+        cell_(std::max(bounds.diagonal(), 1e-300) / static_cast<double>(cells_a_side_)) {
+    const auto cell_count = static_cast<std::size_t>(side_ * side_ * side_);
     const std::size_t n = boxes.size();
     const Vec3 pad{reach, reach, reach};
     std::vector<std::array<long long, 6>> range(n);  // each surface's cells, lo and hi
@@ -212,9 +223,9 @@ class SurfaceGrid {
     });
     // By cell, each cell's entries in surface order, then largest first
     // (a stable sort keeps the numbers' order among equal sizes).
-    cells_ = parallel::bucket_by(entries.size(), kSide * kSide * kSide,
+    cells_ = parallel::bucket_by(entries.size(), cell_count,
                                  [&](std::size_t k) { return entries[k].key; });
-    parallel::for_each_index(kSide * kSide * kSide, 64, [&](std::size_t c) {
+    parallel::for_each_index(cell_count, 64, [&](std::size_t c) {
       const auto first = cells_.items.begin() + static_cast<std::ptrdiff_t>(cells_.start[c]),
                  last = cells_.items.begin() + static_cast<std::ptrdiff_t>(cells_.start[c + 1]);
       for (auto it = first; it != last; ++it) *it = entries[*it].surface;
@@ -233,21 +244,22 @@ class SurfaceGrid {
   struct Entry {
     std::uint32_t key, surface;
   };
-  // Cells -1 to kCells along each axis hold every padded box; one more on
-  // each side is room for rounding.
-  static constexpr long long kCells = 32, kSide = kCells + 4;
+  // Cells -1 to cells_a_side_ along each axis hold every padded box; one
+  // more on each side is room for rounding.
+  static constexpr long long kMaxCells = 32;
 
   std::array<long long, 3> cell_of(Vec3 p) const {
     std::array<long long, 3> c;
     for (int k = 0; k < 3; ++k)
-      c[k] =
-          std::clamp(static_cast<long long>(std::floor((p[k] - lo_[k]) / cell_)), -2LL, kCells + 1);
+      c[k] = std::clamp(static_cast<long long>(std::floor((p[k] - lo_[k]) / cell_)), -2LL,
+                        cells_a_side_ + 1);
     return c;
   }
-  static std::uint32_t key(std::array<long long, 3> c) {
-    return static_cast<std::uint32_t>(((c[0] + 2) * kSide + c[1] + 2) * kSide + c[2] + 2);
+  std::uint32_t key(std::array<long long, 3> c) const {
+    return static_cast<std::uint32_t>(((c[0] + 2) * side_ + c[1] + 2) * side_ + c[2] + 2);
   }
 
+  long long cells_a_side_, side_;
   Vec3 lo_;
   double cell_;
   parallel::Buckets cells_;  // each cell's surfaces, by key

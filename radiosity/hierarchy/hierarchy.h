@@ -556,10 +556,17 @@ class Hierarchy {
   // Returns the number of links refined.
   std::size_t refine();
   using LinkRounds = std::vector<HugeVector<Link>>;
+  // Per link, what the oracle decided (choose_split: 0 kept, 1 or 2 the
+  // end split, 3 a cluster's self-link opened; negative, a kept smooth
+  // link's receiver levels). Every entry is assigned before it is read,
+  // so the array is not zeroed first: on one thread, each pass's first
+  // round's fresh pages were 4 ms of the Cornell box's serial refinement
+  // (issue 17).
+  using SplitMarks = OverwrittenVector<std::int8_t>;
   // Leaves in `links` those that `split` does not mark, in order (in
   // place: a copy sat beside the round it came from, the Cornell box's
   // links-stage peak, 1.1 M kept of 1.24 M in its fourth pass).
-  static void keep_unsplit(HugeVector<Link>& links, const HugeVector<std::int8_t>& split);
+  static void keep_unsplit(HugeVector<Link>& links, const SplitMarks& split);
 
   // Cluttered scenes (many small polygons filling a volume, such as
   // classroom.mgf's 208,826 triangles) open far more source clusters per
@@ -584,7 +591,7 @@ class Hierarchy {
   // sort: within a receiver, the order they were made in, a function of the
   // input alone), and each receiver's first link in receiver_start_: the
   // links of links_ and then of each of `kept`, which is emptied.
-  void group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& refined);
+  void group_by_receiver(LinkRounds& kept, SplitMarks& refined);
   // Once the links are final (the final gather's start), those that carry
   // nothing and that no part of the final gather reads (gather_kinds,
   // partly visible, an occluder) go: each held 20 bytes to add a zero to
@@ -950,7 +957,7 @@ class Hierarchy {
                              double threshold, double min_area);
   // Subdivides the receivers that `split` marks -k, k levels (every leaf
   // under them), in element order, and clears those marks.
-  void subdivide_receivers(const HugeVector<Link>& links, HugeVector<std::int8_t>& split);
+  void subdivide_receivers(const HugeVector<Link>& links, SplitMarks& split);
 
   // Links with a cluster end open a cluster, never an element: elements are
   // only subdivided for element-to-element links, where the factor is
@@ -978,7 +985,7 @@ class Hierarchy {
   void make_children(std::uint32_t e, std::size_t first);
   // Four children for every element end that `split` opens and that has
   // none, numbered in link order.
-  void split_ends(const HugeVector<Link>& links, const HugeVector<std::int8_t>& split);
+  void split_ends(const HugeVector<Link>& links, const SplitMarks& split);
 
   // Push the gathered radiosity of the ancestors down, set leaves to
   // E + gathered, pull area-weighted means up (HSA91, section 4). An

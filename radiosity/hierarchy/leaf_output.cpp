@@ -45,7 +45,7 @@ double corner_angle(const mesh::PatchSoup& m, mesh::PatchId p, mesh::VertexId v)
 // Vertex v's points, appended to `out` (and its end to out.start).
 void add_vertex_points(const mesh::PatchSoup& m, mesh::VertexId v,
                        const std::vector<std::uint32_t>& leaf_of_patch,
-                       const std::vector<std::uint32_t>& element, Vec3 origin, VertexPoints& out) {
+                       std::span<const std::uint32_t> element, Vec3 origin, VertexPoints& out) {
   std::vector<mesh::PatchId> around = m.patches_around(v);
   std::ranges::sort(around, [](mesh::PatchId a, mesh::PatchId b) { return a.index < b.index; });
   const Vec3 x = m.position(v);
@@ -88,7 +88,7 @@ void add_vertex_points(const mesh::PatchSoup& m, mesh::VertexId v,
 // parallel, joined in chunk order.
 VertexPoints vertex_points(const mesh::PatchSoup& m,
                            const std::vector<std::uint32_t>& leaf_of_patch,
-                           const std::vector<std::uint32_t>& element, Vec3 origin) {
+                           std::span<const std::uint32_t> element, Vec3 origin) {
   constexpr std::size_t kGrain = 1024;
   const std::size_t n = m.vertex_count();
   std::vector<VertexPoints> chunk((n + kGrain - 1) / kGrain);
@@ -178,12 +178,16 @@ class PointGathers {
 struct OutputLeaves {
   static constexpr std::uint32_t kNoGroup = 0xffffffffu;
   Leaves leaves;
-  std::vector<std::uint32_t> element;
-  std::vector<Rgb> centre;
+  // These three are filled in parallel loops that write every entry (a
+  // round's split): zeroed first on one thread, their fresh pages were
+  // most of the Cornell box's 3.2 ms of serial time between output rounds
+  // (issue 17).
+  OverwrittenVector<std::uint32_t> element;
+  OverwrittenVector<Rgb> centre;
   // A part's siblings (the four parts of one split) share a group, whose
   // target is the radiosity of the leaf (or part) they came from; a
   // hierarchy leaf has none.
-  std::vector<std::uint32_t> group;
+  OverwrittenVector<std::uint32_t> group;
   std::vector<Rgb> target;
   bool part(std::size_t r) const { return group[r] != kNoGroup; }
 };
@@ -287,14 +291,14 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
   const std::vector<std::size_t> splits_before = parallel::flag_offsets(is_marked, kGrain);
   const std::size_t splits = splits_before.back(), groups = in.target.size();
   OutputLeaves out{.leaves = Leaves(n + 3 * splits),
-                   .element = std::vector<std::uint32_t>(n + 3 * splits),
-                   .centre = std::vector<Rgb>(n + 3 * splits),
-                   .group = std::vector<std::uint32_t>(n + 3 * splits),
+                   .element = OverwrittenVector<std::uint32_t>(n + 3 * splits),
+                   .centre = OverwrittenVector<Rgb>(n + 3 * splits),
+                   .group = OverwrittenVector<std::uint32_t>(n + 3 * splits),
                    .target = in.target};
   out.target.resize(groups + splits);
-  std::vector<GatherPoint> centres(4 * splits);
-  std::vector<Vec3> at(4 * splits);
-  std::vector<std::size_t> part_index(4 * splits);
+  OverwrittenVector<GatherPoint> centres(4 * splits);  // each entry written below
+  OverwrittenVector<Vec3> at(4 * splits);
+  OverwrittenVector<std::size_t> part_index(4 * splits);
   parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
     std::size_t split = splits_before[begin / kGrain];
     for (std::size_t r = begin; r < end; ++r) {
@@ -416,9 +420,15 @@ mesh::PatchMesh leaf_output(Hierarchy& h, Leaves leaves, std::vector<std::uint32
       static_cast<std::size_t>(options.max_growth * static_cast<double>(base));
   const std::size_t n = leaves.size();
   OutputLeaves current{.leaves = std::move(leaves),
-                       .element = std::move(element),
-                       .centre = std::vector<Rgb>(n),
-                       .group = std::vector<std::uint32_t>(n, OutputLeaves::kNoGroup)};
+                       .element = OverwrittenVector<std::uint32_t>(n),
+                       .centre = OverwrittenVector<Rgb>(n),
+                       .group = OverwrittenVector<std::uint32_t>(n)};
+  parallel::for_each_index(n, 4096, [&](std::size_t r) {
+    current.element[r] = element[r];
+    current.centre[r] = {};
+    current.group[r] = OutputLeaves::kNoGroup;
+  });
+  std::vector<std::uint32_t>().swap(element);
   std::size_t split = 0;
   for (int round = 0;; ++round) {
     // Each split makes four.

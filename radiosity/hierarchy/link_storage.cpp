@@ -19,7 +19,7 @@
 
 namespace rad::hierarchy_detail {
 
-void Hierarchy::keep_unsplit(HugeVector<Link>& links, const HugeVector<std::int8_t>& split) {
+void Hierarchy::keep_unsplit(HugeVector<Link>& links, const SplitMarks& split) {
   // In place, in link order: each chunk packs its kept links to its own
   // front in parallel; then the chunks' blocks move down to their places,
   // in waves whose destinations all lie below their sources (so a wave's
@@ -299,7 +299,7 @@ OverwrittenVector<std::size_t> group_starts(const HugeVector<Link>& links, std::
 
 }  // namespace
 
-void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& refined) {
+void Hierarchy::group_by_receiver(LinkRounds& kept, SplitMarks& refined) {
   const std::size_t n = elements_.size(), slots = n + clusters_.size();
   auto slot = [n](std::uint32_t r) { return is_cluster(r) ? n + (r & ~kClusterBit) : r; };
   // The round's new links grouped on their own; the links kept from the
@@ -320,7 +320,7 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   OverwrittenVector<std::size_t> old_start = group_starts(links_, slots, slot);
   if (old_start.empty()) {
     if (!refined.empty()) keep_unsplit(links_, refined);
-    HugeVector<std::int8_t>().swap(refined);
+    SplitMarks().swap(refined);
     GroupedLinks old = counting_sort({&links_}, slots, slot);
     links_.swap(old.links);
     old_start.swap(old.start);
@@ -351,6 +351,8 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
   // of eight chunks (the Cornell box: 82 loops losing 0.4 ms each).
   const std::size_t run_links = std::max<std::size_t>(window_links / 64, 1024);
   constexpr std::size_t kRunSlots = 4096;
+  constexpr std::size_t kReleaseLinks = (std::size_t{16} << 20) / sizeof(Link);
+  std::size_t released = 0;
   for (std::size_t first = 0; first < slots;) {
     // The window ends at the first slot a window's links past its start.
     const std::size_t last = static_cast<std::size_t>(
@@ -370,8 +372,14 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, HugeVector<std::int8_t>& ref
                   out);
       }
     });
-    release_front(links_, old_start[last]);
-    release_front(fresh.links, fresh.start[last]);
+    // The fronts read go back by at least kReleaseLinks at a time (and not
+    // after the last window, whose arrays are freed next): a madvise per
+    // window and array was 1.8 ms of the Cornell box's serial grouping.
+    if (last < slots && old_start[last] + fresh.start[last] >= released + kReleaseLinks) {
+      release_front(links_, old_start[last]);
+      release_front(fresh.links, fresh.start[last]);
+      released = old_start[last] + fresh.start[last];
+    }
     first = last;
   }
   links_.swap(grouped);
@@ -385,7 +393,7 @@ std::size_t Hierarchy::drop_links_carrying_nothing() {
   // all hit: they stay through the refinement, which may still open them
   // at a finer epsilon, and go here. (Hanrahan, Salzman & Aupperle 1991
   // make no link where the visibility is 0.)
-  HugeVector<std::int8_t> drop(links_.size());
+  SplitMarks drop(links_.size());  // each entry assigned below
   parallel::for_each_index(links_.size(), 4096, [&](std::size_t i) {
     const Link& l = links_[i];
     // An element link whose rays saw its source is evaluated again at the

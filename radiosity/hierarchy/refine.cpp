@@ -102,13 +102,13 @@ std::size_t Hierarchy::refine() {
   HugeVector<Link> current;
   std::size_t refined = 0;
   bool first_round = true;
-  HugeVector<std::int8_t> split, first_split;
+  SplitMarks split, first_split;
   PairList pairs;
   LinkRounds kept_later;
   while (first_round || !current.empty()) {
     HugeVector<Link>& deciding = first_round ? links_ : current;
     std::optional<parallel::TraceSpan> step(std::in_place, "refine: the oracle");
-    split.assign(deciding.size(), 0);
+    resize_overwritten(split, deciding.size());  // each entry assigned below
     // A refined link's samples die with it (an exact count in double).
     live_samples_ -=
         static_cast<std::size_t>(parallel::ordered_sum(deciding.size(), 256, [&](std::size_t k) {
@@ -177,7 +177,7 @@ std::size_t Hierarchy::refine() {
   // (office3.mgf: 33 MB of pairs and 13 MB of split marks).
   const parallel::TraceSpan step("refine: grouped by receiver");
   PairList().swap(pairs);
-  HugeVector<std::int8_t>().swap(split);
+  SplitMarks().swap(split);
   group_by_receiver(kept_later, first_split);
   compact_samples(kept_later, current);
   return refined;
@@ -446,7 +446,7 @@ void Hierarchy::grow_elements(std::size_t size) {
   elements_.resize(size);
 }
 
-void Hierarchy::split_ends(const HugeVector<Link>& links, const HugeVector<std::int8_t>& split) {
+void Hierarchy::split_ends(const HugeVector<Link>& links, const SplitMarks& split) {
   // Children for each split element end that has none, as one pass in
   // link order would number them (the element ids do not depend on the
   // thread count), in parallel: each element

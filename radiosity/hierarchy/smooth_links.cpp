@@ -75,7 +75,7 @@ std::optional<int> Hierarchy::smooth_link_split(Link& l, const Element& R, const
   return -receiver_levels(R, S, transported, threshold, smallest_area(R));
 }
 
-void Hierarchy::subdivide_receivers(const HugeVector<Link>& links, HugeVector<std::int8_t>& split) {
+void Hierarchy::subdivide_receivers(const HugeVector<Link>& links, SplitMarks& split) {
   // Each receiver's deepest wish, from per-chunk lists in link order.
   constexpr std::size_t kGrain = 4096;
   using Wishes = std::vector<std::pair<std::uint32_t, int>>;
