@@ -152,8 +152,11 @@ struct HierarchyMemory {
 // carries at most one, so where each carries a whole one the links number
 // the thresholds carried, and those grow as 1 / epsilon (the total is the
 // power the receivers gather: 2 emitted powers in a furnace of reflectance
-// 1/2). `under_an_eighth`: links carrying under an eighth of a threshold,
-// made where a bound, not the power, decided (docs/performance.md).
+// 1/2). `under_an_eighth`: links carrying under an eighth of a threshold:
+// most made where a bound, not the power, decided (cluster links and the
+// element links opened from them), some refined that far on purpose
+// (partly visible links, to a tenth), and without the final gather those
+// that carry nothing (docs/performance.md).
 struct LinkCensus {
   double carried_thresholds = 0;
   std::size_t under_an_eighth = 0;

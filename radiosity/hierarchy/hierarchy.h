@@ -558,10 +558,11 @@ class Hierarchy {
   using LinkRounds = std::vector<HugeVector<Link>>;
   // Per link, what the oracle decided (choose_split: 0 kept, 1 or 2 the
   // end split, 3 a cluster's self-link opened; negative, a kept smooth
-  // link's receiver levels). Every entry is assigned before it is read,
-  // so the array is not zeroed first: on one thread, each pass's first
-  // round's fresh pages were 4 ms of the Cornell box's serial refinement
-  // (issue 17).
+  // link's receiver levels); drop_links_carrying_nothing's marks alike
+  // (1: dropped), for keep_unsplit. Every entry is assigned before it is
+  // read, so the array is not zeroed first: on one thread, each pass's
+  // first round's fresh pages were 4 ms of the Cornell box's serial
+  // refinement (issue 17).
   using SplitMarks = OverwrittenVector<std::int8_t>;
   // Leaves in `links` those that `split` does not mark, in order (in
   // place: a copy sat beside the round it came from, the Cornell box's
