@@ -71,6 +71,10 @@ Buckets bucket_by(std::size_t n, std::size_t buckets, Key key) {
       });
   const std::vector<std::size_t> group_start = piece_places(next, groups);
   const auto by_group = std::make_unique_for_overwrite<std::uint32_t[]>(n);
+  // Every piece scatters into every group's part, so the first piece
+  // faulted nearly every fresh page in (one 0.7 ms chunk of eight, issue
+  // 17): the pages are touched in parallel first.
+  first_touch(by_group.get(), n);
   for_chunks(n, kPiece, [&](std::size_t begin, std::size_t end) {
     std::vector<std::size_t>& place = next[begin / kPiece];
     for (std::size_t i = begin; i < end; ++i)

@@ -57,14 +57,13 @@ Rgb Hierarchy::leaf_light(const Element& leaf, const Incoming& in) {
 double Hierarchy::sweep() {
   // Receivers: the elements, then the (planar) clusters, grouped by
   // group_by_receiver.
-  const std::vector<std::size_t>& start = receiver_start_;
+  const auto& start = receiver_start_;
   const std::size_t n = elements_.size();
   // The factors and their noise are fixed between refinements
   // (group_by_receiver); the noisy light only matters where normalised.
   parallel::for_each_index(n + clusters_.size(), 64, [&](std::size_t i) {
-    Incoming g{.factor = receiver_factor_[i],
-               .noise = receiver_noise_[i],
-               .noise_ratio = receiver_noise_ratio_[i]};
+    const ReceiverFactors& f = receiver_factors_[i];
+    Incoming g{.factor = f.factor, .noise = f.noise, .noise_ratio = f.noise_ratio};
     if (i >= n || elements_[i].enclosed) {
       for (std::size_t k = start[i]; k < start[i + 1]; ++k) {
         const Incoming c = carried(links_[k]);

@@ -1045,8 +1045,14 @@ class Hierarchy {
   HugeVector<Element> elements_;
   HugeVector<Link> links_;
   std::vector<std::size_t> receiver_start_;  // links_[receiver_start_[i], ..[i + 1]) gather into i
-  // Per receiver, the sums of its links' factors and of their variance.
-  std::vector<double> receiver_factor_, receiver_noise_, receiver_noise_ratio_;
+  // Per receiver, the sums of its links' factors and of their variance,
+  // and the largest variance / F of one link. (One array assigned in
+  // parallel: three zeroed on one thread had each grouping's fresh pages
+  // faulted in there, issue 17.)
+  struct ReceiverFactors {
+    double factor, noise, noise_ratio;
+  };
+  OverwrittenVector<ReceiverFactors> receiver_factors_;
   OverwrittenVector<Rgb> previous_;  // leaves' radiosity before a sweep
   // A sweep's arrays, kept from sweep to sweep (each entry written before
   // it is read): allocated and zeroed on one thread every sweep, the

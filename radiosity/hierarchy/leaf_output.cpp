@@ -346,23 +346,33 @@ OutputLeaves split_leaves(const OutputLeaves& in, const std::vector<std::uint32_
 // no quadratic fits). Where one of the four was split again, the others
 // keep their value and its parts keep its.
 void set_part_radiosity(OutputLeaves& out, std::span<const std::array<Rgb, 3>> corner) {
-  std::vector<Rgb> rule(out.leaves.size()), sum(out.target.size());
-  std::vector<int> members(out.target.size(), 0);
-  for (std::size_t r = 0; r < out.leaves.size(); ++r) {
-    if (!out.part(r)) continue;
-    rule[r] = (corner[r][0] + corner[r][1] + corner[r][2]) * (1.0 / 12) + out.centre[r] * 0.75;
-    sum[out.group[r]] = sum[out.group[r]] + rule[r];
-    ++members[out.group[r]];
-  }
-  for (std::size_t r = 0; r < out.leaves.size(); ++r) {
-    const std::uint32_t g = out.group[r];
-    if (!out.part(r) || members[g] != 4) continue;
-    Rgb value;
-    for (int ch = 0; ch < 3; ++ch)
-      value[ch] =
-          sum[g][ch] > 0 ? rule[r][ch] * 4 * out.target[g][ch] / sum[g][ch] : out.target[g][ch];
-    out.leaves[r].radiosity = value;
-  }
+  // Each group's parts in leaf order (a counting sort by group, the
+  // hierarchy's leaves in a bucket of their own), the groups in parallel,
+  // each sum added in the order one pass over the leaves adds it (on one
+  // thread, with its three arrays zeroed there, it was serial time of
+  // every output round, issue 17).
+  const std::size_t groups = out.target.size();
+  const parallel::Buckets by_group = parallel::bucket_by(
+      out.leaves.size(), groups + 1,
+      [&](std::size_t r) { return out.part(r) ? std::size_t{out.group[r]} : groups; });
+  parallel::for_each_index(groups, 256, [&](std::size_t g) {
+    if (by_group.size(g) != 4) return;
+    const std::uint32_t* const parts = by_group.items.data() + by_group.start[g];
+    std::array<Rgb, 4> rule;
+    Rgb sum;
+    for (std::size_t k = 0; k < 4; ++k) {
+      const std::uint32_t r = parts[k];
+      rule[k] = (corner[r][0] + corner[r][1] + corner[r][2]) * (1.0 / 12) + out.centre[r] * 0.75;
+      sum = sum + rule[k];
+    }
+    const Rgb& target = out.target[g];
+    for (std::size_t k = 0; k < 4; ++k) {
+      Rgb value;
+      for (int ch = 0; ch < 3; ++ch)
+        value[ch] = sum[ch] > 0 ? rule[k][ch] * 4 * target[ch] / sum[ch] : target[ch];
+      out.leaves[parts[k]].radiosity = value;
+    }
+  });
 }
 
 // One round of the output: the current leaves meshed (split at the

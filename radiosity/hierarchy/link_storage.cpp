@@ -6,6 +6,7 @@
 #include <array>
 #include <cstring>
 #include <limits>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -144,8 +145,7 @@ void Hierarchy::append_samples(HugeVector<Link>& links,
 HierarchyMemory Hierarchy::memory() const {
   auto bytes = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
   // links_ by its size: release_back gives the pages past it back.
-  return {.links = links_.size() * sizeof(Link) + bytes(receiver_start_) + bytes(receiver_factor_) +
-                   bytes(receiver_noise_) + bytes(receiver_noise_ratio_),
+  return {.links = links_.size() * sizeof(Link) + bytes(receiver_start_) + bytes(receiver_factors_),
           .samples = samples_.size() * sizeof(MemberSample),
           .elements = bytes(elements_),
           .clusters = bytes(clusters_) + bytes(order_) + bytes(place_)};
@@ -196,7 +196,7 @@ struct GroupedLinks {
 // Items [first, last) in runs of about `run_size` by their prefix sums
 // `start` (an item with more alone) and at most `max_items` items: the
 // runs' bounds, first to last, for a loop of one chunk per run.
-std::vector<std::size_t> runs_by_size(const std::vector<std::size_t>& start, std::size_t first,
+std::vector<std::size_t> runs_by_size(std::span<const std::size_t> start, std::size_t first,
                                       std::size_t last, std::size_t run_size,
                                       std::size_t max_items) {
   std::vector<std::size_t> runs{first};
@@ -287,8 +287,10 @@ OverwrittenVector<std::size_t> group_starts(const HugeVector<Link>& links, std::
         return k > 0 && slot(links[k - 1].receiver) > slot(links[k].receiver) ? 1.0 : 0.0;
       }) == 0;
   if (!grouped) return {};
+  // Chunks of 256 binary searches: chunks of 4,096 made six chunks of
+  // 0.46 ms over the Cornell box's 23 k slots (issue 17).
   OverwrittenVector<std::size_t> start(slots + 1);
-  parallel::for_each_index(slots + 1, 4096, [&](std::size_t r) {
+  parallel::for_each_index(slots + 1, 256, [&](std::size_t r) {
     start[r] = static_cast<std::size_t>(
         std::partition_point(links.begin(), links.end(),
                              [&](const Link& l) { return slot(l.receiver) < r; }) -
@@ -316,6 +318,10 @@ void Hierarchy::group_by_receiver(LinkRounds& kept, SplitMarks& refined) {
   std::vector<HugeVector<Link>*> rounds;
   for (HugeVector<Link>& round : kept) rounds.push_back(&round);
   GroupedLinks fresh = counting_sort(rounds, slots, slot);
+  // Each round unmapped by a task of its own: one after another, they were
+  // 0.1 ms of serial time a grouping on the Cornell box (issue 17).
+  parallel::for_each_index(kept.size(), 1,
+                           [&](std::size_t k) { HugeVector<Link>().swap(kept[k]); });
   LinkRounds().swap(kept);
   OverwrittenVector<std::size_t> old_start = group_starts(links_, slots, slot);
   if (old_start.empty()) {

@@ -221,16 +221,16 @@ void Hierarchy::draw_carried_visibility() {
 
 void Hierarchy::sum_receiver_factors() {
   const std::size_t receivers = receiver_start_.size() - 1;
-  receiver_factor_.assign(receivers, 0.0);
-  receiver_noise_.assign(receivers, 0.0);
-  receiver_noise_ratio_.assign(receivers, 0.0);
+  resize_overwritten(receiver_factors_, receivers);  // each entry assigned below
   parallel::for_each_index(receivers, 64, [&](std::size_t i) {
+    double factor = 0, noise = 0, noise_ratio = 0;
     for (std::size_t k = receiver_start_[i]; k < receiver_start_[i + 1]; ++k) {
       const Incoming c = carried(links_[k]);
-      receiver_factor_[i] += c.factor;
-      receiver_noise_[i] += c.noise;
-      receiver_noise_ratio_[i] = std::max(receiver_noise_ratio_[i], c.noise_ratio);
+      factor += c.factor;
+      noise += c.noise;
+      noise_ratio = std::max(noise_ratio, c.noise_ratio);
     }
+    receiver_factors_[i] = {.factor = factor, .noise = noise, .noise_ratio = noise_ratio};
   });
 }
 
@@ -439,7 +439,10 @@ void Hierarchy::grow_elements(std::size_t size) {
     HugeVector<Element> grown;
     grown.reserve(capacity);
     grown.resize(elements_.size());  // every element assigned below
-    parallel::for_each_index(elements_.size(), 1024,
+    // Chunks of 128 elements (40 KB): the fresh block's page faults spread
+    // over many chunks (in chunks of 1,024, the Cornell box's early rounds
+    // copied in one or two chunks of up to 0.8 ms, issue 17).
+    parallel::for_each_index(elements_.size(), 128,
                              [&](std::size_t e) { grown[e] = elements_[e]; });
     elements_.swap(grown);
   }
@@ -489,9 +492,15 @@ void Hierarchy::split_ends(const HugeVector<Link>& links, const SplitMarks& spli
   for (std::size_t c = 0; c < chunks; ++c) before[c + 1] = before[c] + split_here[c].size();
   const std::size_t base = elements_.size();
   grow_elements(base + 4 * before[chunks]);  // every child assigned below
-  parallel::for_each_index(chunks, 1, [&](std::size_t c) {
-    for (std::size_t j = 0; j < split_here[c].size(); ++j)
-      make_children(split_here[c][j], base + 4 * (before[c] + j));
+  // The split elements in chunks of 64, not by the links' chunks: one of
+  // those may hold most of a round's splits.
+  parallel::for_chunks(before[chunks], 64, [&](std::size_t first, std::size_t last) {
+    std::size_t c = static_cast<std::size_t>(std::upper_bound(before.begin(), before.end(), first) -
+                                             before.begin() - 1);
+    for (std::size_t i = first; i < last; ++i) {
+      while (i >= before[c + 1]) ++c;
+      make_children(split_here[c][i - before[c]], base + 4 * i);
+    }
   });
 }
 

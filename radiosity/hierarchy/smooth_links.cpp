@@ -101,7 +101,10 @@ void Hierarchy::subdivide_receivers(const HugeVector<Link>& links, SplitMarks& s
   std::vector<std::pair<std::uint32_t, int>> level;
   for (std::size_t e = 0; e < wanted.size(); ++e)
     if (wanted[e] > 0) level.push_back({static_cast<std::uint32_t>(e), wanted[e]});
-  constexpr std::size_t kLevelGrain = 1024;
+  // Chunks of 64 elements: each element's children take about a
+  // microsecond, and chunks of 1,024 made a level of one or two chunks of
+  // 0.6-0.9 ms in the Cornell box's early rounds (issue 17).
+  constexpr std::size_t kLevelGrain = 64;
   while (!level.empty()) {
     const std::vector<std::size_t> before =
         parallel::chunk_offsets(level.size(), kLevelGrain, [&](std::size_t begin, std::size_t end) {

@@ -129,8 +129,8 @@ TEST(Buckets, LargeInputsMatchAStableSortOnAnyThreadCount) {
 // parallel::sort against std::sort on sizes around its block and merge
 // boundaries, with many equal keys, on 1 and 2 threads.
 TEST(Sort, MatchesStdSortOnAnyThreadCount) {
-  for (const std::size_t n :
-       {std::size_t{5}, std::size_t{32769}, std::size_t{100'000}, std::size_t{262'145}}) {
+  for (const std::size_t n : {std::size_t{5}, std::size_t{8193}, std::size_t{12'289},
+                              std::size_t{32769}, std::size_t{100'000}, std::size_t{262'145}}) {
     std::vector<std::pair<int, int>> v(n);
     std::uint64_t x = 0x9e3779b97f4a7c15ull;
     for (auto& e : v) {
