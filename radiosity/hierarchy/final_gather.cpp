@@ -277,7 +277,7 @@ bool Hierarchy::takes_inner_factors(std::size_t i) const {
 
 std::uint64_t Hierarchy::corner_interpolants(Corners& corners) const {
   const std::size_t n = elements_.size();
-  const auto& start = receiver_start_;
+  const std::vector<std::size_t>& start = receiver_start_;
   const bool kept = !corners.start.empty();
   if (!kept) {
     corners.row.assign(n, 0);
@@ -382,7 +382,7 @@ std::uint64_t Hierarchy::pool_key(const DirectPool& pool, std::uint64_t stream) 
 
 Incoming Hierarchy::gather_leaf(std::uint32_t leaf, std::uint64_t& rays, const GatherPoint* point,
                                 std::uint32_t point_index, GatherTape* tape) const {
-  const auto& start = receiver_start_;
+  const std::vector<std::size_t>& start = receiver_start_;
   const Element& L = elements_[leaf];
   const Vec3 at = point ? point->position : L.centroid;
   Incoming g;

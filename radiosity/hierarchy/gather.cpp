@@ -57,7 +57,7 @@ Rgb Hierarchy::leaf_light(const Element& leaf, const Incoming& in) {
 double Hierarchy::sweep() {
   // Receivers: the elements, then the (planar) clusters, grouped by
   // group_by_receiver.
-  const auto& start = receiver_start_;
+  const std::vector<std::size_t>& start = receiver_start_;
   const std::size_t n = elements_.size();
   // The factors and their noise are fixed between refinements
   // (group_by_receiver); the noisy light only matters where normalised.

@@ -6,7 +6,6 @@
 #include <array>
 #include <cstring>
 #include <limits>
-#include <span>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -196,7 +195,7 @@ struct GroupedLinks {
 // Items [first, last) in runs of about `run_size` by their prefix sums
 // `start` (an item with more alone) and at most `max_items` items: the
 // runs' bounds, first to last, for a loop of one chunk per run.
-std::vector<std::size_t> runs_by_size(std::span<const std::size_t> start, std::size_t first,
+std::vector<std::size_t> runs_by_size(const std::vector<std::size_t>& start, std::size_t first,
                                       std::size_t last, std::size_t run_size,
                                       std::size_t max_items) {
   std::vector<std::size_t> runs{first};

@@ -452,13 +452,14 @@ void Hierarchy::grow_elements(std::size_t size) {
 void Hierarchy::split_ends(const HugeVector<Link>& links, const SplitMarks& split) {
   // Children for each split element end that has none, as one pass in
   // link order would number them (the element ids do not depend on the
-  // thread count), in parallel: each element
-  // split at the first link that splits it (an atomic minimum of the link
-  // index), its children numbered by the chunks' counts, made in parallel.
+  // thread count), in parallel: each element split at the first link that
+  // splits it (an atomic minimum of the link index), those links listed in
+  // order (flagged_indices), the children made in chunks of 64 of them.
   // (Chunks of 1,024 links: the Cornell box's 277 loops of a late round's
-  // few links ran in a chunk or two of 4,096, issue 17.)
+  // few links ran in a chunk or two of 4,096; its early rounds' children,
+  // made by the links' chunks, in one or two, issue 17.)
   constexpr std::size_t kGrain = 1024;
-  const std::size_t n = links.size(), chunks = (n + kGrain - 1) / kGrain;
+  const std::size_t n = links.size();
   auto end_split = [&](std::size_t k) -> std::int64_t {
     if (split[k] != 1 && split[k] != 2) return -1;
     const std::uint32_t end = split_end(links[k], split[k]);
@@ -480,27 +481,18 @@ void Hierarchy::split_ends(const HugeVector<Link>& links, const SplitMarks& spli
       }
     }
   });
-  std::vector<std::vector<std::uint32_t>> split_here(chunks);  // per chunk, in link order
-  parallel::for_chunks(n, kGrain, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t k = begin; k < end; ++k) {
-      const std::int64_t e = end_split(k);
-      if (e >= 0 && first_link[static_cast<std::size_t>(e)].load(std::memory_order_relaxed) == k)
-        split_here[begin / kGrain].push_back(static_cast<std::uint32_t>(e));
-    }
+  OverwrittenVector<std::uint8_t> splits_first(n);  // each entry assigned below
+  parallel::for_each_index(n, kGrain, [&](std::size_t k) {
+    const std::int64_t e = end_split(k);
+    splits_first[k] =
+        e >= 0 && first_link[static_cast<std::size_t>(e)].load(std::memory_order_relaxed) == k;
   });
-  std::vector<std::size_t> before(chunks + 1, 0);
-  for (std::size_t c = 0; c < chunks; ++c) before[c + 1] = before[c] + split_here[c].size();
+  const std::vector<std::uint32_t> splitting = parallel::flagged_indices(splits_first, kGrain);
   const std::size_t base = elements_.size();
-  grow_elements(base + 4 * before[chunks]);  // every child assigned below
-  // The split elements in chunks of 64, not by the links' chunks: one of
-  // those may hold most of a round's splits.
-  parallel::for_chunks(before[chunks], 64, [&](std::size_t first, std::size_t last) {
-    std::size_t c = static_cast<std::size_t>(std::upper_bound(before.begin(), before.end(), first) -
-                                             before.begin() - 1);
-    for (std::size_t i = first; i < last; ++i) {
-      while (i >= before[c + 1]) ++c;
-      make_children(split_here[c][i - before[c]], base + 4 * i);
-    }
+  grow_elements(base + 4 * splitting.size());  // every child assigned below
+  parallel::for_each_index(splitting.size(), 64, [&](std::size_t i) {
+    const std::uint32_t k = splitting[i];
+    make_children(split_end(links[k], split[k]), base + 4 * i);
   });
 }
 
