@@ -47,6 +47,7 @@ find_package(tinyobjloader CONFIG REQUIRED)
 find_package(TinyGLTF CONFIG REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(PNG REQUIRED)
+find_package(ZLIB REQUIRED)
 find_package(CLI11 QUIET)
 find_package(PkgConfig REQUIRED)
 # OpenImageIO's CMake config names a missing /usr/include/opencv4.

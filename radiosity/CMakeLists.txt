@@ -1,7 +1,7 @@
 add_library(radiosity STATIC
   patch_set.cpp ray_caster.cpp form_factor.cpp solver.cpp shading.cpp render.cpp scene_solver.cpp
   reference.cpp bench.cpp image_io.cpp hierarchical.cpp leaf_mesh.cpp adaptive.cpp coverage.cpp
-  stage_memory.cpp scaling.cpp snapped_index.cpp
+  stage_memory.cpp scaling.cpp snapped_index.cpp png_encode.cpp
   # The hierarchy's internals (hierarchy/hierarchy.h): refinement, links, sweeps, final gather.
   hierarchy/refine.cpp hierarchy/transport.cpp hierarchy/gather.cpp hierarchy/final_gather.cpp
   hierarchy/leaf_output.cpp hierarchy/occluders.cpp hierarchy/near_clusters.cpp
@@ -9,7 +9,7 @@ add_library(radiosity STATIC
 add_library(rad::radiosity ALIAS radiosity)
 target_include_directories(radiosity PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(radiosity PUBLIC rad::mesh rad::parallel ${CMAKE_DL_LIBS}
-  PRIVATE embree Eigen3::Eigen PNG::PNG)
+  PRIVATE embree Eigen3::Eigen PNG::PNG ZLIB::ZLIB)
 
 # OpenImageIO behind a module that image_io.cpp loads on demand (image_codec.h):
 # linked into the program, its ~250 libraries cost every run 0.4 s.

@@ -1,7 +1,6 @@
 #include "radiosity/image_io.h"
 
 #include <dlfcn.h>
-#include <png.h>
 #include <unistd.h>
 
 #include <array>
@@ -16,7 +15,9 @@
 #include "mesh/atomic_file.h"
 #include "mesh/display.h"
 #include "mesh/input_error.h"
+#include "parallel/threading.h"
 #include "radiosity/image_codec.h"
+#include "radiosity/png_encode.h"
 
 namespace rad {
 
@@ -63,62 +64,25 @@ const Codec& codec() {
   return codec;
 }
 
-// PNG through libpng itself (as OpenImageIO writes it): loading the
+// PNG through libpng and zlib (png_encode.h), not OpenImageIO: loading the
 // OpenImageIO module, with its ~260 libraries, took 0.3 s and left 120 MB
-// resident, three times what the Cornell box's solve holds. libpng reports
-// errors by longjmp: nothing with a destructor is made after the setjmp.
-struct PngError {
-  std::array<char, 256> message{};
-};
-
-[[noreturn]] void on_png_error(png_structp png, png_const_charp message) {
-  auto* error = static_cast<PngError*>(png_get_error_ptr(png));
-  std::snprintf(error->message.data(), error->message.size(), "%s", message);
-  png_longjmp(png, 1);
-}
-
-void on_png_warning(png_structp, png_const_charp) {}
-
-// 8-bit sRGB rows to `file`; false (with libpng's message) on failure.
-bool encode_png(std::FILE* file, int width, int height, const unsigned char* rgb, PngError& error) {
-  std::vector<png_bytep> rows(static_cast<std::size_t>(height));
-  for (int y = 0; y < height; ++y)
-    rows[static_cast<std::size_t>(y)] =
-        const_cast<png_bytep>(rgb + 3 * static_cast<std::size_t>(width) * y);
-  png_structp png =
-      png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, on_png_error, on_png_warning);
-  if (!png) return false;
-  png_infop info = png_create_info_struct(png);
-  if (!info || setjmp(png_jmpbuf(png))) {
-    png_destroy_write_struct(&png, &info);
-    return false;
-  }
-  png_init_io(png, file);
-  png_set_IHDR(png, info, static_cast<png_uint_32>(width), static_cast<png_uint_32>(height), 8,
-               PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
-               PNG_FILTER_TYPE_DEFAULT);
-  png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
-  png_write_info(png, info);
-  png_write_image(png, rows.data());
-  png_write_end(png, nullptr);
-  png_destroy_write_struct(&png, &info);
-  return true;
-}
-
+// resident, three times what the Cornell box's solve holds.
 void write_png(const Image& image, const std::string& path, double exposure) {
   std::vector<unsigned char> bytes(image.pixels.size());
-  for (std::size_t i = 0; i < bytes.size(); ++i)
-    bytes[i] = static_cast<unsigned char>(
-        std::lround(255.0 * mesh::srgb_encode(image.pixels[i] * exposure)));
+  parallel::for_chunks(bytes.size(), 1 << 14, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i)
+      bytes[i] = static_cast<unsigned char>(
+          std::lround(255.0 * mesh::srgb_encode(image.pixels[i] * exposure)));
+  });
   mesh::AtomicFile file(path);
   std::FILE* f = std::fopen(file.temp_path().c_str(), "wb");
   if (!f) throw InputError(path, std::string("cannot write image: ") + std::strerror(errno));
-  PngError error;
+  std::string error;
   const bool encoded = encode_png(f, image.width, image.height, bytes.data(), error);
   const bool flushed = std::fflush(f) == 0 && !std::ferror(f);
   const int saved_errno = errno;
   const bool closed = std::fclose(f) == 0;
-  if (!encoded) throw InputError(path, std::string("cannot write image: ") + error.message.data());
+  if (!encoded) throw InputError(path, "cannot write image: " + error);
   if (!flushed || !closed)
     throw InputError(path, std::string("cannot write image: ") + std::strerror(saved_errno));
   file.commit();

@@ -65,14 +65,24 @@ PatchSet PatchSet::from_soup(const mesh::PatchSoup& soup) {
 }
 
 PatchSet PatchSet::from_mesh(const mesh::PatchMesh& mesh) {
+  // The box by chunks: min and max are exact in any order.
   Box3 box;
-  for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) box.extend(mesh.position({v}));
+  for (const Box3& part : parallel::per_chunk<Box3>(
+           mesh.vertex_count(), 4096, [&](std::size_t begin, std::size_t end) {
+             Box3 b;
+             for (std::size_t v = begin; v < end; ++v)
+               b.extend(mesh.position({static_cast<std::uint32_t>(v)}));
+             return b;
+           })) {
+    box.extend(part.lo);  // every chunk holds a vertex
+    box.extend(part.hi);
+  }
   PatchSet set = framed(box, mesh.vertex_count() > 0, mesh.patch_count());
-  for (std::uint32_t i = 0; i < set.size(); ++i) {
-    const mesh::PatchId p{i};
+  parallel::for_each_index(set.size(), 1024, [&](std::size_t i) {
+    const mesh::PatchId p{static_cast<std::uint32_t>(i)};
     set_patch(set, i, mesh.triangle(p), mesh.normal(p), mesh.area(p),
               {mesh.surface(p), mesh.reflectance(p), mesh.emission(p)}, mesh.discontinuities(p));
-  }
+  });
   return set;
 }
 

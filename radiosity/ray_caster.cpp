@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "parallel/threading.h"
+
 namespace rad {
 
 namespace {
@@ -68,15 +70,19 @@ RayCaster::RayCaster(const PatchSet& patches) : impl_(std::make_unique<Impl>()) 
   auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
       geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), n));
   impl_->check("allocating Embree buffers");
-  for (std::size_t i = 0; i < n; ++i) {
-    for (int k = 0; k < 3; ++k) {
-      const Vec3 p = patches.triangles[i][k] * to_embree_;
-      vertices[9 * i + 3 * k + 0] = static_cast<float>(p.x);
-      vertices[9 * i + 3 * k + 1] = static_cast<float>(p.y);
-      vertices[9 * i + 3 * k + 2] = static_cast<float>(p.z);
-      indices[3 * i + k] = static_cast<unsigned>(3 * i + k);
+  // In parallel: the buffers are fresh, and their pages are first touched
+  // here (a render's 40 k output triangles).
+  parallel::for_chunks(n, 4096, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      for (int k = 0; k < 3; ++k) {
+        const Vec3 p = patches.triangles[i][k] * to_embree_;
+        vertices[9 * i + 3 * k + 0] = static_cast<float>(p.x);
+        vertices[9 * i + 3 * k + 1] = static_cast<float>(p.y);
+        vertices[9 * i + 3 * k + 2] = static_cast<float>(p.z);
+        indices[3 * i + k] = static_cast<unsigned>(3 * i + k);
+      }
     }
-  }
+  });
   rtcCommitGeometry(geometry);
   rtcAttachGeometry(impl_->scene, geometry);
   rtcReleaseGeometry(geometry);

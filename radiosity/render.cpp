@@ -80,17 +80,21 @@ Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,
                    const RenderOptions& options, std::uint64_t* rays, const ProgressFn& progress) {
   const PatchSet patches = PatchSet::from_mesh(mesh);
   const RayCaster caster(patches);
-  std::vector<std::array<Rgb, 3>> corner_radiosity(mesh.patch_count());
-  std::vector<Rgb> flat(mesh.patch_count());
-  for (std::uint32_t p = 0; p < mesh.patch_count(); ++p) {
-    const auto c = mesh.corners({p});
-    for (int k = 0; k < 3; ++k) corner_radiosity[p][k] = mesh.vertex_radiosity(c[k]);
-    flat[p] = mesh.radiosity({p});
-  }
+  // Each patch's values are assigned in the loop below, which first
+  // touches their pages in parallel.
+  OverwrittenVector<std::array<Rgb, 3>> corner_radiosity(mesh.patch_count());
+  OverwrittenVector<Rgb> flat(mesh.patch_count());
+  parallel::for_chunks(mesh.patch_count(), 1024, [&](std::size_t begin, std::size_t end) {
+    for (auto p = static_cast<std::uint32_t>(begin); p < end; ++p) {
+      const auto c = mesh.corners({p});
+      for (int k = 0; k < 3; ++k) corner_radiosity[p][k] = mesh.vertex_radiosity(c[k]);
+      flat[p] = mesh.radiosity({p});
+    }
+  });
   Image image;
   image.width = options.width;
   image.height = options.height;
-  image.pixels.assign(3 * static_cast<std::size_t>(options.width) * options.height, 0.0f);
+  image.pixels.resize(3 * static_cast<std::size_t>(options.width) * options.height);
   const Vec3 eye = camera.eye - patches.origin;
   const Vec3 forward = normalize(camera.target - camera.eye);
   const Vec3 right = normalize(cross(forward, camera.up));

@@ -8,6 +8,7 @@
 
 #include "mesh/cornell.h"
 #include "mesh/patch_mesh.h"
+#include "parallel/huge_pages.h"
 #include "radiosity/progress.h"
 
 namespace rad {
@@ -25,7 +26,9 @@ struct RenderOptions {
 
 struct Image {
   int width = 0, height = 0;
-  std::vector<float> pixels;  // linear RGB, row-major from the top
+  // Linear RGB, row-major from the top; every pixel is written by whoever
+  // sizes it (the renderer's rows, the codec), so sizing writes nothing.
+  OverwrittenVector<float> pixels;
   Rgb at(int x, int y) const {
     const std::size_t o = 3 * (static_cast<std::size_t>(y) * width + x);
     return {{pixels[o], pixels[o + 1], pixels[o + 2]}};

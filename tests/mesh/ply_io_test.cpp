@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+
+#include <csignal>
 #include <fstream>
 #include <sstream>
 
@@ -73,6 +76,32 @@ TEST(Ply, UnwritablePathIsAnErrorAndLeavesNothing) {
   test::TempDir dir;
   EXPECT_THROW(write_ply(solved_looking_mesh(), dir.file("no/such/folder/m.ply"), {}), InputError);
   EXPECT_EQ(dir.entries(), 0u);
+}
+
+// The binary PLY is written through a mapping whose blocks are reserved
+// first (AtomicFile::map): a file the system refuses (here over the size
+// limit, as on a full disk) is an InputError before anything is encoded,
+// and no temporary is left; a smaller one is still written.
+TEST(Ply, AFileTheSystemRefusesIsAnErrorAndLeavesNothing) {
+  test::TempDir dir;
+  const PatchMesh m = solved_looking_mesh();
+  rlimit before{};
+  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &before), 0);
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);  // EFBIG, not the signal
+  rlimit small = before;
+  small.rlim_cur = 4096;
+  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+  EXPECT_THROW(write_ply(m, dir.file("m.ply"), {}), InputError);
+  const std::size_t left = dir.entries();
+  PatchMesh tiny;
+  tiny.add_patch(tiny.add_vertex({0, 0, 0}), tiny.add_vertex({1, 0, 0}), tiny.add_vertex({0, 1, 0}),
+                 {});
+  EXPECT_NO_THROW(write_ply(tiny, dir.file("t.ply"), {}));
+  setrlimit(RLIMIT_FSIZE, &before);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_EQ(left, 0u);
+  EXPECT_EQ(read_ply(dir.file("t.ply")).mesh.patch_count(), 1u);
+  EXPECT_EQ(dir.entries(), 1u);
 }
 
 TEST(Ply, MalformedFilesAreErrors) {

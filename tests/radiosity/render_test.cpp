@@ -4,10 +4,15 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <utility>
 
 #include "mesh/cornell.h"
 #include "mesh/display.h"
 #include "mesh/input_error.h"
+#include "parallel/threading.h"
 #include "radiosity/scene_solver.h"
 #include "support/test_scenes.h"
 
@@ -76,11 +81,67 @@ TEST(Render, PngAndExrAreWrittenAtomically) {
   ASSERT_EQ(png.width, 32);
   ASSERT_EQ(png.height, 24);
   for (std::size_t i = 0; i < img.pixels.size(); ++i)
-    EXPECT_NEAR(png.pixels[i] * 255.0, std::lround(255.0 * mesh::srgb_encode(img.pixels[i])),
-                1e-3);
+    EXPECT_NEAR(png.pixels[i] * 255.0, std::lround(255.0 * mesh::srgb_encode(img.pixels[i])), 1e-3);
   EXPECT_THROW(write_image(img, dir.file("a.bmpx"), 1.0), InputError);
   EXPECT_THROW(write_image(img, dir.file("missing/a.png"), 1.0), InputError);
   EXPECT_EQ(dir.entries(), 2u);
+}
+
+// The PNG's rows are deflated in pieces of 64 KB in parallel (png_encode.h):
+// images of one piece, of several with a short last one, and of rows each
+// over a piece decode (libpng's CRCs, zlib's Adler-32) to the sRGB bytes
+// of their pixels, and the file is the same bytes on 1 and 2 threads.
+TEST(Render, PngInPiecesDecodesToItsPixelsOnAnyThreadCount) {
+  test::TempDir dir;
+  for (const auto& [width, height] : {std::pair{1, 1}, {300, 257}, {23000, 3}}) {
+    Image img;
+    img.width = width;
+    img.height = height;
+    img.pixels.resize(3 * static_cast<std::size_t>(width) * height);
+    // Rows whose bytes each PNG filter predicts: a gradient (Sub), noise,
+    // the same noise again (Up), the mean of the left and upper bytes
+    // (Average) and a smooth field (Paeth), so that each is chosen.
+    const std::size_t row = 3 * static_cast<std::size_t>(width);
+    std::vector<int> byte(row * height);
+    for (std::size_t i = 0; i < byte.size(); ++i) {
+      const std::size_t x = i % row / 3, y = i / row;
+      const int left = i % row >= 3 ? byte[i - 3] : 0;
+      switch (y % 5) {
+        case 0:
+          byte[i] = int(7 * x + 50 * (i % 3)) % 256;
+          break;
+        case 1:
+          byte[i] = int((std::uint32_t(i) * 2654435761u) >> 24);
+          break;
+        case 2:
+          byte[i] = byte[i - row];
+          break;
+        case 3:
+          byte[i] = (left + byte[i - row]) / 2;
+          break;
+        default:
+          byte[i] = int(128 + 100 * std::sin(0.02 * x + 0.05 * y + double(i % 3)));
+      }
+      img.pixels[i] = float(mesh::srgb_decode(byte[i] / 255.0));
+    }
+    std::string bytes[2];
+    for (int threads : {1, 2}) {
+      const parallel::ThreadLimit limit(threads);
+      const std::string path = dir.file(threads == 1 ? "p1.png" : "p2.png");
+      write_image(img, path, 1.0);
+      std::ifstream in(path, std::ios::binary);
+      bytes[threads - 1].assign(std::istreambuf_iterator<char>(in), {});
+    }
+    EXPECT_EQ(bytes[0], bytes[1]) << width << " x " << height;
+    const Image png = read_image(dir.file("p1.png"));
+    ASSERT_EQ(png.width, width);
+    ASSERT_EQ(png.height, height);
+    std::size_t wrong = 0;
+    for (std::size_t i = 0; i < img.pixels.size(); ++i)
+      wrong += std::fabs(png.pixels[i] * 255.0 -
+                         std::lround(255.0 * mesh::srgb_encode(img.pixels[i]))) > 1e-3;
+    EXPECT_EQ(wrong, 0u) << width << " x " << height;
+  }
 }
 
 // `radiosity render` of a solved PLY gives the image `solve --image` gave.
