@@ -1,8 +1,11 @@
 #include "radiosity/render.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
+#include <optional>
+#include <vector>
 
 #include "mesh/input_error.h"
 #include "parallel/threading.h"
@@ -38,6 +41,90 @@ double open_share(const PatchSet& patches, const RayCaster& rays, const Box3& bo
     }
   return static_cast<double>(open) / (kSide * kSide);
 }
+
+// What a view from `eye` along `forward` (a 60 degree square view) sees:
+// its rays' mean free length, each up to `reach` and counted only where
+// the ray meets a surface's front; and how many of its rays meet a back
+// face or nothing, as from inside a cabinet or a wall, or from outside.
+struct ViewScore {
+  double depth = 0;
+  int blind = 0;
+};
+
+ViewScore score_view(const PatchSet& patches, const RayCaster& rays, Vec3 eye, Vec3 forward,
+                     Vec3 up, double reach) {
+  constexpr int kSide = 6;
+  const double spread = std::tan(30.0 * std::numbers::pi / 180.0);
+  const Vec3 right = normalize(cross(forward, up)), above = cross(right, forward);
+  ViewScore score;
+  for (int i = 0; i < kSide; ++i)
+    for (int j = 0; j < kSide; ++j) {
+      const double x = 2 * (i + 0.5) / kSide - 1, y = 2 * (j + 0.5) / kSide - 1;
+      const Vec3 d = normalize(forward + right * (x * spread) + above * (y * spread));
+      const RayHit hit = rays.intersect(eye, d);
+      if (!hit.hit || dot(patches.normals[hit.patch], d) >= 0) {
+        ++score.blind;
+        continue;
+      }
+      score.depth += std::min(hit.distance, reach) / (reach * kSide * kSide);
+    }
+  return score;
+}
+
+// A view of an interior as a photographer takes one: from a grid of eyes
+// over the box's plan, at two heights, looking each of eight ways a little
+// down, the view whose rays go furthest before they meet a surface. An eye
+// from which any of its views' rays (1 in 12 of them) meet a back face or
+// nothing is inside something or outside, and is passed over. The box's
+// fixed point near one end had stood in office3's furniture, faced a wall a
+// metre away in corridor.mgf and looked into an empty corner of the
+// hospital.
+std::optional<mesh::CameraSpec> interior_view(const PatchSet& patches, const RayCaster& rays,
+                                              const Box3& box, int up_axis) {
+  constexpr int kGrid = 7, kHeadings = 8, kRays = 36;
+  constexpr std::array<double, 2> kHeights{0.45, 0.6};
+  const int a = (up_axis + 1) % 3, b = (up_axis + 2) % 3;
+  const Vec3 size = box.hi - box.lo;
+  const double reach = std::hypot(size[a], size[b]);
+  if (!(reach > 0) || !(size[up_axis] > 0)) return std::nullopt;  // no room to stand in
+  Vec3 up{};
+  up[up_axis] = 1;
+  auto eye_at = [&](std::size_t e) {
+    Vec3 eye = box.lo - patches.origin;
+    eye[a] += size[a] * (e % kGrid + 0.5) / kGrid;
+    eye[b] += size[b] * (e / kGrid % kGrid + 0.5) / kGrid;
+    eye[up_axis] += size[up_axis] * kHeights[e / (kGrid * kGrid)];
+    return eye;
+  };
+  auto heading = [&](int k) {
+    const double angle = 2 * std::numbers::pi * k / kHeadings;
+    Vec3 forward = up * -0.15;
+    forward[a] += std::cos(angle);
+    forward[b] += std::sin(angle);
+    return normalize(forward);
+  };
+  // Each eye's views in parallel; the best chosen in eye order after.
+  constexpr std::size_t kEyes = kGrid * kGrid * kHeights.size();
+  std::vector<std::array<ViewScore, kHeadings>> views(kEyes);
+  parallel::for_each_index(kEyes, 1, [&](std::size_t e) {
+    for (int k = 0; k < kHeadings; ++k)
+      views[e][k] = score_view(patches, rays, eye_at(e), heading(k), up, reach);
+  });
+  std::optional<mesh::CameraSpec> best;
+  double best_depth = 0;
+  for (std::size_t e = 0; e < kEyes; ++e) {
+    int blind = 0;
+    for (const ViewScore& v : views[e]) blind += v.blind;
+    if (blind * 12 > kHeadings * kRays) continue;
+    for (int k = 0; k < kHeadings; ++k) {
+      if (views[e][k].depth <= best_depth) continue;
+      best_depth = views[e][k].depth;
+      const Vec3 at = eye_at(e) + patches.origin;
+      best = mesh::CameraSpec{at, at + heading(k), up, 60.0};
+    }
+  }
+  return best;
+}
 }  // namespace
 
 mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
@@ -50,13 +137,13 @@ mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
   const int short_axis = 3 - up_axis - long_axis;
   Vec3 up{};
   up[up_axis] = 1;
-  // A side of the box the scene is open on (a Cornell box's front, or any
-  // side of an object standing free): from outside it, far enough back
-  // for the box to fill a 40 degree view. A close-up from inside had shown
-  // the Cornell OBJ as its tall block's face.
   if (mesh.patch_count() > 0) {
     const PatchSet patches = PatchSet::from_mesh(mesh);
     const RayCaster rays(patches);
+    // A side of the box the scene is open on (a Cornell box's front, or
+    // any side of an object standing free): from outside it, far enough
+    // back for the box to fill a 40 degree view. A close-up from inside
+    // had shown the Cornell OBJ as its tall block's face.
     constexpr double kFov = 40.0;
     const double fit = 0.5 * std::max(size[short_axis], size[up_axis]) /
                        std::tan(0.5 * kFov * std::numbers::pi / 180.0);
@@ -68,9 +155,11 @@ mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
         eye[axis] += sign * (0.5 * size[axis] + std::max(fit, 0.5 * size[across]));
         return {eye, center, up, kFov};
       }
+    // Closed all round: an interior, seen from inside.
+    if (const auto view = interior_view(patches, rays, box, up_axis)) return *view;
   }
-  // Closed all round (an interior): inside the box, 5% from its wall
-  // along the longest horizontal axis, looking at the centre.
+  // No eye inside sees only surfaces' fronts: 5% from the box's wall along
+  // its longest horizontal axis, looking at the centre.
   Vec3 back{};
   back[long_axis] = -0.45 * size[long_axis];
   return {center + back + up * (0.1 * size[up_axis]), center, up, 60.0};

@@ -13,6 +13,8 @@
 #include "mesh/display.h"
 #include "mesh/input_error.h"
 #include "parallel/threading.h"
+#include "radiosity/patch_set.h"
+#include "radiosity/ray_caster.h"
 #include "radiosity/scene_solver.h"
 #include "support/test_scenes.h"
 
@@ -47,6 +49,36 @@ TEST(Render, FramedCameraLooksInThroughAnOpenSide) {
     EXPECT_GT(inside.eye[k], 0.0);
     EXPECT_LT(inside.eye[k], 1.0);
   }
+}
+
+// Closed all round, the view is from inside, where every ray meets a
+// surface's front: a cabinet that holds the point the box's fixed camera
+// took (5% from its wall along the long axis) is passed over, and the view
+// it takes sees no back face (black) and looks further than the cabinet's
+// depth.
+TEST(Render, FramedCameraInsideAClosedRoomSeesOnlyFronts) {
+  mesh::Scene room = test::closed_cube(4.0, {{0.5, 0.5, 0.5}}, {{1, 1, 1}});
+  const auto wood = test::add_material(room, {{0.6, 0.4, 0.2}}, {});
+  test::add_block(room, {0, 1.5, 1}, {1, 3.5, 3}, wood);  // holds (0.2, 2.4, 2)
+  const SceneSolution s = solve_scene(room, {.mesh = {.max_edge = 0.5}});
+  const mesh::CameraSpec view = frame_camera(s.mesh);
+  const bool in_cabinet =
+      view.eye.x < 1 && view.eye.y > 1.5 && view.eye.y < 3.5 && view.eye.z > 1 && view.eye.z < 3;
+  EXPECT_FALSE(in_cabinet) << view.eye.x << " " << view.eye.y << " " << view.eye.z;
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_GT(view.eye[k], 0.0);
+    EXPECT_LT(view.eye[k], 4.0);
+  }
+  const Image img = render_image(s.mesh, view, {.width = 32, .height = 32});
+  std::size_t black = 0;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) black += img.at(x, y).max() <= 0 ? 1 : 0;
+  EXPECT_EQ(black, 0u);
+  const PatchSet patches = PatchSet::from_mesh(s.mesh);
+  const RayCaster rays(patches);
+  const RayHit ahead = rays.intersect(view.eye - patches.origin, view.target - view.eye);
+  ASSERT_TRUE(ahead.hit);
+  EXPECT_GT(ahead.distance, 1.5);
 }
 
 TEST(Render, SmoothAndFlatDifferButAgreeOnAverage) {
