@@ -2,7 +2,6 @@
 // temporary beside the target and renamed over it on commit().
 #pragma once
 
-#include <cstddef>
 #include <fstream>
 #include <string>
 
@@ -21,24 +20,12 @@ class AtomicFile {
   const std::string& path() const { return path_; }
   // An ofstream on the temporary, opened on first use.
   std::ofstream& stream(std::ios::openmode mode = std::ios::binary);
-  // The temporary sized `bytes` and mapped for writing, for an encoder
-  // that fills it in parallel: its page-cache pages are then first written
-  // by many threads (the Cornell box's 1.8 MB PLY: 4 ms of write system
-  // calls on one, issue 17). Its blocks are reserved first, so a full disk
-  // is an InputError here, not a SIGBUS in the encoder. Not with stream().
-  char* map(std::size_t bytes);
-  // Closes the stream or the mapping (if any), checks it, renames. Throws
-  // InputError on failure.
+  // Closes the stream (if any), checks it, renames. Throws InputError on failure.
   void commit();
 
  private:
-  bool unmap();  // false where closing the file failed
-
   std::string path_, temp_path_;
   std::ofstream out_;
-  int fd_ = -1;
-  void* mapped_ = nullptr;
-  std::size_t mapped_bytes_ = 0;
   bool committed_ = false;
 };
 

@@ -32,43 +32,47 @@ class RecordWriter {
   char* at_;
 };
 
-// Records 0..n-1 of kRecord bytes each at `at`, encode(i, writer) filling
-// record i, in parallel (one value at a time into a stream, with the
-// colours' sRGB, was office3.mgf's 63 ms write on one thread, issue 17).
+// Records 0..n-1 of kRecord bytes each, encode(i, writer) filling record
+// i: by blocks in parallel, each block written in order (one value at a
+// time into the stream, with the colours' sRGB, was office3.mgf's 63 ms
+// write on one thread, issue 17).
 template <std::size_t kRecord, class Encode>
-char* encode_records(char* at, std::size_t n, Encode encode) {
-  parallel::for_each_index(n, 1024, [&](std::size_t i) {
-    RecordWriter w(at + i * kRecord);
-    encode(i, w);
-  });
-  return at + n * kRecord;
+void write_records(std::ostream& out, std::size_t n, Encode encode) {
+  constexpr std::size_t kBlock = std::size_t{1} << 16;
+  // Each byte encoded before it is written: not zeroed on one thread first
+  // (the Cornell box's 1.3 MB of faces, their pages first touched there,
+  // were most of its serial write).
+  OverwrittenVector<char> buffer(std::min(n, kBlock) * kRecord);
+  for (std::size_t first = 0; first < n; first += kBlock) {
+    const std::size_t count = std::min(kBlock, n - first);
+    parallel::for_each_index(count, 1024, [&](std::size_t k) {
+      RecordWriter w(buffer.data() + k * kRecord);
+      encode(first + k, w);
+    });
+    out.write(buffer.data(), static_cast<std::streamsize>(count * kRecord));
+  }
 }
 
 }  // namespace
 
 void write_ply(const PatchMesh& mesh, const std::string& path, const ExportOptions& options) {
-  std::ostringstream header;
-  header << "ply\nformat " << (options.ascii ? "ascii" : "binary_little_endian") << " 1.0\n"
-         << "comment radiosity engine: vertex radiosity_* = smooth shading (a value per vertex "
-            "and side of a discontinuity), face radiosity_* = patch value; linear, scene units\n"
-         << "comment exposure " << options.exposure
-         << " (red/green/blue = sRGB(clamp(exposure * radiosity)))\n"
-         << "element vertex " << mesh.vertex_count() << "\n"
-         << "property float x\nproperty float y\nproperty float z\n"
-         << "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-         << "property float radiosity_r\nproperty float radiosity_g\nproperty float radiosity_b\n"
-         << "element face " << mesh.patch_count() << "\n"
-         << "property list uchar int vertex_indices\n"
-         << "property float radiosity_r\nproperty float radiosity_g\nproperty float radiosity_b\n"
-         << "property int surface\nproperty float area\nend_header\n";
-  const std::string head = header.str();
   AtomicFile file(path);
+  std::ofstream& out = file.stream();
+  out << "ply\nformat " << (options.ascii ? "ascii" : "binary_little_endian") << " 1.0\n"
+      << "comment radiosity engine: vertex radiosity_* = smooth shading (a value per vertex and "
+         "side of a discontinuity), face radiosity_* = patch value; linear, scene units\n"
+      << "comment exposure " << options.exposure
+      << " (red/green/blue = sRGB(clamp(exposure * radiosity)))\n"
+      << "element vertex " << mesh.vertex_count() << "\n"
+      << "property float x\nproperty float y\nproperty float z\n"
+      << "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+      << "property float radiosity_r\nproperty float radiosity_g\nproperty float radiosity_b\n"
+      << "element face " << mesh.patch_count() << "\n"
+      << "property list uchar int vertex_indices\n"
+      << "property float radiosity_r\nproperty float radiosity_g\nproperty float radiosity_b\n"
+      << "property int surface\nproperty float area\nend_header\n";
   if (!options.ascii) {
-    constexpr std::size_t kVertexBytes = 27, kFaceBytes = 33;
-    char* at = file.map(head.size() + kVertexBytes * mesh.vertex_count() +
-                        kFaceBytes * mesh.patch_count());
-    at = std::copy(head.begin(), head.end(), at);
-    at = encode_records<kVertexBytes>(at, mesh.vertex_count(), [&](std::size_t v, RecordWriter& w) {
+    write_records<27>(out, mesh.vertex_count(), [&](std::size_t v, RecordWriter& w) {
       const Vec3 p = mesh.position({static_cast<std::uint32_t>(v)});
       const Rgb b = mesh.vertex_radiosity({static_cast<std::uint32_t>(v)});
       const auto c = display_rgb8(b, options.exposure);
@@ -76,7 +80,7 @@ void write_ply(const PatchMesh& mesh, const std::string& path, const ExportOptio
       for (int k = 0; k < 3; ++k) w.put(c[k]);
       for (int k = 0; k < 3; ++k) w.put(static_cast<float>(b[k]));
     });
-    encode_records<kFaceBytes>(at, mesh.patch_count(), [&](std::size_t f, RecordWriter& w) {
+    write_records<33>(out, mesh.patch_count(), [&](std::size_t f, RecordWriter& w) {
       const PatchId p{static_cast<std::uint32_t>(f)};
       const auto corners = mesh.corners(p);
       const Rgb b = mesh.radiosity(p);
@@ -89,8 +93,6 @@ void write_ply(const PatchMesh& mesh, const std::string& path, const ExportOptio
     file.commit();
     return;
   }
-  std::ofstream& out = file.stream();
-  out << head;
   out.precision(9);
   for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) {
     const Vec3 p = mesh.position({v});

@@ -78,10 +78,9 @@ TEST(Ply, UnwritablePathIsAnErrorAndLeavesNothing) {
   EXPECT_EQ(dir.entries(), 0u);
 }
 
-// The binary PLY is written through a mapping whose blocks are reserved
-// first (AtomicFile::map): a file the system refuses (here over the size
-// limit, as on a full disk) is an InputError before anything is encoded,
-// and no temporary is left; a smaller one is still written.
+// A file the system refuses part of the way (here over the size limit, as
+// on a full disk) is an InputError, and no temporary is left behind; a
+// smaller one is still written.
 TEST(Ply, AFileTheSystemRefusesIsAnErrorAndLeavesNothing) {
   test::TempDir dir;
   const PatchMesh m = solved_looking_mesh();
