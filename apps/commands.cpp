@@ -281,18 +281,16 @@ void write_outputs(mesh::PatchMesh& patches, const OutputArgs& o,
   if (!o.image.empty()) {
     StageMemory::process().enter("render");
     const parallel::TraceSpan step("image rendered, written");
-    // The automatic framing casts rays (17 ms on the Cornell box's output):
-    // only where no camera was given.
+    // Framed automatically only where no camera was given (it casts rays).
     const std::optional<mesh::CameraSpec> given = o.camera.spec() ? o.camera.spec() : camera;
-    const mesh::CameraSpec cam = given ? *given : frame_camera(patches);
     std::uint64_t rays = 0;
     const Image image =
-        render_image(patches, cam,
-                     {.width = o.width,
-                      .height = o.height,
-                      .shading = parse_shading(o.shading),
-                      .exposure = exposure},
-                     &rays, [&](std::string_view s, double f) { bar.update(s, f); });
+        render_framed(patches, given,
+                      {.width = o.width,
+                       .height = o.height,
+                       .shading = parse_shading(o.shading),
+                       .exposure = exposure},
+                      &rays, [&](std::string_view s, double f) { bar.update(s, f); });
     bar.clear();
     write_image(image, o.image, exposure);
     report["stages"]["render"] = clock.seconds();

@@ -125,9 +125,10 @@ std::optional<mesh::CameraSpec> interior_view(const PatchSet& patches, const Ray
   }
   return best;
 }
-}  // namespace
 
-mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
+// frame_camera's view, with the mesh's rays made by the caller.
+mesh::CameraSpec frame_with(const mesh::PatchMesh& mesh, const PatchSet& patches,
+                            const RayCaster& rays) {
   Box3 box;
   for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) box.extend(mesh.position({v}));
   const Vec3 size = box.hi - box.lo, center = box.center();
@@ -138,8 +139,6 @@ mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
   Vec3 up{};
   up[up_axis] = 1;
   if (mesh.patch_count() > 0) {
-    const PatchSet patches = PatchSet::from_mesh(mesh);
-    const RayCaster rays(patches);
     // A side of the box the scene is open on (a Cornell box's front, or
     // any side of an object standing free): from outside it, far enough
     // back for the box to fill a 40 degree view. A close-up from inside
@@ -165,10 +164,9 @@ mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
   return {center + back + up * (0.1 * size[up_axis]), center, up, 60.0};
 }
 
-Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,
-                   const RenderOptions& options, std::uint64_t* rays, const ProgressFn& progress) {
-  const PatchSet patches = PatchSet::from_mesh(mesh);
-  const RayCaster caster(patches);
+Image render_with(const mesh::PatchMesh& mesh, const PatchSet& patches, const RayCaster& caster,
+                  const mesh::CameraSpec& camera, const RenderOptions& options, std::uint64_t* rays,
+                  const ProgressFn& progress) {
   // Each patch's values are assigned in the loop below, which first
   // touches their pages in parallel.
   OverwrittenVector<std::array<Rgb, 3>> corner_radiosity(mesh.patch_count());
@@ -221,6 +219,28 @@ Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,
   counter.finish();
   if (rays) *rays = static_cast<std::uint64_t>(spp) * options.width * options.height;
   return image;
+}
+}  // namespace
+
+mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh) {
+  const PatchSet patches = PatchSet::from_mesh(mesh);
+  const RayCaster rays(patches);
+  return frame_with(mesh, patches, rays);
+}
+
+Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,
+                   const RenderOptions& options, std::uint64_t* rays, const ProgressFn& progress) {
+  const PatchSet patches = PatchSet::from_mesh(mesh);
+  const RayCaster caster(patches);
+  return render_with(mesh, patches, caster, camera, options, rays, progress);
+}
+
+Image render_framed(const mesh::PatchMesh& mesh, const std::optional<mesh::CameraSpec>& camera,
+                    const RenderOptions& options, std::uint64_t* rays, const ProgressFn& progress) {
+  const PatchSet patches = PatchSet::from_mesh(mesh);
+  const RayCaster caster(patches);
+  const mesh::CameraSpec view = camera ? *camera : frame_with(mesh, patches, caster);
+  return render_with(mesh, patches, caster, view, options, rays, progress);
 }
 
 }  // namespace rad

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -36,10 +37,11 @@ struct Image {
 };
 
 // A camera for scenes without one (y up, or z up for scenes flatter along
-// z), looking at the bounding box's centre: where the scene is open on a
-// side of its box (rays from the centre leave through it), from outside
-// that side with a 40 degree field of view; where it is closed all round,
-// from inside, near one end of its longest horizontal axis (60 degrees).
+// z): where the scene is open on a side of its box (rays from the centre
+// leave through it), from outside that side, looking at the box's centre
+// with a 40 degree field of view; where it is closed all round, from the
+// inside eye and heading whose view reaches furthest, among eyes that see
+// no surface's back (60 degrees).
 mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh);
 
 // Primary rays through pixel strata; the hit patch's flat radiosity or the
@@ -48,5 +50,11 @@ mesh::CameraSpec frame_camera(const mesh::PatchMesh& mesh);
 Image render_image(const mesh::PatchMesh& mesh, const mesh::CameraSpec& camera,
                    const RenderOptions& options, std::uint64_t* rays = nullptr,
                    const ProgressFn& progress = {});
+// The same from `camera`, else from frame_camera's, with the mesh's patch
+// set and BVH made once for both (the classroom's 300 k output triangles:
+// 0.3 s each time).
+Image render_framed(const mesh::PatchMesh& mesh, const std::optional<mesh::CameraSpec>& camera,
+                    const RenderOptions& options, std::uint64_t* rays = nullptr,
+                    const ProgressFn& progress = {});
 
 }  // namespace rad
