@@ -321,6 +321,22 @@ std::array<VertexId, 3> PatchMesh::corners(PatchId patch) const {
 Vec3 PatchMesh::position(VertexId vertex) const {
   return impl_->position[vertex.index];
 }
+
+Box3 PatchMesh::bounds() const {
+  // By chunks in parallel: min and max are exact in any order.
+  Box3 box;
+  for (const Box3& part :
+       parallel::per_chunk<Box3>(vertex_count(), 4096, [&](std::size_t begin, std::size_t end) {
+         Box3 b;
+         for (std::size_t v = begin; v < end; ++v)
+           b.extend(position({static_cast<std::uint32_t>(v)}));
+         return b;
+       })) {
+    box.extend(part.lo);  // every chunk holds a vertex
+    box.extend(part.hi);
+  }
+  return box;
+}
 std::array<Vec3, 3> PatchMesh::triangle(PatchId patch) const {
   const auto& c = impl_->corners[patch.index];
   return {position(c[0]), position(c[1]), position(c[2])};

@@ -68,6 +68,8 @@ class PatchMesh {
 
   std::array<VertexId, 3> corners(PatchId patch) const;
   Vec3 position(VertexId vertex) const;
+  // The vertices' bounding box (empty: lo above hi where there are none).
+  Box3 bounds() const;
   std::array<Vec3, 3> triangle(PatchId patch) const;
   Vec3 normal(PatchId patch) const;  // unit geometric normal of the triangle
   double area(PatchId patch) const;

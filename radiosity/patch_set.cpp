@@ -65,18 +65,7 @@ PatchSet PatchSet::from_soup(const mesh::PatchSoup& soup) {
 }
 
 PatchSet PatchSet::from_mesh(const mesh::PatchMesh& mesh) {
-  // The box by chunks: min and max are exact in any order.
-  Box3 box;
-  for (const Box3& part : parallel::per_chunk<Box3>(
-           mesh.vertex_count(), 4096, [&](std::size_t begin, std::size_t end) {
-             Box3 b;
-             for (std::size_t v = begin; v < end; ++v)
-               b.extend(mesh.position({static_cast<std::uint32_t>(v)}));
-             return b;
-           })) {
-    box.extend(part.lo);  // every chunk holds a vertex
-    box.extend(part.hi);
-  }
+  const Box3 box = mesh.bounds();
   PatchSet set = framed(box, mesh.vertex_count() > 0, mesh.patch_count());
   parallel::for_each_index(set.size(), 1024, [&](std::size_t i) {
     const mesh::PatchId p{static_cast<std::uint32_t>(i)};

@@ -51,9 +51,11 @@ struct ViewScore {
   int blind = 0;
 };
 
+constexpr int kViewSide = 6;  // a view's rays: kViewSide x kViewSide
+
 ViewScore score_view(const PatchSet& patches, const RayCaster& rays, Vec3 eye, Vec3 forward,
                      Vec3 up, double reach) {
-  constexpr int kSide = 6;
+  constexpr int kSide = kViewSide;
   const double spread = std::tan(30.0 * std::numbers::pi / 180.0);
   const Vec3 right = normalize(cross(forward, up)), above = cross(right, forward);
   ViewScore score;
@@ -81,7 +83,7 @@ ViewScore score_view(const PatchSet& patches, const RayCaster& rays, Vec3 eye, V
 // hospital.
 std::optional<mesh::CameraSpec> interior_view(const PatchSet& patches, const RayCaster& rays,
                                               const Box3& box, int up_axis) {
-  constexpr int kGrid = 7, kHeadings = 8, kRays = 36;
+  constexpr int kGrid = 7, kHeadings = 8, kRays = kViewSide * kViewSide;
   constexpr std::array<double, 2> kHeights{0.45, 0.6};
   const int a = (up_axis + 1) % 3, b = (up_axis + 2) % 3;
   const Vec3 size = box.hi - box.lo;
@@ -129,8 +131,7 @@ std::optional<mesh::CameraSpec> interior_view(const PatchSet& patches, const Ray
 // frame_camera's view, with the mesh's rays made by the caller.
 mesh::CameraSpec frame_with(const mesh::PatchMesh& mesh, const PatchSet& patches,
                             const RayCaster& rays) {
-  Box3 box;
-  for (std::uint32_t v = 0; v < mesh.vertex_count(); ++v) box.extend(mesh.position({v}));
+  const Box3 box = mesh.bounds();
   const Vec3 size = box.hi - box.lo, center = box.center();
   // Up: y unless the scene is flatter along z (the MGF rooms are z-up).
   const int up_axis = size.z < size.y ? 2 : 1;

@@ -23,9 +23,10 @@ SceneSolution solve_and_render(const mesh::Scene& scene, const SceneSolveOptions
   SceneSolution s = solve_scene(scene, options);
   parallel::trace_stage("render");
   Stopwatch clock;
-  const mesh::CameraSpec camera =
-      scene.source == "cornell" ? mesh::cornell_camera() : frame_camera(s.mesh);
-  render_image(s.mesh, camera, {.width = 512, .height = 512});
+  // As the CLI renders: the camera framed with the render's own rays.
+  const std::optional<mesh::CameraSpec> camera =
+      scene.source == "cornell" ? std::optional(mesh::cornell_camera()) : std::nullopt;
+  render_framed(s.mesh, camera, {.width = 512, .height = 512});
   s.stage_seconds["render"] = clock.seconds();
   return s;
 }
